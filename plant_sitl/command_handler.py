@@ -1,0 +1,202 @@
+"""COMMAND_LONG / COMMAND_INT handling with exactly one COMMAND_ACK per command.
+
+Semantics follow PX4 ``mavlink_receiver.cpp`` and ``Commander::handle_command`` (facts §5):
+targets must be ours or 0 (else no ACK); NaN params mean "unset"; a retransmission (same
+sender, command and params, ``confirmation`` > 0, within RETRANSMIT_WINDOW_S) is answered with
+the first ACK again and **not executed twice**. Unknown commands get UNSUPPORTED.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import OrderedDict
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+from mavlink_bridge.mavlink import MAV_CMD_REQUEST_PROTOCOL_VERSION, mavlink2
+from mavlink_bridge.px4_mode import mode_from_main_sub
+from mavlink_bridge.types import Address, FlightMode
+from plant_sitl.commander import ACCEPTED, DENIED, TEMPORARILY_REJECTED, UNSUPPORTED, Decision
+
+M = mavlink2
+FORCE_MAGIC = 21196
+RETRANSMIT_WINDOW_S = 3.0
+_FAILED = M.MAV_RESULT_FAILED
+
+
+class VehicleActions(Protocol):
+    """What commands can ask of the vehicle (implemented by SitlVehicle)."""
+
+    def cmd_arm(self, arm: bool, forced: bool) -> Decision:
+        """Arm or disarm."""
+
+    def cmd_set_mode(self, mode: FlightMode) -> Decision:
+        """Switch flight mode."""
+
+    def cmd_takeoff(self, altitude_amsl_m: float) -> Decision:
+        """NAV_TAKEOFF; NaN altitude: MIS_TAKEOFF_ALT above the current altitude."""
+
+    def cmd_land(self) -> Decision:
+        """NAV_LAND at the current position."""
+
+    def cmd_rtl(self) -> Decision:
+        """NAV_RETURN_TO_LAUNCH."""
+
+    def cmd_reposition(
+        self, latitude_deg: float, longitude_deg: float, altitude_amsl_m: float, yaw_rad: float
+    ) -> Decision:
+        """DO_REPOSITION (NaN fields keep the current value)."""
+
+    def cmd_mission_start(self, first_item: int) -> Decision:
+        """MISSION_START."""
+
+    def cmd_terminate(self) -> Decision:
+        """DO_FLIGHTTERMINATION."""
+
+    def cmd_inject_failure(self, unit: int, failure_type: int, instance: int) -> Decision:
+        """INJECT_FAILURE (behind SYS_FAILURE_EN)."""
+
+    def cmd_set_message_interval(self, link_index: int, msg_id: int, interval_us: float) -> Decision:
+        """SET_MESSAGE_INTERVAL on the link the command came from."""
+
+    def cmd_request_message(self, link_index: int, msg_id: int) -> Decision:
+        """REQUEST_MESSAGE: send it on that link, then ACK."""
+
+    def cmd_set_home(self, use_current: bool, latitude_deg: float, longitude_deg: float, altitude_m: float) -> Decision:
+        """DO_SET_HOME."""
+
+
+@dataclass(frozen=True, slots=True)
+class _Executed:
+    params: tuple[float, ...]
+    result: int
+    time_s: float
+
+
+def _nan_eq(a: tuple[float, ...], b: tuple[float, ...]) -> bool:
+    return all((x == y) or (math.isnan(x) and math.isnan(y)) for x, y in zip(a, b, strict=True))
+
+
+class CommandHandler:
+    """Turns command messages into vehicle actions and COMMAND_ACKs."""
+
+    def __init__(self, own: Address, actions: VehicleActions, announce: Callable[[int, str], None]) -> None:
+        self.own = own
+        self.actions = actions
+        self.announce = announce
+        self._history: OrderedDict[tuple[int, int, int], _Executed] = OrderedDict()
+        self.executed = 0
+        self.duplicates = 0
+        self.ignored = 0
+
+    def handle(self, msg: Any, now_s: float, link_index: int) -> Any | None:
+        """Execute (or recognise a retransmission of) a command; return its COMMAND_ACK or None."""
+        command = int(msg.command)
+        is_int = msg.get_type() == "COMMAND_INT"
+        target_ok_any_component = command in (
+            M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
+            MAV_CMD_REQUEST_PROTOCOL_VERSION,
+        )
+        if msg.target_system not in (0, self.own.system_id) or (
+            msg.target_component not in (0, self.own.component_id) and not target_ok_any_component
+        ):
+            self.ignored += 1
+            return None
+        if is_int:
+            params = (
+                float(msg.param1), float(msg.param2), float(msg.param3), float(msg.param4),
+                float(msg.x), float(msg.y), float(msg.z),
+            )
+            confirmation = 0
+        else:
+            params = tuple(float(getattr(msg, f"param{i}")) for i in range(1, 8))
+            confirmation = int(msg.confirmation)
+        key = (msg.get_srcSystem(), msg.get_srcComponent(), command)
+        previous = self._history.get(key)
+        if (
+            previous is not None
+            and confirmation > 0
+            and now_s - previous.time_s <= RETRANSMIT_WINDOW_S
+            and _nan_eq(previous.params, params)
+        ):
+            self.duplicates += 1
+            return self._ack(msg, command, previous.result)
+        decision = self._execute(command, params, is_int, msg, link_index)
+        if decision.text:
+            severity = M.MAV_SEVERITY_INFO if decision.accepted else M.MAV_SEVERITY_CRITICAL
+            self.announce(severity, decision.text)
+        self._history[key] = _Executed(params, decision.result, now_s)
+        self._history.move_to_end(key)
+        while len(self._history) > 64:
+            self._history.popitem(last=False)
+        self.executed += 1
+        return self._ack(msg, command, decision.result)
+
+    def _ack(self, msg: Any, command: int, result: int) -> Any:
+        return M.MAVLink_command_ack_message(command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent())
+
+    def _execute(self, command: int, p: tuple[float, ...], is_int: bool, msg: Any, link_index: int) -> Decision:
+        a = self.actions
+        try:
+            if command == M.MAV_CMD_COMPONENT_ARM_DISARM:
+                if p[0] == 1.0:
+                    return a.cmd_arm(True, p[1] == FORCE_MAGIC)
+                if p[0] == 0.0:
+                    return a.cmd_arm(False, p[1] == FORCE_MAGIC)
+                return Decision(UNSUPPORTED, f"arm/disarm param1 must be 0 or 1, got {p[0]}")
+            if command == M.MAV_CMD_DO_SET_MODE:
+                return self._set_mode(p)
+            if command == M.MAV_CMD_NAV_TAKEOFF:
+                return a.cmd_takeoff(p[6])
+            if command == M.MAV_CMD_NAV_LAND:
+                return a.cmd_land()
+            if command == M.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+                return a.cmd_rtl()
+            if command == M.MAV_CMD_DO_REPOSITION:
+                lat, lon = (p[4] * 1e-7, p[5] * 1e-7) if is_int else (p[4], p[5])
+                return a.cmd_reposition(lat, lon, p[6], p[3])
+            if command == M.MAV_CMD_MISSION_START:
+                return a.cmd_mission_start(0 if math.isnan(p[0]) else int(p[0]))
+            if command == M.MAV_CMD_DO_FLIGHTTERMINATION:
+                return a.cmd_terminate() if p[0] > 0.5 else Decision(ACCEPTED)
+            if command == M.MAV_CMD_INJECT_FAILURE:
+                return a.cmd_inject_failure(int(p[0]), int(p[1]), 0 if math.isnan(p[2]) else int(p[2]))
+            if command == M.MAV_CMD_SET_MESSAGE_INTERVAL:
+                if any(math.isfinite(v) and v != 0.0 for v in (p[2], p[3], p[6])):
+                    return Decision(_FAILED, "SET_MESSAGE_INTERVAL: unsupported param3/4/7")
+                return a.cmd_set_message_interval(link_index, int(p[0]), 0.0 if math.isnan(p[1]) else p[1])
+            if command == M.MAV_CMD_REQUEST_MESSAGE:
+                return a.cmd_request_message(link_index, int(p[0]))
+            if command == M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+                return a.cmd_request_message(link_index, M.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
+            if command == MAV_CMD_REQUEST_PROTOCOL_VERSION:
+                # pymavlink 2.4.50 has no PROTOCOL_VERSION message: refuse instead of ACCEPT-without-message,
+                # which would make QGC drop to MAVLink 1 (facts §5).
+                return Decision(UNSUPPORTED)
+            if command == M.MAV_CMD_GET_HOME_POSITION:
+                return a.cmd_request_message(link_index, M.MAVLINK_MSG_ID_HOME_POSITION)
+            if command == M.MAV_CMD_DO_SET_HOME:
+                return a.cmd_set_home(p[0] > 0.5, p[4], p[5], p[6])
+        except (ValueError, OverflowError) as exc:
+            return Decision(DENIED, f"command {command}: invalid parameter ({exc})")
+        return Decision(UNSUPPORTED)
+
+    def _set_mode(self, p: tuple[float, ...]) -> Decision:
+        if not all(math.isfinite(v) for v in p[:3]):
+            return Decision(DENIED, "DO_SET_MODE: non-finite mode parameters")
+        base = int(p[0])
+        if base & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            mode = mode_from_main_sub(int(p[1]) & 0xFF, int(p[2]) & 0xFF)
+        elif base & M.MAV_MODE_FLAG_AUTO_ENABLED:
+            mode = FlightMode.MISSION
+        elif base & M.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED and base & M.MAV_MODE_FLAG_GUIDED_ENABLED:
+            mode = FlightMode.POSCTL
+        else:
+            mode = FlightMode.UNKNOWN
+        if mode == FlightMode.UNKNOWN:
+            return Decision(TEMPORARILY_REJECTED, f"DO_SET_MODE: unknown mode {p[1]:.0f}/{p[2]:.0f}")
+        return self.actions.cmd_set_mode(mode)
+
+
+__all__ = ["FORCE_MAGIC", "CommandHandler", "VehicleActions"]
