@@ -1,0 +1,292 @@
+"""Quadrotor airframe description loaded from ``configs/airframes/<name>.toml``.
+
+An :class:`Airframe` is everything the physics kernel (``_kernel.c``) and the onboard inner loop need:
+mass and inertia, an X-quad rotor layout with PX4 numbering, rotor thrust/torque coefficients
+(``T_i = k_f w_i^2``, ``Q_i = k_m w_i^2``; seed 000 eq 3, seed 001 eq 11), rotor inertia for the
+gyroscopic torque (seed 000 eq 1, seed 004 eq 1), first-order motor lag on rotor speed (seed 004 eq 7),
+linear and rotational drag (seed 003 K1..K6, seed 004 k_x..k_r), Cheeseman-Bennett ground effect
+(seed 002), a battery, and the default PX4 inner-loop gains tuned for the airframe.
+
+Rotor layout (PX4 quad X, airframe 10040): rotor 0 front-right, 1 rear-left, 2 front-left, 3 rear-right,
+each at ``arm_length_m`` from the centre on the diagonals. Rotors 0 and 1 spin CCW seen from above
+(PX4 ``CA_ROTORi_KM`` > 0: positive yaw reaction moment about FRD z), 2 and 3 CW.
+
+Thrust model: a motor command ``u_i`` in [0, 1] sets the rotor-speed setpoint
+``w_sp = w_max * sqrt(u_i)``, so static thrust ``k_f w_max^2 u_i`` is linear in ``u_i``. That is PX4's
+``THR_MDL_FAC = 0`` (the SITL default): the mixer assumes thrust linear in the motor output, and here it is.
+Hence :attr:`Airframe.hover_thrust_normalized` ``= m g / (4 k_f w_max^2)`` is what the vehicle reports as
+``MPC_THR_HOVER``.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+from plant_sitl.inner_loop_params import InnerLoopGains
+
+Vec3 = tuple[float, float, float]
+
+GRAVITY_M_S2 = 9.80665
+ROTOR_SPIN: tuple[float, float, float, float] = (1.0, 1.0, -1.0, -1.0)
+"""+1 = CCW seen from above (positive yaw reaction, PX4 KM > 0), -1 = CW; PX4 numbering."""
+_ROTOR_DIAGONAL_SIGNS: tuple[tuple[float, float], ...] = ((1.0, 1.0), (-1.0, -1.0), (1.0, -1.0), (-1.0, 1.0))
+"""(forward, right) signs of rotors 0 FR, 1 RL, 2 FL, 3 RR."""
+
+
+class AirframeError(ValueError):
+    """An airframe file is missing, malformed, or holds an unknown key / wrong type / unphysical value."""
+
+
+@dataclass(frozen=True, slots=True)
+class RotorParams:
+    """One rotor + motor (all four are identical)."""
+
+    thrust_coefficient_n_s2: float
+    torque_coefficient_n_m_s2: float
+    rotor_inertia_kg_m2: float
+    max_rotor_speed_rad_s: float
+    motor_time_constant_s: float
+    rotor_radius_m: float
+
+
+@dataclass(frozen=True, slots=True)
+class DragParams:
+    """Linear drag on the air-relative velocity and on the body rates, body axes (FRD)."""
+
+    linear_n_s_m: Vec3
+    rotational_n_m_s_rad: Vec3
+
+
+@dataclass(frozen=True, slots=True)
+class GroundEffectParams:
+    """Cheeseman-Bennett ground effect ``T_IGE / T_OGE = 1 / (1 - k (R / 4h)^2)``, clamped to ``max_gain``.
+
+    ``h = rotor_plane_height_m - z_ned`` (the vehicle rests at ``z_ned = 0``); tilt is ignored.
+    """
+
+    rotor_plane_height_m: float
+    coefficient: float
+    max_gain: float
+
+
+@dataclass(frozen=True, slots=True)
+class BatteryParams:
+    """LiPo pack; current is estimated from rotor aerodynamic power (see environment.Battery)."""
+
+    cells: int
+    capacity_mah: float
+    full_cell_voltage_v: float
+    empty_cell_voltage_v: float
+    internal_resistance_ohm: float
+    propulsion_efficiency: float
+    avionics_current_a: float
+
+
+@dataclass(frozen=True, slots=True)
+class Airframe:
+    """A quadrotor airframe (see the module docstring for conventions)."""
+
+    name: str
+    description: str
+    mass_kg: float
+    inertia_kg_m2: Vec3
+    arm_length_m: float
+    rotor: RotorParams
+    drag: DragParams
+    ground_effect: GroundEffectParams
+    battery: BatteryParams
+    inner_loop: InnerLoopGains
+    gravity_m_s2: float = GRAVITY_M_S2
+
+    @property
+    def max_rotor_thrust_n(self) -> float:
+        """Static thrust of one rotor at ``u = 1`` out of ground effect."""
+        return self.rotor.thrust_coefficient_n_s2 * self.rotor.max_rotor_speed_rad_s**2
+
+    @property
+    def max_rotor_torque_n_m(self) -> float:
+        """Drag torque of one rotor at ``u = 1``."""
+        return self.rotor.torque_coefficient_n_m_s2 * self.rotor.max_rotor_speed_rad_s**2
+
+    @property
+    def max_collective_thrust_n(self) -> float:
+        """Thrust of all four rotors at ``u = 1`` out of ground effect (thrust_normalized = 1)."""
+        return 4.0 * self.max_rotor_thrust_n
+
+    @property
+    def hover_thrust_normalized(self) -> float:
+        """``m g / (4 k_f w_max^2)``: the collective command that hovers out of ground effect (MPC_THR_HOVER)."""
+        return self.mass_kg * self.gravity_m_s2 / self.max_collective_thrust_n
+
+    @property
+    def hover_rotor_speed_rad_s(self) -> float:
+        """Rotor speed at hover out of ground effect."""
+        return self.rotor.max_rotor_speed_rad_s * math.sqrt(self.hover_thrust_normalized)
+
+    @property
+    def thrust_to_weight(self) -> float:
+        """Maximum collective thrust over weight."""
+        return 1.0 / self.hover_thrust_normalized
+
+    @property
+    def rotor_positions_frd_m(self) -> tuple[tuple[float, float], ...]:
+        """(x forward, y right) of rotors 0..3 in PX4 numbering."""
+        d = self.arm_length_m / math.sqrt(2.0)
+        return tuple((sx * d, sy * d) for sx, sy in _ROTOR_DIAGONAL_SIGNS)
+
+    @property
+    def max_roll_torque_n_m(self) -> float:
+        """Roll torque with both left rotors at full and both right rotors off."""
+        return 2.0 * self.max_rotor_thrust_n * self.arm_length_m / math.sqrt(2.0)
+
+    @property
+    def max_yaw_torque_n_m(self) -> float:
+        """Yaw torque with one spin pair at full and the other off."""
+        return 2.0 * self.max_rotor_torque_n_m
+
+    def ground_effect_gain(self, rotor_plane_height_above_ground_m: float) -> float:
+        """Cheeseman-Bennett thrust ratio ``T_IGE / T_OGE`` at rotor-plane height ``h`` above the ground."""
+        ge = self.ground_effect
+        if ge.coefficient <= 0.0 or self.rotor.rotor_radius_m <= 0.0:
+            return 1.0
+        h = rotor_plane_height_above_ground_m
+        if h <= 0.0:
+            return ge.max_gain
+        den = 1.0 - ge.coefficient * (self.rotor.rotor_radius_m / (4.0 * h)) ** 2
+        return ge.max_gain if den <= 1.0 / ge.max_gain else 1.0 / den
+
+
+def airframes_dir() -> Path:
+    """The repository's ``configs/airframes`` directory, found upwards from this package."""
+    here = Path(__file__).resolve().parent
+    for base in (here, *here.parents):
+        candidate = base / "configs" / "airframes"
+        if candidate.is_dir():
+            return candidate
+    raise AirframeError(f"no configs/airframes directory above {here}")
+
+
+def available_airframes() -> tuple[str, ...]:
+    """Names of the airframe files shipped in ``configs/airframes``."""
+    return tuple(sorted(p.stem for p in airframes_dir().glob("*.toml")))
+
+
+def load_airframe(path_or_name: str | Path = "px4_sih_quad") -> Airframe:
+    """Load an airframe from a TOML path, or from a bare name in ``configs/airframes``.
+
+    Raises:
+        AirframeError: the file is missing or unreadable, or a key is unknown, missing, mistyped or
+            unphysical; the message names the file and the key.
+    """
+    text = str(path_or_name)
+    is_name = isinstance(path_or_name, str) and "/" not in text and not text.endswith(".toml")
+    path = airframes_dir() / f"{text}.toml" if is_name else Path(path_or_name)
+    try:
+        with path.open("rb") as fh:
+            data = tomllib.load(fh)
+    except FileNotFoundError as exc:
+        raise AirframeError(f"{path}: airframe file not found") from exc
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise AirframeError(f"{path}: cannot read airframe: {exc}") from exc
+    return _parse(data, str(path))
+
+
+_SECTIONS: dict[str, type] = {
+    "rotor": RotorParams,
+    "drag": DragParams,
+    "ground_effect": GroundEffectParams,
+    "battery": BatteryParams,
+}
+_TOP_LEVEL = ("name", "description", "mass_kg", "inertia_kg_m2", "arm_length_m")
+_NON_NEGATIVE = {
+    "rotor_inertia_kg_m2",
+    "linear_n_s_m",
+    "rotational_n_m_s_rad",
+    "coefficient",
+    "internal_resistance_ohm",
+    "avionics_current_a",
+    "rotor_plane_height_m",
+}
+
+
+def _parse(data: dict[str, Any], source: str) -> Airframe:
+    allowed = set(_TOP_LEVEL) | set(_SECTIONS) | {"inner_loop"}
+    for key in data:
+        if key not in allowed:
+            raise AirframeError(f"{source}: unknown key {key!r}")
+    top = {k: _value(data, k, _type_of(Airframe, k), source, "") for k in _TOP_LEVEL}
+    sections = {name: _section(cls, data.get(name), source, name) for name, cls in _SECTIONS.items()}
+    inner = data.get("inner_loop", {})
+    if not isinstance(inner, dict):
+        raise AirframeError(f"{source}: key 'inner_loop' must be a table")
+    try:
+        gains = InnerLoopGains.from_dict(inner, f"{source} [inner_loop]")
+    except ValueError as exc:
+        raise AirframeError(str(exc)) from exc
+    airframe = Airframe(inner_loop=gains, **top, **sections)
+    _check_physical(airframe, source)
+    return airframe
+
+
+def _type_of(cls: type, name: str) -> str:
+    return next(str(f.type) for f in fields(cls) if f.name == name)
+
+
+def _section(cls: type, table: Any, source: str, name: str) -> Any:
+    if not isinstance(table, dict):
+        raise AirframeError(f"{source}: missing table [{name}]")
+    names = {f.name for f in fields(cls)}
+    for key in table:
+        if key not in names:
+            raise AirframeError(f"{source}: unknown key {name}.{key!r}")
+    return cls(**{f.name: _value(table, f.name, str(f.type), source, name + ".") for f in fields(cls)})
+
+
+def _value(table: dict[str, Any], key: str, kind: str, source: str, prefix: str) -> Any:
+    where = f"{source}: key {prefix}{key!r}"
+    if key not in table:
+        raise AirframeError(f"{where} is missing")
+    v = table[key]
+    if kind == "str":
+        if not isinstance(v, str):
+            raise AirframeError(f"{where} must be a string, got {v!r}")
+        return v
+    if kind == "int":
+        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+            raise AirframeError(f"{where} must be a positive integer, got {v!r}")
+        return v
+    if kind == "Vec3":
+        if not isinstance(v, list) or len(v) != 3 or not all(_is_number(x) for x in v):
+            raise AirframeError(f"{where} must be a list of 3 numbers, got {v!r}")
+        vec = (float(v[0]), float(v[1]), float(v[2]))
+        if min(vec) < 0.0 or (key not in _NON_NEGATIVE and min(vec) <= 0.0):
+            raise AirframeError(f"{where} must be {'non-negative' if key in _NON_NEGATIVE else 'positive'}")
+        return vec
+    if not _is_number(v):
+        raise AirframeError(f"{where} must be a number, got {v!r}")
+    x = float(v)
+    if x < 0.0 or (key not in _NON_NEGATIVE and x <= 0.0):
+        raise AirframeError(f"{where} must be {'non-negative' if key in _NON_NEGATIVE else 'positive'}, got {x}")
+    return x
+
+
+def _is_number(v: Any) -> bool:
+    return not isinstance(v, bool) and isinstance(v, int | float) and math.isfinite(v)
+
+
+def _check_physical(a: Airframe, source: str) -> None:
+    if a.ground_effect.max_gain < 1.0:
+        raise AirframeError(f"{source}: key ground_effect.'max_gain' must be >= 1")
+    if not 0.0 < a.battery.propulsion_efficiency <= 1.0:
+        raise AirframeError(f"{source}: key battery.'propulsion_efficiency' must be in (0, 1]")
+    if a.battery.empty_cell_voltage_v >= a.battery.full_cell_voltage_v:
+        raise AirframeError(f"{source}: key battery.'empty_cell_voltage_v' must be below full_cell_voltage_v")
+    if a.hover_thrust_normalized >= 1.0:
+        raise AirframeError(
+            f"{source}: key rotor.'max_rotor_speed_rad_s' too low: cannot hover "
+            f"(hover thrust {a.hover_thrust_normalized:.2f} of max)"
+        )

@@ -1,0 +1,390 @@
+"""Python face of the C physics + inner-loop kernel (``plant_sitl/_kernel.c``), loaded with ctypes.
+
+:class:`Quadrotor` advances the simulated vehicle by ``n`` fixed steps (default 1 ms) in one C call:
+the PX4-like inner loop (attitude P -> rate PID -> sequential-desaturation mixer, PX4 facts section 6)
+every ``inner_loop_divider`` steps, then first-order rotor dynamics with per-motor loss of
+effectiveness (seed 004 eq 7, 65), rotor forces and gyroscopic torque (seed 000 eq 1-3, seed 004 eq 1, 8-9),
+air-relative drag, ground effect (seed 002), RK4 and the ground plane. Inputs are the
+:class:`InnerLoopCommand` (what arrives in SET_ATTITUDE_TARGET) and :class:`EnvironmentInputs` (wind and
+disturbances, see :mod:`plant_sitl.environment`); :meth:`Quadrotor.snapshot` returns the truth.
+
+The C structs are mirrored by ``ctypes.Structure`` classes; ``kernel_abi()`` reports the C sizes, which
+are checked at load time. The C is C99 with no CPython API (ctypes, not an import, loads it).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import importlib.machinery
+import math
+from dataclasses import dataclass
+from enum import IntEnum
+from pathlib import Path
+
+from plant_sitl.airframe import ROTOR_SPIN, Airframe
+from plant_sitl.inner_loop_params import InnerLoopGains, kernel_gain_values
+
+Vec3 = tuple[float, float, float]
+Vec4 = tuple[float, float, float, float]
+_ABI_VERSION = 1
+_GROUND_DAMPING_TIME_S = 0.05
+"""Time constant of horizontal-velocity and yaw-rate damping while resting on the ground (skid friction)."""
+
+_D3 = ctypes.c_double * 3
+_D4 = ctypes.c_double * 4
+_D5 = ctypes.c_double * 5
+
+
+class KernelError(RuntimeError):
+    """The compiled kernel is missing or does not match this module."""
+
+
+class _PlantParams(ctypes.Structure):
+    _fields_ = [
+        ("mass_kg", ctypes.c_double), ("inertia_kg_m2", _D3),
+        ("rotor_x_m", _D4), ("rotor_y_m", _D4), ("spin", _D4),
+        ("thrust_coeff", ctypes.c_double), ("torque_coeff", ctypes.c_double),
+        ("rotor_inertia", ctypes.c_double), ("max_rotor_speed", ctypes.c_double),
+        ("motor_time_constant_s", ctypes.c_double),
+        ("drag_linear", _D3), ("drag_rotational", _D3),
+        ("rotor_radius_m", ctypes.c_double), ("rotor_plane_height_m", ctypes.c_double),
+        ("ground_effect_coeff", ctypes.c_double), ("ground_effect_max_gain", ctypes.c_double),
+        ("gravity", ctypes.c_double), ("ground_damping_time_s", ctypes.c_double),
+    ]  # fmt: skip
+
+
+class _Gains(ctypes.Structure):
+    _fields_ = [
+        ("att_p", _D3), ("yaw_weight", ctypes.c_double), ("rate_max", _D3),
+        ("rate_p", _D3), ("rate_i", _D3), ("rate_d", _D3), ("rate_ff", _D3), ("int_lim", _D3),
+        ("gyro_lpf", _D5), ("dgyro_lpf", _D5), ("yaw_tq_alpha", ctypes.c_double),
+    ]  # fmt: skip
+
+
+class _Inputs(ctypes.Structure):
+    _fields_ = [
+        ("kind", ctypes.c_int32), ("armed", ctypes.c_int32),
+        ("q_sp", _D4), ("rates_sp", _D3), ("yaw_rate_ff", ctypes.c_double), ("thrust", ctypes.c_double),
+        ("wind_ned", _D3), ("force_dist_ned", _D3), ("torque_dist_frd", _D3),
+        ("motor_effectiveness", _D4),
+    ]  # fmt: skip
+
+
+class _State(ctypes.Structure):
+    _fields_ = [
+        ("pos", _D3), ("vel", _D3), ("q", _D4), ("w", _D3), ("rotor", _D4),
+        ("rate_int", _D3), ("gyro_d1", _D3), ("gyro_d2", _D3), ("dgyro_d1", _D3), ("dgyro_d2", _D3),
+        ("gyro_prev", _D3), ("yaw_tq_filt", ctypes.c_double), ("sat_pos", _D3), ("sat_neg", _D3),
+        ("motor_cmd", _D4), ("specific_force", _D3), ("rates_sp_out", _D3), ("torque_sp", _D3),
+        ("thrust_sp", ctypes.c_double), ("contact", ctypes.c_double), ("fault_count", ctypes.c_double),
+        ("step_count", ctypes.c_int64), ("inner_phase", ctypes.c_int64),
+    ]  # fmt: skip
+
+
+def _load_library() -> ctypes.CDLL:
+    here = Path(__file__).resolve().parent
+    for suffix in importlib.machinery.EXTENSION_SUFFIXES:
+        candidate = here / f"_kernel{suffix}"
+        if candidate.is_file():
+            lib = ctypes.CDLL(str(candidate))
+            break
+    else:
+        raise KernelError(
+            f"compiled kernel _kernel*.so not found in {here}; build it with "
+            "`pip install -e . --no-deps --no-build-isolation`"
+        )
+    lib.kernel_abi.argtypes = [ctypes.POINTER(ctypes.c_int64)]
+    lib.kernel_abi.restype = ctypes.c_int64
+    lib.kernel_reset_controller.argtypes = [ctypes.POINTER(_State), ctypes.POINTER(_Gains)]
+    lib.kernel_reset_controller.restype = None
+    lib.kernel_advance.argtypes = [
+        ctypes.POINTER(_State), ctypes.POINTER(_PlantParams), ctypes.POINTER(_Gains),
+        ctypes.POINTER(_Inputs), ctypes.c_double, ctypes.c_int64, ctypes.c_int64,
+    ]  # fmt: skip
+    lib.kernel_advance.restype = ctypes.c_int64
+    sizes = (ctypes.c_int64 * 5)()
+    lib.kernel_abi(sizes)
+    expected = (_ABI_VERSION, *(ctypes.sizeof(s) for s in (_PlantParams, _Gains, _Inputs, _State)))
+    if tuple(sizes) != expected:
+        raise KernelError(f"kernel ABI mismatch: C reports {tuple(sizes)}, Python expects {expected}; rebuild")
+    return lib
+
+
+_LIB = _load_library()
+
+
+class SetpointKind(IntEnum):
+    """What the inner loop tracks: an attitude (SET_ATTITUDE_TARGET q) or body rates (its body_*_rate)."""
+
+    ATTITUDE = 0
+    BODY_RATES = 1
+
+
+@dataclass(frozen=True, slots=True)
+class InnerLoopCommand:
+    """Setpoint for the onboard inner loop; disarmed means motors at 0."""
+
+    kind: SetpointKind = SetpointKind.ATTITUDE
+    attitude_wxyz: Vec4 = (1.0, 0.0, 0.0, 0.0)
+    body_rates_frd_rad_s: Vec3 = (0.0, 0.0, 0.0)
+    yaw_rate_ff_rad_s: float = math.nan
+    thrust_normalized: float = 0.0
+    armed: bool = False
+
+
+@dataclass(frozen=True, slots=True)
+class EnvironmentInputs:
+    """What the environment applies to the vehicle over the next steps."""
+
+    wind_ned_m_s: Vec3 = (0.0, 0.0, 0.0)
+    force_disturbance_ned_n: Vec3 = (0.0, 0.0, 0.0)
+    torque_disturbance_frd_n_m: Vec3 = (0.0, 0.0, 0.0)
+
+
+CALM = EnvironmentInputs()
+
+
+@dataclass(frozen=True, slots=True)
+class PlantState:
+    """Ground truth of the simulated vehicle after the last step.
+
+    ``specific_force_frd_m_s2`` is what an ideal accelerometer reads, ``R^T (dv/dt - g e_z)`` averaged over the
+    last step: (0, 0, -g) at rest, 0 in free fall, and a large spike in the step that touches down.
+    ``rotor_speeds_rad_s`` include the loss of effectiveness (a failed rotor stops); ``motor_commands`` are the
+    mixer outputs u_i in [0, 1] before it.
+    """
+
+    time_s: float
+    position_ned_m: Vec3
+    velocity_ned_m_s: Vec3
+    attitude_wxyz: Vec4
+    body_rates_frd_rad_s: Vec3
+    rotor_speeds_rad_s: Vec4
+    motor_commands: Vec4
+    specific_force_frd_m_s2: Vec3
+    on_ground: bool
+
+
+@dataclass(frozen=True, slots=True)
+class InnerLoopStatus:
+    """What the inner loop produced at its last update (ATTITUDE_TARGET, actuator telemetry)."""
+
+    rates_setpoint_frd_rad_s: Vec3
+    torque_setpoint_normalized: Vec3
+    thrust_setpoint_normalized: float
+    rate_integrator: Vec3
+    setpoint_faults: int
+
+
+def _vec3(a: ctypes.Array[ctypes.c_double]) -> Vec3:
+    return (a[0], a[1], a[2])
+
+
+def _vec4(a: ctypes.Array[ctypes.c_double]) -> Vec4:
+    return (a[0], a[1], a[2], a[3])
+
+
+class Quadrotor:
+    """One simulated quadrotor: physics + PX4-like inner loop, advanced in fixed steps by the C kernel."""
+
+    def __init__(self, airframe: Airframe, dt_s: float = 0.001, inner_loop_divider: int = 1) -> None:
+        """Create the vehicle resting at the origin, disarmed.
+
+        Raises:
+            ValueError: ``dt_s`` not positive or ``inner_loop_divider`` < 1.
+        """
+        if not dt_s > 0.0 or not math.isfinite(dt_s):
+            raise ValueError(f"dt_s must be positive, got {dt_s}")
+        if inner_loop_divider < 1:
+            raise ValueError(f"inner_loop_divider must be >= 1, got {inner_loop_divider}")
+        self._airframe = airframe
+        self._dt_s = float(dt_s)
+        self._divider = int(inner_loop_divider)
+        self._params = _PlantParams()
+        self._gains_c = _Gains()
+        self._inputs = _Inputs()
+        self._state = _State()
+        self._p_state = ctypes.byref(self._state)
+        self._p_params = ctypes.byref(self._params)
+        self._p_gains = ctypes.byref(self._gains_c)
+        self._p_inputs = ctypes.byref(self._inputs)
+        self._last_command: InnerLoopCommand | None = None
+        self._last_env: EnvironmentInputs | None = None
+        self._fill_params(airframe)
+        self._inputs.motor_effectiveness[:] = (1.0, 1.0, 1.0, 1.0)
+        self.set_gains(airframe.inner_loop)
+        self.reset()
+
+    @property
+    def airframe(self) -> Airframe:
+        """The airframe being simulated."""
+        return self._airframe
+
+    @property
+    def dt_s(self) -> float:
+        """Physics step."""
+        return self._dt_s
+
+    @property
+    def inner_loop_divider(self) -> int:
+        """The inner loop runs every this many physics steps."""
+        return self._divider
+
+    @property
+    def time_s(self) -> float:
+        """Simulated time since the last reset (step count x dt, no accumulation error)."""
+        return self._state.step_count * self._dt_s
+
+    @property
+    def step_count(self) -> int:
+        """Physics steps since the last reset."""
+        return int(self._state.step_count)
+
+    @property
+    def on_ground(self) -> bool:
+        """True while resting on the ground plane (z_ned = 0)."""
+        return self._state.contact > 0.5
+
+    @property
+    def gains(self) -> InnerLoopGains:
+        """The inner-loop parameters in use."""
+        return self._gains
+
+    @property
+    def motor_effectiveness(self) -> Vec4:
+        """Loss-of-effectiveness factors alpha_i (1 healthy, 0 failed)."""
+        return _vec4(self._inputs.motor_effectiveness)
+
+    def _fill_params(self, a: Airframe) -> None:
+        p = self._params
+        p.mass_kg = a.mass_kg
+        p.inertia_kg_m2[:] = a.inertia_kg_m2
+        p.rotor_x_m[:] = [xy[0] for xy in a.rotor_positions_frd_m]
+        p.rotor_y_m[:] = [xy[1] for xy in a.rotor_positions_frd_m]
+        p.spin[:] = ROTOR_SPIN
+        p.thrust_coeff = a.rotor.thrust_coefficient_n_s2
+        p.torque_coeff = a.rotor.torque_coefficient_n_m_s2
+        p.rotor_inertia = a.rotor.rotor_inertia_kg_m2
+        p.max_rotor_speed = a.rotor.max_rotor_speed_rad_s
+        p.motor_time_constant_s = a.rotor.motor_time_constant_s
+        p.drag_linear[:] = a.drag.linear_n_s_m
+        p.drag_rotational[:] = a.drag.rotational_n_m_s_rad
+        p.rotor_radius_m = a.rotor.rotor_radius_m
+        p.rotor_plane_height_m = a.ground_effect.rotor_plane_height_m
+        p.ground_effect_coeff = a.ground_effect.coefficient
+        p.ground_effect_max_gain = a.ground_effect.max_gain
+        p.gravity = a.gravity_m_s2
+        p.ground_damping_time_s = _GROUND_DAMPING_TIME_S
+
+    def set_gains(self, gains: InnerLoopGains) -> None:
+        """Use new inner-loop parameters from the next step on (PARAM_SET in flight); state is kept."""
+        v = kernel_gain_values(gains, 1.0 / (self._dt_s * self._divider))
+        g = self._gains_c
+        g.att_p[:] = v.att_p
+        g.yaw_weight = v.yaw_weight
+        g.rate_max[:] = v.rate_max_rad_s
+        g.rate_p[:] = v.rate_p
+        g.rate_i[:] = v.rate_i
+        g.rate_d[:] = v.rate_d
+        g.rate_ff[:] = v.rate_ff
+        g.int_lim[:] = v.int_lim
+        g.gyro_lpf[:] = v.gyro_lpf
+        g.dgyro_lpf[:] = v.dgyro_lpf
+        g.yaw_tq_alpha = v.yaw_tq_alpha
+        self._gains = gains
+
+    def set_motor_effectiveness(self, index: int, alpha: float) -> None:
+        """Set motor ``index``'s effectiveness alpha in [0, 1] (0 = failed; seed 004 eq 65).
+
+        alpha scales the motor's command as seen by the rotor (``w_sp = w_max sqrt(alpha u)``), so the steady
+        thrust and drag torque scale by alpha and a failed rotor spins down; the mixer is not told.
+
+        Raises:
+            IndexError: ``index`` not in 0..3.
+            ValueError: ``alpha`` outside [0, 1].
+        """
+        if not 0 <= index < 4:
+            raise IndexError(f"motor index must be 0..3, got {index}")
+        if not 0.0 <= alpha <= 1.0:
+            raise ValueError(f"motor effectiveness must be in [0, 1], got {alpha}")
+        self._inputs.motor_effectiveness[index] = float(alpha)
+
+    def reset(
+        self,
+        position_ned_m: Vec3 = (0.0, 0.0, 0.0),
+        yaw_rad: float = 0.0,
+        *,
+        velocity_ned_m_s: Vec3 = (0.0, 0.0, 0.0),
+        attitude_wxyz: Vec4 | None = None,
+        body_rates_frd_rad_s: Vec3 = (0.0, 0.0, 0.0),
+        rotor_speeds_rad_s: float | Vec4 = 0.0,
+    ) -> None:
+        """Put the vehicle at a pose (level at ``yaw_rad`` unless ``attitude_wxyz`` is given); time restarts.
+
+        ``rotor_speeds_rad_s`` is one value for all rotors or four; pass
+        ``airframe.hover_rotor_speed_rad_s`` to start in a trimmed hover. Motor effectiveness and gains are
+        kept; the inner loop's memory is cleared.
+        """
+        s = self._state
+        ctypes.memset(ctypes.addressof(s), 0, ctypes.sizeof(s))
+        s.pos[:] = position_ned_m
+        s.vel[:] = velocity_ned_m_s
+        if attitude_wxyz is None:
+            q: Vec4 = (math.cos(0.5 * yaw_rad), 0.0, 0.0, math.sin(0.5 * yaw_rad))
+        else:
+            n = math.sqrt(sum(c * c for c in attitude_wxyz))
+            q = (attitude_wxyz[0] / n, attitude_wxyz[1] / n, attitude_wxyz[2] / n, attitude_wxyz[3] / n)
+        s.q[:] = q
+        s.w[:] = body_rates_frd_rad_s
+        speeds = (rotor_speeds_rad_s,) * 4 if isinstance(rotor_speeds_rad_s, int | float) else rotor_speeds_rad_s
+        s.rotor[:] = speeds
+        s.contact = 1.0 if position_ned_m[2] >= 0.0 else 0.0
+        s.specific_force[:] = (0.0, 0.0, -self._airframe.gravity_m_s2) if s.contact else (0.0, 0.0, 0.0)
+        _LIB.kernel_reset_controller(self._p_state, self._p_gains)
+
+    def advance(self, n_steps: int, command: InnerLoopCommand, env: EnvironmentInputs = CALM) -> None:
+        """Advance ``n_steps`` physics steps holding ``command`` and ``env`` (one C call, no allocation)."""
+        if command is not self._last_command:
+            i = self._inputs
+            i.kind = int(command.kind)
+            i.armed = 1 if command.armed else 0
+            i.q_sp[:] = command.attitude_wxyz
+            i.rates_sp[:] = command.body_rates_frd_rad_s
+            i.yaw_rate_ff = command.yaw_rate_ff_rad_s
+            i.thrust = command.thrust_normalized
+            self._last_command = command
+        if env is not self._last_env:
+            i = self._inputs
+            i.wind_ned[:] = env.wind_ned_m_s
+            i.force_dist_ned[:] = env.force_disturbance_ned_n
+            i.torque_dist_frd[:] = env.torque_disturbance_frd_n_m
+            self._last_env = env
+        _LIB.kernel_advance(
+            self._p_state, self._p_params, self._p_gains, self._p_inputs, self._dt_s, self._divider, n_steps
+        )
+
+    def snapshot(self) -> PlantState:
+        """The current ground truth."""
+        s = self._state
+        return PlantState(
+            time_s=s.step_count * self._dt_s,
+            position_ned_m=_vec3(s.pos),
+            velocity_ned_m_s=_vec3(s.vel),
+            attitude_wxyz=_vec4(s.q),
+            body_rates_frd_rad_s=_vec3(s.w),
+            rotor_speeds_rad_s=_vec4(s.rotor),
+            motor_commands=_vec4(s.motor_cmd),
+            specific_force_frd_m_s2=_vec3(s.specific_force),
+            on_ground=s.contact > 0.5,
+        )
+
+    def inner_loop_status(self) -> InnerLoopStatus:
+        """Setpoints and integrator of the inner loop's last update."""
+        s = self._state
+        return InnerLoopStatus(
+            rates_setpoint_frd_rad_s=_vec3(s.rates_sp_out),
+            torque_setpoint_normalized=_vec3(s.torque_sp),
+            thrust_setpoint_normalized=s.thrust_sp,
+            rate_integrator=_vec3(s.rate_int),
+            setpoint_faults=int(s.fault_count),
+        )
