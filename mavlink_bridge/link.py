@@ -16,6 +16,7 @@ import contextlib
 import os
 import select
 import socket
+import struct
 import termios
 import time
 from collections import deque
@@ -55,6 +56,19 @@ class Link(Protocol):
 
     def recv(self, timeout_s: float = 0.0) -> MAVLinkMessage | None:
         """Next valid message, or None if none arrived within timeout_s."""
+
+    def recv_all(self) -> list[MAVLinkMessage]:
+        """Every valid message available now, without waiting."""
+
+    def enable_signing(
+        self,
+        secret_key: bytes,
+        *,
+        link_id: int = 0,
+        allow_unsigned: Callable[[int], bool] | None = None,
+        initial_timestamp: int | None = None,
+    ) -> None:
+        """Sign outgoing messages and reject unsigned input (MAVLink 2 signing)."""
 
     def fileno(self) -> int:
         """A selectable file descriptor (-1 if none)."""
@@ -96,7 +110,7 @@ class _CodecLink:
         try:
             data = msg.pack(self.codec)
             self._write(data)
-        except (OSError, ValueError, TypeError, OverflowError) as exc:
+        except (OSError, ValueError, TypeError, OverflowError, struct.error) as exc:  # struct: field out of range
             self.stats.tx_errors += 1
             self.stats.bad_reasons[f"tx:{type(exc).__name__}"] = self.stats.bad_reasons.get(
                 f"tx:{type(exc).__name__}", 0
@@ -152,6 +166,10 @@ class _CodecLink:
         for msg in msgs or ():
             if msg.get_type() == BAD_DATA_TYPE:
                 self._bad(str(getattr(msg, "reason", "bad data"))[:40])
+                continue
+            if msg.get_type().startswith("UNKNOWN_"):
+                # pymavlink cannot check the CRC of an id outside the dialect: a corrupted id lands here.
+                self._bad("unknown message id")
                 continue
             self.stats.rx_messages += 1
             self._rx.append(msg)
@@ -314,15 +332,20 @@ class TcpLink(_CodecLink):
             self._conn.sendall(data)
 
     def _read(self, timeout_s: float) -> bytes | None:
-        self._accept()
-        sock = self._conn or self._listener
-        if sock is None:
-            return None
-        ready, _, _ = select.select([sock], [], [], max(0.0, timeout_s))
-        if not ready:
-            return None
+        deadline = time.monotonic() + max(0.0, timeout_s)
         self._accept()
         if self._conn is None:
+            if self._listener is None:
+                return None
+            ready, _, _ = select.select([self._listener], [], [], max(0.0, timeout_s))
+            if not ready:
+                return None
+            self._accept()
+            if self._conn is None:
+                return None
+        # A client that connected during the wait still gets the rest of it to send something.
+        ready, _, _ = select.select([self._conn], [], [], max(0.0, deadline - time.monotonic()))
+        if not ready:
             return None
         try:
             data = self._conn.recv(_MAX_DATAGRAM)

@@ -103,6 +103,7 @@ class CommandHandler:
         ):
             self.ignored += 1
             return None
+        params: tuple[float, ...]
         if is_int:
             params = (
                 float(msg.param1), float(msg.param2), float(msg.param3), float(msg.param4),
@@ -192,6 +193,10 @@ class CommandHandler:
             mode = FlightMode.MISSION
         elif base & M.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED and base & M.MAV_MODE_FLAG_GUIDED_ENABLED:
             mode = FlightMode.POSCTL
+        elif base & M.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED and base & M.MAV_MODE_FLAG_STABILIZE_ENABLED:
+            mode = FlightMode.STABILIZED
+        elif base & M.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED:
+            mode = FlightMode.MANUAL
         else:
             mode = FlightMode.UNKNOWN
         if mode == FlightMode.UNKNOWN:

@@ -29,8 +29,11 @@ FREE_RUN_CHUNK_S = 0.004
 class SteppableVehicle(Protocol):
     """What the runner needs from the vehicle."""
 
-    time_s: float
     links: list[Link]
+
+    @property
+    def time_s(self) -> float:
+        """Simulated time."""
 
     def poll(self) -> None:
         """Drain and handle every link."""

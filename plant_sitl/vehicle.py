@@ -1,0 +1,587 @@
+"""SitlVehicle: a PX4-like multicopter on MAVLink links, around the C plant.
+
+One object owns the physics (:mod:`plant_sitl.kernel`), the environment, PX4's parameters,
+commander, onboard control, and the MAVLink side: streams per link at PX4's rates, commands
+with one ACK each, parameter and mission protocols, TIMESYNC/PING answers, setpoint
+validation (bad setpoints are counted, announced and never acted on), optional MAVLink 2
+signing, and the lockstep grant check (:mod:`mavlink_bridge.lockstep`). Simulated time only
+moves in :meth:`advance_to`; the runner decides when (:mod:`plant_sitl.runner`).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from mavlink_bridge import lockstep
+from mavlink_bridge.codec import Rejected, decode_attitude_target, decode_position_target, targets_us
+from mavlink_bridge.flight_log import FlightLog
+from mavlink_bridge.frames import yaw_of
+from mavlink_bridge.geo import geo_to_ned
+from mavlink_bridge.link import Link
+from mavlink_bridge.mavlink import mavlink2
+from mavlink_bridge.types import Address, FlightMode, GeoPoint, LandedState, Setpoint
+from plant_sitl.airframe import Airframe, load_airframe
+from plant_sitl.command_handler import CommandHandler
+from plant_sitl.commander import ACCEPTED, DENIED, TEMPORARILY_REJECTED, Commander, Decision
+from plant_sitl.environment import Environment
+from plant_sitl.flight_control import ControlOutput, FlightControl
+from plant_sitl.kernel import PlantState, Quadrotor
+from plant_sitl.mission_protocol import MissionServer
+from plant_sitl.navigator import MissionEventKind
+from plant_sitl.param_protocol import ParamServer
+from plant_sitl.params import ParameterTable
+from plant_sitl.position_control import NavState
+from plant_sitl.sim_config import ENVIRONMENT_PARAMS, environment_config
+from plant_sitl.streams import Profile, StreamScheduler, message_name_of
+from plant_sitl.telemetry_messages import VehicleSnapshot, autopilot_version, build
+from plant_sitl.vehicle_missions import local_mission
+
+log = logging.getLogger(__name__)
+M = mavlink2
+
+DEFAULT_HOME = GeoPoint(47.397742, 8.545594, 488.0)
+_UNSIGNED_OK = frozenset({M.MAVLINK_MSG_ID_HEARTBEAT, M.MAVLINK_MSG_ID_RADIO_STATUS})
+
+
+@dataclass(frozen=True, slots=True)
+class VehicleConfig:
+    """How to build a vehicle (the CLI fills it)."""
+
+    airframe: str = "px4_sih_quad"
+    system_id: int = 1
+    component_id: int = 1
+    physics_dt_s: float = 0.001
+    control_period_s: float = 0.004
+    home: GeoPoint = DEFAULT_HOME
+    params: dict[str, Any] = field(default_factory=dict)
+    params_source: str = "--param"
+    signing_key: bytes | None = None
+    log_path: Path | None = None
+    log_rate_hz: float = 100.0
+    instance: int = 0
+
+    def __post_init__(self) -> None:
+        ratio = self.control_period_s / self.physics_dt_s
+        if not (self.physics_dt_s > 0 and ratio >= 1 and abs(ratio - round(ratio)) < 1e-9):
+            raise ValueError(
+                f"control period {self.control_period_s} s must be a whole multiple of the physics step "
+                f"{self.physics_dt_s} s"
+            )
+
+
+@dataclass(slots=True)
+class VehicleCounters:
+    """What the vehicle dropped, refused or did."""
+
+    setpoints_accepted: int = 0
+    setpoints_rejected: int = 0
+    setpoints_ignored_not_offboard: int = 0
+    foreign_target: int = 0
+    lockstep_grants: int = 0
+    rejection_reasons: dict[str, int] = field(default_factory=dict)
+
+
+class SitlVehicle:
+    """A simulated PX4 multicopter on one or more MAVLink links."""
+
+    def __init__(
+        self, config: VehicleConfig, links: Sequence[tuple[Link, Profile]], airframe: Airframe | None = None
+    ) -> None:
+        self.config = config
+        self.own = Address(config.system_id, config.component_id)
+        self.airframe = airframe or load_airframe(config.airframe)
+        self.links: list[Link] = [link for link, _ in links]
+        self._schedulers = [StreamScheduler(profile) for _, profile in links]
+        self.counters = VehicleCounters()
+        self.params = ParameterTable.px4_default()
+        self._init_params()
+        self.plant = Quadrotor(self.airframe, dt_s=config.physics_dt_s)
+        self.plant.reset((0.0, 0.0, 0.0), 0.0)
+        self._steps_per_chunk = round(config.control_period_s / config.physics_dt_s)
+        self.environment = Environment(environment_config(self.params.get), self.airframe)
+        self.commander = Commander(self._param, self.announce)
+        self.commands = CommandHandler(self.own, self, self.announce)
+        self.param_server = ParamServer(self.params, self.own)
+        self.mission_server = MissionServer(self.own)
+        self.mission_server.on_change(self._mission_changed)
+        self.control = FlightControl(self._param)
+        self._env_dirty = False
+        self._control_dirty = False
+        self._offboard: Setpoint | None = None
+        self._output: ControlOutput | None = None
+        self._snapshot_cache: VehicleSnapshot | None = None
+        self._estimate: PlantState = self.plant.snapshot()
+        self._pending_request_ns: int | None = None
+        self._grant_ns: int | None = None
+        self._last_text: dict[str, float] = {}
+        self._mode_logged: FlightMode | None = None
+        self._motor_failure_done = False
+        self.flight_log = FlightLog(config.log_path, source="plant-sitl") if config.log_path else None
+        self._log_every = max(1, round(1.0 / (config.log_rate_hz * config.control_period_s)))
+        self._chunks = 0
+        if config.signing_key is not None:
+            for link in self.links:
+                link.enable_signing(config.signing_key, allow_unsigned=lambda msg_id: msg_id in _UNSIGNED_OK)
+        self._log_params()
+
+    # Parameters --------------------------------------------------------------------------------
+    def _init_params(self) -> None:
+        t = self.params
+        t.set_default("MPC_THR_HOVER", round(self.airframe.hover_thrust_normalized, 4))
+        t.set_default("MAV_SYS_ID", self.config.system_id)
+        for name, value in self.airframe.inner_loop.as_px4_dict().items():
+            if name in t:
+                t.set_default(name, value)
+        t.apply_overrides(self.config.params, self.config.params_source)
+        for name in t.names():
+            t.on_change(name, self._param_changed)
+
+    def _param(self, name: str) -> float:
+        return float(self.params.get(name))
+
+    def _param_changed(self, name: str, value: object) -> None:
+        if name in ENVIRONMENT_PARAMS:
+            self._env_dirty = True
+        elif name.startswith(("MC_", "IMU_")):
+            gains = self.plant.gains.with_param(name, float(value))  # type: ignore[arg-type]
+            self.plant.set_gains(gains)
+        elif name.startswith("SIM_MOT") and name.endswith("_EFF") and name[7:8].isdigit():
+            self.plant.set_motor_effectiveness(int(name[7]), float(value))  # type: ignore[arg-type]
+        else:
+            self._control_dirty = True
+        if self.flight_log is not None:
+            self.flight_log.write("/vehicle/param", self.time_s, {"name": name, "value": value})
+
+    def _log_params(self) -> None:
+        if self.flight_log is not None:
+            self.flight_log.write("/vehicle/params", 0.0, dict(self.params.items()))
+
+    # Time ----------------------------------------------------------------------------------------
+    @property
+    def time_s(self) -> float:
+        """Simulated time since boot."""
+        return self.plant.time_s
+
+    def advance_to(self, time_s: float) -> None:
+        """Integrate to time_s in control periods, with control, telemetry and logs on the way."""
+        n_total = round((time_s - self.time_s) / self.config.physics_dt_s)
+        if n_total <= 0:
+            self._emit_telemetry()
+            return
+        while n_total > 0:
+            n = min(self._steps_per_chunk, n_total)
+            self._chunk(n)
+            n_total -= n
+
+    def _chunk(self, n_steps: int) -> None:
+        t = self.time_s
+        if self._env_dirty:
+            self.environment = Environment(environment_config(self.params.get), self.airframe)
+            self._env_dirty = False
+        if self._control_dirty:
+            self.control.reload_params()
+            self._control_dirty = False
+        self._scheduled_faults(t)
+        truth = self.plant.snapshot()
+        self._estimate = self.environment.sensor_noise.apply(truth)
+        est = self._estimate
+        landed = self.control.landed
+        self.commander.update(t, landed)
+        nav = NavState(t, est.position_ned_m, est.velocity_ned_m_s, yaw_of(est.attitude_wxyz), landed)
+        out = self.control.update(
+            mode=self.commander.mode,
+            armed=self.commander.armed,
+            state=nav,
+            body_rates_frd_rad_s=est.body_rates_frd_rad_s,
+            ground_contact=truth.on_ground,
+            offboard=self._offboard,
+            time_s=t,
+            dt_s=n_steps * self.config.physics_dt_s,
+        )
+        if out.mode_done:
+            self.commander.auto_mode_done(self.commander.mode)
+        for event in self.control.mission_events:
+            if event.kind is MissionEventKind.ITEM_REACHED:
+                self._send_all([self.mission_server.item_reached(event.seq)])
+            elif event.kind is MissionEventKind.CURRENT_CHANGED:
+                self._send_all([self.mission_server.set_current(event.seq)])
+        self.control.mission_events.clear()
+        self._output = out
+        self.plant.advance(n_steps, out.command, self.environment.inputs(t))
+        self.environment.battery.update(n_steps * self.config.physics_dt_s, truth.rotor_speeds_rad_s)
+        self._snapshot_cache = None
+        self._chunks += 1
+        self._log_chunk(truth)
+        self._emit_telemetry()
+        for i, link in enumerate(self.links):
+            for msg in self.param_server.poll(4) if i == 0 or self.param_server.dump_active else ():
+                link.send(msg)
+        self._send_all(self.mission_server.poll(self.time_s))
+
+    def _scheduled_faults(self, t: float) -> None:
+        index = int(self._param("SIM_MOT_FAIL_IDX"))
+        at = self._param("SIM_MOT_FAIL_T")
+        if index >= 0 and at >= 0 and t >= at and not self._motor_failure_done:
+            self._motor_failure_done = True
+            self.params.set(f"SIM_MOT{index}_EFF", self._param("SIM_MOT_FAIL_EFF"))
+            self.announce(M.MAV_SEVERITY_CRITICAL, f"Motor {index} failure (scheduled)")
+
+    # Telemetry -------------------------------------------------------------------------------
+    def snapshot(self) -> VehicleSnapshot:
+        """What telemetry reports now (estimate with sensor noise)."""
+        if self._snapshot_cache is not None:
+            return self._snapshot_cache
+        est = self._estimate
+        out = self._output
+        c = self.commander
+        battery = self.environment.battery.status
+        if c.terminated:
+            status = M.MAV_STATE_FLIGHT_TERMINATION
+        elif c.armed:
+            status = M.MAV_STATE_CRITICAL if c.failsafe.value != "none" else M.MAV_STATE_ACTIVE
+        else:
+            status = M.MAV_STATE_STANDBY
+        landed_state = out.landed_state if out is not None else LandedState.ON_GROUND
+        snap = VehicleSnapshot(
+            time_s=self.time_s,
+            position_ned_m=est.position_ned_m,
+            velocity_ned_m_s=est.velocity_ned_m_s,
+            attitude_wxyz=est.attitude_wxyz,
+            body_rates_frd_rad_s=est.body_rates_frd_rad_s,
+            specific_force_frd_m_s2=est.specific_force_frd_m_s2,
+            armed=c.armed,
+            mode=c.mode,
+            landed_state=landed_state if c.armed else LandedState.ON_GROUND,
+            system_status=status,
+            can_arm=c.preflight_ok and not c.terminated,
+            battery_voltage_v=battery.voltage_v,
+            battery_remaining=battery.remaining_fraction,
+            battery_current_a=battery.current_a,
+            home=self.config.home,
+            attitude_target_wxyz=out.attitude_target_wxyz if out else (1.0, 0.0, 0.0, 0.0),
+            attitude_target_rates=out.rates_target_frd_rad_s if out else (0.0, 0.0, 0.0),
+            thrust_target=out.thrust_target if out else 0.0,
+            position_target_ned_m=out.position_target_ned_m if out else (math.nan,) * 3,
+            velocity_target_ned_m_s=out.velocity_target_ned_m_s if out else (math.nan,) * 3,
+            mission_seq=max(0, self.mission_server.current_seq),
+            mission_total=self.mission_server.count(),
+            uid=self.config.instance + 1,
+        )
+        self._snapshot_cache = snap
+        return snap
+
+    def _emit_telemetry(self) -> None:
+        now = self.time_s
+        snap: VehicleSnapshot | None = None
+        for link, scheduler in zip(self.links, self._schedulers, strict=True):
+            for name in scheduler.due(now):
+                if name == "TIMESYNC":
+                    # PX4 sends TIMESYNC requests at 10 Hz; in lockstep the step request plays that role.
+                    link.send(lockstep.step_request(now))
+                    continue
+                if name == "MISSION_CURRENT":
+                    link.send(self.mission_server.mission_current_message())
+                    continue
+                snap = snap or self.snapshot()
+                msg = build(name, snap)
+                if msg is not None:
+                    link.send(msg)
+        if self.commander.mode != self._mode_logged:
+            self._mode_logged = self.commander.mode
+            if self.flight_log is not None:
+                self.flight_log.write("/vehicle/mode", now, {"mode": self.commander.mode.value,
+                                                             "armed": self.commander.armed})
+
+    def send_heartbeat(self) -> None:
+        """HEARTBEAT on every link now."""
+        self._send_all([build("HEARTBEAT", self.snapshot())])
+
+    def announce(self, severity: int, text: str) -> None:
+        """STATUSTEXT on every link (and in the log)."""
+        msg = M.MAVLink_statustext_message(severity, text[:50].encode(), 0, 0)
+        self._send_all([msg])
+        log.info("STATUSTEXT %d: %s", severity, text)
+        if self.flight_log is not None:
+            self.flight_log.write("/vehicle/event", self.time_s, {"severity": severity, "text": text})
+
+    def _announce_limited(self, key: str, text: str) -> None:
+        last = self._last_text.get(key, -math.inf)
+        if self.time_s - last >= 1.0:
+            self._last_text[key] = self.time_s
+            self.announce(M.MAV_SEVERITY_WARNING, text)
+
+    def _send_all(self, msgs: Sequence[Any]) -> None:
+        for msg in msgs:
+            if msg is None:
+                continue
+            for link in self.links:
+                link.send(msg)
+
+    def _log_chunk(self, truth: PlantState) -> None:
+        if self.flight_log is None or self._chunks % self._log_every:
+            return
+        out = self._output
+        est = self._estimate
+        self.flight_log.write(
+            "/vehicle/truth",
+            truth.time_s,
+            {
+                "position_ned_m": truth.position_ned_m,
+                "velocity_ned_m_s": truth.velocity_ned_m_s,
+                "attitude_wxyz": truth.attitude_wxyz,
+                "body_rates_frd_rad_s": truth.body_rates_frd_rad_s,
+                "rotor_speeds_rad_s": truth.rotor_speeds_rad_s,
+                "motor_commands": truth.motor_commands,
+                "on_ground": truth.on_ground,
+            },
+        )
+        self.flight_log.write(
+            "/vehicle/estimate",
+            truth.time_s,
+            {"position_ned_m": est.position_ned_m, "velocity_ned_m_s": est.velocity_ned_m_s,
+             "attitude_wxyz": est.attitude_wxyz},
+        )
+        if out is not None:
+            self.flight_log.write(
+                "/vehicle/inner_loop_command",
+                truth.time_s,
+                {"kind": int(out.command.kind), "attitude_wxyz": out.command.attitude_wxyz,
+                 "body_rates_frd_rad_s": out.command.body_rates_frd_rad_s,
+                 "thrust_normalized": out.command.thrust_normalized, "armed": out.command.armed,
+                 "mode": self.commander.mode.value, "landed_state": int(out.landed_state)},
+            )
+
+    def flush_log(self) -> None:
+        """Flush the flight log to disk."""
+        if self.flight_log is not None:
+            self.flight_log.flush()
+
+    def close(self) -> None:
+        """Close the log and the links."""
+        if self.flight_log is not None:
+            self.flight_log.close()
+        for link in self.links:
+            link.close()
+
+    # Ingress ---------------------------------------------------------------------------------
+    def poll(self) -> None:
+        """Drain every link and act on what arrived."""
+        for index, link in enumerate(self.links):
+            for msg in link.recv_all():
+                try:
+                    self._handle(msg, index, link)
+                except Exception:  # a handler bug must never take the vehicle down
+                    log.exception("error handling %s", msg.get_type())
+                    self.counters.rejection_reasons["handler_error"] = (
+                        self.counters.rejection_reasons.get("handler_error", 0) + 1
+                    )
+
+    def _handle(self, msg: Any, index: int, link: Link) -> None:
+        kind = msg.get_type()
+        if kind in ("SET_ATTITUDE_TARGET", "SET_POSITION_TARGET_LOCAL_NED"):
+            self._setpoint(msg, kind)
+        elif kind in ("COMMAND_LONG", "COMMAND_INT"):
+            ack = self.commands.handle(msg, self.time_s, index)
+            if ack is not None:
+                link.send(ack)
+        elif kind == "TIMESYNC":
+            self._timesync(msg, index, link)
+        elif kind.startswith("PARAM_"):
+            for reply in self.param_server.handle(msg):
+                link.send(reply)
+        elif kind.startswith("MISSION_"):
+            for reply in self.mission_server.handle(msg, self.time_s):
+                link.send(reply)
+        elif kind == "PING":
+            if msg.target_system == 0 and msg.target_component == 0:
+                link.send(M.MAVLink_ping_message(msg.time_usec, msg.seq, msg.get_srcSystem(), msg.get_srcComponent()))
+
+    def _setpoint(self, msg: Any, kind: str) -> None:
+        if not targets_us(msg, self.own):
+            self.counters.foreign_target += 1
+            return
+        result: Setpoint | Rejected
+        if kind == "SET_ATTITUDE_TARGET":
+            result = decode_attitude_target(msg)
+        else:
+            result = decode_position_target(msg, self._estimate.attitude_wxyz)
+        if isinstance(result, Rejected):
+            c = self.counters
+            c.setpoints_rejected += 1
+            c.rejection_reasons[result.reason] = c.rejection_reasons.get(result.reason, 0) + 1
+            self._announce_limited(result.reason, f"Offboard setpoint rejected: {result.reason}")
+            return
+        self.counters.setpoints_accepted += 1
+        self.commander.offboard_setpoint(self.time_s)
+        if self.commander.mode != FlightMode.OFFBOARD:
+            # PX4 publishes the setpoint to the controllers only once in OFFBOARD.
+            self.counters.setpoints_ignored_not_offboard += 1
+        self._offboard = result
+        if self.flight_log is not None:
+            self.flight_log.write("/vehicle/setpoint_received", self.time_s, {"kind": kind, "value": _plain(result)})
+
+    def _timesync(self, msg: Any, index: int, link: Link) -> None:
+        if int(msg.tc1) == 0:
+            link.send(M.MAVLink_timesync_message(lockstep.time_to_ns(self.time_s), int(msg.ts1)))
+            return
+        if index == 0 and self._pending_request_ns is not None:
+            granted = lockstep.granted_until_ns(msg, self._pending_request_ns)
+            if granted is not None:
+                self._grant_ns = granted
+                self._pending_request_ns = None
+                self.counters.lockstep_grants += 1
+
+    # Lockstep --------------------------------------------------------------------------------
+    def send_step_request(self) -> int:
+        """Send the lockstep step request at the current time on the API link."""
+        request = lockstep.step_request(self.time_s)
+        self._pending_request_ns = int(request.ts1)
+        if self.links:
+            self.links[0].send(request)
+        return self._pending_request_ns
+
+    def take_grant(self) -> int | None:
+        """The granted time in ns, once."""
+        granted, self._grant_ns = self._grant_ns, None
+        return granted
+
+    # VehicleActions (commands) ---------------------------------------------------------------
+    def cmd_arm(self, arm: bool, forced: bool) -> Decision:
+        """Arm or disarm."""
+        landed = self.control.landed
+        if arm:
+            return self.commander.arm(self.time_s, landed)
+        return self.commander.disarm(self.time_s, landed, forced=forced)
+
+    def cmd_set_mode(self, mode: FlightMode) -> Decision:
+        """Switch mode."""
+        return self.commander.request_mode(mode, self.time_s)
+
+    def cmd_takeoff(self, altitude_amsl_m: float) -> Decision:
+        """NAV_TAKEOFF: param7 AMSL altitude, NaN -> MIS_TAKEOFF_ALT above the current altitude."""
+        if not self.commander.armed:
+            return Decision(TEMPORARILY_REJECTED, "Takeoff denied: disarmed")
+        current_alt = -self._estimate.position_ned_m[2]
+        if math.isfinite(altitude_amsl_m):
+            relative = max(altitude_amsl_m - self.config.home.altitude_amsl_m, current_alt)
+        else:
+            relative = current_alt + self._param("MIS_TAKEOFF_ALT")
+        self.control.takeoff_altitude_m = relative
+        decision = self.commander.request_mode(FlightMode.TAKEOFF, self.time_s)
+        if decision.accepted:
+            self.control.restart_mode()
+        return decision
+
+    def cmd_land(self) -> Decision:
+        """NAV_LAND at the current position."""
+        return self.commander.request_mode(FlightMode.LAND, self.time_s)
+
+    def cmd_rtl(self) -> Decision:
+        """NAV_RETURN_TO_LAUNCH."""
+        return self.commander.request_mode(FlightMode.RTL, self.time_s)
+
+    def cmd_reposition(
+        self, latitude_deg: float, longitude_deg: float, altitude_amsl_m: float, yaw_rad: float
+    ) -> Decision:
+        """DO_REPOSITION: switch to HOLD and move the hold point."""
+        if not self.commander.armed:
+            return Decision(TEMPORARILY_REJECTED, "Reposition denied: disarmed")
+        here = self._estimate.position_ned_m
+        if math.isfinite(latitude_deg) and math.isfinite(longitude_deg):
+            alt = altitude_amsl_m if math.isfinite(altitude_amsl_m) else self.config.home.altitude_amsl_m - here[2]
+            target = geo_to_ned(GeoPoint(latitude_deg, longitude_deg, alt), self.config.home)
+        elif math.isfinite(altitude_amsl_m):
+            target = (math.nan, math.nan, self.config.home.altitude_amsl_m - altitude_amsl_m)
+        else:
+            target = (math.nan, math.nan, math.nan)
+        decision = self.commander.request_mode(FlightMode.HOLD, self.time_s)
+        if decision.accepted:
+            est = self._estimate
+            nav = NavState(self.time_s, est.position_ned_m, est.velocity_ned_m_s, yaw_of(est.attitude_wxyz))
+            if not self.control.reposition(nav, self.time_s, target, yaw_rad):
+                self.control.restart_mode()
+        return decision
+
+    def cmd_mission_start(self, first_item: int) -> Decision:
+        """MISSION_START from item first_item."""
+        if self.mission_server.count() == 0:
+            return Decision(DENIED, "Mission start denied: no mission")
+        self._load_mission(first_item)
+        return self.commander.request_mode(FlightMode.MISSION, self.time_s)
+
+    def cmd_terminate(self) -> Decision:
+        """DO_FLIGHTTERMINATION."""
+        return self.commander.terminate()
+
+    def cmd_inject_failure(self, unit: int, failure_type: int, instance: int) -> Decision:
+        """INJECT_FAILURE for motors (PX4 failure_injector), behind SYS_FAILURE_EN."""
+        if int(self._param("SYS_FAILURE_EN")) != 1:
+            return Decision(DENIED, "Failure injection disabled (SYS_FAILURE_EN = 0)")
+        if unit != M.FAILURE_UNIT_SYSTEM_MOTOR:
+            return Decision(M.MAV_RESULT_UNSUPPORTED, f"Failure unit {unit} not simulated")
+        if failure_type == M.FAILURE_TYPE_OK:
+            effectiveness = 1.0
+        elif failure_type == M.FAILURE_TYPE_OFF:
+            effectiveness = 0.0
+        else:
+            return Decision(M.MAV_RESULT_UNSUPPORTED, f"Failure type {failure_type} not simulated for motors")
+        motors = range(4) if instance == 0 else [instance - 1]
+        if any(not 0 <= m < 4 for m in motors):
+            return Decision(DENIED, f"No motor instance {instance}")
+        for m in motors:
+            self.params.set(f"SIM_MOT{m}_EFF", effectiveness)
+        self.announce(M.MAV_SEVERITY_CRITICAL, f"Injected motor failure type {failure_type} on instance {instance}")
+        return Decision(ACCEPTED)
+
+    def cmd_set_message_interval(self, link_index: int, msg_id: int, interval_us: float) -> Decision:
+        """SET_MESSAGE_INTERVAL on the link the command came from."""
+        name = message_name_of(msg_id)
+        if name is None or not self._schedulers[link_index].set_interval(name, interval_us, self.time_s):
+            return Decision(M.MAV_RESULT_FAILED)
+        return Decision(ACCEPTED)
+
+    def cmd_request_message(self, link_index: int, msg_id: int) -> Decision:
+        """REQUEST_MESSAGE: send the message on the requesting link, then ACK."""
+        name = message_name_of(msg_id)
+        if name is None:
+            return Decision(DENIED)
+        snap = self.snapshot()
+        if name == "AUTOPILOT_VERSION":
+            msg = autopilot_version(snap)
+        elif name == "MISSION_CURRENT":
+            msg = self.mission_server.mission_current_message()
+        elif name == "TIMESYNC":
+            msg = lockstep.step_request(self.time_s)
+        else:
+            msg = build(name, snap)
+        if msg is None:
+            return Decision(DENIED)
+        self.links[link_index].send(msg)
+        return Decision(ACCEPTED)
+
+    def cmd_set_home(self, use_current: bool, latitude_deg: float, longitude_deg: float, altitude_m: float) -> Decision:
+        """DO_SET_HOME is refused: the SITL's home is its local origin (set with --home)."""
+        return Decision(DENIED, "Set home is not supported in this SITL (use --home)")
+
+    # Missions --------------------------------------------------------------------------------
+    def _mission_changed(self, mission_type: int) -> None:
+        if mission_type == 0 and self.commander.mode == FlightMode.MISSION:
+            self._load_mission(0)
+
+    def _load_mission(self, first_item: int) -> None:
+        items = local_mission(self.mission_server.items(0), self.config.home)
+        self.control.set_mission(items, start_index=max(0, min(first_item, len(items) - 1)) if items else 0)
+
+
+def _plain(value: object) -> object:
+    if hasattr(value, "__dataclass_fields__"):
+        return {k: getattr(value, k) for k in value.__dataclass_fields__}  # type: ignore[attr-defined]
+    return value
+
+
+__all__ = ["DEFAULT_HOME", "SitlVehicle", "VehicleConfig", "VehicleCounters"]
