@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import math
+import struct
 import time
 from collections.abc import Iterator, Mapping
 from pathlib import Path
@@ -33,6 +34,13 @@ def _clean(value: Any) -> Any:
     if isinstance(value, list | tuple):
         return [_clean(v) for v in value]
     return value
+
+
+def _json_default(value: Any) -> Any:
+    """Numpy scalars/arrays and other non-JSON values: a plain equivalent, else their text."""
+    if hasattr(value, "tolist"):
+        return _clean(value.tolist())
+    return str(value)
 
 
 class FlightLog:
@@ -61,7 +69,7 @@ class FlightLog:
             channel = self._writer.register_channel(topic=topic, message_encoding="json", schema_id=self._schema_id)
             self._channels[topic] = channel
         stamp = max(0, int(time_s * 1e9)) if math.isfinite(time_s) else 0
-        data = json.dumps(_clean(record), separators=(",", ":")).encode()
+        data = json.dumps(_clean(record), separators=(",", ":"), default=_json_default).encode()
         self._sequence += 1
         self._writer.add_message(channel, log_time=stamp, data=data, publish_time=stamp, sequence=self._sequence)
         self.records += 1
@@ -103,7 +111,8 @@ def read_log(path: str | Path) -> Iterator[tuple[str, float, dict[str, Any]]]:
                     topics[record.id] = record.topic
                 elif isinstance(record, Message):
                     yield topics.get(record.channel_id, "?"), record.log_time / 1e9, json.loads(record.data)
-        except (McapError, EOFError, ValueError, json.JSONDecodeError):
+        # mcap raises struct.error when a record header is cut short.
+        except (McapError, EOFError, ValueError, json.JSONDecodeError, struct.error):
             return
 
 

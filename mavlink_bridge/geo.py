@@ -21,7 +21,7 @@ def ned_to_geo(position_ned_m: Vec3, origin: GeoPoint) -> GeoPoint:
     lat0 = math.radians(origin.latitude_deg)
     lon0 = math.radians(origin.longitude_deg)
     sin_lat0, cos_lat0 = math.sin(lat0), math.cos(lat0)
-    if c > 1e-12:
+    if c > 0.0:  # sin(c)/c stays accurate for tiny c; a larger cut-off snaps µm offsets to the origin
         sin_c, cos_c = math.sin(c), math.cos(c)
         lat = math.asin(cos_c * sin_lat0 + (x * sin_c * cos_lat0) / c)
         lon = lon0 + math.atan2(y * sin_c, c * cos_lat0 * cos_c - x * sin_lat0 * sin_c)

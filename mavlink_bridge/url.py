@@ -83,7 +83,7 @@ def _split_host_port(url: str, rest: str) -> tuple[str, int]:
         host, sep, port_text = rest.rpartition(":")
         if not sep:
             raise UrlError(f"connection URL {url!r}: missing ':port'")
-    if not port_text.isdigit() or not 0 < int(port_text) < 65536:
+    if not (port_text.isascii() and port_text.isdigit()) or not 0 < int(port_text) < 65536:
         raise UrlError(f"connection URL {url!r}: port {port_text!r} is not a number in 1..65535")
     if host and not _valid_host(host):
         raise UrlError(f"connection URL {url!r}: {host!r} is not a valid host name or address")
@@ -104,7 +104,7 @@ def _parse_serial(url: str, rest: str) -> Endpoint:
     device, sep, baud_text = rest.rpartition(":")
     if not sep or not device:
         raise UrlError(f"connection URL {url!r}: serial needs 'serial:///dev/ttyX:BAUD' (baud is mandatory)")
-    if not baud_text.isdigit() or int(baud_text) <= 0:
+    if not (baud_text.isascii() and baud_text.isdigit()) or int(baud_text) <= 0:
         raise UrlError(f"connection URL {url!r}: baud rate {baud_text!r} is not a positive number")
     if not device.startswith("/"):
         raise UrlError(f"connection URL {url!r}: serial device {device!r} must be an absolute path")
@@ -115,6 +115,9 @@ def to_pymavlink(endpoint: Endpoint) -> tuple[str, dict[str, int]]:
     """(device string, keyword arguments) for pymavlink's ``mavutil.mavlink_connection``."""
     if endpoint.scheme is Scheme.SERIAL:
         return endpoint.device, {"baud": endpoint.baud}
+    if ":" in endpoint.host:
+        # mavutil splits "host:port" on every ':' and opens AF_INET sockets only.
+        raise UrlError(f"connection URL {endpoint.url!r}: pymavlink does not support IPv6 hosts")
     prefix = {Scheme.UDPIN: "udpin", Scheme.UDPOUT: "udpout", Scheme.TCPIN: "tcpin", Scheme.TCPOUT: "tcp"}
     return f"{prefix[endpoint.scheme]}:{endpoint.host}:{endpoint.port}", {}
 

@@ -288,7 +288,13 @@ class SitlVehicle:
                     link.send(self.mission_server.mission_current_message())
                     continue
                 snap = snap or self.snapshot()
-                msg = build(name, snap)
+                try:
+                    msg = build(name, snap)
+                except (ValueError, OverflowError):  # a non-finite estimate must not stop telemetry
+                    self.counters.rejection_reasons["telemetry_build"] = (
+                        self.counters.rejection_reasons.get("telemetry_build", 0) + 1
+                    )
+                    continue
                 if msg is not None:
                     link.send(msg)
         if self.commander.mode != self._mode_logged:
