@@ -14,8 +14,8 @@
   gets INVALID_SEQUENCE and aborts the upload.
 * Targets as PX4 ``CHECK_SYSID_COMPID_MISSION``: target_system ours, target_component ours, 0 or MISSIONPLANNER 190.
 
-Stored items use the MISSION_ITEM_INT encoding: x/y = degrees*1e7 in global frames, metres*1e4 in local frames,
-and a raw integer in MAV_FRAME_MISSION. Nothing here raises on input: bad messages are refused or ignored and counted.
+Stored items (:mod:`plant_sitl.mission_items`) use the MISSION_ITEM_INT encoding. Nothing here raises on input: bad
+messages are refused or ignored and counted.
 """
 
 from __future__ import annotations
@@ -27,47 +27,22 @@ from enum import Enum
 
 from mavlink_bridge.mavlink import MAVLinkMessage, mavlink2
 from mavlink_bridge.types import Address
+from plant_sitl.mission_items import (
+    ALL,
+    FENCE,
+    MISSION,
+    PLAN_TYPES,
+    RALLY,
+    MissionItem,
+    item_from_message,
+    item_to_message,
+)
 
 _M = mavlink2
-MISSION, FENCE, RALLY, ALL = 0, 1, 2, 255
-PLAN_TYPES = (MISSION, FENCE, RALLY)
 DEFAULT_CAPACITY: Mapping[int, int] = {MISSION: 500, FENCE: 64, RALLY: 8}
-_GLOBAL_FRAMES = frozenset({0, 3, 5, 6, 10, 11})
-_LOCAL_FRAMES = frozenset({1, 4, 7, 8, 9, 12, 20, 21})
-_KNOWN_FRAMES = frozenset(range(13)) | {20, 21}
 _FENCE_CMDS = frozenset({5001, 5002, 5003, 5004})
 _POLYGON_CMDS = frozenset({5001, 5002})
 _RALLY_CMD = 5100
-_INT32 = (-(2**31), 2**31 - 1)
-
-
-def _scale(frame: int) -> float:
-    return 1e7 if frame in _GLOBAL_FRAMES else 1e4 if frame in _LOCAL_FRAMES else 1.0
-
-
-@dataclass(frozen=True, slots=True)
-class MissionItem:
-    """One stored plan item, in the MISSION_ITEM_INT encoding (see the module docstring)."""
-
-    seq: int
-    frame: int
-    command: int
-    current: int
-    autocontinue: int
-    param1: float
-    param2: float
-    param3: float
-    param4: float
-    x: int
-    y: int
-    z: float
-    mission_type: int = MISSION
-
-    @property
-    def coordinates(self) -> tuple[float, float, float]:
-        """(lat_deg, lon_deg, z) in global frames, (x_m, y_m, z) in local ones, (x, y, z) otherwise."""
-        s = _scale(self.frame)
-        return (self.x / s, self.y / s, self.z)
 
 
 @dataclass(frozen=True, slots=True)
@@ -111,34 +86,6 @@ class _Transfer:
     last_sent_s: float
     seq: int = 0
     items: list[MissionItem] = field(default_factory=list)
-
-
-def item_from_message(msg: object, int_form: bool) -> MissionItem | int:
-    """Decode MISSION_ITEM_INT (int_form) or legacy MISSION_ITEM; returns the item or a MAV_MISSION_RESULT error."""
-    frame = int(msg.frame)  # type: ignore[attr-defined]
-    if frame not in _KNOWN_FRAMES:
-        return _M.MAV_MISSION_UNSUPPORTED_FRAME
-    coords: list[int] = []
-    for raw, error in ((msg.x, _M.MAV_MISSION_INVALID_PARAM5_X), (msg.y, _M.MAV_MISSION_INVALID_PARAM6_Y)):  # type: ignore[attr-defined]
-        value = float(raw) if int_form else float(raw) * _scale(frame)
-        if not math.isfinite(value) or not _INT32[0] <= round(value) <= _INT32[1]:
-            return error
-        coords.append(int(raw) if int_form else round(value))
-    return MissionItem(
-        seq=int(msg.seq),  # type: ignore[attr-defined]
-        frame=frame,
-        command=int(msg.command),  # type: ignore[attr-defined]
-        current=int(msg.current),  # type: ignore[attr-defined]
-        autocontinue=int(msg.autocontinue),  # type: ignore[attr-defined]
-        param1=float(msg.param1),  # type: ignore[attr-defined]
-        param2=float(msg.param2),  # type: ignore[attr-defined]
-        param3=float(msg.param3),  # type: ignore[attr-defined]
-        param4=float(msg.param4),  # type: ignore[attr-defined]
-        x=coords[0],
-        y=coords[1],
-        z=float(msg.z),  # type: ignore[attr-defined]
-        mission_type=int(getattr(msg, "mission_type", MISSION)),
-    )
 
 
 def _plan_error(item: MissionItem) -> int | None:
@@ -454,26 +401,7 @@ class MissionServer:
 
     def _item_message(self, item: MissionItem, to: Address, int_form: bool) -> MAVLinkMessage:
         current = int(item.mission_type == MISSION and item.seq == self._current)
-        s = _scale(item.frame)
-        x, y = (item.x, item.y) if int_form else (item.x / s, item.y / s)
-        cls = _M.MAVLink_mission_item_int_message if int_form else _M.MAVLink_mission_item_message
-        return cls(
-            to.system_id,
-            to.component_id,
-            item.seq,
-            item.frame,
-            item.command,
-            current,
-            item.autocontinue,
-            item.param1,
-            item.param2,
-            item.param3,
-            item.param4,
-            x,
-            y,
-            item.z,
-            item.mission_type,
-        )
+        return item_to_message(item, to, current, int_form)
 
     def _ack(self, to: Address, result: int, mission_type: int) -> MAVLinkMessage:
         return _M.MAVLink_mission_ack_message(to.system_id, to.component_id, result, mission_type & 0xFF)

@@ -13,7 +13,8 @@ It follows PX4 ``src/modules/mc_pos_control``:
   ``MPC_THR_XY_MARG`` margin.
 * ``_accelerationControl``: body z = normalize(-a_x, -a_y, g) (``MPC_ACC_DECOUPLE``), tilt limited to
   ``MPC_TILTMAX_AIR``, thrust ``T_z = a_z h/g - h`` projected on body z and at least ``MPC_THR_MIN``.
-* ``ControlMath::bodyzToAttitude``: the quaternion from body z and the yaw setpoint.
+* ``ControlMath::bodyzToAttitude``: the quaternion from body z and the yaw setpoint (these ControlMath helpers
+  are in :mod:`plant_sitl.control_math`).
 * ``MulticopterPositionControl::Run``: the takeoff state machine (``TakeoffHandling``: spool-up, ramp of the
   upward velocity limit from ``-g / MPC_Z_VEL_P_ACC`` over ``MPC_TKO_RAMP_T``), ground idle while landed or
   with ground contact, the 200 ms fallback to the last valid setpoint and ``generateFailsafeSetpoint``.
@@ -26,12 +27,13 @@ the FlightTask thresholds (0.2 m, 0.3 m/s, 0.5 m/s^2) in every mode.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from enum import IntEnum
 
 from mavlink_bridge.frames import yaw_of
-from mavlink_bridge.types import AttitudeSetpoint, PositionTarget, Quat, Vec3, VehicleState
+from mavlink_bridge.types import AttitudeSetpoint, PositionTarget, Vec3, VehicleState
+from plant_sitl.control_math import _add_if_not_nan, _constrain_xy, _limit_tilt, _px4_constrain, body_z_to_attitude
+from plant_sitl.position_control_params import PositionControlGains
 
 NAN = math.nan
 NAN3: Vec3 = (NAN, NAN, NAN)
@@ -88,96 +90,6 @@ class TakeoffState(IntEnum):
     FLIGHT = 5
 
 
-# field name -> (PX4 parameter, PX4 default in the parameter's own unit, unit scale to SI)
-_GAIN_PARAMS: Mapping[str, tuple[str, float, float]] = {
-    "pos_p_xy": ("MPC_XY_P", 0.95, 1.0),
-    "pos_p_z": ("MPC_Z_P", 1.0, 1.0),
-    "vel_p_xy": ("MPC_XY_VEL_P_ACC", 1.8, 1.0),
-    "vel_i_xy": ("MPC_XY_VEL_I_ACC", 0.4, 1.0),
-    "vel_d_xy": ("MPC_XY_VEL_D_ACC", 0.2, 1.0),
-    "vel_p_z": ("MPC_Z_VEL_P_ACC", 4.0, 1.0),
-    "vel_i_z": ("MPC_Z_VEL_I_ACC", 2.0, 1.0),
-    "vel_d_z": ("MPC_Z_VEL_D_ACC", 0.0, 1.0),
-    "vel_max_xy_m_s": ("MPC_XY_VEL_MAX", 12.0, 1.0),
-    "vel_max_up_m_s": ("MPC_Z_VEL_MAX_UP", 3.0, 1.0),
-    "vel_max_down_m_s": ("MPC_Z_VEL_MAX_DN", 1.5, 1.0),
-    "tilt_max_air_rad": ("MPC_TILTMAX_AIR", 45.0, math.pi / 180.0),
-    "tilt_max_land_rad": ("MPC_TILTMAX_LND", 12.0, math.pi / 180.0),
-    "thrust_min": ("MPC_THR_MIN", 0.12, 1.0),
-    "thrust_max": ("MPC_THR_MAX", 1.0, 1.0),
-    "hover_thrust": ("MPC_THR_HOVER", 0.5, 1.0),
-    "thrust_xy_margin": ("MPC_THR_XY_MARG", 0.3, 1.0),
-    "acc_decouple": ("MPC_ACC_DECOUPLE", 1.0, 1.0),
-    "takeoff_ramp_time_s": ("MPC_TKO_RAMP_T", 3.0, 1.0),
-    "spoolup_time_s": ("COM_SPOOLUP_TIME", 1.0, 1.0),
-    "land_speed_m_s": ("MPC_LAND_SPEED", 0.7, 1.0),
-    "vel_deriv_cutoff_hz": ("MPC_VELD_LP", 5.0, 1.0),
-}
-
-
-@dataclass(frozen=True, slots=True)
-class PositionControlGains:
-    """Gains and limits of the position controller, named after their PX4 parameters (see ``_GAIN_PARAMS``)."""
-
-    pos_p_xy: float = 0.95
-    pos_p_z: float = 1.0
-    vel_p_xy: float = 1.8
-    vel_i_xy: float = 0.4
-    vel_d_xy: float = 0.2
-    vel_p_z: float = 4.0
-    vel_i_z: float = 2.0
-    vel_d_z: float = 0.0
-    vel_max_xy_m_s: float = 12.0
-    vel_max_up_m_s: float = 3.0
-    vel_max_down_m_s: float = 1.5
-    tilt_max_air_rad: float = math.radians(45.0)
-    tilt_max_land_rad: float = math.radians(12.0)
-    thrust_min: float = 0.12
-    thrust_max: float = 1.0
-    hover_thrust: float = 0.5
-    thrust_xy_margin: float = 0.3
-    acc_decouple: bool = True
-    takeoff_ramp_time_s: float = 3.0
-    spoolup_time_s: float = 1.0
-    land_speed_m_s: float = 0.7
-    vel_deriv_cutoff_hz: float = 5.0
-
-    def __post_init__(self) -> None:
-        for f in fields(self):
-            value = float(getattr(self, f.name))
-            if not math.isfinite(value) or value < 0.0:
-                raise ValueError(f"{_GAIN_PARAMS[f.name][0]} ({f.name}) = {value} must be finite and >= 0")
-        if self.vel_p_xy <= 0.0 or self.vel_p_z <= 0.0:
-            raise ValueError("MPC_XY_VEL_P_ACC and MPC_Z_VEL_P_ACC must be > 0")
-        if not 0.0 < self.tilt_max_air_rad <= math.pi / 2 or self.tilt_max_land_rad > math.pi / 2:
-            raise ValueError(f"MPC_TILTMAX_AIR/LND must be in (0, 90] deg, got {self.tilt_max_air_rad} rad")
-        if not self.thrust_min < self.thrust_max <= 1.0:
-            raise ValueError(f"need MPC_THR_MIN {self.thrust_min} < MPC_THR_MAX {self.thrust_max} <= 1")
-        if not self.thrust_min < self.hover_thrust < self.thrust_max:
-            raise ValueError(f"MPC_THR_HOVER {self.hover_thrust} must lie strictly between MPC_THR_MIN and MAX")
-
-    @classmethod
-    def from_params(cls, get: Callable[[str], float]) -> PositionControlGains:
-        """Read every gain from a parameter table by its PX4 name.
-
-        A name the table does not know (``get`` raises ``LookupError`` or ``ValueError``) keeps its PX4
-        default; a known value out of range raises ``ValueError`` naming the parameter.
-        """
-        values: dict[str, float | bool] = {}
-        for name, (param, default, scale) in _GAIN_PARAMS.items():
-            try:
-                raw = float(get(param))
-            except (LookupError, ValueError):
-                raw = default
-            values[name] = raw >= 0.5 if name == "acc_decouple" else raw * scale
-        return cls(**values)  # type: ignore[arg-type]
-
-    @staticmethod
-    def px4_defaults() -> Mapping[str, float]:
-        """PX4 parameter name -> default (in the parameter's unit) for every parameter read here."""
-        return {param: default for param, default, _ in _GAIN_PARAMS.values()}
-
-
 @dataclass(frozen=True, slots=True)
 class PositionControlOutput:
     """One controller step: the inner-loop setpoint plus PX4's internal setpoints for logging."""
@@ -199,88 +111,6 @@ class PositionControlOutput:
 
 def _fin(x: float) -> bool:
     return math.isfinite(x)
-
-
-def _add_if_not_nan(sp: float, add: float) -> float:
-    # ControlMath::addIfNotNan: a NaN setpoint takes the addition, a NaN addition changes nothing.
-    if _fin(sp):
-        return sp + add if _fin(add) else sp
-    return add
-
-
-def _px4_constrain(x: float, lo: float, hi: float) -> float:
-    # math::constrain keeps NaN and returns lo when lo > hi (the takeoff ramp relies on that).
-    return lo if x < lo else (hi if x > hi else x)
-
-
-def _constrain_xy(v0: tuple[float, float], v1: tuple[float, float], vmax: float) -> tuple[float, float]:
-    """ControlMath::constrainXY: |v0 + v1| <= vmax, keeping as much of v0 (the priority part) as possible."""
-    if not (_fin(v1[0]) and _fin(v1[1])):
-        return (NAN, NAN)
-    sx, sy = v0[0] + v1[0], v0[1] + v1[1]
-    n0 = math.hypot(*v0)
-    if math.hypot(sx, sy) <= vmax:
-        return (sx, sy)
-    if n0 >= vmax:
-        return (v0[0] / n0 * vmax, v0[1] / n0 * vmax)
-    n1 = math.hypot(*v1)
-    if math.hypot(v1[0] - v0[0], v1[1] - v0[1]) < 0.001:
-        return (v0[0] / n0 * vmax, v0[1] / n0 * vmax)
-    if n0 < 0.001:
-        return (v1[0] / n1 * vmax, v1[1] / n1 * vmax)
-    ux, uy = v1[0] / n1, v1[1] / n1
-    m = ux * v0[0] + uy * v0[1]
-    s = -m + math.sqrt(max(m * m - (n0 * n0 - vmax * vmax), 0.0))
-    return (v0[0] + ux * s, v0[1] + uy * s)
-
-
-def _limit_tilt(bz: Vec3, max_angle: float) -> Vec3:
-    """ControlMath::limitTilt of a unit body-z vector against world down."""
-    dot = max(-1.0, min(1.0, bz[2]))
-    angle = min(math.acos(dot), max_angle)
-    rx, ry = bz[0], bz[1]
-    n = math.hypot(rx, ry)
-    if n * n < 1e-12:
-        rx, ry, n = 1.0, 0.0, 1.0
-    s = math.sin(angle)
-    return (s * rx / n, s * ry / n, math.cos(angle))
-
-
-def _quat_from_columns(bx: Vec3, by: Vec3, bz: Vec3) -> Quat:
-    """Quaternion (w, x, y, z) of the rotation matrix with columns bx, by, bz (Shepperd's method)."""
-    m00, m10, m20 = bx
-    m01, m11, m21 = by
-    m02, m12, m22 = bz
-    tr = m00 + m11 + m22
-    if tr > 0.0:
-        s = 2.0 * math.sqrt(tr + 1.0)
-        q = (0.25 * s, (m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s)
-    elif m00 > m11 and m00 > m22:
-        s = 2.0 * math.sqrt(1.0 + m00 - m11 - m22)
-        q = ((m21 - m12) / s, 0.25 * s, (m01 + m10) / s, (m02 + m20) / s)
-    elif m11 > m22:
-        s = 2.0 * math.sqrt(1.0 + m11 - m00 - m22)
-        q = ((m02 - m20) / s, (m01 + m10) / s, 0.25 * s, (m12 + m21) / s)
-    else:
-        s = 2.0 * math.sqrt(1.0 + m22 - m00 - m11)
-        q = ((m10 - m01) / s, (m02 + m20) / s, (m12 + m21) / s, 0.25 * s)
-    return (-q[0], -q[1], -q[2], -q[3]) if q[0] < 0.0 else q
-
-
-def body_z_to_attitude(body_z: Vec3, yaw_rad: float) -> Quat:
-    """ControlMath::bodyzToAttitude: attitude whose body z is ``body_z`` (NED) and whose heading is ``yaw_rad``."""
-    n = math.sqrt(body_z[0] ** 2 + body_z[1] ** 2 + body_z[2] ** 2)
-    bz = (0.0, 0.0, 1.0) if not n > 1e-7 else (body_z[0] / n, body_z[1] / n, body_z[2] / n)
-    yc = (-math.sin(yaw_rad), math.cos(yaw_rad), 0.0)
-    bx = (yc[1] * bz[2] - yc[2] * bz[1], yc[2] * bz[0] - yc[0] * bz[2], yc[0] * bz[1] - yc[1] * bz[0])
-    if bz[2] < 0.0:  # keep the nose to the front while inverted
-        bx = (-bx[0], -bx[1], -bx[2])
-    if abs(bz[2]) < 1e-6:
-        bx = (0.0, 0.0, 1.0)
-    nx = math.sqrt(bx[0] ** 2 + bx[1] ** 2 + bx[2] ** 2)
-    bx = (bx[0] / nx, bx[1] / nx, bx[2] / nx)
-    by = (bz[1] * bx[2] - bz[2] * bx[1], bz[2] * bx[0] - bz[0] * bx[2], bz[0] * bx[1] - bz[1] * bx[0])
-    return _quat_from_columns(bx, by, bz)
 
 
 def _input_valid(sp: TrajectorySetpoint, pos: Vec3, vel: Vec3, vel_dot: Vec3) -> bool:

@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 from mavlink_bridge.frames import quat_rotate, yaw_of
 from mavlink_bridge.types import LandedState, Vec3
 from plant_sitl.land_detector import LandDetector
+from plant_sitl.nav_trajectory import _Line
 from plant_sitl.navigator import (
     Hold,
     Land,
@@ -26,7 +27,6 @@ from plant_sitl.navigator import (
     ReturnToLaunch,
     RtlPhase,
     Takeoff,
-    _Line,
 )
 from plant_sitl.position_control import GRAVITY_M_S2, NavState, PositionController
 

@@ -1,22 +1,29 @@
 from __future__ import annotations
 
 import math
+import re
 import struct
+from collections.abc import Mapping
+from pathlib import Path
 
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+import plant_sitl
 from mavlink_bridge.mavlink import mavlink2
+from plant_sitl.land_detector import _LD_PARAMS
+from plant_sitl.nav_params import _NAV_PARAMS
+from plant_sitl.param_defaults import default_px4_parameters
 from plant_sitl.params import (
     SNAN_INT32_RANGES,
     ParamError,
     ParameterTable,
     ParamSpec,
     ParamType,
-    default_px4_parameters,
     to_float32,
 )
+from plant_sitl.position_control_params import _GAIN_PARAMS
 
 
 def _table() -> ParameterTable:
@@ -226,3 +233,37 @@ def test_default_px4_parameters_have_px4_defaults() -> None:
     with pytest.raises(ParamError, match="not one of"):
         table.set("SIM_INNER_LOOP", 1)
     assert table.spec("NAV_RCL_ACT").label(2) == "Return"
+
+
+# The onboard readers' own tables: field -> (PX4 name, PX4 default in the parameter's unit, scale to SI).
+_READERS: dict[str, Mapping[str, tuple[str, float, float]]] = {
+    "position control": _GAIN_PARAMS,
+    "navigator": _NAV_PARAMS,
+    "land detector": _LD_PARAMS,
+}
+
+
+@pytest.mark.parametrize("reader", sorted(_READERS))
+def test_every_parameter_a_from_params_reader_uses_is_in_the_default_table(reader: str) -> None:
+    table = ParameterTable.px4_default()
+    for field_name, (name, default, _scale) in _READERS[reader].items():
+        assert name in table, f"{reader} reads {name} ({field_name}), which default_px4_parameters() lacks"
+        spec = table.spec(name)
+        stored = to_float32(default) if spec.type is ParamType.REAL32 else int(default)
+        assert table.get(name) == stored, f"{name}: table default {table.get(name)} != {reader} default {default}"
+
+
+_BY_NAME = re.compile(r'\b(?:_param|get|set|set_default)\("([A-Z][A-Z0-9_]{1,15})"')
+
+
+def test_every_parameter_named_in_plant_sitl_code_is_in_the_default_table() -> None:
+    table = ParameterTable.px4_default()
+    uses = {
+        (path.name, name)
+        for path in Path(plant_sitl.__file__).parent.glob("*.py")
+        for name in _BY_NAME.findall(path.read_text(encoding="utf-8"))
+    }
+    assert {"commander.py", "flight_control.py", "vehicle.py", "sim_config.py"} <= {module for module, _ in uses}
+    missing = sorted((module, name) for module, name in uses if name not in table)
+    assert not missing, f"named in code but not in default_px4_parameters(): {missing}"
+

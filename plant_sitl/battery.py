@@ -1,0 +1,60 @@
+"""Battery of the SITL plant: LiPo voltage from consumed charge, current from rotor aerodynamic power.
+
+Open-circuit voltage is linear in the state of charge between the airframe's empty and full cell voltages and
+sags by ``I R``; the propulsion current solves ``P = (V_oc - I R) I`` for the rotor power ``sum k_m w^3 / eta``,
+plus a constant avionics current. BATTERY_STATUS and SYS_STATUS report :class:`BatteryStatus`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from plant_sitl.airframe import Airframe, BatteryParams
+
+
+@dataclass(frozen=True, slots=True)
+class BatteryStatus:
+    """What BATTERY_STATUS / SYS_STATUS report."""
+
+    voltage_v: float
+    current_a: float
+    remaining_fraction: float
+    consumed_mah: float
+
+
+class Battery:
+    """LiPo: open-circuit voltage linear in charge, sag ``I R``; current from rotor power ``sum k_m w^3 / eta``."""
+
+    def __init__(self, params: BatteryParams, torque_coefficient_n_m_s2: float) -> None:
+        self.params = params
+        self._k_m = torque_coefficient_n_m_s2
+        self._consumed_mah = 0.0
+        self.status = self._status(0.0)
+
+    @classmethod
+    def for_airframe(cls, airframe: Airframe) -> Battery:
+        """The airframe's battery, fed by its rotors."""
+        return cls(airframe.battery, airframe.rotor.torque_coefficient_n_m_s2)
+
+    def _status(self, current_a: float) -> BatteryStatus:
+        p = self.params
+        soc = max(0.0, 1.0 - self._consumed_mah / p.capacity_mah)
+        ocv = p.cells * (p.empty_cell_voltage_v + (p.full_cell_voltage_v - p.empty_cell_voltage_v) * soc)
+        return BatteryStatus(max(0.0, ocv - p.internal_resistance_ohm * current_a), current_a, soc, self._consumed_mah)
+
+    def update(self, dt_s: float, rotor_speeds_rad_s: tuple[float, ...]) -> BatteryStatus:
+        """Draw current for ``dt_s`` at the given rotor speeds; returns the new status."""
+        p = self.params
+        power_w = sum(self._k_m * abs(w) ** 3 for w in rotor_speeds_rad_s) / p.propulsion_efficiency
+        ocv = self._status(0.0).voltage_v
+        r = p.internal_resistance_ohm
+        disc = ocv * ocv - 4.0 * r * power_w
+        i_prop = power_w / ocv if r <= 0.0 else (ocv - math.sqrt(disc)) / (2 * r) if disc > 0 else ocv / (2 * r)
+        current = i_prop + p.avionics_current_a
+        self._consumed_mah += current * dt_s / 3.6
+        self.status = self._status(current)
+        return self.status
+
+
+__all__ = ["Battery", "BatteryStatus"]
