@@ -7,7 +7,7 @@ events set vehicle parameters (wind gusts, motor faults) during the flight::
 
     [mission]
     name = "figure_eight"
-    takeoff = "px4"            # "px4": NAV_TAKEOFF, or "offboard": the controller lifts off
+    takeoff = "px4"            # "px4": NAV_TAKEOFF; "offboard": the controller lifts off; "none": airborne
     takeoff_altitude_m = 1.5
     prime_s = 1.2
     hold_s = 2.0
@@ -138,8 +138,8 @@ def parse_mission(data: Mapping[str, Any], source: str = "<mission>") -> Mission
     if not isinstance(name, str) or not name:
         raise MissionError(f"{source}: mission.name must be a non-empty string")
     takeoff = m.get("takeoff", "px4")
-    if takeoff not in ("px4", "offboard"):
-        raise MissionError(f"{source}: mission.takeoff must be 'px4' or 'offboard', got {takeoff!r}")
+    if takeoff not in ("px4", "offboard", "none"):
+        raise MissionError(f"{source}: mission.takeoff must be 'px4', 'offboard' or 'none', got {takeoff!r}")
     params = m.get("params", {})
     if not isinstance(params, Mapping):
         raise MissionError(f"{source}: mission.params must be a table of NAME = value")
@@ -183,8 +183,11 @@ def parse_mission(data: Mapping[str, Any], source: str = "<mission>") -> Mission
         if not isinstance(ev["param"], str) or not 0 < len(ev["param"]) <= 16:
             raise MissionError(f"{source}: {where}.param must be a PX4 parameter name (≤ 16 chars)")
         events.append(
-            ParamEvent(_num(source, f"{where}.time_s", ev["time_s"], minimum=0.0), ev["param"],
-                       _num(source, f"{where}.value", ev["value"]))
+            ParamEvent(
+                _num(source, f"{where}.time_s", ev["time_s"], minimum=0.0),
+                ev["param"],
+                _num(source, f"{where}.value", ev["value"]),
+            )
         )
     metrics = data.get("metrics", {})
     _check_keys(source, "metrics", metrics, _METRICS_KEYS)

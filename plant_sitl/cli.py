@@ -132,6 +132,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     if run_config.speed_factor != 1.0 and "COM_OF_LOSS_T" not in dict(args.param):
         vehicle.params.set("COM_OF_LOSS_T", min(60.0, vehicle.params.get("COM_OF_LOSS_T") * run_config.speed_factor))
+    vehicle.lockstep = run_config.lockstep
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     signal.signal(signal.SIGINT, lambda *_: stop.set())

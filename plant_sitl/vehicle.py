@@ -124,6 +124,7 @@ class SitlVehicle:
         self.flight_log = FlightLog(config.log_path, source="plant-sitl") if config.log_path else None
         self._log_every = max(1, round(1.0 / (config.log_rate_hz * config.control_period_s)))
         self._chunks = 0
+        self.lockstep = False  # set by the runner's owner: no 10 Hz TIMESYNC stream beside step requests
         if config.signing_key is not None:
             for link in self.links:
                 link.enable_signing(config.signing_key, allow_unsigned=lambda msg_id: msg_id in _UNSIGNED_OK)
@@ -282,7 +283,8 @@ class SitlVehicle:
             for name in scheduler.due(now):
                 if name == "TIMESYNC":
                     # PX4 sends TIMESYNC requests at 10 Hz; in lockstep the step request plays that role.
-                    link.send(lockstep.step_request(now))
+                    if not self.lockstep:
+                        link.send(lockstep.step_request(now))
                     continue
                 if name == "MISSION_CURRENT":
                     link.send(self.mission_server.mission_current_message())

@@ -1,0 +1,56 @@
+"""Controller configuration files: ``configs/controllers/<name>.toml`` merged with overrides.
+
+A file holds one table whose ``controller`` key names the registry entry
+(:data:`companion.controllers.CONTROLLERS`); missions and the CLI override single keys. An
+unknown name or a malformed file raises ControllerConfigError naming the file.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from companion.controllers.base import ControllerConfigError
+
+
+def configs_dir() -> Path:
+    """The repository's configs/ folder."""
+    here = Path(__file__).resolve()
+    for parent in here.parents:
+        candidate = parent / "configs"
+        if (candidate / "controllers").is_dir():
+            return candidate
+    raise ControllerConfigError(f"cannot find configs/controllers above {here}")
+
+
+def controller_config(name_or_path: str, overrides: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """Load a controller config by registry name (or TOML path) and apply overrides."""
+    path = Path(name_or_path)
+    if path.suffix != ".toml":
+        path = configs_dir() / "controllers" / f"{name_or_path}.toml"
+    try:
+        with open(path, "rb") as f:
+            data = tomllib.load(f)
+    except FileNotFoundError as exc:
+        known = sorted(p.stem for p in (configs_dir() / "controllers").glob("*.toml"))
+        raise ControllerConfigError(f"no controller config {path} (known: {', '.join(known)})") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise ControllerConfigError(f"{path}: not valid TOML: {exc}") from exc
+    data.setdefault("controller", path.stem)
+    merged = _merge(data, dict(overrides or {}))
+    return merged
+
+
+def _merge(base: dict[str, Any], extra: Mapping[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for key, value in extra.items():
+        if isinstance(value, Mapping) and isinstance(out.get(key), Mapping):
+            out[key] = _merge(dict(out[key]), value)
+        else:
+            out[key] = value
+    return out
+
+
+__all__ = ["configs_dir", "controller_config"]
