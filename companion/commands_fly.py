@@ -27,9 +27,11 @@ def fly_mission(
     progress: bool | None = None,
 ) -> tuple[Flight, LoopStats]:
     """Connect, fly, close; raises LinkError if the vehicle never appears."""
-    flight_log = CompanionLog(log_path) if log_path is not None else None
     vehicle = VehicleLink.connect(url, lockstep=lockstep)
+    flight_log: CompanionLog | None = None
     try:
+        # Opened once the link is: a bad URL leaves no half-written log behind.
+        flight_log = CompanionLog(log_path) if log_path is not None else None
         flight = Flight(
             vehicle,
             mission,

@@ -23,12 +23,13 @@ from typing import Any
 
 from companion.controller_configs import controller_config
 from companion.controllers import make_controller
-from companion.controllers.base import ControlContext, Controller, ControlOutput
+from companion.controllers.base import ControlContext, Controller, ControllerConfigError, ControlOutput
 from companion.estimators import make_estimator
 from companion.mission_config import Mission, Segment
 from companion.run_record import RunRecord
 from companion.trajectories import Hover, Trajectory, from_config
 from mavlink_bridge.commands import PendingCommand
+from mavlink_bridge.mavlink import message_id
 from mavlink_bridge.frames import yaw_of
 from mavlink_bridge.params_client import PendingParam
 from mavlink_bridge.types import FlightMode, LandedState, Setpoint, Vec3, VehicleState
@@ -94,6 +95,7 @@ class Flight:
         controller_config_overrides: Mapping[str, Any] | None = None,
         wall_clock: Callable[[], float] = time.perf_counter,
         on_tick: Callable[[Flight, float, TickInfo], None] | None = None,
+        rate_hz: float = 50.0,
     ) -> None:
         self.vehicle = vehicle
         self.mission = mission
@@ -105,13 +107,27 @@ class Flight:
         self._on_tick = on_tick
         self._estimator = make_estimator(estimator)
         self._controllers: list[Controller] = []
-        for seg in mission.segments:
+        for i, seg in enumerate(mission.segments):
             name = controller_override or seg.controller
-            cfg = controller_config(name, {**seg.controller_config, **(controller_config_overrides or {})})
-            self._controllers.append(make_controller(cfg))
+            try:
+                cfg = controller_config(name, {**seg.controller_config, **(controller_config_overrides or {})})
+                self._controllers.append(make_controller(cfg))
+            except ControllerConfigError as exc:
+                raise ControllerConfigError(f"{mission.source}: segment[{i}] controller {name!r}: {exc}") from exc
         self._phase_started_s = math.nan
         self._pending: PendingCommand | None = None
         self._pending_params: list[PendingParam] = []
+        self._pending_rates: list[tuple[str, PendingCommand]] = []
+        # MAVSDK-style set_rate_*: fresh position and attitude on every controller tick, less of
+        # what the controller does not read (PX4 honours SET_MESSAGE_INTERVAL per link).
+        self.stream_rates_hz: dict[str, float] = {
+            "LOCAL_POSITION_NED": rate_hz,
+            "ATTITUDE_QUATERNION": rate_hz,
+            "ATTITUDE": 10.0,
+            "HIGHRES_IMU": 10.0,
+            "GLOBAL_POSITION_INT": 10.0,
+            "ODOMETRY": 0.0,
+        }
         self._segment_index = 0
         self._segment_start_s = math.nan
         self._track_start_s = math.nan
@@ -120,6 +136,8 @@ class Flight:
         self._hold_reference: Trajectory | None = None
         self._events_done = 0
         self._last_accel: Vec3 = (0.0, 0.0, 0.0)
+        self._takeoff_sent = False
+        self._land_accepted = False
         self.fallbacks = 0
 
     # Helpers ---------------------------------------------------------------------------------
@@ -134,6 +152,14 @@ class Flight:
             log.error("mission aborted: %s", reason)
             self.error = reason
             self._enter(Phase.ABORT, now_s)
+
+    def abort(self, reason: str, now_s: float | None = None) -> None:
+        """End the mission from outside a tick (lost link, time limit); the tick logger sees ABORT."""
+        if self.done:
+            return
+        now = self._now if now_s is None else now_s
+        self._abort(reason, now)
+        self._notify(now, TickInfo(self.phase, None, None, None))
 
     def _timed_out(self, now_s: float) -> bool:
         limit = PHASE_TIMEOUT_S.get(self.phase)
@@ -159,6 +185,11 @@ class Flight:
         return self.phase in (Phase.DONE, Phase.ABORT)
 
     @property
+    def controllers(self) -> tuple[Controller, ...]:
+        """One controller per mission segment (tests reach fault hooks such as MPC fail_next_solve)."""
+        return tuple(self._controllers)
+
+    @property
     def segment_index(self) -> int:
         """Index of the segment being flown."""
         return self._segment_index
@@ -180,12 +211,15 @@ class Flight:
             log.exception("mission tick failed")
             self._abort(f"internal error: {type(exc).__name__}: {exc}", now_s)
             info = TickInfo(self.phase, None, None, None)
+        self._notify(now_s, info)
+        return info
+
+    def _notify(self, now_s: float, info: TickInfo) -> None:
         if self._on_tick is not None:
             try:
                 self._on_tick(self, now_s, info)
             except Exception:  # logging must never break the flight
                 log.exception("tick logger failed")
-        return info
 
     def _tick(self, now_s: float) -> TickInfo:
         v = self.vehicle
@@ -214,10 +248,9 @@ class Flight:
                 self._enter(Phase.TAKEOFF, now_s)
             return TickInfo(self.phase, None, None, None)
         if self.phase is Phase.TAKEOFF:
-            if self._pending is None and status.mode != FlightMode.TAKEOFF and now_s - self._phase_started_s < 0.05:
-                self._command(v.takeoff, now_s, "takeoff")
-                return TickInfo(self.phase, None, None, None)
-            if self._pending is not None:
+            # NAV_TAKEOFF goes out once, on the first TAKEOFF tick, whatever the loop rate.
+            if not self._takeoff_sent or self._pending is not None:
+                self._takeoff_sent = True
                 self._command(v.takeoff, now_s, "takeoff")
                 return TickInfo(self.phase, None, None, None)
             altitude = -state.position_ned_m[2]
@@ -252,8 +285,12 @@ class Flight:
                 self._enter(Phase.LAND if self.mission.land else Phase.DONE, now_s)
             return info
         if self.phase is Phase.LAND:
-            if self._command(v.land, now_s, "land") is None and self._pending is not None:
-                return TickInfo(self.phase, None, None, None)
+            # NAV_LAND goes out once: re-sent after the auto-disarm it would put a disarmed PX4 back in Land.
+            if not self._land_accepted:
+                result = self._command(v.land, now_s, "land")
+                if not result:
+                    return TickInfo(self.phase, None, None, None)
+                self._land_accepted = True
             if not status.armed and status.landed_state in (LandedState.ON_GROUND, LandedState.UNDEFINED):
                 self._enter(Phase.DONE, now_s)
             return TickInfo(self.phase, None, None, None)
@@ -267,9 +304,15 @@ class Flight:
                 wanted["MIS_TAKEOFF_ALT"] = self.mission.takeoff_altitude_m
             self._pending_params = [v.set_param(k, x) for k, x in wanted.items()]
             self._pending_params.append(v.get_param("MPC_THR_HOVER"))
+            self._pending_rates = [
+                (name, v.set_message_interval(message_id(name), hz)) for name, hz in self.stream_rates_hz.items()
+            ]
             return TickInfo(self.phase, None, None, None)
-        if not all(p.done for p in self._pending_params):
+        if not all(p.done for p in self._pending_params) or not all(c.done for _, c in self._pending_rates):
             return TickInfo(self.phase, None, None, None)
+        for name, cmd in self._pending_rates:
+            if not cmd.accepted:
+                log.warning("vehicle refused the %s rate (%s); flying with its default", name, cmd.describe())
         failed = [p for p in self._pending_params if not p.ok]
         if failed:
             self._abort("parameter " + "; ".join(p.describe() for p in failed), now_s)

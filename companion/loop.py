@@ -73,23 +73,24 @@ def run_lockstep(
         request = vehicle.wait_for_step(link_timeout_s)
         if request is None:
             stats.link_lost = f"no lockstep step request from {vehicle.url} for {link_timeout_s:.1f} s: vehicle lost"
-            flight._abort(stats.link_lost, flight._now)
+            flight.abort(stats.link_lost)
             break
         t = request.time_s
         t0 = t if t0 is None else t0
         start = time.perf_counter()
-        info = flight.tick(t)
-        if info.setpoint is not None:
-            streamer.tick_ok()
-        _publish(streamer, info, t, stats)
-        stats.tick_time_s.append(time.perf_counter() - start)
+        with vehicle.link.batched():  # setpoint, commands and the grant in one datagram
+            info = flight.tick(t)
+            if info.setpoint is not None:
+                streamer.tick_ok()
+            _publish(streamer, info, t, stats)
+            stats.tick_time_s.append(time.perf_counter() - start)
+            vehicle.lockstep.grant(t + period)
         stats.ticks += 1
-        vehicle.lockstep.grant(t + period)
         stats.sim_time_s = t - t0
         if progress is not None:
             progress(flight, t)
         if t - t0 > max_time_s:
-            flight._abort(f"mission exceeded {max_time_s:.0f} s", t)
+            flight.abort(f"mission exceeded {max_time_s:.0f} s", t)
     stats.wall_time_s = time.perf_counter() - wall0
     stats.stream_stopped = streamer.stop_reason if streamer.stopped else None
     return stats
@@ -144,7 +145,7 @@ def run_realtime(
         if progress is not None:
             progress(flight, t)
         if t - t0 > max_time_s:
-            flight._abort(f"mission exceeded {max_time_s:.0f} s", t)
+            flight.abort(f"mission exceeded {max_time_s:.0f} s", t)
     stats.wall_time_s = time.perf_counter() - wall0
     stats.stream_stopped = streamer.stop_reason if streamer.stopped else None
     return stats

@@ -20,7 +20,7 @@ import struct
 import termios
 import time
 from collections import deque
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from enum import Enum
 from typing import Any, Protocol
@@ -30,6 +30,8 @@ from mavlink_bridge.mavlink import BAD_DATA_TYPE, MAVLinkMessage, new_codec
 from mavlink_bridge.url import Endpoint, Scheme, parse_url
 
 _MAX_DATAGRAM = 65535
+# Bytes per batched datagram: under a 1500-byte Ethernet MTU with IP/UDP headers.
+MAX_BATCH_BYTES = 1400
 # Seconds between 1970 and the MAVLink signing epoch (2015-01-01 00:00:00 UTC).
 _SIGNING_EPOCH_S = 1420070400
 
@@ -59,6 +61,12 @@ class Link(Protocol):
 
     def recv_all(self) -> list[MAVLinkMessage]:
         """Every valid message available now, without waiting."""
+
+    def batched(self) -> contextlib.AbstractContextManager[None]:
+        """Queue sends inside the block and send them as few datagrams."""
+
+    def flush(self) -> None:
+        """Send what is queued."""
 
     def enable_signing(
         self,
@@ -92,6 +100,7 @@ class _CodecLink:
         self.codec: Any = new_codec(system_id, component_id)
         self.stats = LinkStats()
         self._rx: deque[MAVLinkMessage] = deque()
+        self._batch: bytearray | None = None
 
     # Transport hooks -------------------------------------------------------------------------
     def _write(self, data: bytes) -> None:
@@ -106,10 +115,15 @@ class _CodecLink:
 
     # Public API ------------------------------------------------------------------------------
     def send(self, msg: MAVLinkMessage) -> None:
-        """Pack (sign if enabled) and send one message."""
+        """Pack (sign if enabled) and send one message (or queue it while batching)."""
         try:
             data = msg.pack(self.codec)
-            self._write(data)
+            if self._batch is None:
+                self._write(data)
+            else:
+                if len(self._batch) + len(data) > MAX_BATCH_BYTES:
+                    self.flush()
+                self._batch.extend(data)
         except (OSError, ValueError, TypeError, OverflowError, struct.error) as exc:  # struct: field out of range
             self.stats.tx_errors += 1
             self.stats.bad_reasons[f"tx:{type(exc).__name__}"] = self.stats.bad_reasons.get(
@@ -117,6 +131,36 @@ class _CodecLink:
             ) + 1
             return
         self.stats.tx_messages += 1
+
+    @contextlib.contextmanager
+    def batched(self) -> Iterator[None]:
+        """Send everything queued inside the block as few datagrams as possible.
+
+        PX4 fills one UDP datagram with several MAVLink frames per loop iteration
+        (``mavlink_main.cpp``); every MAVLink parser (pymavlink, MAVSDK, QGC) reads a byte
+        stream, so this is transparent to peers and saves a wake-up per message.
+        """
+        outer = self._batch is not None
+        if not outer:
+            self._batch = bytearray()
+        try:
+            yield
+        finally:
+            if not outer:
+                self.flush()
+                self._batch = None
+
+    def flush(self) -> None:
+        """Send what is queued (one datagram)."""
+        if self._batch:
+            data = bytes(self._batch)
+            self._batch.clear()
+            try:
+                self._write(data)
+            except OSError as exc:
+                self.stats.tx_errors += 1
+                key = f"tx:{type(exc).__name__}"
+                self.stats.bad_reasons[key] = self.stats.bad_reasons.get(key, 0) + 1
 
     def send_bytes(self, data: bytes) -> None:
         """Send raw bytes (fuzz tests and forwarding)."""

@@ -33,6 +33,14 @@ def new_codec(system_id: int, component_id: int) -> Any:
     return codec
 
 
+def message_id(name: str) -> int:
+    """MAVLink message id of a message name (e.g. ``"LOCAL_POSITION_NED"`` -> 32)."""
+    value = getattr(mavlink2, f"MAVLINK_MSG_ID_{name}", None)
+    if value is None:
+        raise KeyError(f"unknown MAVLink message {name!r}")
+    return int(value)
+
+
 def message_name(msg_id: int) -> str:
     """Name of a message id in the dialect, or ``"UNKNOWN_<id>"``."""
     cls = mavlink2.mavlink_map.get(msg_id)
@@ -49,6 +57,7 @@ __all__ = [
     "MAVLinkCodec",
     "MAVLinkMessage",
     "mavlink2",
+    "message_id",
     "message_name",
     "new_codec",
 ]

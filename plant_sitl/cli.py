@@ -58,14 +58,16 @@ def build_parser() -> argparse.ArgumentParser:
     """The plant-sitl argument parser."""
     p = argparse.ArgumentParser(prog="plant-sitl", description=__doc__.split("\n\n")[0])
     p.add_argument("-i", "--instance", type=int, default=0, help="instance number (port and sysid offsets)")
-    p.add_argument("--airframe", default="px4_sih_quad", help=f"airframe name or TOML path ({', '.join(available_airframes())})")
+    p.add_argument(
+        "--airframe", default="px4_sih_quad", help=f"airframe name or TOML path ({', '.join(available_airframes())})"
+    )
     p.add_argument("--speed-factor", type=float, default=1.0, help="real-time multiple (PX4_SIM_SPEED_FACTOR)")
     p.add_argument("--lockstep", action="store_true", help="advance only when the lockstep companion grants time")
     p.add_argument("--grant-timeout", type=float, default=0.5, help="wall seconds without a grant before free-running")
     p.add_argument("--duration", type=float, default=None, help="stop after this much simulated time (s)")
-    p.add_argument("--api-bind", type=_host_port, default=None, help="API link local HOST:PORT (default 0.0.0.0:14580+i)")
+    p.add_argument("--api-bind", type=_host_port, default=None, help="API link local HOST:PORT (0.0.0.0:14580+i)")
     p.add_argument("--api-remote", type=_host_port, default=None, help="API link peer (default 127.0.0.1:14540+i)")
-    p.add_argument("--gcs-bind", type=_host_port, default=None, help="GCS link local HOST:PORT (default 0.0.0.0:18570+i)")
+    p.add_argument("--gcs-bind", type=_host_port, default=None, help="GCS link local HOST:PORT (0.0.0.0:18570+i)")
     p.add_argument("--gcs-remote", type=_host_port, default=None, help="GCS link peer (default 127.0.0.1:14550)")
     p.add_argument("--no-gcs", action="store_true", help="no GCS link")
     p.add_argument("--param", type=_param, action="append", default=[], metavar="NAME=VALUE", help="set a parameter")
@@ -83,8 +85,11 @@ def _open_links(args: argparse.Namespace) -> list[tuple[Link, Profile]]:
     api_bind = args.api_bind or ("0.0.0.0", 14580 + i)
     api_remote = args.api_remote or ("127.0.0.1", 14540 + i if i <= 9 else 14549)
     links: list[tuple[Link, Profile]] = [
-        (UdpLink(system_id=1 + i, component_id=1, bind=api_bind, remote=api_remote, peer_policy=PeerPolicy.FIRST_SENDER),
-         Profile.ONBOARD)
+        (
+            UdpLink(system_id=1 + i, component_id=1, bind=api_bind, remote=api_remote,
+                    peer_policy=PeerPolicy.FIRST_SENDER),
+            Profile.ONBOARD,
+        )
     ]
     if not args.no_gcs:
         gcs_bind = args.gcs_bind or ("0.0.0.0", 18570 + i)

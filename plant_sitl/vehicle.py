@@ -10,6 +10,7 @@ moves in :meth:`advance_to`; the runner decides when (:mod:`plant_sitl.runner`).
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 from collections.abc import Sequence
@@ -30,6 +31,7 @@ from plant_sitl.command_handler import CommandHandler
 from plant_sitl.commander import ACCEPTED, DENIED, TEMPORARILY_REJECTED, Commander, Decision
 from plant_sitl.environment import Environment
 from plant_sitl.flight_control import ControlOutput, FlightControl
+from plant_sitl.inner_loop_params import InnerLoopGains
 from plant_sitl.kernel import PlantState, Quadrotor
 from plant_sitl.mission_protocol import MissionServer
 from plant_sitl.navigator import MissionEventKind
@@ -46,6 +48,7 @@ M = mavlink2
 
 DEFAULT_HOME = GeoPoint(47.397742, 8.545594, 488.0)
 _UNSIGNED_OK = frozenset({M.MAVLINK_MSG_ID_HEARTBEAT, M.MAVLINK_MSG_ID_RADIO_STATUS})
+_STATUSTEXT_LEN = 50
 
 
 @dataclass(frozen=True, slots=True)
@@ -102,6 +105,7 @@ class SitlVehicle:
         self._init_params()
         self.plant = Quadrotor(self.airframe, dt_s=config.physics_dt_s)
         self.plant.reset((0.0, 0.0, 0.0), 0.0)
+        self._apply_plant_params()
         self._steps_per_chunk = round(config.control_period_s / config.physics_dt_s)
         self.environment = Environment(environment_config(self.params.get), self.airframe)
         self.commander = Commander(self._param, self.announce)
@@ -119,6 +123,8 @@ class SitlVehicle:
         self._pending_request_ns: int | None = None
         self._grant_ns: int | None = None
         self._last_text: dict[str, float] = {}
+        self._text_id = 0
+        self._param_dump_link = 0
         self._mode_logged: FlightMode | None = None
         self._motor_failure_done = False
         self.flight_log = FlightLog(config.log_path, source="plant-sitl") if config.log_path else None
@@ -141,6 +147,14 @@ class SitlVehicle:
         t.apply_overrides(self.config.params, self.config.params_source)
         for name in t.names():
             t.on_change(name, self._param_changed)
+
+    def _apply_plant_params(self) -> None:
+        """Push the table's inner-loop gains and motor effectiveness into the plant (start-up)."""
+        names = InnerLoopGains.px4_names()
+        values = {n: float(self.params.get(n)) for n in names if n in self.params}
+        self.plant.set_gains(InnerLoopGains.from_dict(values, "parameters"))
+        for i in range(4):
+            self.plant.set_motor_effectiveness(i, float(self.params.get(f"SIM_MOT{i}_EFF")))
 
     def _param(self, name: str) -> float:
         return float(self.params.get(name))
@@ -168,8 +182,18 @@ class SitlVehicle:
         """Simulated time since boot."""
         return self.plant.time_s
 
+    def _batched(self) -> contextlib.ExitStack:
+        stack = contextlib.ExitStack()
+        for link in self.links:
+            stack.enter_context(link.batched())
+        return stack
+
     def advance_to(self, time_s: float) -> None:
         """Integrate to time_s in control periods, with control, telemetry and logs on the way."""
+        with self._batched():
+            self._advance_to(time_s)
+
+    def _advance_to(self, time_s: float) -> None:
         n_total = round((time_s - self.time_s) / self.config.physics_dt_s)
         if n_total <= 0:
             self._emit_telemetry()
@@ -189,7 +213,6 @@ class SitlVehicle:
             self._control_dirty = False
         self._scheduled_faults(t)
         truth = self.plant.snapshot()
-        self._estimate = self.environment.sensor_noise.apply(truth)
         est = self._estimate
         landed = self.control.landed
         self.commander.update(t, landed)
@@ -215,13 +238,17 @@ class SitlVehicle:
         self._output = out
         self.plant.advance(n_steps, out.command, self.environment.inputs(t))
         self.environment.battery.update(n_steps * self.config.physics_dt_s, truth.rotor_speeds_rad_s)
+        # Telemetry for the end of this chunk reports the state at the end of it.
+        self._estimate = self.environment.sensor_noise.apply(self.plant.snapshot())
         self._snapshot_cache = None
         self._chunks += 1
         self._log_chunk(truth)
         self._emit_telemetry()
-        for i, link in enumerate(self.links):
-            for msg in self.param_server.poll(4) if i == 0 or self.param_server.dump_active else ():
-                link.send(msg)
+        if self.param_server.dump_active and self.links:
+            # PX4 runs one dump per MAVLink instance: the list goes back on the link that asked for it.
+            dump_link = self.links[min(self._param_dump_link, len(self.links) - 1)]
+            for msg in self.param_server.poll(4):
+                dump_link.send(msg)
         self._send_all(self.mission_server.poll(self.time_s))
 
     def _scheduled_faults(self, t: float) -> None:
@@ -310,9 +337,19 @@ class SitlVehicle:
         self._send_all([build("HEARTBEAT", self.snapshot())])
 
     def announce(self, severity: int, text: str) -> None:
-        """STATUSTEXT on every link (and in the log)."""
-        msg = M.MAVLink_statustext_message(severity, text[:50].encode(), 0, 0)
-        self._send_all([msg])
+        """STATUSTEXT on every link (and in the log); texts over 50 bytes go out in id/chunk_seq chunks."""
+        data = text.encode("utf-8", "replace")
+        if len(data) <= _STATUSTEXT_LEN:
+            msgs = [M.MAVLink_statustext_message(severity, data, 0, 0)]
+        else:
+            # MAVLink 2 long STATUSTEXT: same non-zero id, chunk_seq from 0; a NUL ends it, so a last chunk of
+            # exactly 50 bytes is followed by an empty one.
+            self._text_id = self._text_id % 0xFFFF + 1
+            chunks = [data[i : i + _STATUSTEXT_LEN] for i in range(0, len(data), _STATUSTEXT_LEN)]
+            if len(chunks[-1]) == _STATUSTEXT_LEN:
+                chunks.append(b"")
+            msgs = [M.MAVLink_statustext_message(severity, c, self._text_id, i) for i, c in enumerate(chunks)]
+        self._send_all(msgs)
         log.info("STATUSTEXT %d: %s", severity, text)
         if self.flight_log is not None:
             self.flight_log.write("/vehicle/event", self.time_s, {"severity": severity, "text": text})
@@ -378,7 +415,11 @@ class SitlVehicle:
 
     # Ingress ---------------------------------------------------------------------------------
     def poll(self) -> None:
-        """Drain every link and act on what arrived."""
+        """Drain every link and act on what arrived (replies go out batched per link)."""
+        with self._batched():
+            self._poll()
+
+    def _poll(self) -> None:
         for index, link in enumerate(self.links):
             for msg in link.recv_all():
                 try:
@@ -400,8 +441,11 @@ class SitlVehicle:
         elif kind == "TIMESYNC":
             self._timesync(msg, index, link)
         elif kind.startswith("PARAM_"):
+            list_requests = self.param_server.stats.list_requests
             for reply in self.param_server.handle(msg):
                 link.send(reply)
+            if self.param_server.stats.list_requests != list_requests:
+                self._param_dump_link = index
         elif kind.startswith("MISSION_"):
             for reply in self.mission_server.handle(msg, self.time_s):
                 link.send(reply)
@@ -467,8 +511,15 @@ class SitlVehicle:
         return self.commander.disarm(self.time_s, landed, forced=forced)
 
     def cmd_set_mode(self, mode: FlightMode) -> Decision:
-        """Switch mode."""
-        return self.commander.request_mode(mode, self.time_s)
+        """Switch mode; Mission (MAVSDK's start_mission) flies the uploaded mission from its current item."""
+        entering_mission = mode == FlightMode.MISSION and self.commander.mode != FlightMode.MISSION
+        if entering_mission and self.mission_server.count() == 0:
+            # PX4 mode_req_mission / auto_mission_missing.
+            return Decision(TEMPORARILY_REJECTED, "Switching to Mission is not possible: No valid mission")
+        decision = self.commander.request_mode(mode, self.time_s)
+        if decision.accepted and entering_mission:
+            self._load_mission(max(0, self.mission_server.current_seq))
+        return decision
 
     def cmd_takeoff(self, altitude_amsl_m: float) -> Decision:
         """NAV_TAKEOFF: param7 AMSL altitude, NaN -> MIS_TAKEOFF_ALT above the current altitude."""
