@@ -27,9 +27,11 @@ def bench_loop(seed: int = 7) -> dict[str, Any]:
     mission = load_mission(configs_dir() / "missions" / "tube_mpc_paper.toml")
     runs = []
     for _ in range(2):
-        with start_sitl(lockstep=True, params={"SIM_SEED": seed}) as sitl:
+        with start_sitl(lockstep=True, params={"SIM_SEED": seed}, gcs=True) as sitl:
             flight, stats = fly_mission(sitl.companion_url, mission, lockstep=True, progress=False)
+            rss = sitl.peak_rss_mb()
         m = flight_metrics(flight, stats)
+        m["vehicle_peak_rss_mb"] = rss
         runs.append(m)
     a, b = runs
     keys = ("rmse_m", "max_error_m", "overshoot_percent", "samples", "fallbacks")
@@ -41,6 +43,7 @@ def bench_loop(seed: int = 7) -> dict[str, Any]:
         "real_time_factor": [r["real_time_factor"] for r in runs],
         "rmse_m": [r["rmse_m"] for r in runs],
         "identical_metrics": identical,
+        "vehicle_peak_rss_mb": [r["vehicle_peak_rss_mb"] for r in runs],
         "result": [r["result"] for r in runs],
     }
 
@@ -89,6 +92,7 @@ def bench(which: str, *, quick: bool = False) -> int:
                 ("real-time factor", ", ".join(f"{x:.1f}x" for x in r["real_time_factor"])),
                 ("RMSE", ", ".join(f"{x:.4f} m" for x in r["rmse_m"])),
                 ("same seed -> identical metrics", str(r["identical_metrics"])),
+                ("vehicle process peak RSS", ", ".join(f"{x:.0f} MB" for x in r["vehicle_peak_rss_mb"])),
             ],
         )
         print(json.dumps(r))

@@ -18,6 +18,11 @@ if TYPE_CHECKING:
     from companion.flight import Flight, Phase, TickInfo
 
 
+def _fields(value: object) -> dict[str, object]:
+    """Shallow field dict of a slotted dataclass (``asdict`` deep-copies and is ~10x slower)."""
+    return {f.name: getattr(value, f.name) for f in dataclasses.fields(value)}  # type: ignore[arg-type]
+
+
 class CompanionLog:
     """Writes one record set per tick."""
 
@@ -32,12 +37,12 @@ class CompanionLog:
             self.log.write("/companion/phase", now_s, {"phase": info.phase.name, "error": flight.error})
         state = flight.vehicle.state
         if state is not None:
-            self.log.write("/companion/state", now_s, dataclasses.asdict(state))
+            self.log.write("/companion/state", now_s, _fields(state))
         if info.setpoint is not None:
             self.log.write(
                 "/companion/setpoint",
                 now_s,
-                {"kind": type(info.setpoint).__name__, **dataclasses.asdict(info.setpoint)},
+                {"kind": type(info.setpoint).__name__, **_fields(info.setpoint)},
             )
         if info.reference_ned_m is not None:
             self.log.write("/companion/reference", now_s, {"position_ned_m": info.reference_ned_m})

@@ -45,6 +45,16 @@ class SitlProcess:
         except OSError:
             return ""
 
+    def peak_rss_mb(self) -> float:
+        """Peak resident memory of the vehicle process (Linux VmHWM), NaN if unknown."""
+        try:
+            for line in Path(f"/proc/{self.process.pid}/status").read_text().splitlines():
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024.0
+        except (OSError, ValueError, IndexError):
+            pass
+        return float("nan")
+
     def kill(self) -> None:
         """Stop the vehicle (SIGKILL)."""
         if self.process.poll() is None:

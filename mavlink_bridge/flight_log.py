@@ -27,6 +27,15 @@ _SCHEMA = json.dumps({"type": "object"}).encode()
 
 def _clean(value: Any) -> Any:
     """JSON has no NaN/Inf: write them as null so every reader accepts the record."""
+    kind = type(value)
+    if kind is float:
+        return value if math.isfinite(value) else None
+    if kind is tuple or kind is list:
+        return [_clean(v) for v in value]
+    if kind is dict:
+        return {str(k): _clean(v) for k, v in value.items()}
+    if kind is int or kind is str or kind is bool or value is None:
+        return value
     if isinstance(value, float):
         return value if math.isfinite(value) else None
     if isinstance(value, Mapping):
@@ -34,6 +43,9 @@ def _clean(value: Any) -> Any:
     if isinstance(value, list | tuple):
         return [_clean(v) for v in value]
     return value
+
+
+_ENCODE = json.JSONEncoder(separators=(",", ":"), allow_nan=False).encode
 
 
 def _json_default(value: Any) -> Any:
@@ -69,7 +81,11 @@ class FlightLog:
             channel = self._writer.register_channel(topic=topic, message_encoding="json", schema_id=self._schema_id)
             self._channels[topic] = channel
         stamp = max(0, int(time_s * 1e9)) if math.isfinite(time_s) else 0
-        data = json.dumps(_clean(record), separators=(",", ":"), default=_json_default).encode()
+        try:
+            # Fast path: most records are plain finite numbers.
+            data = _ENCODE(record).encode()
+        except (ValueError, TypeError):
+            data = json.dumps(_clean(record), separators=(",", ":"), default=_json_default).encode()
         self._sequence += 1
         self._writer.add_message(channel, log_time=stamp, data=data, publish_time=stamp, sequence=self._sequence)
         self.records += 1

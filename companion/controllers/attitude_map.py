@@ -1,0 +1,230 @@
+"""Desired NED acceleration + yaw → attitude quaternion + normalised thrust (PX4's geometry).
+
+This is PX4's ``PositionControl::_accelerationControl`` + ``ControlMath::limitTilt`` /
+``bodyzToAttitude`` in Python: the specific thrust is f = a − g e_z (NED, gravity down), the
+body z axis is −f/|f|, the body x axis lies in the plane of the reference yaw
+(x = y_C × z with y_C = (−sin ψ, cos ψ, 0)), and the collective thrust is
+|f| / g · hover_thrust. Limits, in PX4's priority order (vertical first):
+
+1. the thrust must point up with at least ``thrust_min`` (f_d ≤ −g·thr_min/hover) and at most
+   ``thrust_max``;
+2. the tilt is limited to ``max_tilt_rad`` by shrinking the horizontal part only;
+3. if |f| exceeds the maximum thrust, the horizontal part shrinks to what is left.
+
+The result is always a valid :class:`AttitudeSetpoint` (unit quaternion, thrust in [0, 1]);
+non-finite input gives a level hover setpoint. Plain ``math`` on floats: at this size it is
+several times cheaper than numpy.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from companion.controllers.model import GRAVITY_M_S2
+from mavlink_bridge.types import AttitudeSetpoint, Quat, Vec3
+
+DEFAULT_HOVER_THRUST = 0.5  # PX4 MPC_THR_HOVER default, used when the given one is unusable
+
+
+@dataclass(frozen=True, slots=True)
+class AttitudeLimits:
+    """Tilt and thrust limits of the map (PX4 MPC_TILTMAX_AIR 45°, MPC_THR_MIN/MAX 0.12/1.0)."""
+
+    max_tilt_deg: float = 35.0
+    thrust_min: float = 0.12
+    thrust_max: float = 1.0
+    tan_max_tilt: float = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.max_tilt_deg < 89.0:
+            raise ValueError(f"max_tilt_deg must be in (0, 89), got {self.max_tilt_deg}")
+        if not 0.0 <= self.thrust_min < self.thrust_max <= 1.0:
+            raise ValueError(f"need 0 <= thrust_min < thrust_max <= 1, got {self.thrust_min}, {self.thrust_max}")
+        object.__setattr__(self, "tan_max_tilt", math.tan(math.radians(self.max_tilt_deg)))
+
+
+@dataclass(frozen=True, slots=True)
+class MotionLimits:
+    """Velocity, acceleration and jerk limits of the outer loop (PX4 MPC_* style), NED axes.
+
+    ``math.inf`` disables a limit (for velocity and jerk this removes the QP rows).
+    """
+
+    max_velocity_horizontal_m_s: float = 3.0
+    max_velocity_up_m_s: float = 2.0
+    max_velocity_down_m_s: float = 1.5
+    max_accel_horizontal_m_s2: float = 5.0
+    max_accel_up_m_s2: float = 4.0
+    max_accel_down_m_s2: float = 3.0
+    max_jerk_m_s3: float = 40.0
+
+    def __post_init__(self) -> None:
+        for name in (
+            "max_velocity_horizontal_m_s",
+            "max_velocity_up_m_s",
+            "max_velocity_down_m_s",
+            "max_accel_horizontal_m_s2",
+            "max_accel_up_m_s2",
+            "max_accel_down_m_s2",
+            "max_jerk_m_s3",
+        ):
+            value = getattr(self, name)
+            if not value > 0.0:
+                raise ValueError(f"{name} must be > 0 (math.inf to disable), got {value}")
+
+    @property
+    def velocity_limited(self) -> bool:
+        """True if any velocity limit is finite."""
+        limits = (self.max_velocity_horizontal_m_s, self.max_velocity_up_m_s, self.max_velocity_down_m_s)
+        return any(math.isfinite(v) for v in limits)
+
+    def velocity_box(self) -> tuple[Vec3, Vec3]:
+        """(v_min, v_max) in NED (up is negative down)."""
+        h = self.max_velocity_horizontal_m_s
+        return (-h, -h, -self.max_velocity_up_m_s), (h, h, self.max_velocity_down_m_s)
+
+
+@dataclass(frozen=True, slots=True)
+class AttitudeCommand:
+    """The setpoint plus what it achieves (for estimators and logs)."""
+
+    setpoint: AttitudeSetpoint
+    acceleration_ned_m_s2: Vec3
+    tilt_rad: float
+    saturated: bool
+    valid_input: bool
+
+
+def usable_hover_thrust(hover_thrust_normalized: float) -> float:
+    """The hover thrust if it is a plausible number in (0.05, 0.95), else PX4's default."""
+    if math.isfinite(hover_thrust_normalized) and 0.05 < hover_thrust_normalized < 0.95:
+        return hover_thrust_normalized
+    return DEFAULT_HOVER_THRUST
+
+
+def level_hover(yaw_rad: float, hover_thrust_normalized: float) -> AttitudeCommand:
+    """Level attitude at the given yaw (0 if not finite) with hover thrust."""
+    yaw = yaw_rad if math.isfinite(yaw_rad) else 0.0
+    hover = usable_hover_thrust(hover_thrust_normalized)
+    q = (math.cos(0.5 * yaw), 0.0, 0.0, math.sin(0.5 * yaw))
+    return AttitudeCommand(AttitudeSetpoint(q, hover), (0.0, 0.0, 0.0), 0.0, False, False)
+
+
+def acceleration_to_attitude(
+    acceleration_ned_m_s2: Vec3 | tuple[float, ...],
+    yaw_rad: float,
+    hover_thrust_normalized: float,
+    limits: AttitudeLimits,
+) -> AttitudeCommand:
+    """Map a desired acceleration (gravity excluded) and yaw to an attitude setpoint."""
+    setpoint, achieved, tilt, saturated = map_acceleration(
+        acceleration_ned_m_s2, yaw_rad, hover_thrust_normalized, limits
+    )
+    if setpoint is None:
+        return level_hover(yaw_rad, hover_thrust_normalized)
+    return AttitudeCommand(setpoint, achieved, tilt, saturated, True)
+
+
+def map_acceleration(
+    acceleration_ned_m_s2: Vec3 | tuple[float, ...],
+    yaw_rad: float,
+    hover_thrust_normalized: float,
+    limits: AttitudeLimits,
+) -> tuple[AttitudeSetpoint | None, Vec3, float, bool]:
+    """The geometry; setpoint None for non-finite input. Runs every tick, so it stays flat."""
+    an, ae, ad = acceleration_ned_m_s2
+    if not math.isfinite(an + ae + ad + yaw_rad):
+        return None, (0.0, 0.0, 0.0), 0.0, False
+    g = GRAVITY_M_S2
+    hover = hover_thrust_normalized
+    if not 0.05 < hover < 0.95:
+        hover = usable_hover_thrust(hover)
+    f_min = g * limits.thrust_min / hover
+    f_max = g * limits.thrust_max / hover
+    fn, fe, fd = an, ae, ad - g
+    saturated = False
+    # vertical priority: at least minimum thrust upwards, at most maximum thrust
+    if fd > -f_min:
+        fd, saturated = -f_min, True
+    elif fd < -f_max:
+        fd, saturated = -f_max, True
+    fh2 = fn * fn + fe * fe
+    fh_max = min(-fd * limits.tan_max_tilt, math.sqrt(max(f_max * f_max - fd * fd, 0.0)))
+    if fh2 > fh_max * fh_max:
+        scale = fh_max / math.sqrt(fh2)
+        fn, fe, saturated = fn * scale, fe * scale, True
+        fh2 = fh_max * fh_max
+    norm = math.sqrt(fh2 + fd * fd)
+    thrust = min(max(norm / g * hover, limits.thrust_min), limits.thrust_max)
+    zd = -fd / norm
+    q = _body_z_to_quat((-fn / norm, -fe / norm, zd), yaw_rad)
+    return AttitudeSetpoint(q, thrust), (fn, fe, fd + g), math.acos(min(1.0, zd)), saturated
+
+
+def _body_z_to_quat(zb: Vec3, yaw_rad: float) -> Quat:
+    """PX4 ControlMath::bodyzToAttitude: rotation with body z = zb and heading from yaw."""
+    zx, zy, zz = zb
+    yc = (-math.sin(yaw_rad), math.cos(yaw_rad), 0.0)
+    # x = yc × z
+    xx = yc[1] * zz - yc[2] * zy
+    xy = yc[2] * zx - yc[0] * zz
+    xz = yc[0] * zy - yc[1] * zx
+    nx = math.sqrt(xx * xx + xy * xy + xz * xz)
+    xx, xy, xz = xx / nx, xy / nx, xz / nx
+    # y = z × x
+    yx = zy * xz - zz * xy
+    yy = zz * xx - zx * xz
+    yz = zx * xy - zy * xx
+    # rotation matrix columns x, y, z (FRD axes in NED) -> quaternion (Shepperd)
+    m00, m11, m22 = xx, yy, zz
+    trace = m00 + m11 + m22
+    if trace > 0.0:
+        s = 2.0 * math.sqrt(trace + 1.0)
+        q = (0.25 * s, (yz - zy) / s, (zx - xz) / s, (xy - yx) / s)
+    elif m00 > m11 and m00 > m22:
+        s = 2.0 * math.sqrt(1.0 + m00 - m11 - m22)
+        q = ((yz - zy) / s, 0.25 * s, (yx + xy) / s, (zx + xz) / s)
+    elif m11 > m22:
+        s = 2.0 * math.sqrt(1.0 + m11 - m00 - m22)
+        q = ((zx - xz) / s, (yx + xy) / s, 0.25 * s, (zy + yz) / s)
+    else:
+        s = 2.0 * math.sqrt(1.0 + m22 - m00 - m11)
+        q = ((xy - yx) / s, (zx + xz) / s, (zy + yz) / s, 0.25 * s)
+    n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    sign = 1.0 if q[0] >= 0.0 else -1.0
+    return (sign * q[0] / n, sign * q[1] / n, sign * q[2] / n, sign * q[3] / n)
+
+
+def acceleration_bounds(
+    hover_thrust_normalized: float, limits: AttitudeLimits, motion: MotionLimits | None = None
+) -> tuple[Vec3, Vec3]:
+    """Per-axis box on the commanded NED acceleration that the map realises without clipping.
+
+    Vertical: up to the maximum thrust at full tilt, down to the minimum thrust, each capped by
+    the motion limits (PX4 MPC_ACC_UP_MAX, MPC_ACC_DOWN_MAX). Horizontal: the square inscribed
+    in the tilt cone at the weakest vertical thrust of the box, (g − a_down) tan(tilt) / √2 per
+    axis, capped by MPC_ACC_HOR_MAX — so every point of the box is realisable.
+    """
+    g = GRAVITY_M_S2
+    m = motion if motion is not None else MotionLimits(math.inf, math.inf, math.inf, math.inf, math.inf, math.inf)
+    hover = usable_hover_thrust(hover_thrust_normalized)
+    up = max(
+        min(g * limits.thrust_max / hover * math.cos(math.radians(limits.max_tilt_deg)) - g, m.max_accel_up_m_s2), 0.0
+    )
+    down = max(min(g * (1.0 - limits.thrust_min / hover), m.max_accel_down_m_s2), 0.0)
+    horizontal = min((g - down) * limits.tan_max_tilt / math.sqrt(2.0), m.max_accel_horizontal_m_s2)
+    return (-horizontal, -horizontal, -up), (horizontal, horizontal, down)
+
+
+__all__ = [
+    "DEFAULT_HOVER_THRUST",
+    "AttitudeCommand",
+    "AttitudeLimits",
+    "MotionLimits",
+    "acceleration_bounds",
+    "acceleration_to_attitude",
+    "level_hover",
+    "map_acceleration",
+    "usable_hover_thrust",
+]

@@ -1,0 +1,225 @@
+"""The controller interface: context in, setpoint out, never an exception in flight.
+
+A controller is ``reset()`` + ``step(ctx) -> ControlOutput`` (upkie's ``MPCBalancer.step``):
+the node builds a :class:`ControlContext` each tick and streams ``output.setpoint``. When the
+main law cannot produce a number (solver failure, NaN), the controller falls back — shifted
+previous plan, then LQR, then a level hover setpoint — counts it (``fallback_count``), logs it,
+and says which in ``output.fallback``.
+
+Shared helpers: config tables → frozen dataclasses with errors that name the key
+(:func:`dataclass_from_config`), the acceleration → setpoint step used by every controller
+(:func:`acceleration_setpoint`) and a rate-limited fault logger (:class:`FallbackLog`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import types
+import typing
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any, Protocol, TypeVar
+
+from companion.controllers.attitude_map import (
+    AttitudeLimits,
+    acceleration_to_attitude,
+    level_hover,
+    map_acceleration,
+)
+from companion.trajectories import Trajectory
+from mavlink_bridge.types import ZERO3, AttitudeSetpoint, PositionTarget, Vec3, VehicleState
+
+SETPOINT_KINDS = ("attitude", "acceleration")
+
+
+class ControllerConfigError(ValueError):
+    """A controller configuration has an unknown key or a bad value."""
+
+
+@dataclass(frozen=True, slots=True)
+class ControlContext:
+    """Everything a controller may use on one tick.
+
+    Attributes:
+        time_s: Time at which to sample the reference (trajectory time).
+        state: Estimated vehicle state.
+        reference: Reference trajectory; controllers sample it from ``time_s`` on.
+        hover_thrust_normalized: Thrust that holds altitude (MPC_THR_HOVER or the online
+            estimate), in (0, 1).
+        disturbance_accel_ned_m_s2: Estimated disturbance acceleration (force / mass).
+    """
+
+    time_s: float
+    state: VehicleState
+    reference: Trajectory
+    hover_thrust_normalized: float = 0.5
+    disturbance_accel_ned_m_s2: Vec3 = ZERO3
+
+
+@dataclass(frozen=True, slots=True)
+class ControlOutput:
+    """One tick's result.
+
+    Attributes:
+        setpoint: What to stream (AttitudeSetpoint, or PositionTarget with acceleration).
+        acceleration_ned_m_s2: The commanded acceleration the setpoint realises (gravity
+            excluded; after tilt/thrust limits) — the estimator's "applied input".
+        fallback: None normally, else why and which fallback ("solver_failed:shifted_plan", ...).
+        log: Per-tick numbers (solve time, iterations, cost, first input, ...).
+    """
+
+    setpoint: AttitudeSetpoint | PositionTarget
+    acceleration_ned_m_s2: Vec3
+    fallback: str | None = None
+    log: dict[str, float] = field(default_factory=dict)
+
+
+class Controller(Protocol):
+    """Outer-loop controller: estimated state and reference in, setpoint out."""
+
+    def reset(self) -> None:
+        """Forget internal state (plans, integrators, warm starts)."""
+        ...
+
+    def step(self, ctx: ControlContext) -> ControlOutput:
+        """Compute the setpoint for this tick; never raises."""
+        ...
+
+    @property
+    def fallback_count(self) -> int:
+        """Ticks on which a fallback was used since construction."""
+        ...
+
+
+def acceleration_setpoint(
+    accel_ned_m_s2: Vec3 | tuple[float, ...],
+    yaw_rad: float,
+    hover_thrust_normalized: float,
+    limits: AttitudeLimits,
+    kind: str,
+) -> tuple[AttitudeSetpoint | PositionTarget, Vec3, float]:
+    """Setpoint of the configured kind, the acceleration it realises, and the tilt (rad)."""
+    if kind == "attitude":
+        setpoint, achieved, tilt, _ = map_acceleration(accel_ned_m_s2, yaw_rad, hover_thrust_normalized, limits)
+        if setpoint is not None:
+            return setpoint, achieved, tilt
+    cmd = acceleration_to_attitude(accel_ned_m_s2, yaw_rad, hover_thrust_normalized, limits)
+    if kind == "acceleration":
+        yaw = yaw_rad if math.isfinite(yaw_rad) else 0.0
+        target = PositionTarget(acceleration_ned_m_s2=cmd.acceleration_ned_m_s2, yaw_rad=yaw)
+        return target, cmd.acceleration_ned_m_s2, cmd.tilt_rad
+    return cmd.setpoint, cmd.acceleration_ned_m_s2, cmd.tilt_rad
+
+
+def hover_output(yaw_rad: float, hover_thrust_normalized: float, kind: str, reason: str) -> ControlOutput:
+    """Last-resort output: level hover (cannot fail)."""
+    try:
+        cmd = level_hover(yaw_rad, hover_thrust_normalized)
+        setpoint: AttitudeSetpoint | PositionTarget = cmd.setpoint
+        if kind == "acceleration":
+            setpoint = PositionTarget(acceleration_ned_m_s2=ZERO3, yaw_rad=yaw_rad if math.isfinite(yaw_rad) else 0.0)
+    except Exception:  # nothing may escape the flight path
+        setpoint = AttitudeSetpoint((1.0, 0.0, 0.0, 0.0), 0.5)
+    return ControlOutput(setpoint, ZERO3, reason, {"fallback": 3.0})
+
+
+class FallbackLog:
+    """Counts fallbacks per kind and logs them without flooding (first, then once a second)."""
+
+    def __init__(self, logger: logging.Logger) -> None:
+        self._logger = logger
+        self.count = 0
+        self.by_kind: dict[str, int] = {}
+        self._last_log_s = -math.inf
+        self._suppressed = 0
+
+    def record(self, reason: str, time_s: float) -> None:
+        """Count one fallback and maybe log it."""
+        self.count += 1
+        self.by_kind[reason] = self.by_kind.get(reason, 0) + 1
+        if not (time_s - self._last_log_s < 1.0):
+            extra = f" (+{self._suppressed} since last report)" if self._suppressed else ""
+            self._logger.warning("controller fallback at t=%.3f s: %s%s", time_s, reason, extra)
+            self._last_log_s = time_s
+            self._suppressed = 0
+        else:
+            self._suppressed += 1
+
+
+T = TypeVar("T")
+
+
+def _coerce(where: str, key: str, annotation: Any, value: Any) -> Any:
+    """Convert TOML values to the field's type (lists → tuples, ints → floats, tables → dataclasses)."""
+    origin = typing.get_origin(annotation)
+    if origin in (typing.Union, types.UnionType):
+        options = [a for a in typing.get_args(annotation) if a is not type(None)]
+        if len(options) == 1:
+            return _coerce(where, key, options[0], value)
+        return value
+    if dataclasses.is_dataclass(annotation) and isinstance(annotation, type):
+        if not isinstance(value, Mapping):
+            raise ControllerConfigError(f"{where}.{key} must be a table, got {value!r}")
+        return dataclass_from_config(annotation, value, f"{where}.{key}")
+    if annotation is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ControllerConfigError(f"{where}.{key} must be a number, got {value!r}")
+        return float(value)
+    if annotation is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ControllerConfigError(f"{where}.{key} must be an integer, got {value!r}")
+        return value
+    if annotation is bool:
+        if not isinstance(value, bool):
+            raise ControllerConfigError(f"{where}.{key} must be true or false, got {value!r}")
+        return value
+    if annotation is str:
+        if not isinstance(value, str):
+            raise ControllerConfigError(f"{where}.{key} must be a string, got {value!r}")
+        return value
+    if origin is tuple:
+        args = typing.get_args(annotation)
+        if isinstance(value, (int, float)) and not isinstance(value, bool) and args and args[-1] is not Ellipsis:
+            value = [value] * len(args)  # a scalar weight applies to every axis
+        if not isinstance(value, (list, tuple)):
+            raise ControllerConfigError(f"{where}.{key} must be a list, got {value!r}")
+        if args and args[-1] is not Ellipsis and len(value) != len(args):
+            raise ControllerConfigError(f"{where}.{key} needs {len(args)} entries, got {len(value)}")
+        return tuple(_coerce(where, key, float, v) for v in value)
+    if origin in (dict, Mapping) or annotation in (dict, Mapping):
+        if not isinstance(value, Mapping):
+            raise ControllerConfigError(f"{where}.{key} must be a table, got {value!r}")
+        return types.MappingProxyType(dict(value))
+    return value
+
+
+def dataclass_from_config(cls: type[T], config: Mapping[str, Any], where: str) -> T:
+    """Build the frozen dataclass ``cls`` from a config table; unknown keys name themselves."""
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls) if f.init}  # type: ignore[arg-type]
+    kwargs: dict[str, Any] = {}
+    for key, value in config.items():
+        if key not in fields:
+            raise ControllerConfigError(f"{where}: unknown key {key!r}; expected one of {sorted(fields)}")
+        kwargs[key] = _coerce(where, key, hints[key], value)
+    try:
+        return cls(**kwargs)
+    except (TypeError, ValueError) as exc:
+        if isinstance(exc, ControllerConfigError):
+            raise
+        raise ControllerConfigError(f"{where}: {exc}") from exc
+
+
+__all__ = [
+    "SETPOINT_KINDS",
+    "ControlContext",
+    "ControlOutput",
+    "Controller",
+    "ControllerConfigError",
+    "FallbackLog",
+    "acceleration_setpoint",
+    "dataclass_from_config",
+    "hover_output",
+]

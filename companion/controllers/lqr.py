@@ -1,0 +1,110 @@
+"""Infinite-horizon discrete LQR on the MPC's prediction model, with input saturation.
+
+u = clip(a_ref − w − K (x − x_ref), u_min, u_max), K from the discrete algebraic Riccati
+equation for the same (A, B, Q, R) as the MPC, so the two differ only by the horizon and the
+constraints (the unconstrained MPC with the Riccati terminal weight is this law). It is also
+the MPC's second fallback. The tube-MPC paper's "LQR" baseline (seed 003, §4.2) is this form.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from companion.controllers.attitude_map import AttitudeLimits, MotionLimits, acceleration_bounds, usable_hover_thrust
+from companion.controllers.base import (
+    SETPOINT_KINDS,
+    ControlContext,
+    ControllerConfigError,
+    ControlOutput,
+    FallbackLog,
+    acceleration_setpoint,
+    dataclass_from_config,
+    hover_output,
+)
+from companion.controllers.model import ModelConfig, TrackingWeights
+from companion.controllers.mpc_qp import dlqr
+from companion.trajectories import evaluate_stack
+
+_LOG = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class LqrConfig:
+    """``configs/controllers/lqr.toml``."""
+
+    dt_s: float = 0.02
+    setpoint: str = "attitude"
+    model: ModelConfig = field(default_factory=ModelConfig)
+    weights: TrackingWeights = field(default_factory=TrackingWeights)
+    limits: MotionLimits = field(default_factory=MotionLimits)
+    attitude: AttitudeLimits = field(default_factory=AttitudeLimits)
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.dt_s) and self.dt_s > 0.0):
+            raise ControllerConfigError(f"lqr.dt_s must be > 0, got {self.dt_s}")
+        if self.setpoint not in SETPOINT_KINDS:
+            raise ControllerConfigError(f"lqr.setpoint must be one of {SETPOINT_KINDS}, got {self.setpoint!r}")
+
+
+class LqrController:
+    """Saturated LQR tracking controller."""
+
+    def __init__(self, config: LqrConfig | None = None) -> None:
+        cfg = config if config is not None else LqrConfig()
+        self.config = cfg
+        self.model = cfg.model.build(cfg.dt_s)
+        w = cfg.weights
+        self.gain, _ = dlqr(self.model.A, self.model.B, w.state_weight(self.model), w.input_weight())
+        self._x0 = np.zeros(self.model.nx)
+        self._faults = FallbackLog(_LOG)
+        self._last_yaw = 0.0
+
+    @classmethod
+    def from_config(cls, config: Mapping[str, Any]) -> LqrController:
+        """Build from a config table (the ``controller`` key, if present, must be "lqr")."""
+        table = dict(config)
+        name = table.pop("controller", "lqr")
+        if name != "lqr":
+            raise ControllerConfigError(f"config is for controller {name!r}, not 'lqr'")
+        return cls(dataclass_from_config(LqrConfig, table, "lqr"))
+
+    def reset(self) -> None:
+        """Nothing to forget but the last yaw."""
+        self._last_yaw = 0.0
+
+    @property
+    def fallback_count(self) -> int:
+        """Ticks on which the hover fallback was used."""
+        return self._faults.count
+
+    def step(self, ctx: ControlContext) -> ControlOutput:
+        """One LQR tick; never raises."""
+        cfg = self.config
+        hover = usable_hover_thrust(ctx.hover_thrust_normalized)
+        yaw = self._last_yaw
+        try:
+            x = self.model.state_vector(ctx.state, out=self._x0)
+            ref = evaluate_stack(ctx.reference, np.array([ctx.time_s]))
+            yaw = float(ref[0, 0, 3])
+            w = np.asarray(ctx.disturbance_accel_ned_m_s2, dtype=float)
+            x_ref, u_ff = self.model.reference_point(ref[0], w)
+            lo, hi = acceleration_bounds(hover, cfg.attitude, cfg.limits)
+            u = np.clip(u_ff - self.gain @ (x - x_ref), lo, hi)
+            if not np.isfinite(u).all():
+                raise FloatingPointError("non-finite LQR input")
+            un, ue, ud = u.tolist()
+            setpoint, achieved, tilt = acceleration_setpoint((un, ue, ud), yaw, hover, cfg.attitude, cfg.setpoint)
+        except Exception:
+            self._faults.record("non_finite:hover", ctx.time_s)
+            return hover_output(yaw, hover, cfg.setpoint, "non_finite:hover")
+        self._last_yaw = yaw
+        return ControlOutput(setpoint, achieved, None, {"u0_n": un, "u0_e": ue, "u0_d": ud, "tilt_rad": tilt})
+
+
+__all__ = ["LqrConfig", "LqrController"]
