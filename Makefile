@@ -3,16 +3,21 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
+BENCH_STAMP := $(VENV)/.installed-bench
 
 .PHONY: all venv test demo bench lint typecheck clean
 
 all: test
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml plant_sitl/_kernel.c
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[test,bench]'
+	$(PY) -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
+
+$(BENCH_STAMP): $(STAMP)
+	$(PY) -m pip install --quiet -e '.[test,bench]'
+	touch $(BENCH_STAMP)
 
 venv: $(STAMP)
 
@@ -24,7 +29,7 @@ test: $(STAMP)
 demo: $(STAMP)
 	$(VENV)/bin/companion demo --report runs/demo
 
-bench: $(STAMP)
+bench: $(BENCH_STAMP)
 	$(VENV)/bin/companion bench all
 
 lint: $(STAMP)
