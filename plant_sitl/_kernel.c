@@ -27,19 +27,42 @@
  *   ground                 plane z_ned = 0: clamp, remove downward velocity, damp horizontal velocity and rates,
  *                          level the attitude keeping yaw, report contact.
  *
+ * Selectable inner loop (CfoGains.inner_loop): LOOP_PX4 (above) or LOOP_CFO_MCC, the compensation function
+ * observer based model compensation controller of seed 003 section 3.3 on the ZYX Euler angles, one channel
+ * per axis (roll, pitch, yaw with b = 1/J_axis):
+ *   HOD  (3.3-1)  e_h = phi_d - v1,  v1' = v2 + l1 e_h,  v2' = v3 + l2 e_h,  v3' = l3 e_h,
+ *                 l1 = 3 a_h, l2 = 3 a_h^2, l3 = a_h^3           -> phi_d^ = v1, phi_d^' = v2, phi_d^'' = v3
+ *   CFO  (3.3-2)  e_c = phi - z1,    z1' = z2 + le1 e_c,  z2' = z3 + le2 e_c + b u,  z3' = le3 e_c,
+ *                 le1 = 9 a_e, le2 = 12 a_e^2, le3 = 4 a_e^3     -> phi^ = z1, p^ = z2, f^ = z3
+ *   MCC  (3.3-3)  u = (kp (phi_d - phi^) + kd (phi_d^' - p^) + phi_d^'' - f^) / b,  kp = a_m^2, kd = 2 a_m
+ * The torques u [N m] go through the same allocation as the PX4 loop (normalized by the mixer's torque per
+ * unit). The CFO's u is the torque the mixer actually allocated (so saturation does not wind f^ up), passed
+ * through a first-order motor model (actuator_tau_s; 0 = seed 003 as written): with 50 ms motors the raw
+ * command makes f^ carry the motor lag, and the compensation rings.
+ * Body-rate setpoints always use the PX4 rate loop. Switching between laws is bumpless (observers start
+ * from the measured state and the last torque; the PX4 rate integrator starts from the CFO's last torque).
+ *
  * Deterministic, no allocation, no global state. All structs are mirrored by ctypes.Structure classes in
  * kernel.py; kernel_abi() reports their sizes so a mismatch is detected at load time.
  */
 #include <math.h>
 #include <stdint.h>
 
-#define KERNEL_ABI_VERSION 1
+#define KERNEL_ABI_VERSION 2
 #define SQRT1_2 0.70710678118654752440
 #define MINIMUM_YAW_MARGIN 0.15 /* PX4 ControlAllocationSequentialDesaturation.hpp */
 #define I_FACTOR_RATE_RAD_S 6.98131700797731814 /* radians(400): PX4 RateControl::updateIntegral */
 #define FLT_EPS 1.1920929e-07                   /* PX4 compares in float; keep its thresholds */
+#define PI_D 3.14159265358979323846
+#define CFO_EULER_STEP_MAX 0.5   /* forward-Euler substep: |fastest observer pole| * h <= this */
+#define CFO_SUBSTEPS_MAX 64
+#define CFO_COS_PITCH_MIN 1e-3  /* Euler-rate kinematics are singular at pitch +-90 deg */
+#define CFO_ALPHA_E_DT_MAX 0.25 /* a_e * dt_inner cap: a faster observer than the loop that samples it destabilises
+                                   the compensation (measured unstable at a_e dt ~ 0.5) */
 
 enum { KIND_ATTITUDE = 0, KIND_BODY_RATES = 1 };
+enum { LOOP_PX4 = 0, LOOP_CFO_MCC = 1 };
+enum { LAW_NONE = 0, LAW_PX4_RATE = 1, LAW_CFO_MCC = 2 }; /* which law produced the last torque */
 
 typedef struct {
     double mass_kg;
@@ -77,6 +100,18 @@ typedef struct {
 } Gains;
 
 typedef struct {
+    int32_t inner_loop;          /* LOOP_PX4 or LOOP_CFO_MCC (attitude setpoints only) */
+    int32_t reserved;
+    double alpha_h[3];           /* HOD bandwidth a_h per channel roll, pitch, yaw [rad/s] */
+    double alpha_e[3];           /* CFO bandwidth a_e [rad/s] */
+    double alpha_m[3];           /* MCC bandwidth a_m [rad/s] */
+    double inertia_kg_m2[3];     /* the controller's model J_axis: b = 1 / J_axis */
+    double torque_per_unit[3];   /* N m of body torque per unit of normalized mixer torque */
+    double actuator_tau_s;       /* the controller's first-order motor model for the torque the CFO integrates;
+                                    0 = the allocated torque itself (seed 003 as written) */
+} CfoGains;
+
+typedef struct {
     int32_t kind;               /* KIND_ATTITUDE or KIND_BODY_RATES */
     int32_t armed;
     double q_sp[4];             /* attitude setpoint w,x,y,z */
@@ -109,6 +144,14 @@ typedef struct {
     double fault_count;                /* non-finite setpoints replaced by safe values */
     int64_t step_count;
     int64_t inner_phase;
+    /* CFO-MCC memory (seed 003 section 3.3), rows = channel roll, pitch, yaw */
+    double hod_v[3][3];                /* HOD v1, v2, v3 */
+    double cfo_z[3][3];                /* CFO z1, z2, z3 */
+    double cfo_u[3];                   /* torque allocated at the last update [N m] */
+    double cfo_u_applied[3];           /* motor-model estimate of the torque the rotors apply [N m]: the CFO's u */
+    double torque_alloc[3];            /* normalized torque the mixer achieved at the last allocation */
+    double cfo_valid;                  /* 0: (re)initialise HOD and CFO at the next CFO-MCC update */
+    double law_last;                   /* LAW_* that produced the last torque */
 } State;
 
 /* ------------------------------------------------------------------------------------------------------ */
@@ -150,6 +193,20 @@ static void rotate_inv(const double q[4], const double v[3], double r[3]) {
 }
 
 static double clampd(double v, double lo, double hi) { return v < lo ? lo : (v > hi ? hi : v); }
+
+static double wrap_pi(double a) {
+    if (a > -PI_D && a <= PI_D) return a;
+    a = fmod(a + PI_D, 2.0 * PI_D);
+    if (a <= 0.0) a += 2.0 * PI_D;
+    return a - PI_D;
+}
+
+/* ZYX Euler angles (roll, pitch, yaw) of a unit quaternion; pitch clamped at +-90 deg */
+static void quat_to_euler(const double q[4], double e[3]) {
+    e[0] = atan2(2.0 * (q[0] * q[1] + q[2] * q[3]), 1.0 - 2.0 * (q[1] * q[1] + q[2] * q[2]));
+    e[1] = asin(clampd(2.0 * (q[0] * q[2] - q[1] * q[3]), -1.0, 1.0));
+    e[2] = atan2(2.0 * (q[0] * q[3] + q[1] * q[2]), 1.0 - 2.0 * (q[2] * q[2] + q[3] * q[3]));
+}
 
 /* ------------------------------------------------------------------------------------------------------ */
 /* Filters (PX4 LowPassFilter2p direct form II, AlphaFilter).                                               */
@@ -291,7 +348,8 @@ static void allocate(const double c[4], double u[4], State *s) {
     for (int k = 0; k < 3; k++) {
         double a = 0;
         for (int i = 0; i < 4; i++) a += MIX[i][k] * u[i];
-        un[k] = c[k] - a / col_norm_sq[k];
+        s->torque_alloc[k] = a / col_norm_sq[k];
+        un[k] = c[k] - s->torque_alloc[k];
         nsq += un[k] * un[k];
     }
     int achieved = nsq < 1e-6;
@@ -302,9 +360,131 @@ static void allocate(const double c[4], double u[4], State *s) {
 }
 
 /* ------------------------------------------------------------------------------------------------------ */
-/* Inner loop: one PX4 attitude + rate + allocation update (dt_inner seconds).                              */
+/* CFO-MCC attitude controller (seed 003 section 3.3): one HOD + CFO + MCC channel per ZYX Euler angle.      */
 
-static void inner_loop(State *s, const Gains *g, const Inputs *in, double dt_inner) {
+/* Euler-angle rates from body rates (ZYX kinematics), pitch kept off +-90 deg */
+static void euler_rates_of(const double e[3], const double w[3], double de[3]) {
+    double sr = sin(e[0]), cr = cos(e[0]), cp = cos(e[1]);
+    if (fabs(cp) < CFO_COS_PITCH_MIN) cp = CFO_COS_PITCH_MIN;
+    double a = w[1] * sr + w[2] * cr;
+    de[0] = w[0] + a * sin(e[1]) / cp;
+    de[1] = w[1] * cr - w[2] * sr;
+    de[2] = a / cp;
+}
+
+/* body rates from Euler-angle rates (inverse kinematics, regular everywhere) */
+static void body_rates_of(const double e[3], const double de[3], double w[3]) {
+    double sr = sin(e[0]), cr = cos(e[0]), sp = sin(e[1]), cp = cos(e[1]);
+    w[0] = de[0] - de[2] * sp;
+    w[1] = de[1] * cr + de[2] * sr * cp;
+    w[2] = -de[1] * sr + de[2] * cr * cp;
+}
+
+/* HOD, seed 003 eq (3.3-1), one forward-Euler step of h toward the held setpoint.
+ * wrap: the channel lives on the circle, so e_h is wrapped and v1 re-based into (-pi, pi]. */
+static void hod_step(double v[3], double setpoint, double a_h, double h, int wrap) {
+    double eh = setpoint - v[0];
+    if (wrap) eh = wrap_pi(eh);
+    double l1 = 3.0 * a_h, l2 = 3.0 * a_h * a_h, l3 = a_h * a_h * a_h;
+    double d1 = v[1] + l1 * eh, d2 = v[2] + l2 * eh, d3 = l3 * eh;
+    v[0] += h * d1; v[1] += h * d2; v[2] += h * d3;
+    if (wrap) v[0] = wrap_pi(v[0]);
+}
+
+/* CFO, seed 003 eq (3.3-2), one forward-Euler step of h with the measured angle y and b*u. */
+static void cfo_step(double z[3], double y, double bu, double a_e, double h, int wrap) {
+    double ec = y - z[0];
+    if (wrap) ec = wrap_pi(ec);
+    double le1 = 9.0 * a_e, le2 = 12.0 * a_e * a_e, le3 = 4.0 * a_e * a_e * a_e;
+    double d1 = z[1] + le1 * ec, d2 = z[2] + le2 * ec + bu, d3 = le3 * ec;
+    z[0] += h * d1; z[1] += h * d2; z[2] += h * d3;
+    if (wrap) z[0] = wrap_pi(z[0]);
+}
+
+/* Bumpless start: HOD at rest on the setpoint, CFO on the measured angles and Euler rates, and
+ * f^ = -b u_last, the lumped term that the last allocated torque was holding in equilibrium (0 on the ground,
+ * where contact forces, not a disturbance, balance it). */
+static void cfo_init(State *s, const CfoGains *cg, const double e_d[3], const double e[3], const double de[3],
+                     int landed) {
+    for (int i = 0; i < 3; i++) {
+        double u_last = s->law_last != LAW_NONE ? s->torque_alloc[i] * cg->torque_per_unit[i] : 0.0;
+        s->hod_v[i][0] = e_d[i]; s->hod_v[i][1] = 0.0; s->hod_v[i][2] = 0.0;
+        s->cfo_z[i][0] = e[i]; s->cfo_z[i][1] = de[i];
+        s->cfo_z[i][2] = landed ? 0.0 : -u_last / cg->inertia_kg_m2[i];
+        s->cfo_u_applied[i] = u_last;
+    }
+    s->cfo_valid = 1.0;
+}
+
+/* Forget everything (reset, disarm): the next CFO-MCC update starts from scratch. */
+static void cfo_clear(State *s) {
+    for (int i = 0; i < 3; i++) {
+        for (int k = 0; k < 3; k++) { s->hod_v[i][k] = 0; s->cfo_z[i][k] = 0; }
+        s->cfo_u[i] = 0; s->cfo_u_applied[i] = 0; s->torque_alloc[i] = 0;
+    }
+    s->cfo_valid = 0;
+    s->law_last = LAW_NONE;
+}
+
+static int cfo_state_finite(const State *s) {
+    for (int i = 0; i < 3; i++)
+        for (int k = 0; k < 3; k++)
+            if (!isfinite(s->hod_v[i][k]) || !isfinite(s->cfo_z[i][k]) || !isfinite(s->cfo_u_applied[i])) return 0;
+    return 1;
+}
+
+/* One CFO-MCC update over dt seconds: normalized torques for the mixer and the desired body rates. */
+static void cfo_mcc_control(State *s, const CfoGains *cg, const double qsp[4], double yaw_rate_ff,
+                            const double gyro[3], double dt, int landed, double torque[3], double rates_sp[3]) {
+    static const int wrap[3] = {1, 0, 1}; /* roll and yaw are angles on the circle, pitch is in [-pi/2, pi/2] */
+    double e[3], e_d[3], de[3];
+    quat_to_euler(s->q, e);
+    quat_to_euler(qsp, e_d);
+    euler_rates_of(e, gyro, de);
+    if (!(s->cfo_valid > 0.5) || landed) {
+        cfo_init(s, cg, e_d, e, de, landed); /* frozen on the ground like PX4's rate integrator */
+    } else {
+        for (int i = 0; i < 3; i++) {
+            double a_e = fmin(cg->alpha_e[i], CFO_ALPHA_E_DT_MAX / dt);
+            /* fastest closed-observer pole: CFO -(4 + 2 sqrt 3) a_e ~ -7.46 a_e, HOD triple pole -a_h */
+            double fastest = fmax(7.5 * a_e, 3.0 * cg->alpha_h[i]);
+            int n = (int)ceil(dt * fastest / CFO_EULER_STEP_MAX);
+            n = n < 1 ? 1 : (n > CFO_SUBSTEPS_MAX ? CFO_SUBSTEPS_MAX : n);
+            double h = dt / n;
+            /* applied torque: the rotors follow the allocated torque with the motor lag (exact for a held u) */
+            double decay = cg->actuator_tau_s > 0.0 ? exp(-h / cg->actuator_tau_s) : 0.0;
+            for (int k = 0; k < n; k++) {
+                double *ua = &s->cfo_u_applied[i];
+                *ua = s->cfo_u[i] + (*ua - s->cfo_u[i]) * decay;
+                hod_step(s->hod_v[i], e_d[i], cg->alpha_h[i], h, wrap[i]);
+                cfo_step(s->cfo_z[i], e[i], *ua / cg->inertia_kg_m2[i], a_e, h, wrap[i]);
+            }
+        }
+        if (!cfo_state_finite(s)) { s->fault_count += 1; cfo_init(s, cg, e_d, e, de, landed); }
+    }
+    double rate_d[3], angle_d[3];
+    for (int i = 0; i < 3; i++) {
+        const double *v = s->hod_v[i], *z = s->cfo_z[i];
+        double am = cg->alpha_m[i], kp = am * am, kd = 2.0 * am;
+        rate_d[i] = v[1];
+        /* PX4 AttitudeControl adds the world yaw-rate feed-forward to the yaw demand; same semantics here */
+        if (i == 2 && isfinite(yaw_rate_ff)) rate_d[i] += yaw_rate_ff;
+        angle_d[i] = v[0];
+        double ep = e_d[i] - z[0];
+        if (wrap[i]) ep = wrap_pi(ep);
+        /* MCC, seed 003 eq (3.3-3): u = (kp (phi_d - phi^) + kd (phi_d^' - p^) + phi_d^'' - f^) / b */
+        double u = (kp * ep + kd * (rate_d[i] - z[1]) + v[2] - z[2]) * cg->inertia_kg_m2[i];
+        double c = u / cg->torque_per_unit[i];
+        if (!isfinite(c)) { c = 0.0; s->fault_count += 1; s->cfo_valid = 0.0; }
+        torque[i] = c;
+    }
+    body_rates_of(angle_d, rate_d, rates_sp);
+}
+
+/* ------------------------------------------------------------------------------------------------------ */
+/* Inner loop: one PX4 attitude + rate (or CFO-MCC) + allocation update (dt_inner seconds).                 */
+
+static void inner_loop(State *s, const Gains *g, const CfoGains *cg, const Inputs *in, double dt_inner) {
     double gyro[3], accel[3];
     for (int i = 0; i < 3; i++) {
         gyro[i] = biquad_apply(g->gyro_lpf, &s->gyro_d1[i], &s->gyro_d2[i], s->w[i]);
@@ -316,6 +496,7 @@ static void inner_loop(State *s, const Gains *g, const Inputs *in, double dt_inn
         for (int i = 0; i < 3; i++) {
             s->rate_int[i] = 0; s->rates_sp_out[i] = 0; s->torque_sp[i] = 0; s->sat_pos[i] = 0; s->sat_neg[i] = 0;
         }
+        cfo_clear(s);
         s->yaw_tq_filt = 0;
         s->thrust_sp = 0;
         for (int i = 0; i < 4; i++) s->motor_cmd[i] = 0;
@@ -324,7 +505,9 @@ static void inner_loop(State *s, const Gains *g, const Inputs *in, double dt_inn
     double thrust = in->thrust;
     if (!isfinite(thrust)) { thrust = 0; s->fault_count += 1; }
     thrust = clampd(thrust, 0.0, 1.0);
-    double rsp[3];
+    double rsp[3], torque[4];
+    int landed = s->contact > 0.5;
+    int use_cfo = 0;
     if (in->kind == KIND_BODY_RATES) {
         for (int i = 0; i < 3; i++) {
             rsp[i] = in->rates_sp[i];
@@ -337,32 +520,45 @@ static void inner_loop(State *s, const Gains *g, const Inputs *in, double dt_inn
             for (int i = 0; i < 4; i++) qsp[i] = s->q[i];
             s->fault_count += 1;
         }
-        attitude_control(s->q, qsp, in->yaw_rate_ff, g, rsp);
+        use_cfo = cg->inner_loop == LOOP_CFO_MCC;
+        if (use_cfo) cfo_mcc_control(s, cg, qsp, in->yaw_rate_ff, gyro, dt_inner, landed, torque, rsp);
+        else attitude_control(s->q, qsp, in->yaw_rate_ff, g, rsp);
     }
-    /* rate controller (PX4 RateControl::update) */
-    double torque[4];
-    int landed = s->contact > 0.5;
-    for (int i = 0; i < 3; i++) {
-        double e = rsp[i] - gyro[i];
-        torque[i] = g->rate_p[i] * e + s->rate_int[i] - g->rate_d[i] * accel[i] + g->rate_ff[i] * rsp[i];
-        if (!landed) {
-            if (s->sat_pos[i] > 0.5 && e > 0) e = 0;
-            if (s->sat_neg[i] > 0.5 && e < 0) e = 0;
-            double f = e / I_FACTOR_RATE_RAD_S;
-            f = 1.0 - f * f;
-            if (f < 0) f = 0;
-            double ri = s->rate_int[i] + f * g->rate_i[i] * e * dt_inner;
-            if (isfinite(ri)) s->rate_int[i] = clampd(ri, -g->int_lim[i], g->int_lim[i]);
+    if (use_cfo) {
+        for (int i = 0; i < 3; i++) s->rates_sp_out[i] = rsp[i];
+        s->yaw_tq_filt = torque[2]; /* keeps the PX4 yaw filter where a switch back expects it */
+        s->law_last = LAW_CFO_MCC;
+    } else {
+        if (s->law_last == LAW_CFO_MCC) { /* bumpless CFO-MCC -> PX4: the integrator takes over the torque */
+            for (int i = 0; i < 3; i++) s->rate_int[i] = clampd(s->torque_alloc[i], -g->int_lim[i], g->int_lim[i]);
         }
-        if (!isfinite(torque[i])) torque[i] = 0;
-        s->rates_sp_out[i] = rsp[i];
+        s->cfo_valid = 0;
+        /* rate controller (PX4 RateControl::update) */
+        for (int i = 0; i < 3; i++) {
+            double e = rsp[i] - gyro[i];
+            torque[i] = g->rate_p[i] * e + s->rate_int[i] - g->rate_d[i] * accel[i] + g->rate_ff[i] * rsp[i];
+            if (!landed) {
+                if (s->sat_pos[i] > 0.5 && e > 0) e = 0;
+                if (s->sat_neg[i] > 0.5 && e < 0) e = 0;
+                double f = e / I_FACTOR_RATE_RAD_S;
+                f = 1.0 - f * f;
+                if (f < 0) f = 0;
+                double ri = s->rate_int[i] + f * g->rate_i[i] * e * dt_inner;
+                if (isfinite(ri)) s->rate_int[i] = clampd(ri, -g->int_lim[i], g->int_lim[i]);
+            }
+            if (!isfinite(torque[i])) torque[i] = 0;
+            s->rates_sp_out[i] = rsp[i];
+        }
+        s->yaw_tq_filt += g->yaw_tq_alpha * (torque[2] - s->yaw_tq_filt);
+        torque[2] = s->yaw_tq_filt;
+        s->law_last = LAW_PX4_RATE;
     }
-    s->yaw_tq_filt += g->yaw_tq_alpha * (torque[2] - s->yaw_tq_filt);
-    torque[2] = s->yaw_tq_filt;
     torque[3] = -thrust;
     for (int i = 0; i < 3; i++) s->torque_sp[i] = torque[i];
     s->thrust_sp = thrust;
     allocate(torque, s->motor_cmd, s);
+    /* the torque the CFO integrates over the next interval: what the mixer achieved, in N m */
+    for (int i = 0; i < 3; i++) s->cfo_u[i] = s->torque_alloc[i] * cg->torque_per_unit[i];
 }
 
 /* ------------------------------------------------------------------------------------------------------ */
@@ -476,16 +672,18 @@ static void physics_step(State *s, const PlantParams *p, const Inputs *in, doubl
 /* ------------------------------------------------------------------------------------------------------ */
 /* Exported API.                                                                                            */
 
-int64_t kernel_abi(int64_t sizes[5]) {
+int64_t kernel_abi(int64_t sizes[6]) {
     sizes[0] = KERNEL_ABI_VERSION;
     sizes[1] = (int64_t)sizeof(PlantParams);
     sizes[2] = (int64_t)sizeof(Gains);
     sizes[3] = (int64_t)sizeof(Inputs);
     sizes[4] = (int64_t)sizeof(State);
+    sizes[5] = (int64_t)sizeof(CfoGains);
     return KERNEL_ABI_VERSION;
 }
 
-/* Reset the inner-loop memory to the current body rates (filters settled, integrators zero). */
+/* Reset the inner-loop memory to the current body rates (filters settled, integrators zero, CFO-MCC
+ * observers re-initialised at their next update). */
 void kernel_reset_controller(State *s, const Gains *g) {
     for (int i = 0; i < 3; i++) {
         s->rate_int[i] = 0;
@@ -495,20 +693,21 @@ void kernel_reset_controller(State *s, const Gains *g) {
         s->sat_pos[i] = 0; s->sat_neg[i] = 0;
         s->rates_sp_out[i] = 0; s->torque_sp[i] = 0;
     }
+    cfo_clear(s);
     s->yaw_tq_filt = 0;
     s->thrust_sp = 0;
     s->inner_phase = 0;
 }
 
 /* Advance n steps of dt; the inner loop runs on steps where inner_phase == 0 (every `divider` steps). */
-int64_t kernel_advance(State *s, const PlantParams *p, const Gains *g, const Inputs *in, double dt,
-                       int64_t divider, int64_t n) {
+int64_t kernel_advance(State *s, const PlantParams *p, const Gains *g, const CfoGains *cg, const Inputs *in,
+                       double dt, int64_t divider, int64_t n) {
     if (!(dt > 0.0) || divider < 1 || n < 0) return -1;
     double motor_decay = p->motor_time_constant_s > 0.0 ? exp(-dt / p->motor_time_constant_s) : 0.0;
     double ground_decay = p->ground_damping_time_s > 0.0 ? exp(-dt / p->ground_damping_time_s) : 0.0;
     double dt_inner = dt * (double)divider;
     for (int64_t k = 0; k < n; k++) {
-        if (s->inner_phase == 0) inner_loop(s, g, in, dt_inner);
+        if (s->inner_phase == 0) inner_loop(s, g, cg, in, dt_inner);
         s->inner_phase = (s->inner_phase + 1) % divider;
         physics_step(s, p, in, dt, motor_decay, ground_decay);
         s->step_count += 1;

@@ -4,7 +4,10 @@
 the PX4-like inner loop (attitude P -> rate PID -> sequential-desaturation mixer, PX4 facts section 6)
 every ``inner_loop_divider`` steps, then first-order rotor dynamics with per-motor loss of
 effectiveness (seed 004 eq 7, 65), rotor forces and gyroscopic torque (seed 000 eq 1-3, seed 004 eq 1, 8-9),
-air-relative drag, ground effect (seed 002), RK4 and the ground plane. Inputs are the
+air-relative drag, ground effect (seed 002), RK4 and the ground plane. :meth:`Quadrotor.set_inner_loop` selects
+the attitude law instead: :attr:`InnerLoop.PX4` (above) or :attr:`InnerLoop.CFO_MCC`, seed 003 section 3.3's
+compensation-function-observer model compensation control (gains :class:`plant_sitl.cfo_mcc_params.CfoMccGains`),
+whose torques go through the same mixer; body-rate setpoints always use the PX4 rate loop. Inputs are the
 :class:`InnerLoopCommand` (what arrives in SET_ATTITUDE_TARGET) and :class:`EnvironmentInputs` (wind and
 disturbances, see :mod:`plant_sitl.environment`); :meth:`Quadrotor.snapshot` returns the truth.
 
@@ -22,11 +25,12 @@ from enum import IntEnum
 from pathlib import Path
 
 from plant_sitl.airframe import ROTOR_SPIN, Airframe
+from plant_sitl.cfo_mcc_params import CfoMccGains
 from plant_sitl.inner_loop_params import InnerLoopGains, kernel_gain_values
 
 Vec3 = tuple[float, float, float]
 Vec4 = tuple[float, float, float, float]
-_ABI_VERSION = 1
+_ABI_VERSION = 2
 _GROUND_DAMPING_TIME_S = 0.05
 """Time constant of horizontal-velocity and yaw-rate damping while resting on the ground (skid friction)."""
 
@@ -61,6 +65,14 @@ class _Gains(ctypes.Structure):
     ]  # fmt: skip
 
 
+class _CfoGains(ctypes.Structure):
+    _fields_ = [
+        ("inner_loop", ctypes.c_int32), ("reserved", ctypes.c_int32),
+        ("alpha_h", _D3), ("alpha_e", _D3), ("alpha_m", _D3), ("inertia_kg_m2", _D3), ("torque_per_unit", _D3),
+        ("actuator_tau_s", ctypes.c_double),
+    ]  # fmt: skip
+
+
 class _Inputs(ctypes.Structure):
     _fields_ = [
         ("kind", ctypes.c_int32), ("armed", ctypes.c_int32),
@@ -78,6 +90,8 @@ class _State(ctypes.Structure):
         ("motor_cmd", _D4), ("specific_force", _D3), ("rates_sp_out", _D3), ("torque_sp", _D3),
         ("thrust_sp", ctypes.c_double), ("contact", ctypes.c_double), ("fault_count", ctypes.c_double),
         ("step_count", ctypes.c_int64), ("inner_phase", ctypes.c_int64),
+        ("hod_v", _D3 * 3), ("cfo_z", _D3 * 3), ("cfo_u", _D3), ("cfo_u_applied", _D3), ("torque_alloc", _D3),
+        ("cfo_valid", ctypes.c_double), ("law_last", ctypes.c_double),
     ]  # fmt: skip
 
 
@@ -98,19 +112,28 @@ def _load_library() -> ctypes.CDLL:
     lib.kernel_reset_controller.argtypes = [ctypes.POINTER(_State), ctypes.POINTER(_Gains)]
     lib.kernel_reset_controller.restype = None
     lib.kernel_advance.argtypes = [
-        ctypes.POINTER(_State), ctypes.POINTER(_PlantParams), ctypes.POINTER(_Gains),
+        ctypes.POINTER(_State), ctypes.POINTER(_PlantParams), ctypes.POINTER(_Gains), ctypes.POINTER(_CfoGains),
         ctypes.POINTER(_Inputs), ctypes.c_double, ctypes.c_int64, ctypes.c_int64,
     ]  # fmt: skip
     lib.kernel_advance.restype = ctypes.c_int64
-    sizes = (ctypes.c_int64 * 5)()
+    sizes = (ctypes.c_int64 * 6)()
     lib.kernel_abi(sizes)
-    expected = (_ABI_VERSION, *(ctypes.sizeof(s) for s in (_PlantParams, _Gains, _Inputs, _State)))
+    expected = (_ABI_VERSION, *(ctypes.sizeof(s) for s in (_PlantParams, _Gains, _Inputs, _State, _CfoGains)))
     if tuple(sizes) != expected:
         raise KernelError(f"kernel ABI mismatch: C reports {tuple(sizes)}, Python expects {expected}; rebuild")
     return lib
 
 
 _LIB = _load_library()
+
+
+class InnerLoop(IntEnum):
+    """Onboard attitude law (values of the SIM_INNER_LOOP parameter)."""
+
+    PX4 = 0
+    """PX4 cascade: attitude P -> rate PID (mc_att_control, mc_rate_control)."""
+    CFO_MCC = 1
+    """Seed 003 section 3.3: HOD + compensation function observer + model compensation control per Euler angle."""
 
 
 class SetpointKind(IntEnum):
@@ -176,6 +199,37 @@ class InnerLoopStatus:
     setpoint_faults: int
 
 
+@dataclass(frozen=True, slots=True)
+class CfoMccStatus:
+    """CFO-MCC memory after its last update, channels (roll, pitch, yaw) = ZYX Euler angles.
+
+    ``disturbance_estimate_rad_s2`` is the CFO's ``f^``: everything but ``b u`` in ``angle'' = f + u / J``
+    (coupling, drag, unmodelled motor lag, disturbance torque / J); ``setpoint_*`` are the HOD's smoothed
+    setpoint and its derivatives; ``torque_n_m`` is the body torque the mixer allocated. ``valid`` is False until
+    the first CFO-MCC update after a reset, disarm or switch (the observers then start from the measured state).
+    """
+
+    valid: bool
+    setpoint_rad: Vec3
+    setpoint_rate_rad_s: Vec3
+    setpoint_accel_rad_s2: Vec3
+    angle_estimate_rad: Vec3
+    rate_estimate_rad_s: Vec3
+    disturbance_estimate_rad_s2: Vec3
+    torque_n_m: Vec3
+
+
+def mixer_torque_per_unit(airframe: Airframe) -> Vec3:
+    """Body torque [N m] per unit of the kernel mixer's normalized roll, pitch and yaw torque (linear range).
+
+    The X mix gives each rotor +-sqrt(1/2) per unit roll/pitch at +-(L/sqrt 2) and +-1 per unit yaw, so one
+    unit is ``2 L T_max = sqrt(2) * max_roll_torque_n_m`` about x and y and ``4 Q_max = 2 * max_yaw_torque_n_m``
+    about z.
+    """
+    roll = math.sqrt(2.0) * airframe.max_roll_torque_n_m
+    return (roll, roll, 2.0 * airframe.max_yaw_torque_n_m)
+
+
 def _vec3(a: ctypes.Array[ctypes.c_double]) -> Vec3:
     return (a[0], a[1], a[2])
 
@@ -202,17 +256,23 @@ class Quadrotor:
         self._divider = int(inner_loop_divider)
         self._params = _PlantParams()
         self._gains_c = _Gains()
+        self._cfo_c = _CfoGains()
         self._inputs = _Inputs()
         self._state = _State()
         self._p_state = ctypes.byref(self._state)
         self._p_params = ctypes.byref(self._params)
         self._p_gains = ctypes.byref(self._gains_c)
+        self._p_cfo = ctypes.byref(self._cfo_c)
         self._p_inputs = ctypes.byref(self._inputs)
         self._last_command: InnerLoopCommand | None = None
         self._last_env: EnvironmentInputs | None = None
         self._fill_params(airframe)
         self._inputs.motor_effectiveness[:] = (1.0, 1.0, 1.0, 1.0)
         self.set_gains(airframe.inner_loop)
+        self._cfo_c.inner_loop = int(InnerLoop.PX4)
+        self._cfo_c.inertia_kg_m2[:] = airframe.inertia_kg_m2
+        self._cfo_c.torque_per_unit[:] = mixer_torque_per_unit(airframe)
+        self.set_cfo_gains(CfoMccGains())
         self.reset()
 
     @property
@@ -249,6 +309,16 @@ class Quadrotor:
     def gains(self) -> InnerLoopGains:
         """The inner-loop parameters in use."""
         return self._gains
+
+    @property
+    def inner_loop(self) -> InnerLoop:
+        """The attitude law in use for attitude setpoints."""
+        return InnerLoop(self._cfo_c.inner_loop)
+
+    @property
+    def cfo_gains(self) -> CfoMccGains:
+        """The CFO-MCC bandwidths in use."""
+        return self._cfo_gains
 
     @property
     def motor_effectiveness(self) -> Vec4:
@@ -293,6 +363,38 @@ class Quadrotor:
         g.yaw_tq_alpha = v.yaw_tq_alpha
         self._gains = gains
 
+    def set_inner_loop(self, loop: InnerLoop) -> None:
+        """Fly attitude setpoints with ``loop`` from the next inner-loop update on (SIM_INNER_LOOP, safe in flight).
+
+        The switch is bumpless: CFO-MCC starts its observers from the measured attitude and rates with
+        ``f^ = -u_last / J`` (the torque that was holding the vehicle), PX4's rate integrator starts from
+        CFO-MCC's last normalized torque (clipped to MC_*_INT_LIM).
+
+        Raises:
+            ValueError: ``loop`` is not an :class:`InnerLoop`.
+        """
+        self._cfo_c.inner_loop = int(InnerLoop(loop))
+
+    def set_cfo_gains(self, gains: CfoMccGains, inertia_model_kg_m2: Vec3 | None = None) -> None:
+        """Use new CFO-MCC bandwidths from the next update on (PARAM_SET in flight); observer state is kept.
+
+        ``inertia_model_kg_m2`` is the controller's J (``b = 1/J``), the airframe's when None; pass another to
+        fly with a model error. The motor model is ``gains.actuator_tau_s(airframe motor time constant)``.
+
+        Raises:
+            ValueError: an inertia that is not positive and finite.
+        """
+        inertia = self._airframe.inertia_kg_m2 if inertia_model_kg_m2 is None else inertia_model_kg_m2
+        if len(inertia) != 3 or not all(math.isfinite(j) and j > 0.0 for j in inertia):
+            raise ValueError(f"inertia_model_kg_m2 must be 3 positive numbers, got {inertia!r}")
+        c = self._cfo_c
+        c.alpha_h[:] = gains.alpha_h_rad_s
+        c.alpha_e[:] = gains.alpha_e_rad_s
+        c.alpha_m[:] = gains.alpha_m_rad_s
+        c.inertia_kg_m2[:] = inertia
+        c.actuator_tau_s = gains.actuator_tau_s(self._airframe.rotor.motor_time_constant_s)
+        self._cfo_gains = gains
+
     def set_motor_effectiveness(self, index: int, alpha: float) -> None:
         """Set motor ``index``'s effectiveness alpha in [0, 1] (0 = failed; seed 004 eq 65).
 
@@ -322,8 +424,8 @@ class Quadrotor:
         """Put the vehicle at a pose (level at ``yaw_rad`` unless ``attitude_wxyz`` is given); time restarts.
 
         ``rotor_speeds_rad_s`` is one value for all rotors or four; pass
-        ``airframe.hover_rotor_speed_rad_s`` to start in a trimmed hover. Motor effectiveness and gains are
-        kept; the inner loop's memory is cleared.
+        ``airframe.hover_rotor_speed_rad_s`` to start in a trimmed hover. Motor effectiveness, gains and the
+        selected inner loop are kept; the inner loop's memory (CFO-MCC observers included) is cleared.
         """
         s = self._state
         ctypes.memset(ctypes.addressof(s), 0, ctypes.sizeof(s))
@@ -360,8 +462,9 @@ class Quadrotor:
             i.torque_dist_frd[:] = env.torque_disturbance_frd_n_m
             self._last_env = env
         _LIB.kernel_advance(
-            self._p_state, self._p_params, self._p_gains, self._p_inputs, self._dt_s, self._divider, n_steps
-        )
+            self._p_state, self._p_params, self._p_gains, self._p_cfo, self._p_inputs, self._dt_s, self._divider,
+            n_steps,
+        )  # fmt: skip
 
     def snapshot(self) -> PlantState:
         """The current ground truth."""
@@ -387,4 +490,19 @@ class Quadrotor:
             thrust_setpoint_normalized=s.thrust_sp,
             rate_integrator=_vec3(s.rate_int),
             setpoint_faults=int(s.fault_count),
+        )
+
+    def cfo_status(self) -> CfoMccStatus:
+        """HOD and CFO estimates of the last CFO-MCC update (stale while the PX4 loop flies)."""
+        s = self._state
+        v, z = s.hod_v, s.cfo_z
+        return CfoMccStatus(
+            valid=s.cfo_valid > 0.5,
+            setpoint_rad=(v[0][0], v[1][0], v[2][0]),
+            setpoint_rate_rad_s=(v[0][1], v[1][1], v[2][1]),
+            setpoint_accel_rad_s2=(v[0][2], v[1][2], v[2][2]),
+            angle_estimate_rad=(z[0][0], z[1][0], z[2][0]),
+            rate_estimate_rad_s=(z[0][1], z[1][1], z[2][1]),
+            disturbance_estimate_rad_s2=(z[0][2], z[1][2], z[2][2]),
+            torque_n_m=_vec3(s.cfo_u),
         )

@@ -32,7 +32,8 @@ from plant_sitl.commander import ACCEPTED, DENIED, TEMPORARILY_REJECTED, Command
 from plant_sitl.environment import Environment
 from plant_sitl.flight_control import ControlOutput, FlightControl
 from plant_sitl.inner_loop_params import InnerLoopGains
-from plant_sitl.kernel import PlantState, Quadrotor
+from plant_sitl.cfo_mcc_params import CfoMccGains
+from plant_sitl.kernel import InnerLoop, PlantState, Quadrotor
 from plant_sitl.mission_protocol import MissionServer
 from plant_sitl.navigator import MissionEventKind
 from plant_sitl.param_protocol import ParamServer
@@ -153,6 +154,9 @@ class SitlVehicle:
         names = InnerLoopGains.px4_names()
         values = {n: float(self.params.get(n)) for n in names if n in self.params}
         self.plant.set_gains(InnerLoopGains.from_dict(values, "parameters"))
+        cfo = {n: float(self.params.get(n)) for n in CfoMccGains.px4_names()}
+        self.plant.set_cfo_gains(CfoMccGains.from_dict(cfo, "parameters"))
+        self.plant.set_inner_loop(InnerLoop(int(self.params.get("SIM_INNER_LOOP"))))
         for i in range(4):
             self.plant.set_motor_effectiveness(i, float(self.params.get(f"SIM_MOT{i}_EFF")))
 
@@ -165,6 +169,10 @@ class SitlVehicle:
         elif name.startswith(("MC_", "IMU_")):
             gains = self.plant.gains.with_param(name, float(value))  # type: ignore[arg-type]
             self.plant.set_gains(gains)
+        elif name.startswith("CFO_"):
+            self.plant.set_cfo_gains(self.plant.cfo_gains.with_param(name, float(value)))  # type: ignore[arg-type]
+        elif name == "SIM_INNER_LOOP":
+            self.plant.set_inner_loop(InnerLoop(int(value)))  # type: ignore[call-overload]
         elif name.startswith("SIM_MOT") and name.endswith("_EFF") and name[7:8].isdigit():
             self.plant.set_motor_effectiveness(int(name[7]), float(value))  # type: ignore[arg-type]
         else:

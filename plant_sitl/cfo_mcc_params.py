@@ -1,0 +1,139 @@
+"""Parameters of the CFO-MCC onboard attitude controller (seed 003 section 3.3), the plant's second inner loop.
+
+The controller runs one channel per ZYX Euler angle (roll, pitch, yaw), each with three bandwidths:
+
+* ``alpha_h`` of the high-order differentiator (HOD) that gives the setpoint's first and second derivatives,
+  gains ``l1 = 3 a_h, l2 = 3 a_h^2, l3 = a_h^3`` (triple pole at ``-a_h``);
+* ``alpha_e`` of the compensation function observer (CFO) that estimates angle, rate and the lumped term
+  ``f`` (coupling, drag, disturbance / J), gains ``le1 = 9 a_e, le2 = 12 a_e^2, le3 = 4 a_e^3``
+  (poles ``-a_e, -(4 +- 2 sqrt 3) a_e``);
+* ``alpha_m`` of the model compensation control law, ``kp = a_m^2, kd = 2 a_m`` (double pole at ``-a_m``).
+
+One addition to the paper: the ``u`` the CFO integrates is the torque the mixer allocated passed through a
+first-order motor model with time constant ``CFO_ACT_TAU`` (-1: the airframe's motor time constant, 0: the
+allocated torque itself, as seed 003 writes it). With the SIH quad's 50 ms motors the raw command leaves the
+motor lag inside ``f``, and compensating it makes the loop ring.
+
+:class:`CfoMccGains` holds them under PX4-style names (``CFO_ALPHA_H`` ... for roll and pitch,
+``CFO_YAW_ALPHA_H`` ... for yaw). The defaults fly both the PX4 SIH quad (J = 0.025 kg m^2, 50 ms motors) and
+seed 003's own simulation quad (``tube_mpc_sim``: J ~ 6e-3 kg m^2, rotational drag 0.602 N m s/rad, 20 ms
+motors) with the same numbers. Why these values (measured with the plant kernel at 1 kHz, tests/test_cfo_mcc.py):
+
+* ``a_h >> a_m``. The MCC law takes the raw setpoint in its P term and the HOD's derivative estimates as
+  feed-forward, and those estimates peak at every corner of the setpoint (the HOD's zeros): the linear closed
+  loop overshoots a step by 30-55 % for ``a_h`` between ``a_m / 5`` and ``5 a_m`` (seed 003 flies smooth
+  setpoints). With ``a_h = 60 > 4 a_m`` the step's feed-forward is a short kick the SIH rotors cannot follow and
+  the PD part does the step; a faster HOD would turn the companion's 50 Hz setpoint staircase into torque kicks.
+  Ramped setpoints still overshoot: 10 deg in 0.2 s by 38 % on the SIH quad (17 % in the linear model; the
+  50 ms motors add the rest), in 0.4 s by 12 %.
+* ``a_e = 100``: the tube quad's drag pole ``K4/J ~ 115 rad/s`` must sit inside the CFO's band, or ``f^`` lags the
+  drag and steps overshoot (19 % at 60, 14 % at 100). The kernel caps ``a_e`` at ``0.25 / dt_inner`` (62 rad/s at
+  250 Hz): an observer faster than its sampling destabilises the compensation.
+* ``a_m = 14`` (roll/pitch), ``8`` (yaw): a 10 deg roll step reaches 90 % in 0.34 s with 3.5 % overshoot on
+  the SIH quad (PX4 loop 0.42 s), 0.69 s with 14 % on the tube quad (torque-limited: ~0.27 rad/s against
+  K4; PX4 default gains 2.2 s); a 30 deg yaw step on the SIH quad 0.77 s with no overshoot (PX4 27 %).
+
+Limits: J is the controller's model (``b = 1/J``); overestimating b (J model too small by 2x) makes the SIH quad
+limit-cycle by ~2 deg, underestimating it is harmless. The Euler channels are singular at pitch +-90 deg.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields, replace
+from typing import Any
+
+Vec3 = tuple[float, float, float]
+MAX_ALPHA_RAD_S = 1000.0
+"""Upper bound of every bandwidth (the observers run at the inner-loop rate, 1 kHz by default)."""
+MAX_ACT_TAU_S = 1.0
+"""Upper bound of the motor-model time constant CFO_ACT_TAU."""
+_AIRFRAME_TAU = -1.0
+
+
+@dataclass(frozen=True, slots=True)
+class CfoMccGains:
+    """CFO-MCC bandwidths in rad/s (field = lower-case parameter name); roll and pitch share ``cfo_alpha_*``."""
+
+    cfo_alpha_h: float = 60.0
+    cfo_alpha_e: float = 100.0
+    cfo_alpha_m: float = 14.0
+    cfo_yaw_alpha_h: float = 40.0
+    cfo_yaw_alpha_e: float = 40.0
+    cfo_yaw_alpha_m: float = 8.0
+    cfo_act_tau: float = _AIRFRAME_TAU
+    """Motor-model time constant [s] for the CFO's applied torque; < 0: the airframe's, 0: none (seed 003)."""
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+                raise ValueError(f"{f.name.upper()} must be a finite number, got {value!r}")
+            if f.name == "cfo_act_tau":
+                if value > MAX_ACT_TAU_S:
+                    raise ValueError(f"CFO_ACT_TAU must be <= {MAX_ACT_TAU_S:g} s, got {value!r}")
+            elif not 0.0 < value <= MAX_ALPHA_RAD_S:
+                raise ValueError(f"{f.name.upper()} must be in (0, {MAX_ALPHA_RAD_S:g}] rad/s, got {value!r}")
+            object.__setattr__(self, f.name, float(value))
+
+    @classmethod
+    def px4_names(cls) -> tuple[str, ...]:
+        """All parameter names (``CFO_ALPHA_H`` ...)."""
+        return tuple(f.name.upper() for f in fields(cls))
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any], source: str) -> CfoMccGains:
+        """Build from parameter-named values; missing names keep the default.
+
+        Raises:
+            ValueError: an unknown name, a non-numeric or out-of-range value; the message names ``source``.
+        """
+        known = set(cls.px4_names())
+        kwargs: dict[str, float] = {}
+        for key, value in values.items():
+            if key not in known:
+                raise ValueError(f"{source}: unknown CFO-MCC parameter {key!r}")
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise ValueError(f"{source}: CFO-MCC parameter {key!r} must be a number, got {value!r}")
+            kwargs[key.lower()] = float(value)
+        try:
+            return cls(**kwargs)
+        except ValueError as exc:
+            raise ValueError(f"{source}: {exc}") from exc
+
+    def as_px4_dict(self) -> dict[str, float]:
+        """Parameter-named values, e.g. for PARAM_VALUE."""
+        return {f.name.upper(): getattr(self, f.name) for f in fields(self)}
+
+    def with_param(self, name: str, value: float) -> CfoMccGains:
+        """Return a copy with parameter ``name`` set to ``value`` (PARAM_SET).
+
+        Raises:
+            KeyError: ``name`` is not a CFO-MCC parameter.
+            ValueError: ``value`` is out of range (bandwidths in (0, MAX_ALPHA_RAD_S], CFO_ACT_TAU <= MAX_ACT_TAU_S).
+        """
+        if name.upper() not in self.px4_names():
+            raise KeyError(name)
+        return replace(self, **{name.lower(): float(value)})
+
+    def actuator_tau_s(self, airframe_motor_time_constant_s: float) -> float:
+        """The motor-model time constant to use: CFO_ACT_TAU, or the airframe's when CFO_ACT_TAU < 0."""
+        return airframe_motor_time_constant_s if self.cfo_act_tau < 0.0 else self.cfo_act_tau
+
+    @property
+    def alpha_h_rad_s(self) -> Vec3:
+        """HOD bandwidth per channel (roll, pitch, yaw)."""
+        return (self.cfo_alpha_h, self.cfo_alpha_h, self.cfo_yaw_alpha_h)
+
+    @property
+    def alpha_e_rad_s(self) -> Vec3:
+        """CFO bandwidth per channel (roll, pitch, yaw)."""
+        return (self.cfo_alpha_e, self.cfo_alpha_e, self.cfo_yaw_alpha_e)
+
+    @property
+    def alpha_m_rad_s(self) -> Vec3:
+        """MCC bandwidth per channel (roll, pitch, yaw)."""
+        return (self.cfo_alpha_m, self.cfo_alpha_m, self.cfo_yaw_alpha_m)
+
+
+__all__ = ["MAX_ACT_TAU_S", "MAX_ALPHA_RAD_S", "CfoMccGains"]
