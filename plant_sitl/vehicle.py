@@ -27,12 +27,12 @@ from mavlink_bridge.link import Link
 from mavlink_bridge.mavlink import mavlink2
 from mavlink_bridge.types import Address, FlightMode, GeoPoint, LandedState, Setpoint
 from plant_sitl.airframe import Airframe, load_airframe
+from plant_sitl.cfo_mcc_params import CfoMccGains
 from plant_sitl.command_handler import CommandHandler
 from plant_sitl.commander import ACCEPTED, DENIED, TEMPORARILY_REJECTED, Commander, Decision
 from plant_sitl.environment import Environment
 from plant_sitl.flight_control import ControlOutput, FlightControl
 from plant_sitl.inner_loop_params import InnerLoopGains
-from plant_sitl.cfo_mcc_params import CfoMccGains
 from plant_sitl.kernel import InnerLoop, PlantState, Quadrotor
 from plant_sitl.mission_protocol import MissionServer
 from plant_sitl.navigator import MissionEventKind
