@@ -207,7 +207,7 @@ def test_attitude_lag_model_tracks_a_circle_on_its_own_dynamics() -> None:
 
 
 def test_registry_and_config_files() -> None:
-    assert set(CONTROLLERS) == {"mpc", "lqr", "pid"}
+    assert set(CONTROLLERS) == {"mpc", "lqr", "pid", "tube_mpc"}
     for path in sorted(CONFIGS.glob("*.toml")):
         with open(path, "rb") as f:
             ctrl = make_controller(tomllib.load(f))

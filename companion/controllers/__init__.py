@@ -15,11 +15,13 @@ from companion.controllers.base import ControlContext, Controller, ControllerCon
 from companion.controllers.lqr import LqrConfig, LqrController
 from companion.controllers.mpc import MpcConfig, MpcController
 from companion.controllers.pid import PidConfig, PidController
+from companion.controllers.tube_mpc import TubeMpcController
 
 CONTROLLERS: dict[str, Callable[[Mapping[str, Any]], Controller]] = {
     "mpc": MpcController.from_config,
     "lqr": LqrController.from_config,
     "pid": PidController.from_config,
+    "tube_mpc": TubeMpcController.from_config,
 }
 
 
