@@ -107,7 +107,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(asctime)s %(name)s %(levelname)s %(message)s")
     try:
-        key = bytes.fromhex(args.signing_key) if args.signing_key else None
+        try:
+            key = bytes.fromhex(args.signing_key) if args.signing_key else None
+        except ValueError as exc:
+            raise ValueError(f"--signing-key must be 64 hex digits (32 bytes): {exc}") from exc
         if key is not None and len(key) != 32:
             raise ValueError("--signing-key must be 64 hex digits (32 bytes)")
         params = dict(args.param)

@@ -186,6 +186,9 @@ class CommandHandler:
     def _set_mode(self, p: tuple[float, ...]) -> Decision:
         if not all(math.isfinite(v) for v in p[:3]):
             return Decision(DENIED, "DO_SET_MODE: non-finite mode parameters")
+        if not all(v.is_integer() and 0 <= v <= 255 for v in p[:3]):
+            # PX4 casts to uint8; a value that is not a byte is garbage, not a mode (1e9 & 0xFF must not be 4).
+            return Decision(DENIED, "DO_SET_MODE: mode parameters must be whole numbers 0..255")
         base = int(p[0])
         if base & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
             mode = mode_from_main_sub(int(p[1]) & 0xFF, int(p[2]) & 0xFF)
