@@ -22,14 +22,13 @@ from mavlink_bridge import lockstep
 from mavlink_bridge.codec import Rejected, decode_attitude_target, decode_position_target, targets_us
 from mavlink_bridge.flight_log import FlightLog
 from mavlink_bridge.frames import yaw_of
-from mavlink_bridge.geo import geo_to_ned
 from mavlink_bridge.link import Link
 from mavlink_bridge.mavlink import mavlink2
 from mavlink_bridge.types import Address, FlightMode, GeoPoint, LandedState, Setpoint
 from plant_sitl.airframe import Airframe, load_airframe
 from plant_sitl.cfo_mcc_params import CfoMccGains
 from plant_sitl.command_handler import CommandHandler
-from plant_sitl.commander import ACCEPTED, DENIED, TEMPORARILY_REJECTED, Commander, Decision
+from plant_sitl.commander import Commander
 from plant_sitl.environment import Environment
 from plant_sitl.flight_control import ControlOutput, FlightControl
 from plant_sitl.inner_loop_params import InnerLoopGains
@@ -40,9 +39,9 @@ from plant_sitl.param_protocol import ParamServer
 from plant_sitl.params import ParameterTable
 from plant_sitl.position_control import NavState
 from plant_sitl.sim_config import ENVIRONMENT_PARAMS, environment_config
-from plant_sitl.streams import Profile, StreamScheduler, message_name_of
-from plant_sitl.telemetry_messages import VehicleSnapshot, autopilot_version, build
-from plant_sitl.vehicle_missions import local_mission
+from plant_sitl.streams import Profile, StreamScheduler
+from plant_sitl.telemetry_messages import VehicleSnapshot, build
+from plant_sitl.vehicle_commands import VehicleCommands
 
 log = logging.getLogger(__name__)
 M = mavlink2
@@ -90,7 +89,7 @@ class VehicleCounters:
     rejection_reasons: dict[str, int] = field(default_factory=dict)
 
 
-class SitlVehicle:
+class SitlVehicle(VehicleCommands):
     """A simulated PX4 multicopter on one or more MAVLink links."""
 
     def __init__(
@@ -509,140 +508,6 @@ class SitlVehicle:
         """The granted time in ns, once."""
         granted, self._grant_ns = self._grant_ns, None
         return granted
-
-    # VehicleActions (commands) ---------------------------------------------------------------
-    def cmd_arm(self, arm: bool, forced: bool) -> Decision:
-        """Arm or disarm."""
-        landed = self.control.landed
-        if arm:
-            return self.commander.arm(self.time_s, landed)
-        return self.commander.disarm(self.time_s, landed, forced=forced)
-
-    def cmd_set_mode(self, mode: FlightMode) -> Decision:
-        """Switch mode; Mission (MAVSDK's start_mission) flies the uploaded mission from its current item."""
-        entering_mission = mode == FlightMode.MISSION and self.commander.mode != FlightMode.MISSION
-        if entering_mission and self.mission_server.count() == 0:
-            # PX4 mode_req_mission / auto_mission_missing.
-            return Decision(TEMPORARILY_REJECTED, "Switching to Mission is not possible: No valid mission")
-        decision = self.commander.request_mode(mode, self.time_s)
-        if decision.accepted and entering_mission:
-            self._load_mission(max(0, self.mission_server.current_seq))
-        return decision
-
-    def cmd_takeoff(self, altitude_amsl_m: float) -> Decision:
-        """NAV_TAKEOFF: param7 AMSL altitude, NaN -> MIS_TAKEOFF_ALT above the current altitude."""
-        if not self.commander.armed:
-            return Decision(TEMPORARILY_REJECTED, "Takeoff denied: disarmed")
-        current_alt = -self._estimate.position_ned_m[2]
-        if math.isfinite(altitude_amsl_m):
-            relative = max(altitude_amsl_m - self.config.home.altitude_amsl_m, current_alt)
-        else:
-            relative = current_alt + self._param("MIS_TAKEOFF_ALT")
-        self.control.takeoff_altitude_m = relative
-        decision = self.commander.request_mode(FlightMode.TAKEOFF, self.time_s)
-        if decision.accepted:
-            self.control.restart_mode()
-        return decision
-
-    def cmd_land(self) -> Decision:
-        """NAV_LAND at the current position."""
-        return self.commander.request_mode(FlightMode.LAND, self.time_s)
-
-    def cmd_rtl(self) -> Decision:
-        """NAV_RETURN_TO_LAUNCH."""
-        return self.commander.request_mode(FlightMode.RTL, self.time_s)
-
-    def cmd_reposition(
-        self, latitude_deg: float, longitude_deg: float, altitude_amsl_m: float, yaw_rad: float
-    ) -> Decision:
-        """DO_REPOSITION: switch to HOLD and move the hold point."""
-        if not self.commander.armed:
-            return Decision(TEMPORARILY_REJECTED, "Reposition denied: disarmed")
-        here = self._estimate.position_ned_m
-        if math.isfinite(latitude_deg) and math.isfinite(longitude_deg):
-            alt = altitude_amsl_m if math.isfinite(altitude_amsl_m) else self.config.home.altitude_amsl_m - here[2]
-            target = geo_to_ned(GeoPoint(latitude_deg, longitude_deg, alt), self.config.home)
-        elif math.isfinite(altitude_amsl_m):
-            target = (math.nan, math.nan, self.config.home.altitude_amsl_m - altitude_amsl_m)
-        else:
-            target = (math.nan, math.nan, math.nan)
-        decision = self.commander.request_mode(FlightMode.HOLD, self.time_s)
-        if decision.accepted:
-            est = self._estimate
-            nav = NavState(self.time_s, est.position_ned_m, est.velocity_ned_m_s, yaw_of(est.attitude_wxyz))
-            if not self.control.reposition(nav, self.time_s, target, yaw_rad):
-                self.control.restart_mode()
-        return decision
-
-    def cmd_mission_start(self, first_item: int) -> Decision:
-        """MISSION_START from item first_item."""
-        if self.mission_server.count() == 0:
-            return Decision(DENIED, "Mission start denied: no mission")
-        self._load_mission(first_item)
-        return self.commander.request_mode(FlightMode.MISSION, self.time_s)
-
-    def cmd_terminate(self) -> Decision:
-        """DO_FLIGHTTERMINATION."""
-        return self.commander.terminate()
-
-    def cmd_inject_failure(self, unit: int, failure_type: int, instance: int) -> Decision:
-        """INJECT_FAILURE for motors (PX4 failure_injector), behind SYS_FAILURE_EN."""
-        if int(self._param("SYS_FAILURE_EN")) != 1:
-            return Decision(DENIED, "Failure injection disabled (SYS_FAILURE_EN = 0)")
-        if unit != M.FAILURE_UNIT_SYSTEM_MOTOR:
-            return Decision(M.MAV_RESULT_UNSUPPORTED, f"Failure unit {unit} not simulated")
-        if failure_type == M.FAILURE_TYPE_OK:
-            effectiveness = 1.0
-        elif failure_type == M.FAILURE_TYPE_OFF:
-            effectiveness = 0.0
-        else:
-            return Decision(M.MAV_RESULT_UNSUPPORTED, f"Failure type {failure_type} not simulated for motors")
-        motors = range(4) if instance == 0 else [instance - 1]
-        if any(not 0 <= m < 4 for m in motors):
-            return Decision(DENIED, f"No motor instance {instance}")
-        for m in motors:
-            self.params.set(f"SIM_MOT{m}_EFF", effectiveness)
-        self.announce(M.MAV_SEVERITY_CRITICAL, f"Injected motor failure type {failure_type} on instance {instance}")
-        return Decision(ACCEPTED)
-
-    def cmd_set_message_interval(self, link_index: int, msg_id: int, interval_us: float) -> Decision:
-        """SET_MESSAGE_INTERVAL on the link the command came from."""
-        name = message_name_of(msg_id)
-        if name is None or not self._schedulers[link_index].set_interval(name, interval_us, self.time_s):
-            return Decision(M.MAV_RESULT_FAILED)
-        return Decision(ACCEPTED)
-
-    def cmd_request_message(self, link_index: int, msg_id: int) -> Decision:
-        """REQUEST_MESSAGE: send the message on the requesting link, then ACK."""
-        name = message_name_of(msg_id)
-        if name is None:
-            return Decision(DENIED)
-        snap = self.snapshot()
-        if name == "AUTOPILOT_VERSION":
-            msg = autopilot_version(snap)
-        elif name == "MISSION_CURRENT":
-            msg = self.mission_server.mission_current_message()
-        elif name == "TIMESYNC":
-            msg = lockstep.step_request(self.time_s)
-        else:
-            msg = build(name, snap)
-        if msg is None:
-            return Decision(DENIED)
-        self.links[link_index].send(msg)
-        return Decision(ACCEPTED)
-
-    def cmd_set_home(self, use_current: bool, latitude_deg: float, longitude_deg: float, altitude_m: float) -> Decision:
-        """DO_SET_HOME is refused: the SITL's home is its local origin (set with --home)."""
-        return Decision(DENIED, "Set home is not supported in this SITL (use --home)")
-
-    # Missions --------------------------------------------------------------------------------
-    def _mission_changed(self, mission_type: int) -> None:
-        if mission_type == 0 and self.commander.mode == FlightMode.MISSION:
-            self._load_mission(0)
-
-    def _load_mission(self, first_item: int) -> None:
-        items = local_mission(self.mission_server.items(0), self.config.home)
-        self.control.set_mission(items, start_index=max(0, min(first_item, len(items) - 1)) if items else 0)
 
 
 def _plain(value: object) -> object:
