@@ -13,6 +13,8 @@ PX4 (``mavlink_main.cpp``): a bound socket answers the first sender it hears fro
 from __future__ import annotations
 
 import contextlib
+import hashlib
+import hmac
 import os
 import select
 import socket
@@ -250,6 +252,7 @@ class _CodecLink:
             if initial_timestamp is not None
             else int((time.time() - _SIGNING_EPOCH_S) * 100_000)
         )
+        self.codec.check_signature = _signature_first(self.codec)
         if allow_unsigned is None:
             signing.allow_unsigned_callback = lambda _mav, _msg_id: False
         else:
@@ -263,6 +266,34 @@ class _CodecLink:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def _signature_first(codec: Any) -> Callable[[bytearray, int, int], bool]:
+    """MAVLink 2 signature check that verifies the signature before touching stream state.
+
+    pymavlink 2.4.50 records a stream's timestamp before it verifies the signature, so one forged
+    frame with a future timestamp locks the genuine sender out ("old timestamp"). The MAVLink
+    signing spec (and the C library) only accepts a timestamp from a correctly signed frame.
+    """
+    signing = codec.signing
+
+    def check(msgbuf: bytearray, src_system: int, src_component: int) -> bool:
+        tlow, thigh = struct.unpack("<IH", bytes(msgbuf[-12:-6]))
+        timestamp = tlow + (thigh << 32)
+        digest = hashlib.sha256(bytes(signing.secret_key) + bytes(msgbuf[:-6])).digest()[:6]
+        if not hmac.compare_digest(digest, bytes(msgbuf[-6:])):
+            return False
+        stream = (msgbuf[-13], src_system, src_component)
+        last = signing.stream_timestamps.get(stream)
+        if last is not None and timestamp <= last:
+            return False  # replay
+        if last is None and timestamp + 6_000_000 < signing.timestamp:
+            return False  # a new stream more than a minute in the past
+        signing.stream_timestamps[stream] = timestamp
+        signing.timestamp = max(signing.timestamp, timestamp)
+        return True
+
+    return check
 
 
 class UdpLink(_CodecLink):

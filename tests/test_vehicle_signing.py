@@ -142,12 +142,8 @@ def test_everything_the_vehicle_sends_is_signed(signed_rig: SimRig) -> None:
     assert all(m.get_type() == "BAD_DATA" for m in out)  # a receiver with another key rejects them
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="pymavlink 2.4.50 MAVLink.check_signature records the stream timestamp before it verifies the "
-    "signature, so a forged frame with a future timestamp blocks the real sender's stream (the C library "
-    "checks the signature first). Reported; the fix belongs in mavlink_bridge.",
-)
+# pymavlink 2.4.50 records a stream's timestamp before verifying the signature; mavlink_bridge.link
+# checks the signature first (as the MAVLink C library does), which this test pins down.
 def test_a_forged_frame_cannot_block_the_real_senders_stream(signed_rig: SimRig) -> None:
     rig = signed_rig
     real = codec(KEY)
