@@ -38,6 +38,7 @@ def fly_mission(
             controller_override=controller,
             estimator=estimator,
             on_tick=flight_log.tick if flight_log else None,
+            rate_hz=rate_hz,
         )
         vehicle.wait_for_vehicle(vehicle_timeout_s)
         bar = ProgressBar(mission.tracking_duration_s, enabled=progress)

@@ -13,6 +13,7 @@ loop can stop streaming and let the vehicle's failsafe act.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import time
@@ -29,8 +30,8 @@ from companion.mission_config import Mission, Segment
 from companion.run_record import RunRecord
 from companion.trajectories import Hover, Trajectory, from_config
 from mavlink_bridge.commands import PendingCommand
-from mavlink_bridge.mavlink import message_id
 from mavlink_bridge.frames import yaw_of
+from mavlink_bridge.mavlink import message_id
 from mavlink_bridge.params_client import PendingParam
 from mavlink_bridge.types import FlightMode, LandedState, Setpoint, Vec3, VehicleState
 from mavlink_bridge.vehicle_link import VehicleLink
@@ -109,8 +110,10 @@ class Flight:
         self._controllers: list[Controller] = []
         for i, seg in enumerate(mission.segments):
             name = controller_override or seg.controller
+            # A segment's controller_config is written for its own controller, not for an override.
+            seg_config = seg.controller_config if name == seg.controller else {}
             try:
-                cfg = controller_config(name, {**seg.controller_config, **(controller_config_overrides or {})})
+                cfg = controller_config(name, {**seg_config, **(controller_config_overrides or {})})
                 self._controllers.append(make_controller(cfg))
             except ControllerConfigError as exc:
                 raise ControllerConfigError(f"{mission.source}: segment[{i}] controller {name!r}: {exc}") from exc
@@ -118,6 +121,7 @@ class Flight:
         self._pending: PendingCommand | None = None
         self._pending_params: list[PendingParam] = []
         self._pending_rates: list[tuple[str, PendingCommand]] = []
+        self._rates_to_send: list[tuple[str, float]] = []
         # MAVSDK-style set_rate_*: fresh position and attitude on every controller tick, less of
         # what the controller does not read (PX4 honours SET_MESSAGE_INTERVAL per link).
         self.stream_rates_hz: dict[str, float] = {
@@ -211,6 +215,10 @@ class Flight:
             log.exception("mission tick failed")
             self._abort(f"internal error: {type(exc).__name__}: {exc}", now_s)
             info = TickInfo(self.phase, None, None, None)
+        if info.phase is not self.phase:
+            # Report the phase the tick ended in (e.g. TRACK after the OFFBOARD ACK), so the log
+            # shows a transition at the tick that made it, not one tick later.
+            info = dataclasses.replace(info, phase=self.phase)
         self._notify(now_s, info)
         return info
 
@@ -304,10 +312,15 @@ class Flight:
                 wanted["MIS_TAKEOFF_ALT"] = self.mission.takeoff_altitude_m
             self._pending_params = [v.set_param(k, x) for k, x in wanted.items()]
             self._pending_params.append(v.get_param("MPC_THR_HOVER"))
-            self._pending_rates = [
-                (name, v.set_message_interval(message_id(name), hz)) for name, hz in self.stream_rates_hz.items()
-            ]
-            return TickInfo(self.phase, None, None, None)
+            self._rates_to_send = list(self.stream_rates_hz.items())
+        # SET_MESSAGE_INTERVAL commands share one id, so the client would queue them and send the
+        # next on the previous ACK, between two lockstep steps (racing the vehicle: same seed,
+        # different flight). One at a time, each sent from a tick.
+        if not self._pending_rates or self._pending_rates[-1][1].done:
+            if self._rates_to_send:
+                name, hz = self._rates_to_send.pop(0)
+                self._pending_rates.append((name, v.set_message_interval(message_id(name), hz)))
+                return TickInfo(self.phase, None, None, None)
         if not all(p.done for p in self._pending_params) or not all(c.done for _, c in self._pending_rates):
             return TickInfo(self.phase, None, None, None)
         for name, cmd in self._pending_rates:

@@ -29,6 +29,10 @@ from mavlink_bridge.vehicle_link import VehicleLink
 log = logging.getLogger(__name__)
 
 TRIGGER_MESSAGE = "ATTITUDE_QUATERNION"
+# A lockstep vehicle sends a step request every control period while running and re-sends it every
+# 0.25 s while waiting (plant_sitl.runner); half a second without one means it is gone, which
+# keeps link-loss detection under a second of wall time.
+LOCKSTEP_LINK_TIMEOUT_S = 0.5
 
 
 @dataclass(slots=True)
@@ -59,7 +63,7 @@ def run_lockstep(
     flight: Flight,
     *,
     rate_hz: float = 50.0,
-    link_timeout_s: float = 1.0,
+    link_timeout_s: float = LOCKSTEP_LINK_TIMEOUT_S,
     progress: ProgressFn | None = None,
     max_time_s: float = 3600.0,
 ) -> LoopStats:
@@ -192,4 +196,4 @@ class ProgressBar:
             sys.stderr.flush()
 
 
-__all__ = ["LoopStats", "ProgressBar", "run_lockstep", "run_realtime"]
+__all__ = ["LOCKSTEP_LINK_TIMEOUT_S", "LoopStats", "ProgressBar", "run_lockstep", "run_realtime"]

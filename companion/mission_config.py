@@ -39,6 +39,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from companion.trajectories import TrajectoryConfigError, from_config
+
 
 class MissionError(ValueError):
     """A mission file is invalid; the message names the file and the key."""
@@ -137,6 +139,11 @@ def parse_mission(data: Mapping[str, Any], source: str = "<mission>") -> Mission
     name = m.get("name", Path(source).stem)
     if not isinstance(name, str) or not name:
         raise MissionError(f"{source}: mission.name must be a non-empty string")
+    if not isinstance(m.get("description", ""), str):
+        raise MissionError(f"{source}: mission.description must be a string")
+    land = m.get("land", True)
+    if not isinstance(land, bool):
+        raise MissionError(f"{source}: mission.land must be true or false, got {land!r}")
     takeoff = m.get("takeoff", "px4")
     if takeoff not in ("px4", "offboard", "none"):
         raise MissionError(f"{source}: mission.takeoff must be 'px4', 'offboard' or 'none', got {takeoff!r}")
@@ -164,6 +171,10 @@ def parse_mission(data: Mapping[str, Any], source: str = "<mission>") -> Mission
         cc = seg.get("controller_config", {})
         if not isinstance(cc, Mapping):
             raise MissionError(f"{source}: {where}.controller_config must be a table")
+        try:  # built again at segment start; checked here so a typo fails before take-off
+            from_config(seg["trajectory"])
+        except TrajectoryConfigError as exc:
+            raise MissionError(f"{source}: {where}.trajectory: {exc}") from exc
         segments.append(
             Segment(
                 controller=seg["controller"],
@@ -174,7 +185,10 @@ def parse_mission(data: Mapping[str, Any], source: str = "<mission>") -> Mission
             )
         )
     events = []
-    for i, ev in enumerate(data.get("event", [])):
+    raw_events = data.get("event", [])
+    if not isinstance(raw_events, list):
+        raise MissionError(f"{source}: event must be an array of [[event]] tables")
+    for i, ev in enumerate(raw_events):
         where = f"event[{i}]"
         _check_keys(source, where, ev, _EVENT_KEYS)
         for req in ("time_s", "param", "value"):
@@ -191,7 +205,10 @@ def parse_mission(data: Mapping[str, Any], source: str = "<mission>") -> Mission
         )
     metrics = data.get("metrics", {})
     _check_keys(source, "metrics", metrics, _METRICS_KEYS)
-    windows = tuple(_window(source, "metrics.step_windows", w) for w in metrics.get("step_windows", []))
+    raw_windows = metrics.get("step_windows", [])
+    if not isinstance(raw_windows, list):
+        raise MissionError(f"{source}: metrics.step_windows must be a list of [start_s, end_s], got {raw_windows!r}")
+    windows = tuple(_window(source, "metrics.step_windows", w) for w in raw_windows)
     wind = _window(source, "metrics.wind_window", metrics["wind_window"]) if "wind_window" in metrics else None
     return Mission(
         name=name,
@@ -202,7 +219,7 @@ def parse_mission(data: Mapping[str, Any], source: str = "<mission>") -> Mission
         takeoff_altitude_m=_num(source, "mission.takeoff_altitude_m", m.get("takeoff_altitude_m", 1.5), positive=True),
         prime_s=_num(source, "mission.prime_s", m.get("prime_s", 1.2), minimum=1.0),
         hold_s=_num(source, "mission.hold_s", m.get("hold_s", 2.0), minimum=0.0),
-        land=bool(m.get("land", True)),
+        land=land,
         step_windows=windows,
         wind_window=wind,
         source=source,

@@ -85,13 +85,16 @@ def plot_attitude(
 def plot_histogram(samples_us: Mapping[str, np.ndarray], path: Path, xlabel: str = "solve time [µs]") -> Path:
     """Histogram of timing samples."""
     fig, ax = plt.subplots(figsize=(7, 4))
+    plotted = False
     for name, s in samples_us.items():
         s = s[np.isfinite(s)]
         if s.size:
             ax.hist(s, bins=60, alpha=0.6, label=name)
+            plotted = True
     ax.set_xlabel(xlabel)
     ax.set_ylabel("ticks")
-    ax.legend(fontsize=8)
+    if plotted:  # controllers without a solver (PID, LQR) have no solve times
+        ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=110)

@@ -38,8 +38,8 @@ def flight_metrics(flight: Flight, stats: LoopStats) -> dict[str, Any]:
             }
             for s in tm.steps
         ],
-        "overshoot_percent": max((s.overshoot_percent for s in tm.steps), default=math.nan),
-        "settling_time_s": max((s.settling_time_s for s in tm.steps), default=math.nan),
+        "overshoot_percent": _worst([s.overshoot_percent for s in tm.steps], nan_wins=False),
+        "settling_time_s": _worst([s.settling_time_s for s in tm.steps], nan_wins=True),
         "solve_time": percentiles_us(a["solve_time_s"]),
         "step_time": percentiles_us(a["step_time_s"]),
         "fallbacks": flight.controller_fallbacks(),
@@ -58,6 +58,14 @@ def flight_metrics(flight: Flight, stats: LoopStats) -> dict[str, Any]:
         err = np.linalg.norm(a["position_ned_m"][mask] - a["reference_ned_m"][mask], axis=1)
         out["max_wind_error_m"] = float(err.max()) if err.size else math.nan
     return out
+
+
+def _worst(values: list[float], *, nan_wins: bool) -> float:
+    """Largest value; NaN (not measurable / never settled) wins or is skipped, whatever the order."""
+    finite = [v for v in values if not math.isnan(v)]
+    if not finite or (nan_wins and len(finite) < len(values)):
+        return math.nan
+    return max(finite)
 
 
 def _fmt(value: Any, unit: str = "", digits: int = 3) -> str:

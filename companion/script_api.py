@@ -82,6 +82,12 @@ class Drone:
         if not self._wait(lambda: pending.done, 5.0) or not pending.ok:
             raise BridgeError(f"setting {name}: {pending.describe()}")
 
+    def _get_param(self, name: str) -> float:
+        pending = self.vehicle.get_param(name)
+        if not self._wait(lambda: pending.done, 5.0) or not pending.ok or pending.value is None:
+            raise BridgeError(f"reading {name}: {pending.describe()}")
+        return float(pending.value)
+
     def _command(self, cmd: Any, what: str) -> None:
         pending = self.vehicle.send_command(cmd)
         if not self._wait(lambda: pending.done, 10.0) or not pending.accepted:
@@ -99,13 +105,16 @@ class Drone:
         """NAV_TAKEOFF (MIS_TAKEOFF_ALT unless altitude_m is given) and wait until it holds."""
         if altitude_m is not None:
             self.set_param("MIS_TAKEOFF_ALT", altitude_m)
+            target = altitude_m
+        else:
+            # The vehicle is in Hold before NAV_TAKEOFF too: only the altitude tells the climb is done.
+            target = self._get_param("MIS_TAKEOFF_ALT")
         self._command(takeoff(), "takeoff")
-        target = altitude_m
 
         def up() -> bool:
             s, st = self.vehicle.state, self.vehicle.status
             return (s is not None and st is not None and st.mode == FlightMode.HOLD
-                    and (target is None or -s.position_ned_m[2] >= target - 0.15))
+                    and -s.position_ned_m[2] >= target - 0.15)
 
         if not self._wait(up, timeout_s):
             raise BridgeError("takeoff did not complete in time")
@@ -118,7 +127,7 @@ class Drone:
             segments=(Segment(controller, duration_s, dict(trajectory), dict(controller_config or {}), origin),),
             takeoff="none", land=False, hold_s=0.5,
         )
-        flight = Flight(self.vehicle, mission)
+        flight = Flight(self.vehicle, mission, rate_hz=self.rate_hz)
         run = run_lockstep if self.lockstep else run_realtime
         stats = run(self.vehicle, flight, rate_hz=self.rate_hz)
         self.flights.append((flight, stats))

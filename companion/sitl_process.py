@@ -22,9 +22,19 @@ from pathlib import Path
 
 def free_udp_port() -> int:
     """A UDP port on 127.0.0.1 that is free right now."""
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
+    return free_udp_ports(1)[0]
+
+
+def free_udp_ports(count: int) -> list[int]:
+    """``count`` distinct free UDP ports on 127.0.0.1 (all held while picking, so none repeats)."""
+    socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(count)]
+    try:
+        for s in socks:
+            s.bind(("127.0.0.1", 0))
+        return [int(s.getsockname()[1]) for s in socks]
+    finally:
+        for s in socks:
+            s.close()
 
 
 @dataclass
@@ -85,8 +95,7 @@ def start_sitl(
     speed_factor: float = 1.0,
 ) -> Iterator[SitlProcess]:
     """Run plant-sitl on free 127.0.0.1 ports for the duration of the block."""
-    companion_port = free_udp_port()
-    api_port = free_udp_port()
+    companion_port, api_port, gcs_pick, gcs_remote_pick = free_udp_ports(4)
     args = [
         sys.executable,
         "-m",
@@ -102,7 +111,7 @@ def start_sitl(
     ]
     gcs_port = gcs_remote = None
     if gcs:
-        gcs_port, gcs_remote = free_udp_port(), free_udp_port()
+        gcs_port, gcs_remote = gcs_pick, gcs_remote_pick
         args += ["--gcs-bind", f"127.0.0.1:{gcs_port}", "--gcs-remote", f"127.0.0.1:{gcs_remote}"]
     else:
         args.append("--no-gcs")
@@ -127,4 +136,4 @@ def start_sitl(
             os.unlink(err.name)
 
 
-__all__ = ["SitlProcess", "free_udp_port", "start_sitl"]
+__all__ = ["SitlProcess", "free_udp_port", "free_udp_ports", "start_sitl"]

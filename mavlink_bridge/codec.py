@@ -52,6 +52,13 @@ YAW_IGNORE = _A.POSITION_TARGET_TYPEMASK_YAW_IGNORE
 YAW_RATE_IGNORE = _A.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
 
 _QUAT_NORM_TOLERANCE = 0.1
+# Physical plausibility limits: finite but absurd setpoints (PX4 #27611 accepted vx = -1000 m/s)
+# are rejected instead of being flown into saturation.
+MAX_BODY_RATE_RAD_S = 35.0
+MAX_POSITION_M = 1e6
+MAX_VELOCITY_M_S = 100.0
+MAX_ACCELERATION_M_S2 = 100.0
+_LIMITS = {"position": MAX_POSITION_M, "velocity": MAX_VELOCITY_M_S, "acceleration": MAX_ACCELERATION_M_S2}
 
 
 @dataclass(frozen=True, slots=True)
@@ -119,8 +126,10 @@ def decode_attitude_target(msg: Any) -> AttitudeSetpoint | Rejected:
         if use_rates:
             if not _finite(*r):
                 return Rejected("non-finite body rates")
+            if max(abs(v) for v in r) > MAX_BODY_RATE_RAD_S:
+                return Rejected(f"body rate beyond {MAX_BODY_RATE_RAD_S} rad/s")
             rates = r
-        elif math.isfinite(r[2]):
+        elif math.isfinite(r[2]) and abs(r[2]) <= MAX_BODY_RATE_RAD_S:
             # Attitude with yaw rate only: PX4 uses it as a world-z yaw-rate feed-forward.
             rates = (0.0, 0.0, r[2])
     return AttitudeSetpoint(attitude_wxyz=attitude, thrust_normalized=thrust, body_rates_frd_rad_s=rates)
@@ -180,10 +189,14 @@ def decode_position_target(msg: Any, attitude_wxyz: Quat | None = None) -> Posit
     for name, value in (("position", pos), ("velocity", vel), ("acceleration", acc)):
         if value is not None and not _finite(*value):
             return Rejected(f"non-finite {name}")
+        if value is not None and max(abs(v) for v in value) > _LIMITS[name]:
+            return Rejected(f"{name} beyond {_LIMITS[name]:g}")
     if yaw is not None and not math.isfinite(yaw):
         return Rejected("non-finite yaw")
     if yaw_rate is not None and not math.isfinite(yaw_rate):
         return Rejected("non-finite yaw rate")
+    if yaw_rate is not None and abs(yaw_rate) > MAX_BODY_RATE_RAD_S:
+        return Rejected(f"yaw rate beyond {MAX_BODY_RATE_RAD_S} rad/s")
     if frame == _A.MAV_FRAME_BODY_NED:
         if attitude_wxyz is None:
             return Rejected("BODY_NED setpoint but no attitude estimate")

@@ -239,10 +239,13 @@ def test_decoder_reads_mavsdk_packets(name: str, setpoint: PositionTarget, mask:
 
 
 opt_vec3 = st.one_of(st.none(), vec3)
+# Velocities and accelerations within the decoder's plausibility limits (100 m/s, 100 m/s^2).
+physical = st.floats(-100.0, 100.0, allow_nan=False, width=32)
+opt_phys3 = st.one_of(st.none(), st.tuples(physical, physical, physical))
 opt_yaw = st.one_of(st.none(), yaws)
 
 
-@given(opt_vec3, opt_vec3, opt_vec3, opt_yaw, st.one_of(st.none(), rate))
+@given(opt_vec3, opt_phys3, opt_phys3, opt_yaw, st.one_of(st.none(), rate))
 def test_position_target_round_trip(
     p: Vec3 | None, v: Vec3 | None, a: Vec3 | None, yaw: float | None, yaw_rate: float | None
 ) -> None:
@@ -422,3 +425,23 @@ def test_masks_match_mavlink_bits() -> None:
     assert (ATT_THROTTLE_IGNORE, ATT_ATTITUDE_IGNORE) == (64, 128)
     assert (POS_IGNORE, VEL_IGNORE, ACC_IGNORE) == (7, 56, 448)
     assert (FORCE_SET, YAW_IGNORE, YAW_RATE_IGNORE) == (512, 1024, 2048)
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "reason"),
+    [("vx", 1000.0, "velocity beyond"), ("afz", 1e30, "acceleration beyond"), ("x", 1e7, "position beyond")],
+)
+def test_absurd_but_finite_position_targets_are_rejected(field: str, value: float, reason: str) -> None:
+    # PX4 #27611: vx = -1000 m/s was accepted and flown into saturation.
+    target = PositionTarget(position_ned_m=(0.0, 0.0, 0.0), velocity_ned_m_s=(0.0, 0.0, 0.0),
+                            acceleration_ned_m_s2=(0.0, 0.0, 0.0))
+    msg = encode_position_target(target, VEHICLE, 0)
+    setattr(msg, field, value)
+    out = decode_position_target(msg)
+    assert isinstance(out, Rejected) and reason in out.reason
+
+
+def test_absurd_body_rates_are_rejected() -> None:
+    msg = encode_attitude_target(AttitudeSetpoint(None, 0.5, (3.4e38, 0.0, 0.0)), VEHICLE, 0)
+    out = decode_attitude_target(msg)
+    assert isinstance(out, Rejected) and "body rate beyond" in out.reason
