@@ -256,6 +256,7 @@ class CommandClient:
         self.timeouts = 0
         self.ignored_acks = 0
         self._inflight: dict[int, PendingCommand] = {}
+        self._text_chunks: dict[int, str] = {}
         self._queue: deque[PendingCommand] = deque()
         self._recent: deque[PendingCommand] = deque(maxlen=_MAX_RECENT)
 
@@ -306,7 +307,7 @@ class CommandClient:
             return False
         name = msg.get_type()
         if name == "STATUSTEXT":
-            self._attach_text(str(msg.text), now_s)
+            self._attach_text(self._reassemble(msg), now_s)
             return False
         if name != "COMMAND_ACK" or msg.get_srcComponent() != self.target.component_id:
             return False
@@ -372,6 +373,21 @@ class CommandClient:
                 self._queue.remove(queued)
                 self._start(queued, now_s)
                 break
+
+    def _reassemble(self, msg: Any) -> str:
+        """Whole text of a (MAVLink 2 chunked) STATUSTEXT: chunks share a non-zero ``id``."""
+        text = str(msg.text).rstrip("\x00")
+        text_id = int(getattr(msg, "id", 0) or 0)
+        if text_id == 0:
+            return text
+        whole = self._text_chunks.get(text_id, "") + text
+        if len(text) < 50:
+            self._text_chunks.pop(text_id, None)  # a short chunk ends the text
+        else:
+            self._text_chunks[text_id] = whole
+            while len(self._text_chunks) > 8:
+                self._text_chunks.pop(next(iter(self._text_chunks)))
+        return whole
 
     def _attach_text(self, text: str, now_s: float) -> None:
         for pending in self._inflight.values():

@@ -253,11 +253,6 @@ def test_refused_offboard_aborts(make_rig: Callable[..., SimRig]) -> None:
     assert f.error is not None and "OFFBOARD refused" in f.error and "TEMPORARILY_REJECTED" in f.error
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="mavlink_bridge CommandClient attaches each 50-byte STATUSTEXT chunk on its "
-    "own (MAVLink 2 id/chunk_seq), so a long refusal text ends up as its last chunk",
-)
 def test_refusal_text_is_whole(make_rig: Callable[..., SimRig]) -> None:
     rig = make_rig({"SIM_SEED": 3, "COM_OF_LOSS_T": 0.01})
     f = Flight(rig.api, mission(takeoff="offboard"))
