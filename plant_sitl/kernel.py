@@ -346,6 +346,11 @@ class Quadrotor:
         p.gravity = a.gravity_m_s2
         p.ground_damping_time_s = _GROUND_DAMPING_TIME_S
 
+    def set_airframe(self, airframe: Airframe) -> None:
+        """Use new physical parameters from the next step on (SIH_* PARAM_SET); the state is kept."""
+        self._airframe = airframe
+        self._fill_params(airframe)
+
     def set_gains(self, gains: InnerLoopGains) -> None:
         """Use new inner-loop parameters from the next step on (PARAM_SET in flight); state is kept."""
         v = kernel_gain_values(gains, 1.0 / (self._dt_s * self._divider))

@@ -26,6 +26,7 @@ from mavlink_bridge.link import Link
 from mavlink_bridge.mavlink import mavlink2
 from mavlink_bridge.types import Address, FlightMode, GeoPoint, LandedState, Setpoint
 from plant_sitl.airframe import Airframe, load_airframe
+from plant_sitl.airframe_params import AIRFRAME_PARAMS, airframe_defaults, effective_airframe
 from plant_sitl.cfo_mcc_params import CfoMccGains
 from plant_sitl.command_handler import CommandHandler
 from plant_sitl.commander import Commander
@@ -103,7 +104,7 @@ class SitlVehicle(VehicleCommands):
         self.counters = VehicleCounters()
         self.params = ParameterTable.px4_default()
         self._init_params()
-        self.plant = Quadrotor(self.airframe, dt_s=config.physics_dt_s)
+        self.plant = Quadrotor(self.physics_airframe, dt_s=config.physics_dt_s)
         self.plant.reset((0.0, 0.0, 0.0), 0.0)
         self._apply_plant_params()
         self._steps_per_chunk = round(config.control_period_s / config.physics_dt_s)
@@ -139,12 +140,13 @@ class SitlVehicle(VehicleCommands):
     # Parameters --------------------------------------------------------------------------------
     def _init_params(self) -> None:
         t = self.params
-        t.set_default("MPC_THR_HOVER", round(self.airframe.hover_thrust_normalized, 4))
         t.set_default("MAV_SYS_ID", self.config.system_id)
-        for name, value in self.airframe.inner_loop.as_px4_dict().items():
+        for name, value in (self.airframe.inner_loop.as_px4_dict() | airframe_defaults(self.airframe)).items():
             if name in t:
                 t.set_default(name, value)
         t.apply_overrides(self.config.params, self.config.params_source)
+        self.physics_airframe = effective_airframe(self.airframe, self._param)
+        t.set_default("MPC_THR_HOVER", round(self.physics_airframe.hover_thrust_normalized, 4))
         for name in t.names():
             t.on_change(name, self._param_changed)
 
@@ -168,6 +170,9 @@ class SitlVehicle(VehicleCommands):
         elif name.startswith(("MC_", "IMU_")):
             gains = self.plant.gains.with_param(name, float(value))  # type: ignore[arg-type]
             self.plant.set_gains(gains)
+        elif name in AIRFRAME_PARAMS:
+            self.physics_airframe = effective_airframe(self.airframe, self._param)
+            self.plant.set_airframe(self.physics_airframe)
         elif name.startswith("CFO_"):
             self.plant.set_cfo_gains(self.plant.cfo_gains.with_param(name, float(value)))  # type: ignore[arg-type]
         elif name == "SIM_INNER_LOOP":
