@@ -27,7 +27,7 @@ from mavlink_bridge.types import Address, FlightMode
 from mavlink_bridge.vehicle_link import VehicleLink
 
 # Loose for now: the controllers are still being tuned. The lead tightens this after tuning.
-TRACKING_RMSE_BOUND_M = 0.5
+TRACKING_RMSE_BOUND_M = 0.15
 
 CIRCLE = {"name": "circle", "radius_m": 0.5, "angular_speed_rad_s": 0.8}
 

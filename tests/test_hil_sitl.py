@@ -39,7 +39,7 @@ from mavlink_bridge.vehicle_link import VehicleLink
 pytestmark = pytest.mark.sitl
 
 # Loose for now: the controllers are still being tuned. The lead tightens this after tuning.
-HIL_RMSE_BOUND_M = 0.5
+HIL_RMSE_BOUND_M = 0.15
 SEED = 3
 TAKEOFF_ALT_M = 1.0
 TRACK_S = 8.0
