@@ -5,7 +5,7 @@ Definitions (the ones the seed papers' tables use, made precise):
 * RMSE = sqrt(mean ||p − p_ref||²) over the evaluated samples (3-D position error).
 * Overshoot of a step window [t0, t1] with reference moving from r0 to r1: the largest
   excursion of the position past r1 along (r1 − r0), in percent of ||r1 − r0||.
-* Settling time: from t0 until ||p − r1|| stays within max(5 % of ||r1 − r0||, 0.05 m) for the
+* Settling time: from t0 until ||p − r(t)|| stays within max(5 % of ||r1 − r0||, 0.05 m) for the
   rest of the window (NaN if it never settles).
 * Solve time percentiles from per-tick controller timings.
 """
@@ -87,7 +87,8 @@ def step_metrics(
     past = (p - r1) @ direction
     overshoot = max(0.0, float(np.max(past))) / size * 100.0
     band = max(0.05 * size, 0.05)
-    dist = np.linalg.norm(p - r1, axis=1)
+    # Error to the reference at each instant: meaningful for steps and for moving references alike.
+    dist = np.linalg.norm(p - r, axis=1)
     outside = np.nonzero(dist > band)[0]
     if len(outside) == 0:
         settling = 0.0
