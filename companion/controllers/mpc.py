@@ -26,7 +26,6 @@ from companion.controllers.attitude_map import (
     AttitudeLimits,
     MotionLimits,
     acceleration_bounds,
-    map_acceleration,
     usable_hover_thrust,
 )
 from companion.controllers.base import (
@@ -42,7 +41,7 @@ from companion.controllers.base import (
 from companion.controllers.model import ModelConfig, PredictionModel, TrackingWeights
 from companion.controllers.mpc_qp import MpcPlan, MpcQp, dlqr
 from companion.controllers.qp_solvers import SOLVERS, QpSolver, make_solver
-from companion.trajectories import PreviewGrid, evaluate_preview, preview_pieces
+from companion.trajectories import evaluate_stack
 
 _LOG = logging.getLogger(__name__)
 
@@ -108,12 +107,7 @@ class MpcController:
         )
         self.lqr_gain, _ = dlqr(self.model.A, self.model.B, Q, R)
         N = cfg.horizon_steps
-        self._grid = PreviewGrid(cfg.dt_s * np.arange(N + 1, dtype=float))
-        self._offsets = self._grid.offsets_s
-        # [p, v] state: x0 and w are written in one assignment from the state's tuples
-        self._plain_state = not self.model.attitude_lag and self.model.nx == 6
-        self._x0_w = self.qp.x0_disturbance
-        self._attitude_out = cfg.setpoint == "attitude"
+        self._offsets = cfg.dt_s * np.arange(N + 1, dtype=float)
         if cfg.limits.velocity_limited:
             v_lo, v_hi = cfg.limits.velocity_box()
             self.qp.set_velocity_bounds(np.array(v_lo), np.array(v_hi))
@@ -141,7 +135,7 @@ class MpcController:
         """Drop the plan and the previous input; cold-start the solver."""
         self._plan: MpcPlan | None = None
         self._plan_time_s = math.nan
-        self._u_applied: tuple[float, float, float] = (0.0, 0.0, 0.0)  # last tick's achieved input
+        self._u_prev = np.zeros(3)
         self._last_yaw = 0.0
         try:
             self.qp.solver.reset()
@@ -178,11 +172,9 @@ class MpcController:
     def step(self, ctx: ControlContext) -> ControlOutput:
         """One MPC tick; never raises."""
         cfg = self.config
-        hover = ctx.hover_thrust_normalized
-        if not 0.05 < hover < 0.95:
-            hover = usable_hover_thrust(hover)
+        hover = usable_hover_thrust(ctx.hover_thrust_normalized)
         yaw = self._last_yaw
-        preview_ok = False
+        stack: np.ndarray | None = None
         reason = "exception"
         self._x0_fresh = False
         try:
@@ -192,23 +184,13 @@ class MpcController:
                 reason = "non_finite_state"
                 raise FloatingPointError(reason)
             qp = self.qp
-            if self._plain_state:
-                self._x0_w[:] = (*p, *v, *w)
-            else:
-                self.model.state_vector(state, out=qp.x0)
-                qp.disturbance[:] = w
+            self.model.state_vector(state, out=qp.x0)
+            qp.disturbance[:] = w
             self._x0_fresh = True
-            if hover != self._bounds_hover:
-                self._bounds(hover)
-            pieces = preview_pieces(ctx.reference, ctx.time_s, self._grid)
-            if pieces is not None:
-                qp.update_from_pieces(pieces, self._u_applied, push=False)
-            else:
-                evaluate_preview(ctx.reference, ctx.time_s, self._grid, qp.stack_buffer)
-                qp.update_from_preview(self._u_applied, push=False)
-            preview_ok = True  # the LQR fallback can use the reference from here on
-            yaw = qp.reference_yaw
-            qp.push()
+            stack = evaluate_stack(ctx.reference, ctx.time_s + self._offsets)
+            yaw = float(stack[0, 0, 3])
+            self._bounds(hover)
+            qp.update_from_stack(stack, self._u_prev)
             if self._fail_next > 0:
                 self._fail_next -= 1
                 reason = "solver_failed"
@@ -218,22 +200,14 @@ class MpcController:
             if not (plan.status_ok and math.isfinite(un + ue + ud)):
                 reason = "solver_failed"
                 raise RuntimeError(f"QP status {plan.status}")
-            mapped = None
-            if self._attitude_out:
-                mapped, achieved, tilt, _ = map_acceleration((un, ue, ud), yaw, hover, cfg.attitude)
-            if mapped is None:
-                setpoint, achieved, tilt = acceleration_setpoint(
-                    (un, ue, ud), yaw, hover, cfg.attitude, cfg.setpoint
-                )
-            else:
-                setpoint = mapped
+            setpoint, achieved, tilt = acceleration_setpoint((un, ue, ud), yaw, hover, cfg.attitude, cfg.setpoint)
         except Exception as exc:
             if reason == "exception":
                 _LOG.debug("MPC step raised", exc_info=exc)
-            return self._fallback(ctx, reason, preview_ok, yaw, hover)
+            return self._fallback(ctx, reason, stack, yaw, hover)
         self._plan = plan
         self._plan_time_s = ctx.time_s
-        self._u_applied = achieved
+        self._u_prev[:] = achieved
         self._last_yaw = yaw
         log = {
             "solve_time_s": plan.solve_time_s,
@@ -250,7 +224,9 @@ class MpcController:
             log["cost"] = self.qp.full_cost(plan)
         return ControlOutput(setpoint, achieved, None, log)
 
-    def _fallback(self, ctx: ControlContext, reason: str, preview_ok: bool, yaw: float, hover: float) -> ControlOutput:
+    def _fallback(
+        self, ctx: ControlContext, reason: str, stack: np.ndarray | None, yaw: float, hover: float
+    ) -> ControlOutput:
         """Shifted previous plan, else LQR, else level hover."""
         cfg = self.config
         try:
@@ -268,7 +244,6 @@ class MpcController:
             x0 = self.qp.x0
             w = self.qp.disturbance
             finite = self._x0_fresh and np.isfinite(x0).all() and np.isfinite(w).all()
-            stack = self.qp.reference_stack() if preview_ok else None
             if u is None and stack is not None and finite and np.isfinite(stack[0]).all():
                 x_ref, u_ff = self.model.reference_point(stack[0], w)
                 self._bounds(hover)
@@ -280,13 +255,13 @@ class MpcController:
             self._faults.record(label, ctx.time_s)
             un, ue, ud = (float(c) for c in u)
             setpoint, achieved, tilt = acceleration_setpoint((un, ue, ud), yaw, hover, cfg.attitude, cfg.setpoint)
-            self._u_applied = achieved
+            self._u_prev[:] = achieved
             log = {"fallback": code, "u0_n": un, "u0_e": ue, "u0_d": ud, "tilt_rad": tilt}
             return ControlOutput(setpoint, achieved, label, log)
         except Exception:
             label = f"{reason}:hover"
             self._faults.record(label, ctx.time_s)
-            self._u_applied = (0.0, 0.0, 0.0)
+            self._u_prev[:] = 0.0
             return hover_output(yaw, hover, cfg.setpoint, label)
 
 

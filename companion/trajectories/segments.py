@@ -24,12 +24,9 @@ from __future__ import annotations
 import bisect
 import itertools
 import math
-from collections.abc import Callable, Sequence
-from math import cos, sin
+from collections.abc import Sequence
 
 import numpy as np
-
-from companion.trajectories.base import PreviewGrid, PreviewPiece
 
 _PEAK_SPEED = 1.875  # max ds/du of the quintic
 _PEAK_ACCEL = 10.0 / math.sqrt(3.0)  # max d2s/du2 of the quintic (5.7735)
@@ -69,52 +66,6 @@ def _scaled_quintic(span_s: float) -> np.ndarray:
     return _QUINTIC * np.array([1.0, 1.0 / span_s, 1.0 / (span_s * span_s)])
 
 
-class _Tables:
-    """A segment's preview tables, one per grid, and the pieces over their row ranges.
-
-    A piece is built once per (grid, rows) and then returned again (its ``coords`` buffer is
-    the segment's, rewritten on every call), so consumers can cache products keyed on it.
-    """
-
-    def __init__(self, build: Callable[[PreviewGrid], np.ndarray], coords: np.ndarray) -> None:
-        self._build = build
-        self._coords = coords
-        self._entries: dict[int, tuple[PreviewGrid, np.ndarray, dict[int, tuple[PreviewPiece]]]] = {}
-
-    def pieces(self, grid: PreviewGrid, a: int, b: int) -> tuple[PreviewPiece]:
-        """The 1-tuple (piece,) for rows a..b−1 of ``grid``."""
-        entry = self._entries.get(id(grid))
-        if entry is None or entry[0] is not grid:
-            if len(self._entries) >= 8:
-                self._entries.clear()
-            entry = (grid, self._build(grid), {})  # the entry keeps the grid: its id stays unique
-            self._entries[id(grid)] = entry
-        key = a * 65536 + b
-        found = entry[2].get(key)
-        if found is None:
-            full = entry[1]
-            found = entry[2][key] = (PreviewPiece(full[12 * a : 12 * b], self._coords, a, b, full),)
-        return found
-
-    def clear(self) -> None:
-        self._entries.clear()
-
-
-def _direct_into(segment: Quintic | Harmonic, t0_s: float, grid: PreviewGrid, a: int, b: int, out: np.ndarray) -> None:
-    """The general path of ``preview_into``: evaluate the rows' times directly."""
-    out[12 * a : 12 * b] = segment.evaluate_stack(t0_s + grid.offsets_s[a:b]).reshape(-1)
-
-
-def _segment_into(segment: Quintic | Harmonic, t0_s: float, grid: PreviewGrid, a: int, b: int, out: np.ndarray) -> None:
-    pieces = segment.preview_pieces(t0_s, grid, a, b)
-    if pieces is None:
-        _direct_into(segment, t0_s, grid, a, b, out)
-    elif a == 0 and b == grid.n:
-        np.dot(pieces[0].table, pieces[0].coords, out=out)
-    else:
-        np.dot(pieces[0].table, pieces[0].coords, out=out[12 * a : 12 * b])
-
-
 class Quintic:
     """Quintic Hermite segment from ``start`` (at t0) to ``end`` (at t1); clamps outside.
 
@@ -148,62 +99,14 @@ class Quintic:
         coef[:4, 2] = c[2:] * (np.arange(2, 6) * np.arange(1, 5))[:, None] / (T * T)
         self._coef = coef.reshape(6, 12)
 
-        self._inv_span = 1.0 / T
-        self._q = np.ones(6)  # [1, u0, ..., u0⁵] of the last preview
-        self._tables = _Tables(self._table, self._q)
-        one = np.ones(1)
-        self._held = (_Tables(self._held_table(0.0), one), _Tables(self._held_table(1.0), one))
-
     def translate(self, offset_ned_m: np.ndarray) -> None:
         """Move the segment by ``offset_ned_m`` (baked into the coefficients once)."""
         self._coef[0, :3] += offset_ned_m
-        self._tables.clear()
-        for held in self._held:
-            held.clear()
 
     def evaluate_stack(self, t_s: np.ndarray) -> np.ndarray:
         """Stack (n, 3, 4) at ``t_s``."""
         flat: np.ndarray = _quintic_basis(t_s, self.t0_s, self.span_s) @ self._coef
         return flat.reshape(-1, 3, 4)
-
-    def preview_into(self, t0_s: float, grid: PreviewGrid, a: int, b: int, out: np.ndarray) -> None:
-        """Rows a..b−1 of the stack at ``t0 + grid offsets`` into ``out`` (flat, n·12)."""
-        _segment_into(self, t0_s, grid, a, b, out)
-
-    def preview_pieces(self, t0_s: float, grid: PreviewGrid, a: int, b: int) -> tuple[PreviewPiece, ...] | None:
-        """Rows a..b−1 as ``table @ [1, u0, …, u0⁵]``, or constant rows where the move is
-        clamped (before its start or after its end); None if the rows straddle an end."""
-        offsets = grid.offsets
-        inv, ts = self._inv_span, self.t0_s
-        u_first = ((t0_s + offsets[a]) - ts) * inv
-        u_last = ((t0_s + offsets[b - 1]) - ts) * inv
-        if u_first >= 1.0:  # held at the end state (the clipped basis is all ones)
-            return self._held[1].pieces(grid, a, b)
-        if u_last <= 0.0:  # held at the start state
-            return self._held[0].pieces(grid, a, b)
-        if not (u_first >= 0.0 and u_last <= 1.0):
-            return None
-        u = (t0_s - ts) * inv
-        u2 = u * u
-        self._q[1:] = (u, u2, u2 * u, u2 * u2, u2 * u2 * u)
-        return self._tables.pieces(grid, a, b)
-
-    def _table(self, grid: PreviewGrid) -> np.ndarray:
-        # u_k = u0 + δ_k, δ_k = o_k / T: Σ_p c_p u_k^p = Σ_j u0^j Σ_{p≥j} C(p, j) δ_k^(p−j) c_p
-        delta = grid.offsets_s * self._inv_span
-        table = np.zeros((grid.n, 12, 6))
-        for j in range(6):
-            for p in range(j, 6):
-                table[:, :, j] += math.comb(p, j) * np.multiply.outer(delta ** (p - j), self._coef[p])
-        return table.reshape(grid.n * 12, 6)
-
-    def _held_table(self, u: float) -> Callable[[PreviewGrid], np.ndarray]:
-        # rows of the clamped move, evaluated the way evaluate_stack does (u clipped to 0 or 1)
-        def build(grid: PreviewGrid) -> np.ndarray:
-            row = self.evaluate_stack(np.array([self.t0_s + (2.0 * u - 0.5) * self.span_s])).reshape(1, 12)
-            return np.ascontiguousarray(np.repeat(row, grid.n, axis=0).reshape(grid.n * 12, 1))
-
-        return build
 
 
 def rest_to_rest(
@@ -277,53 +180,16 @@ class Harmonic:
         k[axes, 2, axes] = -amp * w * w
         self._coef = k.reshape(8, 12)
         self._basis: dict[int, np.ndarray] = {}
-        self._omega3 = tuple(float(x) for x in self._omega2[:3])
-        self._phase3 = tuple(float(x) for x in self._phase2[:3])
-        self._q = np.ones(8)  # [cos α, sin α, 1, σ0] of the last preview
-        self._tables = _Tables(self._table, self._q)
 
     def translate(self, offset_ned_m: np.ndarray) -> None:
         """Move the segment by ``offset_ned_m`` (baked into the coefficients once)."""
         self._coef[6, :3] += offset_ned_m
-        self._tables.clear()
 
     def evaluate_stack(self, t_s: np.ndarray) -> np.ndarray:
         """Stack (n, 3, 4) at ``t_s``."""
         if self.ramp_s > 0.0:
             return self._ramped(t_s)
         return self._unramped(t_s)
-
-    def preview_into(self, t0_s: float, grid: PreviewGrid, a: int, b: int, out: np.ndarray) -> None:
-        """Rows a..b−1 of the stack at ``t0 + grid offsets`` into ``out`` (flat, n·12)."""
-        _segment_into(self, t0_s, grid, a, b, out)
-
-    def preview_pieces(self, t0_s: float, grid: PreviewGrid, a: int, b: int) -> tuple[PreviewPiece, ...] | None:
-        """Rows a..b−1 as ``table @ [cos α, sin α, 1, σ0]`` (angle addition on the grid), or
-        None during a ramp (σ is not linear in t there)."""
-        x = t0_s
-        if self.ramp_s > 0.0:
-            # after the ramp σ = t − t_ref − T/2 (σ̇ = 1, σ̈ = 0): the unramped motion
-            if (t0_s + grid.offsets[a]) - self.t_ref_s - self.ramp_s < 0.0:
-                return None
-            x = t0_s - self.t_ref_s - 0.5 * self.ramp_s
-        (w0, w1, w2), (f0, f1, f2) = self._omega3, self._phase3
-        a0, a1, a2 = x * w0 + f0, x * w1 + f1, x * w2 + f2
-        self._q[:] = (cos(a0), cos(a1), cos(a2), sin(a0), sin(a1), sin(a2), 1.0, x)
-        return self._tables.pieces(grid, a, b)
-
-    def _table(self, grid: PreviewGrid) -> np.ndarray:
-        # stack_k = Σ_i c_i (C coef_i + S coef_3+i) + s_i (C coef_3+i − S coef_i) + coef_6 + t_k coef_7
-        # with c_i, s_i = cos, sin of α_i = ω_i t0 + φ_i and C, S = cos, sin of ω_i o_k
-        beta = np.multiply.outer(grid.offsets_s, self._omega2[:3])
-        C, S = np.cos(beta), np.sin(beta)
-        k = self._coef
-        table = np.empty((grid.n, 12, 8))
-        for i in range(3):
-            table[:, :, i] = np.multiply.outer(C[:, i], k[i]) + np.multiply.outer(S[:, i], k[3 + i])
-            table[:, :, 3 + i] = np.multiply.outer(C[:, i], k[3 + i]) - np.multiply.outer(S[:, i], k[i])
-        table[:, :, 6] = k[6] + np.multiply.outer(grid.offsets_s, k[7])
-        table[:, :, 7] = k[7]
-        return table.reshape(grid.n * 12, 8)
 
     def _ramped(self, t_s: np.ndarray) -> np.ndarray:
         # σ̇ is the quintic smoothstep over the ramp; σ = ∫ σ̇ = T (2.5u⁴ − 3u⁵ + u⁶), then linear
@@ -392,54 +258,6 @@ class Piecewise:
             after = t_s >= edges[i]
             stack = np.where(after[:, None, None], self._segments[i].evaluate_stack(t_s), stack)
         return stack
-
-    def preview_into(self, t0_s: float, grid: PreviewGrid, a: int, b: int, out: np.ndarray) -> None:
-        """Rows a..b−1 of the stack at ``t0 + grid offsets`` into ``out`` (flat, n·12)."""
-        for segment, lo, hi in self._split(t0_s, grid, a, b):
-            segment.preview_into(t0_s, grid, lo, hi, out)
-
-    def preview_pieces(self, t0_s: float, grid: PreviewGrid, a: int, b: int) -> tuple[PreviewPiece, ...] | None:
-        """Each segment's pieces over its rows (None if one of them has none)."""
-        i = self._segment_at(t0_s + grid.offsets[a])
-        if t0_s + grid.offsets[b - 1] < self._edges[i + 1]:  # the usual tick: one segment
-            return self._segments[i].preview_pieces(t0_s, grid, a, b)
-        pieces: tuple[PreviewPiece, ...] = ()
-        for segment, lo, hi in self._split(t0_s, grid, a, b):
-            more = segment.preview_pieces(t0_s, grid, lo, hi)
-            if more is None:
-                return None
-            pieces += more
-        return pieces
-
-    def _segment_at(self, t_s: float) -> int:
-        edges = self._edges
-        i = self._last
-        if not edges[i] <= t_s < edges[i + 1]:  # the usual tick stays in last tick's segment
-            i = bisect.bisect_right(edges, t_s) - 1
-            self._last = i
-        return i
-
-    def _split(self, t0_s: float, grid: PreviewGrid, a: int, b: int) -> list[tuple[Quintic | Harmonic, int, int]]:
-        """(segment, first row, end row) over rows a..b−1, the same choice as
-        :meth:`evaluate_stack` (a time at a junction belongs to the later segment)."""
-        offsets, edges = grid.offsets, self._edges
-        i = self._segment_at(t0_s + offsets[a])
-        hi = t0_s + offsets[b - 1]
-        parts = []
-        while hi >= edges[i + 1]:
-            edge = edges[i + 1]
-            # first row at or after the junction; t0 + o_k is the same double as in t_s
-            k = bisect.bisect_left(offsets, edge - t0_s, a, b)
-            while k > a and t0_s + offsets[k - 1] >= edge:
-                k -= 1
-            while k < b and t0_s + offsets[k] < edge:
-                k += 1
-            if k > a:
-                parts.append((self._segments[i], a, k))
-            a = k
-            i += 1
-        parts.append((self._segments[i], a, b))
-        return parts
 
 
 __all__ = ["Harmonic", "Piecewise", "Quintic", "hold", "min_jerk_duration_s", "rest_to_rest", "transition"]
