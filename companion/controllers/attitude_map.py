@@ -20,9 +20,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from math import acos, cos, isfinite, sin, sqrt
 
 from companion.controllers.model import GRAVITY_M_S2
-from mavlink_bridge.types import AttitudeSetpoint, Quat, Vec3
+from mavlink_bridge.types import AttitudeSetpoint, Vec3
 
 DEFAULT_HOVER_THRUST = 0.5  # PX4 MPC_THR_HOVER default, used when the given one is unusable
 
@@ -132,16 +133,21 @@ def map_acceleration(
     hover_thrust_normalized: float,
     limits: AttitudeLimits,
 ) -> tuple[AttitudeSetpoint | None, Vec3, float, bool]:
-    """The geometry; setpoint None for non-finite input. Runs every tick, so it stays flat."""
+    """The geometry; setpoint None for non-finite input. Runs every tick, so it stays flat.
+
+    The quaternion is PX4's ControlMath::bodyzToAttitude (body x = y_C × z, y = z × x, then
+    Shepperd's method), inlined.
+    """
     an, ae, ad = acceleration_ned_m_s2
-    if not math.isfinite(an + ae + ad + yaw_rad):
+    if not isfinite(an + ae + ad + yaw_rad):
         return None, (0.0, 0.0, 0.0), 0.0, False
     g = GRAVITY_M_S2
     hover = hover_thrust_normalized
     if not 0.05 < hover < 0.95:
         hover = usable_hover_thrust(hover)
-    f_min = g * limits.thrust_min / hover
-    f_max = g * limits.thrust_max / hover
+    thrust_min, thrust_max = limits.thrust_min, limits.thrust_max
+    f_min = g * thrust_min / hover
+    f_max = g * thrust_max / hover
     fn, fe, fd = an, ae, ad - g
     saturated = False
     # vertical priority: at least minimum thrust upwards, at most maximum thrust
@@ -150,50 +156,50 @@ def map_acceleration(
     elif fd < -f_max:
         fd, saturated = -f_max, True
     fh2 = fn * fn + fe * fe
-    fh_max = min(-fd * limits.tan_max_tilt, math.sqrt(max(f_max * f_max - fd * fd, 0.0)))
+    room = f_max * f_max - fd * fd
+    fh_max = -fd * limits.tan_max_tilt
+    if room < 0.0:
+        room = 0.0
+    room = sqrt(room)
+    if room < fh_max:  # min(tilt limit, what the maximum thrust leaves)
+        fh_max = room
     if fh2 > fh_max * fh_max:
-        scale = fh_max / math.sqrt(fh2)
+        scale = fh_max / sqrt(fh2)
         fn, fe, saturated = fn * scale, fe * scale, True
         fh2 = fh_max * fh_max
-    norm = math.sqrt(fh2 + fd * fd)
-    thrust = min(max(norm / g * hover, limits.thrust_min), limits.thrust_max)
-    zd = -fd / norm
-    q = _body_z_to_quat((-fn / norm, -fe / norm, zd), yaw_rad)
-    return AttitudeSetpoint(q, thrust), (fn, fe, fd + g), math.acos(min(1.0, zd)), saturated
-
-
-def _body_z_to_quat(zb: Vec3, yaw_rad: float) -> Quat:
-    """PX4 ControlMath::bodyzToAttitude: rotation with body z = zb and heading from yaw."""
-    zx, zy, zz = zb
-    yc = (-math.sin(yaw_rad), math.cos(yaw_rad), 0.0)
-    # x = yc × z
-    xx = yc[1] * zz - yc[2] * zy
-    xy = yc[2] * zx - yc[0] * zz
-    xz = yc[0] * zy - yc[1] * zx
-    nx = math.sqrt(xx * xx + xy * xy + xz * xz)
-    xx, xy, xz = xx / nx, xy / nx, xz / nx
-    # y = z × x
+    norm = sqrt(fh2 + fd * fd)
+    thrust = norm / g * hover
+    thrust = thrust_min if thrust < thrust_min else (thrust_max if thrust > thrust_max else thrust)
+    zx, zy, zz = -fn / norm, -fe / norm, -fd / norm
+    # body x = y_C × z with y_C = (−sin ψ, cos ψ, 0); y = z × x
+    s, c = sin(yaw_rad), cos(yaw_rad)
+    xx = c * zz
+    xy = s * zz
+    xz = -s * zy - c * zx
+    nrm = sqrt(xx * xx + xy * xy + xz * xz)
+    xx, xy, xz = xx / nrm, xy / nrm, xz / nrm
     yx = zy * xz - zz * xy
     yy = zz * xx - zx * xz
     yz = zx * xy - zy * xx
     # rotation matrix columns x, y, z (FRD axes in NED) -> quaternion (Shepperd)
-    m00, m11, m22 = xx, yy, zz
-    trace = m00 + m11 + m22
+    trace = xx + yy + zz
     if trace > 0.0:
-        s = 2.0 * math.sqrt(trace + 1.0)
-        q = (0.25 * s, (yz - zy) / s, (zx - xz) / s, (xy - yx) / s)
-    elif m00 > m11 and m00 > m22:
-        s = 2.0 * math.sqrt(1.0 + m00 - m11 - m22)
-        q = ((yz - zy) / s, 0.25 * s, (yx + xy) / s, (zx + xz) / s)
-    elif m11 > m22:
-        s = 2.0 * math.sqrt(1.0 + m11 - m00 - m22)
-        q = ((zx - xz) / s, (yx + xy) / s, 0.25 * s, (zy + yz) / s)
+        r = 2.0 * sqrt(trace + 1.0)
+        qw, qx, qy, qz = 0.25 * r, (yz - zy) / r, (zx - xz) / r, (xy - yx) / r
+    elif xx > yy and xx > zz:
+        r = 2.0 * sqrt(1.0 + xx - yy - zz)
+        qw, qx, qy, qz = (yz - zy) / r, 0.25 * r, (yx + xy) / r, (zx + xz) / r
+    elif yy > zz:
+        r = 2.0 * sqrt(1.0 + yy - xx - zz)
+        qw, qx, qy, qz = (zx - xz) / r, (yx + xy) / r, 0.25 * r, (zy + yz) / r
     else:
-        s = 2.0 * math.sqrt(1.0 + m22 - m00 - m11)
-        q = ((xy - yx) / s, (zx + xz) / s, (zy + yz) / s, 0.25 * s)
-    n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
-    sign = 1.0 if q[0] >= 0.0 else -1.0
-    return (sign * q[0] / n, sign * q[1] / n, sign * q[2] / n, sign * q[3] / n)
+        r = 2.0 * sqrt(1.0 + zz - xx - yy)
+        qw, qx, qy, qz = (xy - yx) / r, (zx + xz) / r, (zy + yz) / r, 0.25 * r
+    n = sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+    if qw < 0.0:
+        n = -n
+    q = (qw / n, qx / n, qy / n, qz / n)
+    return AttitudeSetpoint(q, thrust), (fn, fe, fd + g), acos(zz if zz < 1.0 else 1.0), saturated
 
 
 def acceleration_bounds(

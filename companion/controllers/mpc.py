@@ -1,10 +1,13 @@
 """Linear MPC outer loop: state + reference preview → QP → first acceleration → attitude setpoint.
 
-Each tick (design.md §6.7): model state from the estimate, reference sampled at
-t + k·dt (k = 0..N) in one vectorised call, :meth:`MpcQp.update` (vectors only), warm-started
-solve, first input u₀ through PX4's thrust-vector geometry (:mod:`attitude_map`). The
-disturbance estimate enters as the model offset and is subtracted from the feed-forward, which
-makes the MPC offset-free with a disturbance observer (Pannocchia & Rawlings 2003).
+Each tick (design.md §6.7): model state from the estimate, the reference at t + k·dt
+(k = 0..N) as linear preview pieces on a fixed grid (:func:`companion.trajectories.preview_pieces`;
+a plain stack for other trajectories), :meth:`MpcQp.update_from_pieces` (vectors only, one
+cached product), warm-started solve, first input u₀ through PX4's thrust-vector geometry
+(:mod:`attitude_map`). The disturbance estimate enters as the model offset and is subtracted
+from the feed-forward, which makes the MPC offset-free with a disturbance observer
+(Pannocchia & Rawlings 2003). The plan is made from the solver's result when asked for
+(:attr:`MpcController.last_plan`), not every tick.
 
 On a failed solve, NaN, or any exception the controller does not raise (upkie's
 ``MPCBalancer``): it applies the previous plan shifted by the elapsed steps, then the LQR on the
@@ -15,7 +18,7 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -26,6 +29,7 @@ from companion.controllers.attitude_map import (
     AttitudeLimits,
     MotionLimits,
     acceleration_bounds,
+    map_acceleration,
     usable_hover_thrust,
 )
 from companion.controllers.base import (
@@ -40,8 +44,8 @@ from companion.controllers.base import (
 )
 from companion.controllers.model import ModelConfig, PredictionModel, TrackingWeights
 from companion.controllers.mpc_qp import MpcPlan, MpcQp, dlqr
-from companion.controllers.qp_solvers import SOLVERS, QpSolver, make_solver
-from companion.trajectories import evaluate_stack
+from companion.controllers.qp_solvers import SOLVERS, QpResult, QpSolver, make_solver
+from companion.trajectories import PreviewGrid, PreviewPiece, evaluate_preview
 
 _LOG = logging.getLogger(__name__)
 
@@ -107,7 +111,18 @@ class MpcController:
         )
         self.lqr_gain, _ = dlqr(self.model.A, self.model.B, Q, R)
         N = cfg.horizon_steps
-        self._offsets = cfg.dt_s * np.arange(N + 1, dtype=float)
+        self._grid = PreviewGrid(cfg.dt_s * np.arange(N + 1, dtype=float), self.qp.coords_buffer)
+        self._offsets = self._grid.offsets_s
+        # [p, v] state: x0 and w are written in one assignment from the state's tuples
+        self._plain_state = not self.model.attitude_lag and self.model.nx == 6
+        self._x0_w = self.qp.x0_disturbance
+        self._attitude_out = cfg.setpoint == "attitude"
+        self._attitude_limits = cfg.attitude
+        self._log_full_cost = cfg.log_full_cost
+        self._qp_vectors = (self.qp.f, self.qp.lower, self.qp.upper)  # live buffers
+        self._slack_index = N * self.model.nu if self.qp.soft else -1
+        self._reference: object = None
+        self._reference_pieces: Callable[[float, PreviewGrid], tuple[PreviewPiece, ...] | None] | None = None
         if cfg.limits.velocity_limited:
             v_lo, v_hi = cfg.limits.velocity_box()
             self.qp.set_velocity_bounds(np.array(v_lo), np.array(v_hi))
@@ -134,8 +149,9 @@ class MpcController:
     def reset(self) -> None:
         """Drop the plan and the previous input; cold-start the solver."""
         self._plan: MpcPlan | None = None
+        self._result: QpResult | None = None
         self._plan_time_s = math.nan
-        self._u_prev = np.zeros(3)
+        self._u_applied: tuple[float, float, float] = (0.0, 0.0, 0.0)  # last tick's achieved input
         self._last_yaw = 0.0
         try:
             self.qp.solver.reset()
@@ -155,6 +171,8 @@ class MpcController:
     @property
     def last_plan(self) -> MpcPlan | None:
         """The last successful plan."""
+        if self._plan is None and self._result is not None:
+            self._plan = self.qp.plan_from(self._result)
         return self._plan
 
     def fail_next_solve(self, count: int = 1) -> None:
@@ -172,9 +190,11 @@ class MpcController:
     def step(self, ctx: ControlContext) -> ControlOutput:
         """One MPC tick; never raises."""
         cfg = self.config
-        hover = usable_hover_thrust(ctx.hover_thrust_normalized)
+        hover = ctx.hover_thrust_normalized
+        if not 0.05 < hover < 0.95:
+            hover = usable_hover_thrust(hover)
         yaw = self._last_yaw
-        stack: np.ndarray | None = None
+        preview_ok = False
         reason = "exception"
         self._x0_fresh = False
         try:
@@ -184,49 +204,74 @@ class MpcController:
                 reason = "non_finite_state"
                 raise FloatingPointError(reason)
             qp = self.qp
-            self.model.state_vector(state, out=qp.x0)
-            qp.disturbance[:] = w
+            if hover != self._bounds_hover:
+                self._bounds(hover)
+            reference = ctx.reference
+            if reference is not self._reference:  # look the preview method up once per trajectory
+                self._reference = reference
+                self._reference_pieces = getattr(reference, "preview_pieces", None)
+            pieces = None if self._reference_pieces is None else self._reference_pieces(ctx.time_s, self._grid)
+            if pieces is not None and self._plain_state:  # x0, w and u_prev in one write
+                qp.update_from_pieces(pieces, self._u_applied, push=False, x0_disturbance=(*p, *v, *w))
+            else:
+                if self._plain_state:
+                    self._x0_w[:] = (*p, *v, *w)
+                else:
+                    self.model.state_vector(state, out=qp.x0)
+                    qp.disturbance[:] = w
+                if pieces is not None:
+                    qp.update_from_pieces(pieces, self._u_applied, push=False)
+                else:
+                    evaluate_preview(reference, ctx.time_s, self._grid, qp.stack_buffer)
+                    qp.update_from_preview(self._u_applied, push=False)
             self._x0_fresh = True
-            stack = evaluate_stack(ctx.reference, ctx.time_s + self._offsets)
-            yaw = float(stack[0, 0, 3])
-            self._bounds(hover)
-            qp.update_from_stack(stack, self._u_prev)
+            preview_ok = True  # the LQR fallback can use the state and reference from here on
+            yaw = qp.reference_yaw
+            solver = qp.solver
+            f, lower, upper = self._qp_vectors
+            solver.update(f, lower, upper)  # qp.push(), the QP being set up since __init__
             if self._fail_next > 0:
                 self._fail_next -= 1
                 reason = "solver_failed"
                 raise RuntimeError("forced solver failure")
-            plan = qp.solve()
-            un, ue, ud = plan.inputs[0].tolist()
-            if not (plan.status_ok and math.isfinite(un + ue + ud)):
+            result = solver.solve()  # the plan is made from it when asked for (last_plan)
+            x = result[0]
+            un, ue, ud = x[:3].tolist()
+            if not (result[1] and math.isfinite(un + ue + ud)):
                 reason = "solver_failed"
-                raise RuntimeError(f"QP status {plan.status}")
-            setpoint, achieved, tilt = acceleration_setpoint((un, ue, ud), yaw, hover, cfg.attitude, cfg.setpoint)
+                raise RuntimeError(f"QP status {result[5]}")
+            slack = x.item(self._slack_index) if self._slack_index >= 0 and len(x) > self._slack_index else 0.0
+            mapped = None
+            if self._attitude_out:
+                mapped, achieved, tilt, _ = map_acceleration((un, ue, ud), yaw, hover, self._attitude_limits)
+            if mapped is None:
+                setpoint, achieved, tilt = acceleration_setpoint((un, ue, ud), yaw, hover, cfg.attitude, cfg.setpoint)
+            else:
+                setpoint = mapped
         except Exception as exc:
             if reason == "exception":
                 _LOG.debug("MPC step raised", exc_info=exc)
-            return self._fallback(ctx, reason, stack, yaw, hover)
-        self._plan = plan
+            return self._fallback(ctx, reason, preview_ok, yaw, hover)
+        self._result, self._plan = result, None
         self._plan_time_s = ctx.time_s
-        self._u_prev[:] = achieved
+        self._u_applied = achieved
         self._last_yaw = yaw
         log = {
-            "solve_time_s": plan.solve_time_s,
-            "iterations": float(plan.iterations),
-            "qp_objective": plan.cost,
-            "slack": plan.slack,
+            "solve_time_s": result[3],
+            "iterations": float(result[2]),
+            "qp_objective": result[4],
+            "slack": slack,
             "u0_n": un,
             "u0_e": ue,
             "u0_d": ud,
             "tilt_rad": tilt,
             "fallback": 0.0,
         }
-        if cfg.log_full_cost:  # costs a few µs: the constant terms of the cost
-            log["cost"] = self.qp.full_cost(plan)
+        if self._log_full_cost:  # costs a few µs: the constant terms of the cost
+            log["cost"] = self.qp.full_cost(self.qp.plan_from(result))
         return ControlOutput(setpoint, achieved, None, log)
 
-    def _fallback(
-        self, ctx: ControlContext, reason: str, stack: np.ndarray | None, yaw: float, hover: float
-    ) -> ControlOutput:
+    def _fallback(self, ctx: ControlContext, reason: str, preview_ok: bool, yaw: float, hover: float) -> ControlOutput:
         """Shifted previous plan, else LQR, else level hover."""
         cfg = self.config
         try:
@@ -236,14 +281,16 @@ class MpcController:
         try:
             u: np.ndarray | None = None
             code = 1.0
-            if self._plan is not None:
+            plan = self.last_plan
+            if plan is not None:
                 k = int(round((ctx.time_s - self._plan_time_s) / cfg.dt_s))
                 if 1 <= k <= min(cfg.horizon_steps - 1, cfg.max_plan_shift_steps):
-                    u = self._plan.inputs[k]
+                    u = plan.inputs[k]
                     kind = "shifted_plan"
             x0 = self.qp.x0
             w = self.qp.disturbance
             finite = self._x0_fresh and np.isfinite(x0).all() and np.isfinite(w).all()
+            stack = self.qp.reference_stack() if preview_ok else None
             if u is None and stack is not None and finite and np.isfinite(stack[0]).all():
                 x_ref, u_ff = self.model.reference_point(stack[0], w)
                 self._bounds(hover)
@@ -255,13 +302,13 @@ class MpcController:
             self._faults.record(label, ctx.time_s)
             un, ue, ud = (float(c) for c in u)
             setpoint, achieved, tilt = acceleration_setpoint((un, ue, ud), yaw, hover, cfg.attitude, cfg.setpoint)
-            self._u_prev[:] = achieved
+            self._u_applied = achieved
             log = {"fallback": code, "u0_n": un, "u0_e": ue, "u0_d": ud, "tilt_rad": tilt}
             return ControlOutput(setpoint, achieved, label, log)
         except Exception:
             label = f"{reason}:hover"
             self._faults.record(label, ctx.time_s)
-            self._u_prev[:] = 0.0
+            self._u_applied = (0.0, 0.0, 0.0)
             return hover_output(yaw, hover, cfg.setpoint, label)
 
 

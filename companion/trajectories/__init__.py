@@ -17,13 +17,16 @@ from companion.trajectories.base import (
     TrajectoryConfigError,
     TrajectoryPoint,
     VectorTrajectory,
+    evaluate_preview,
     evaluate_stack,
     evaluate_times,
+    preview_pieces,
     preview_times,
     sample_preview,
     split_stack,
 )
 from companion.trajectories.papers import PiLambdaDHelix, PiLambdaDSquare, TubeMpcPaperTrajectory
+from companion.trajectories.preview import PreviewGrid, PreviewPiece
 from companion.trajectories.shapes import Circle, FigureEight, Helix, Hover, Waypoints
 
 TRAJECTORIES: dict[str, type[VectorTrajectory]] = {
@@ -90,6 +93,8 @@ __all__ = [
     "Hover",
     "PiLambdaDHelix",
     "PiLambdaDSquare",
+    "PreviewGrid",
+    "PreviewPiece",
     "TimeShifted",
     "Trajectory",
     "TrajectoryConfigError",
@@ -97,9 +102,11 @@ __all__ = [
     "TubeMpcPaperTrajectory",
     "VectorTrajectory",
     "Waypoints",
+    "evaluate_preview",
     "evaluate_stack",
     "evaluate_times",
     "from_config",
+    "preview_pieces",
     "preview_times",
     "sample_preview",
     "split_stack",

@@ -15,6 +15,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from companion.trajectories.preview import PreviewGrid, PreviewPiece
 from mavlink_bridge.types import ZERO3, Vec3
 
 Arrays = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
@@ -73,6 +74,26 @@ class VectorTrajectory:
         """
         return self._impl.evaluate_stack(t_s)
 
+    def evaluate_preview(self, t0_s: float, grid: PreviewGrid, out: np.ndarray | None = None) -> np.ndarray:
+        """:meth:`evaluate_stack` at ``t0_s + grid.offsets_s`` (equal to rounding), into ``out``.
+
+        ``out`` (n, 3, 4), C-contiguous, is filled and returned; without it a new array is.
+        """
+        if out is None:
+            out = np.empty((grid.n, 3, 4))
+        elif not (out.flags.c_contiguous and out.shape == (grid.n, 3, 4)):
+            raise ValueError(f"preview output must be a C-contiguous ({grid.n}, 3, 4) array")
+        self._impl.preview_into(float(t0_s), grid, 0, grid.n, out.reshape(-1))
+        return out
+
+    def preview_pieces(self, t0_s: float, grid: PreviewGrid) -> tuple[PreviewPiece, ...] | None:
+        """The preview at ``t0_s + grid.offsets_s`` as linear pieces covering rows 0..n−1.
+
+        None when a segment has no linear form at this time (a ramp, a clamped move caught
+        mid-way); :meth:`evaluate_preview` always works.
+        """
+        return self._impl.preview_pieces(float(t0_s), grid, 0, grid.n)
+
     def evaluate(self, t_s: np.ndarray) -> Arrays:
         """Positions (n, 3), velocities (n, 3), accelerations (n, 3) and yaws (n,) at ``t_s``."""
         return split_stack(self.evaluate_stack(t_s))
@@ -90,6 +111,10 @@ class VectorTrajectory:
 
 class _Evaluable(Protocol):
     def evaluate_stack(self, t_s: np.ndarray) -> np.ndarray: ...
+    def preview_into(self, t0_s: float, grid: PreviewGrid, a: int, b: int, out: np.ndarray) -> None: ...
+    def preview_pieces(
+        self, t0_s: float, grid: PreviewGrid, a: int, b: int, end: int = -1
+    ) -> tuple[PreviewPiece, ...] | None: ...
     def translate(self, offset_ned_m: np.ndarray) -> None: ...
 
 
@@ -113,6 +138,14 @@ class TimeShifted:
         """Vectorised sample (point by point for trajectories without ``evaluate_stack``)."""
         return evaluate_stack(self.trajectory, t_s - self.start_time_s)
 
+    def evaluate_preview(self, t0_s: float, grid: PreviewGrid, out: np.ndarray | None = None) -> np.ndarray:
+        """The wrapped trajectory's preview from ``t0_s - start_time_s``."""
+        return evaluate_preview(self.trajectory, t0_s - self.start_time_s, grid, out)
+
+    def preview_pieces(self, t0_s: float, grid: PreviewGrid) -> tuple[PreviewPiece, ...] | None:
+        """The wrapped trajectory's preview pieces from ``t0_s - start_time_s``."""
+        return preview_pieces(self.trajectory, t0_s - self.start_time_s, grid)
+
 
 def split_stack(stack: np.ndarray) -> Arrays:
     """Positions, velocities, accelerations (each (n, 3)) and yaws (n,) of a stack (views)."""
@@ -133,6 +166,33 @@ def evaluate_stack(trajectory: Trajectory, t_s: np.ndarray) -> np.ndarray:
         stack[i, 2, :3] = pt.acceleration_ned_m_s2
         stack[i, 0, 3] = pt.yaw_rad
     return stack
+
+
+def evaluate_preview(
+    trajectory: Trajectory, t0_s: float, grid: PreviewGrid, out: np.ndarray | None = None
+) -> np.ndarray:
+    """Stack (n, 3, 4) at ``t0_s + grid.offsets_s`` of any trajectory, into ``out`` if given.
+
+    Uses the trajectory's ``evaluate_preview`` when it has one, else :func:`evaluate_stack`.
+    """
+    fast = getattr(trajectory, "evaluate_preview", None)
+    if fast is not None:
+        result: np.ndarray = fast(t0_s, grid, out)
+        return result
+    stack = evaluate_stack(trajectory, t0_s + grid.offsets_s)
+    if out is None:
+        return stack
+    out[...] = stack
+    return out
+
+
+def preview_pieces(trajectory: Trajectory, t0_s: float, grid: PreviewGrid) -> tuple[PreviewPiece, ...] | None:
+    """:meth:`VectorTrajectory.preview_pieces` of any trajectory (None if it has none)."""
+    fast = getattr(trajectory, "preview_pieces", None)
+    if fast is None:
+        return None
+    pieces: tuple[PreviewPiece, ...] | None = fast(t0_s, grid)
+    return pieces
 
 
 def evaluate_times(trajectory: Trajectory, t_s: np.ndarray) -> Arrays:
@@ -175,13 +235,17 @@ def sample_preview(
 
 __all__ = [
     "Arrays",
+    "PreviewGrid",
+    "PreviewPiece",
     "TimeShifted",
     "Trajectory",
     "TrajectoryConfigError",
     "TrajectoryPoint",
     "VectorTrajectory",
+    "evaluate_preview",
     "evaluate_stack",
     "evaluate_times",
+    "preview_pieces",
     "preview_times",
     "sample_preview",
     "split_stack",

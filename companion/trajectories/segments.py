@@ -10,23 +10,37 @@
 * :class:`Harmonic` is p(t) = c + A cos(ω σ + φ) + r σ per axis: circles, helices, Lissajous
   figure-eights, straight lines at constant velocity and holds. ``ramp_s`` warps time σ(t) so
   the motion starts from rest with continuous acceleration (σ̇ rises 0 → 1 as a quintic).
-* :class:`Piecewise` switches between segments at junction times.
+* :class:`~companion.trajectories.piecewise.Piecewise` (re-exported here) switches between
+  segments at junction times.
 
 Segments return a "stack" of shape (n, 3, 4): ``[:, d, :3]`` is the d-th time derivative of the
 local NED position and ``[:, d, 3]`` that of yaw, so yaw is interpolated like a fourth
-coordinate. The code is written for the MPC preview (n ≈ 21 points every tick), where numpy's
-per-call overhead dominates: every segment is one basis matrix times a constant coefficient
-matrix, and a preview across a junction costs one ``np.where`` more.
+coordinate. Every segment is one basis matrix times a constant coefficient matrix; for the MPC
+preview (n ≈ 21 points on a fixed grid every tick, where numpy's per-call overhead dominates)
+each also gives its preview as a fixed table times a few coordinates
+(:mod:`companion.trajectories.preview`).
 """
 
 from __future__ import annotations
 
 import bisect
-import itertools
 import math
 from collections.abc import Sequence
+from math import cos, sin
 
 import numpy as np
+
+from companion.trajectories.piecewise import Piecewise  # re-exported: the segments' container
+from companion.trajectories.preview import (
+    PACK6,
+    PACK8,
+    PieceTables,
+    PreviewGrid,
+    PreviewPiece,
+    harmonic_table,
+    held_table,
+    quintic_table,
+)
 
 _PEAK_SPEED = 1.875  # max ds/du of the quintic
 _PEAK_ACCEL = 10.0 / math.sqrt(3.0)  # max d2s/du2 of the quintic (5.7735)
@@ -66,6 +80,22 @@ def _scaled_quintic(span_s: float) -> np.ndarray:
     return _QUINTIC * np.array([1.0, 1.0 / span_s, 1.0 / (span_s * span_s)])
 
 
+def _direct_into(segment: Quintic | Harmonic, t0_s: float, grid: PreviewGrid, a: int, b: int, out: np.ndarray) -> None:
+    """The general path of ``preview_into``: evaluate the rows' times directly."""
+    out[12 * a : 12 * b] = segment.evaluate_stack(t0_s + grid.offsets_s[a:b]).reshape(-1)
+
+
+def _segment_into(segment: Quintic | Harmonic, t0_s: float, grid: PreviewGrid, a: int, b: int, out: np.ndarray) -> None:
+    pieces = segment.preview_pieces(t0_s, grid, a, b)
+    if pieces is None:
+        _direct_into(segment, t0_s, grid, a, b, out)
+    elif len(pieces) == 1 and a == 0 and b == grid.n:
+        np.dot(pieces[0].table, pieces[0].coords, out=out)
+    else:
+        for p in pieces:
+            np.dot(p.table, p.coords, out=out[12 * p.a : 12 * p.b])
+
+
 class Quintic:
     """Quintic Hermite segment from ``start`` (at t0) to ``end`` (at t1); clamps outside.
 
@@ -99,14 +129,72 @@ class Quintic:
         coef[:4, 2] = c[2:] * (np.arange(2, 6) * np.arange(1, 5))[:, None] / (T * T)
         self._coef = coef.reshape(6, 12)
 
+        self._inv_span = 1.0 / T
+        self._tables = PieceTables(lambda grid: quintic_table(self._coef, self._inv_span, grid), 6)
+        self._held_pieces = (self._held(0.0), self._held(1.0))
+
     def translate(self, offset_ned_m: np.ndarray) -> None:
         """Move the segment by ``offset_ned_m`` (baked into the coefficients once)."""
         self._coef[0, :3] += offset_ned_m
+        self._tables.clear()
+        for held in self._held_pieces:
+            held.clear()
 
     def evaluate_stack(self, t_s: np.ndarray) -> np.ndarray:
         """Stack (n, 3, 4) at ``t_s``."""
         flat: np.ndarray = _quintic_basis(t_s, self.t0_s, self.span_s) @ self._coef
         return flat.reshape(-1, 3, 4)
+
+    def preview_into(self, t0_s: float, grid: PreviewGrid, a: int, b: int, out: np.ndarray) -> None:
+        """Rows a..b−1 of the stack at ``t0 + grid offsets`` into ``out`` (flat, n·12)."""
+        _segment_into(self, t0_s, grid, a, b, out)
+
+    preview_size = 6
+    """Coordinates of a preview piece."""
+
+    def preview_pieces(
+        self, t0_s: float, grid: PreviewGrid, a: int, b: int, end: int = -1
+    ) -> tuple[PreviewPiece, ...] | None:
+        """Rows a..b−1 as ``table @ [1, u0, …, u0⁵]``, constant where the move is clamped.
+
+        Rows straddling the start or the end give two pieces (moving and held); a move shorter
+        than the rows gives None. The coordinates are written into ``grid.coords_buffer``
+        ending at ``end`` (−1: its end).
+        """
+        offsets = grid.offsets
+        inv, ts = self._inv_span, self.t0_s
+        u_first = ((t0_s + offsets[a]) - ts) * inv
+        u_last = ((t0_s + offsets[b - 1]) - ts) * inv
+        if end < 0:
+            end = grid.coords_buffer.shape[0]
+        if u_first >= 1.0 or u_last <= 0.0:  # held at the end (clipped basis all ones) or start state
+            pieces = self._held_pieces[1 if u_first >= 1.0 else 0].pieces(grid, a, b, end)
+            if pieces is not None:
+                PACK6(grid.coords_view, 8 * (end - 6), 1.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+            return pieces
+        if (u_first < 0.0) != (u_last > 1.0):  # the move starts or ends inside the preview
+            rows = range(a, b)  # u of each row exactly as evaluate_stack computes it
+            k = (
+                bisect.bisect_left(rows, 0.0, key=lambda r: ((t0_s + offsets[r]) - ts) * inv)
+                if u_first < 0.0
+                else bisect.bisect_right(rows, 1.0, key=lambda r: ((t0_s + offsets[r]) - ts) * inv)
+            )
+            before = self.preview_pieces(t0_s, grid, a, a + k, end - 6)
+            after = self.preview_pieces(t0_s, grid, a + k, b, end)
+            return None if before is None or after is None else before + after
+        if not (u_first >= 0.0 and u_last <= 1.0):
+            return None
+        pieces = self._tables.pieces(grid, a, b, end)
+        if pieces is not None:
+            u = (t0_s - ts) * inv
+            u2 = u * u
+            PACK6(grid.coords_view, 8 * (end - 6), 1.0, u, u2, u2 * u, u2 * u2, u2 * u2 * u)
+        return pieces
+
+    def _held(self, u: float) -> PieceTables:
+        # the clamped rows as evaluate_stack computes them (u clipped to 0 or 1)
+        t_s = self.t0_s + (2.0 * u - 0.5) * self.span_s
+        return PieceTables(lambda grid: held_table(self.evaluate_stack(np.array([t_s]))[0], grid), 6)
 
 
 def rest_to_rest(
@@ -180,16 +268,50 @@ class Harmonic:
         k[axes, 2, axes] = -amp * w * w
         self._coef = k.reshape(8, 12)
         self._basis: dict[int, np.ndarray] = {}
+        self._omega3 = tuple(float(x) for x in self._omega2[:3])
+        self._phase3 = tuple(float(x) for x in self._phase2[:3])
+        self._tables = PieceTables(lambda grid: harmonic_table(self._coef, self._omega2, grid), 8)
 
     def translate(self, offset_ned_m: np.ndarray) -> None:
         """Move the segment by ``offset_ned_m`` (baked into the coefficients once)."""
         self._coef[6, :3] += offset_ned_m
+        self._tables.clear()
 
     def evaluate_stack(self, t_s: np.ndarray) -> np.ndarray:
         """Stack (n, 3, 4) at ``t_s``."""
         if self.ramp_s > 0.0:
             return self._ramped(t_s)
         return self._unramped(t_s)
+
+    def preview_into(self, t0_s: float, grid: PreviewGrid, a: int, b: int, out: np.ndarray) -> None:
+        """Rows a..b−1 of the stack at ``t0 + grid offsets`` into ``out`` (flat, n·12)."""
+        _segment_into(self, t0_s, grid, a, b, out)
+
+    preview_size = 8
+    """Coordinates of a preview piece."""
+
+    def preview_pieces(
+        self, t0_s: float, grid: PreviewGrid, a: int, b: int, end: int = -1
+    ) -> tuple[PreviewPiece, ...] | None:
+        """Rows a..b−1 as ``table @ [cos α, sin α, 1, σ0]``, by angle addition on the grid.
+
+        None during a ramp (σ is not linear in t there). The coordinates are written into
+        ``grid.coords_buffer`` ending at ``end`` (−1: its end).
+        """
+        x = t0_s
+        if self.ramp_s > 0.0:
+            # after the ramp σ = t − t_ref − T/2 (σ̇ = 1, σ̈ = 0): the unramped motion
+            if (t0_s + grid.offsets[a]) - self.t_ref_s - self.ramp_s < 0.0:
+                return None
+            x = t0_s - self.t_ref_s - 0.5 * self.ramp_s
+        (w0, w1, w2), (f0, f1, f2) = self._omega3, self._phase3
+        if end < 0:
+            end = grid.coords_buffer.shape[0]
+        pieces = self._tables.pieces(grid, a, b, end)
+        if pieces is not None:
+            a0, a1, a2 = x * w0 + f0, x * w1 + f1, x * w2 + f2
+            PACK8(grid.coords_view, 8 * (end - 8), cos(a0), cos(a1), cos(a2), sin(a0), sin(a1), sin(a2), 1.0, x)
+        return pieces
 
     def _ramped(self, t_s: np.ndarray) -> np.ndarray:
         # σ̇ is the quintic smoothstep over the ramp; σ = ∫ σ̇ = T (2.5u⁴ − 3u⁵ + u⁶), then linear
@@ -219,45 +341,6 @@ class Harmonic:
 def hold(position: Sequence[float] | np.ndarray, yaw_rad: float = 0.0) -> Harmonic:
     """A segment that stays at ``position``."""
     return Harmonic(center=np.asarray(position, dtype=float), yaw_rad=yaw_rad)
-
-
-class Piecewise:
-    """Segments switched at junction times (the caller makes them agree there).
-
-    Args:
-        segments: S segments, each defined for all t.
-        junctions_s: S − 1 increasing junction times; segment i rules between junction i − 1 and i.
-    """
-
-    def __init__(self, segments: Sequence[Quintic | Harmonic], junctions_s: Sequence[float]) -> None:
-        if len(junctions_s) != len(segments) - 1:
-            raise ValueError(f"{len(segments)} segments need {len(segments) - 1} junctions, got {len(junctions_s)}")
-        if any(b <= a for a, b in itertools.pairwise(junctions_s)):
-            raise ValueError(f"junction times must increase: {list(junctions_s)}")
-        self._segments = list(segments)
-        self._edges = [-math.inf, *[float(j) for j in junctions_s], math.inf]
-        self._last = 0
-
-    def translate(self, offset_ned_m: np.ndarray) -> None:
-        """Move every segment by ``offset_ned_m``."""
-        for segment in self._segments:
-            segment.translate(offset_ned_m)
-
-    def evaluate_stack(self, t_s: np.ndarray) -> np.ndarray:
-        """Stack (n, 3, 4) at ``t_s`` (non-decreasing times)."""
-        lo = float(t_s[0])
-        hi = float(t_s[-1])
-        edges = self._edges
-        i = self._last
-        if not edges[i] <= lo < edges[i + 1]:  # the usual tick stays in last tick's segment
-            i = bisect.bisect_right(edges, lo) - 1
-            self._last = i
-        stack = self._segments[i].evaluate_stack(t_s)
-        while hi >= edges[i + 1]:  # the preview crosses junction i: switch where it does
-            i += 1
-            after = t_s >= edges[i]
-            stack = np.where(after[:, None, None], self._segments[i].evaluate_stack(t_s), stack)
-        return stack
 
 
 __all__ = ["Harmonic", "Piecewise", "Quintic", "hold", "min_jerk_duration_s", "rest_to_rest", "transition"]
