@@ -9,6 +9,7 @@ so a killed process leaves a log that :func:`read_log` reads up to the last flus
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import struct
@@ -49,7 +50,9 @@ _ENCODE = json.JSONEncoder(separators=(",", ":"), allow_nan=False).encode
 
 
 def _json_default(value: Any) -> Any:
-    """Numpy scalars/arrays and other non-JSON values: a plain equivalent, else their text."""
+    """Dataclasses (shallow fields), numpy scalars/arrays: a plain equivalent; else their text."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return _clean({f.name: getattr(value, f.name) for f in dataclasses.fields(value)})
     if hasattr(value, "tolist"):
         return _clean(value.tolist())
     return str(value)
@@ -73,7 +76,7 @@ class FlightLog:
         self.records = 0
 
     def write(self, topic: str, time_s: float, record: Mapping[str, Any]) -> None:
-        """Append one record; never raises on odd values (they are made JSON-safe)."""
+        """Append one record; never raises on odd values (dataclasses, numpy, NaN are made JSON-safe)."""
         if self._closed:
             return
         channel = self._channels.get(topic)

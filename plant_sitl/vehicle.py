@@ -89,6 +89,10 @@ class VehicleCounters:
     lockstep_grants: int = 0
     rejection_reasons: dict[str, int] = field(default_factory=dict)
 
+    def count(self, reason: str) -> None:
+        """Count one dropped input or fault by reason."""
+        self.rejection_reasons[reason] = self.rejection_reasons.get(reason, 0) + 1
+
 
 class SitlVehicle(VehicleCommands):
     """A simulated PX4 multicopter on one or more MAVLink links."""
@@ -332,9 +336,7 @@ class SitlVehicle(VehicleCommands):
                 try:
                     msg = build(name, snap)
                 except (ValueError, OverflowError):  # a non-finite estimate must not stop telemetry
-                    self.counters.rejection_reasons["telemetry_build"] = (
-                        self.counters.rejection_reasons.get("telemetry_build", 0) + 1
-                    )
+                    self.counters.count("telemetry_build")
                     continue
                 if msg is not None:
                     link.send(msg)
@@ -438,9 +440,7 @@ class SitlVehicle(VehicleCommands):
                     self._handle(msg, index, link)
                 except Exception:  # a handler bug must never take the vehicle down
                     log.exception("error handling %s", msg.get_type())
-                    self.counters.rejection_reasons["handler_error"] = (
-                        self.counters.rejection_reasons.get("handler_error", 0) + 1
-                    )
+                    self.counters.count("handler_error")
 
     def _handle(self, msg: Any, index: int, link: Link) -> None:
         kind = msg.get_type()
@@ -477,7 +477,7 @@ class SitlVehicle(VehicleCommands):
         if isinstance(result, Rejected):
             c = self.counters
             c.setpoints_rejected += 1
-            c.rejection_reasons[result.reason] = c.rejection_reasons.get(result.reason, 0) + 1
+            c.count(result.reason)
             self._announce_limited(result.reason, f"Offboard setpoint rejected: {result.reason}")
             return
         self.counters.setpoints_accepted += 1
@@ -487,7 +487,7 @@ class SitlVehicle(VehicleCommands):
             self.counters.setpoints_ignored_not_offboard += 1
         self._offboard = result
         if self.flight_log is not None:
-            self.flight_log.write("/vehicle/setpoint_received", self.time_s, {"kind": kind, "value": _plain(result)})
+            self.flight_log.write("/vehicle/setpoint_received", self.time_s, {"kind": kind, "value": result})
 
     def _timesync(self, msg: Any, index: int, link: Link) -> None:
         if int(msg.tc1) == 0:
@@ -513,12 +513,6 @@ class SitlVehicle(VehicleCommands):
         """The granted time in ns, once."""
         granted, self._grant_ns = self._grant_ns, None
         return granted
-
-
-def _plain(value: object) -> object:
-    if hasattr(value, "__dataclass_fields__"):
-        return {k: getattr(value, k) for k in value.__dataclass_fields__}  # type: ignore[attr-defined]
-    return value
 
 
 __all__ = ["DEFAULT_HOME", "SitlVehicle", "VehicleConfig", "VehicleCounters"]
