@@ -33,6 +33,10 @@ TRIGGER_MESSAGE = "ATTITUDE_QUATERNION"
 # 0.25 s while waiting (plant_sitl.runner); half a second without one means it is gone, which
 # keeps link-loss detection under a second of wall time.
 LOCKSTEP_LINK_TIMEOUT_S = 0.5
+# Lockstep: poll for the vehicle's step request this long before sleeping in select.
+LOCKSTEP_SPIN_S = 0.002
+# Real time: poll (instead of sleeping) from this long before the next expected telemetry.
+DEFAULT_SPIN_S = 0.003
 
 
 @dataclass(slots=True)
@@ -66,15 +70,20 @@ def run_lockstep(
     link_timeout_s: float = LOCKSTEP_LINK_TIMEOUT_S,
     progress: ProgressFn | None = None,
     max_time_s: float = 3600.0,
+    spin_s: float = LOCKSTEP_SPIN_S,
 ) -> LoopStats:
-    """Fly ``flight`` against a lockstep SITL."""
+    """Fly ``flight`` against a lockstep SITL.
+
+    ``spin_s``: poll for the step request this long before sleeping (the vehicle answers a
+    grant within its chunk time; both processes then use a core each while flying).
+    """
     period = 1.0 / rate_hz
     stats = LoopStats()
     streamer = vehicle.make_streamer()
     wall0 = time.perf_counter()
     t0: float | None = None
     while not flight.done:
-        request = vehicle.wait_for_step(link_timeout_s)
+        request = vehicle.wait_for_step(link_timeout_s, spin_s=spin_s)
         if request is None:
             stats.link_lost = f"no lockstep step request from {vehicle.url} for {link_timeout_s:.1f} s: vehicle lost"
             flight.abort(stats.link_lost)
@@ -108,24 +117,37 @@ def run_realtime(
     max_consecutive_failures: int = 3,
     progress: ProgressFn | None = None,
     max_time_s: float = 3600.0,
+    spin_s: float = DEFAULT_SPIN_S,
 ) -> LoopStats:
-    """Fly ``flight`` in real time, ticking on fresh attitude telemetry."""
+    """Fly ``flight`` in real time, ticking on fresh attitude telemetry.
+
+    ``spin_s``: how long before the next expected telemetry the loop stops sleeping and polls
+    the socket (CPU cost ≈ spin_s / period of one core; 0 sleeps until the datagram wakes it).
+    """
     period = 1.0 / rate_hz
     stats = LoopStats()
     streamer = vehicle.make_streamer(max_consecutive_failures=max_consecutive_failures)
     wall0 = time.perf_counter()
     last_tick = -math.inf
+    last_fresh = -math.inf
     seen = vehicle.telemetry.count(TRIGGER_MESSAGE)
     t0: float | None = None
+    links = [vehicle.link]
     while not flight.done:
         now = time.perf_counter()
-        wait_any([vehicle.link], max(0.0, min(period * 0.5, last_tick + 1.5 * period - now)))
+        # Sleep until spin_s before the next expected telemetry, then poll without sleeping: a
+        # process woken from select() by the datagram pays the scheduler's and the cold caches'
+        # price (measured here: telemetry-to-setpoint p50 1.2-1.9 ms sleeping, 0.47 ms polling).
+        wake_at = min(last_tick + 1.5 * period, last_fresh + period - spin_s)
+        wait_any(links, max(0.0, min(period * 0.5, wake_at - now)))
         woke = time.perf_counter()
         vehicle.poll()
         count = vehicle.telemetry.count(TRIGGER_MESSAGE)
         fresh = count != seen
         if not ((fresh and woke - last_tick >= 0.8 * period) or woke - last_tick >= 1.5 * period):
             continue
+        if fresh:
+            last_fresh = woke
         seen = count
         last_tick = woke
         t = vehicle.telemetry.vehicle_time_s
@@ -196,4 +218,12 @@ class ProgressBar:
             sys.stderr.flush()
 
 
-__all__ = ["LOCKSTEP_LINK_TIMEOUT_S", "LoopStats", "ProgressBar", "run_lockstep", "run_realtime"]
+__all__ = [
+    "DEFAULT_SPIN_S",
+    "LOCKSTEP_LINK_TIMEOUT_S",
+    "LOCKSTEP_SPIN_S",
+    "LoopStats",
+    "ProgressBar",
+    "run_lockstep",
+    "run_realtime",
+]

@@ -547,11 +547,32 @@ def open_link(
     return SerialLink(endpoint, system_id=system_id, component_id=component_id)
 
 
-def wait_any(links: Iterable[Link], timeout_s: float) -> None:
-    """Block until one of the links is readable or timeout_s passes (select on their fds)."""
+def wait_any(links: Iterable[Link], timeout_s: float, *, spin_s: float = 0.0) -> None:
+    """Block until one of the links is readable or timeout_s passes (select on their fds).
+
+    ``spin_s`` > 0 first polls without sleeping (``sched_yield`` between polls, so another
+    runnable process on this core still gets it) for up to that long, then sleeps in select
+    for the rest: spin-then-block, as adaptive mutexes do. Lockstep uses it because each side
+    answers the other within a few hundred microseconds, and a process woken from select by
+    the datagram pays the wake-up — measured on this 2-core VM: the 70 s demo mission took
+    3.5 s wall sleeping and 2.2 s spinning.
+    """
     fds = [fd for fd in (link.fileno() for link in links) if fd >= 0]
-    if fds and timeout_s > 0.0:
-        select.select(fds, [], [], timeout_s)
+    if not fds or timeout_s <= 0.0:
+        return
+    if spin_s > 0.0:
+        end = time.perf_counter() + min(spin_s, timeout_s)
+        while True:
+            if select.select(fds, [], [], 0.0)[0]:
+                return
+            now = time.perf_counter()
+            if now >= end:
+                break
+            os.sched_yield()
+        timeout_s -= min(spin_s, timeout_s)
+        if timeout_s <= 0.0:
+            return
+    select.select(fds, [], [], timeout_s)
 
 
 __all__ = [

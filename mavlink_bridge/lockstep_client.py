@@ -15,7 +15,7 @@ from collections.abc import Callable
 from typing import Any
 
 from mavlink_bridge import lockstep
-from mavlink_bridge.link import Link
+from mavlink_bridge.link import Link, wait_any
 from mavlink_bridge.lockstep import MAX_GRANT_NS, StepRequest
 from mavlink_bridge.types import Address
 
@@ -85,20 +85,24 @@ class LockstepClient:
         *,
         on_message: Callable[[Any], object] | None = None,
         clock: Callable[[], float] = time.monotonic,
+        spin_s: float = 0.0,
     ) -> StepRequest | None:
         """Block (at most ``timeout_s`` of ``clock``) until a step request is pending.
 
         Every message read is passed to ``on_message`` first, so telemetry stays current; reading
-        stops right after the request. Uses the link's own receive timeout to wait. A link with
-        no file descriptor (in-memory) cannot receive while we block, so the wait ends as soon
-        as it runs dry.
+        stops right after the request. Waits with :func:`~mavlink_bridge.link.wait_any`
+        (spinning ``spin_s`` first). A link with no file descriptor (in-memory) cannot receive
+        while we block, so the wait ends as soon as it runs dry.
         """
         if self.pending_request is not None:
             return self.pending_request
         deadline = clock() + max(0.0, timeout_s)
         while True:
             remaining = deadline - clock()
-            msg = self.link.recv(max(0.0, remaining))
+            msg = self.link.recv(0.0)
+            if msg is None and remaining > 0.0 and self.link.fileno() >= 0:
+                wait_any([self.link], remaining, spin_s=spin_s)
+                msg = self.link.recv(0.0)
             if msg is not None:
                 if on_message is not None:
                     on_message(msg)  # may itself feed handle()

@@ -363,13 +363,16 @@ class VehicleLink:
             raise ParameterError(f"{pending.describe()} on {self.url}")
         return pending.value
 
-    def wait_for_step(self, timeout_s: float) -> StepRequest | None:
-        """Lockstep: block (bounded) until the vehicle's next step request; None on timeout."""
+    def wait_for_step(self, timeout_s: float, *, spin_s: float = 0.0) -> StepRequest | None:
+        """Lockstep: block (bounded) until the vehicle's next step request; None on timeout.
+
+        ``spin_s``: poll this long before sleeping (see :func:`~mavlink_bridge.link.wait_any`).
+        """
         self.poll()
         request = self.lockstep.pending_request
         if request is None:
             request = self.lockstep.wait_for_request(
-                timeout_s, on_message=lambda msg: self._dispatch(msg, self.clock()), clock=self.clock
+                timeout_s, on_message=lambda msg: self._dispatch(msg, self.clock()), clock=self.clock, spin_s=spin_s
             )
         self.poll()
         return request

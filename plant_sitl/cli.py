@@ -23,7 +23,7 @@ from mavlink_bridge.link import Link, PeerPolicy, UdpLink
 from mavlink_bridge.types import GeoPoint
 from plant_sitl.airframe import AirframeError, available_airframes, load_airframe
 from plant_sitl.params import ParamError
-from plant_sitl.runner import RunConfig, run
+from plant_sitl.runner import LOCKSTEP_SPIN_S, RunConfig, run
 from plant_sitl.streams import Profile
 from plant_sitl.vehicle import DEFAULT_HOME, SitlVehicle, VehicleConfig
 
@@ -64,6 +64,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--speed-factor", type=float, default=1.0, help="real-time multiple (PX4_SIM_SPEED_FACTOR)")
     p.add_argument("--lockstep", action="store_true", help="advance only when the lockstep companion grants time")
     p.add_argument("--grant-timeout", type=float, default=0.5, help="wall seconds without a grant before free-running")
+    p.add_argument("--lockstep-spin-us", type=float, default=LOCKSTEP_SPIN_S * 1e6,
+                   help="lockstep: poll for the grant this many microseconds before sleeping (0: always sleep)")
     p.add_argument("--duration", type=float, default=None, help="stop after this much simulated time (s)")
     p.add_argument("--api-bind", type=_host_port, default=None, help="API link local HOST:PORT (0.0.0.0:14580+i)")
     p.add_argument("--api-remote", type=_host_port, default=None, help="API link peer (default 127.0.0.1:14540+i)")
@@ -122,7 +124,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             params=params, signing_key=key, log_path=args.log, instance=args.instance,
         )
         run_config = RunConfig(lockstep=args.lockstep, speed_factor=args.speed_factor, duration_s=args.duration,
-                               grant_timeout_s=args.grant_timeout)
+                               grant_timeout_s=args.grant_timeout, spin_s=args.lockstep_spin_us * 1e-6)
     except (AirframeError, ParamError, ValueError) as exc:
         print(f"plant-sitl: {exc}", file=sys.stderr)
         return 2

@@ -24,6 +24,10 @@ log = logging.getLogger(__name__)
 
 REQUEST_RESEND_S = 0.25
 FREE_RUN_CHUNK_S = 0.004
+# A lockstep companion answers a step request within a few hundred microseconds: spin that long
+# rather than sleep (wake-ups dominated the loop: 70 s demo mission 3.5 s wall sleeping, 2.2 s
+# spinning on this 2-core VM); after it, sleep in select so a stalled companion costs no CPU.
+LOCKSTEP_SPIN_S = 0.002
 
 
 class SteppableVehicle(Protocol):
@@ -65,8 +69,12 @@ class RunConfig:
     speed_factor: float = 1.0
     duration_s: float | None = None
     grant_timeout_s: float = 0.5
+    # Lockstep: poll for the grant this long before sleeping (mavlink_bridge.link.wait_any).
+    spin_s: float = LOCKSTEP_SPIN_S
 
     def __post_init__(self) -> None:
+        if not self.spin_s >= 0:
+            raise ValueError(f"lockstep spin must be >= 0, got {self.spin_s}")
         if not self.speed_factor > 0:
             raise ValueError(f"speed factor must be > 0, got {self.speed_factor}")
         if not self.grant_timeout_s > 0:
@@ -138,8 +146,9 @@ def _wait_for_grant(
                 resend_at = now + REQUEST_RESEND_S
         elif now >= deadline:
             return None
-        wait_any(vehicle.links, min(0.05, max(1e-4, (resend_at if waiting_for_first else deadline) - now)))
+        timeout = min(0.05, max(1e-4, (resend_at if waiting_for_first else deadline) - now))
+        wait_any(vehicle.links, timeout, spin_s=0.0 if waiting_for_first else config.spin_s)
     return None
 
 
-__all__ = ["RunConfig", "SteppableVehicle", "run"]
+__all__ = ["LOCKSTEP_SPIN_S", "RunConfig", "SteppableVehicle", "run"]

@@ -128,3 +128,27 @@ def test_hover_thrust_from_telemetry_uses_the_tilted_thrust() -> None:
         v_d -= accel_up * DT
         est.update_from_telemetry(VehicleState(k * DT, (0, 0, 0), (0.0, 0.0, v_d), q), AttitudeSetpoint(q, thrust))
     assert est.hover_thrust_normalized == pytest.approx(true_hover, abs=0.01)
+
+
+@pytest.mark.parametrize("drag", [0.0, 0.8])
+def test_batched_kalman_equals_the_filterpy_reference(drag: float) -> None:
+    """The stacked three-axis filter runs filterpy's equations: same estimates to 1e-12."""
+    rng = np.random.default_rng(3)
+    batched = KalmanDisturbanceEstimator(KalmanConfig(drag_per_s=drag, smooth_state=True))
+    reference = KalmanDisturbanceEstimator(KalmanConfig(drag_per_s=drag, smooth_state=True, implementation="filterpy"))
+    t = 0.0
+    for k in range(400):
+        t += DT if k % 50 else 0.013  # also changing dt (re-discretisation)
+        x = rng.normal(0.0, 1.0, 6)
+        u = rng.normal(0.0, 2.0, 3)
+        a = batched.update(t, measured(t, x), (u[0], u[1], u[2]))
+        b = reference.update(t, measured(t, x), (u[0], u[1], u[2]))
+        np.testing.assert_allclose(a.disturbance_accel_ned_m_s2, b.disturbance_accel_ned_m_s2, atol=1e-12)
+        np.testing.assert_allclose(a.state.position_ned_m, b.state.position_ned_m, atol=1e-12)
+        np.testing.assert_allclose(a.state.velocity_ned_m_s, b.state.velocity_ned_m_s, atol=1e-12)
+    assert batched.failures == reference.failures == 0
+
+
+def test_kalman_implementation_is_checked() -> None:
+    with pytest.raises(EstimatorConfigError, match="implementation"):
+        KalmanConfig(implementation="fast")

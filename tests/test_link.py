@@ -301,6 +301,18 @@ def test_wait_any_returns_when_a_link_is_readable(udp_links: list[UdpLink]) -> N
     wait_any([], 0.01)  # no descriptors: returns at once
 
 
+def test_wait_any_spinning_sees_data_and_falls_back_to_sleeping(udp_links: list[UdpLink]) -> None:
+    server = udp(udp_links)
+    client = udp(udp_links, remote=("127.0.0.1", server.local_port), peer_policy=PeerPolicy.FIXED)
+    client.send(heartbeat())
+    wait_any([server], WAIT_S, spin_s=WAIT_S)  # data already there: the first poll sees it
+    assert server.recv(0.0) is not None
+    # Nothing arrives: the spin budget and the sleep both end; the wait returns without data.
+    wait_any([server], 0.02, spin_s=0.005)
+    assert server.recv(0.0) is None
+    wait_any([server], 0.0, spin_s=0.005)  # no time: returns at once
+
+
 # TCP --------------------------------------------------------------------------------------------
 
 

@@ -5,8 +5,18 @@ controller applied and d the unknown disturbance acceleration (wind force / mass
 error), discretised exactly at the measurement interval; position and velocity are measured.
 This is the disturbance-augmented observer of offset-free MPC (Pannocchia & Rawlings, AIChE J.
 2003; Maeder, Borrelli & Morari, Automatica 2009): with d fed to the MPC as an offset the
-closed loop has no steady-state error for a constant disturbance. The filter itself is
-filterpy's ``KalmanFilter`` (the only module importing filterpy).
+closed loop has no steady-state error for a constant disturbance.
+
+Two implementations of the same filter (config ``implementation``):
+
+* ``"batched"`` (default): the three axes share F, B, Q, H and R, so predict and update run
+  once on stacked (3, 3) states and (3, 3, 3) covariances — about ten numpy calls per tick
+  instead of filterpy's ~60, which made the estimator the largest cost of a companion tick
+  (measured: 3 filterpy predict+update pairs ≈ 150 µs of a 340 µs tick). The equations are
+  filterpy's, Joseph-form covariance update included, and the two agree to 1e-12
+  (tests/test_estimators.py).
+* ``"filterpy"``: three filterpy ``KalmanFilter`` objects, the reference (this is the only
+  module importing filterpy).
 """
 
 from __future__ import annotations
@@ -25,6 +35,8 @@ from mavlink_bridge.types import ZERO3, Vec3, VehicleState
 
 _LOG = logging.getLogger(__name__)
 
+IMPLEMENTATIONS = ("batched", "filterpy")
+
 
 @dataclass(frozen=True, slots=True)
 class KalmanConfig:
@@ -38,20 +50,88 @@ class KalmanConfig:
     max_disturbance_m_s2: float = 5.0
     max_dt_s: float = 0.5
     smooth_state: bool = False
+    implementation: str = "batched"
 
     def __post_init__(self) -> None:
+        if self.implementation not in IMPLEMENTATIONS:
+            raise EstimatorConfigError(
+                f"kalman.implementation must be one of {IMPLEMENTATIONS}, got {self.implementation!r}"
+            )
         for f in fields(self):
             value = getattr(self, f.name)
-            if f.name != "smooth_state" and not (isinstance(value, (int, float)) and math.isfinite(value)):
+            if f.name in ("smooth_state", "implementation"):
+                continue
+            if not (isinstance(value, (int, float)) and math.isfinite(value)):
                 raise EstimatorConfigError(f"kalman.{f.name} must be a finite number, got {value!r}")
-            if f.name != "smooth_state" and f.name != "drag_per_s" and value <= 0.0:
+            if f.name != "drag_per_s" and value <= 0.0:
                 raise EstimatorConfigError(f"kalman.{f.name} must be > 0, got {value!r}")
         if self.drag_per_s < 0.0:
             raise EstimatorConfigError(f"kalman.drag_per_s must be >= 0, got {self.drag_per_s}")
 
 
+class _BatchedFilters:
+    """filterpy's predict/update equations on the three axes at once (rows = N, E, D)."""
+
+    def __init__(self, x0: np.ndarray, p0: np.ndarray, r: np.ndarray) -> None:
+        self.x = x0.copy()  # (3 axes, 3 states)
+        self.P = np.broadcast_to(p0, (3, 3, 3)).copy()
+        self._R = r
+        self._I = np.eye(3)
+
+    def predict(self, u: np.ndarray, b: np.ndarray, f: np.ndarray, q: np.ndarray) -> None:
+        self.x = self.x @ f.T + u[:, None] * b
+        self.P = f @ self.P @ f.T + q
+
+    def update(self, z: np.ndarray) -> None:
+        P = self.P
+        s = P[:, :2, :2] + self._R
+        det = s[:, 0, 0] * s[:, 1, 1] - s[:, 0, 1] * s[:, 1, 0]
+        s_inv = np.empty_like(s)
+        s_inv[:, 0, 0] = s[:, 1, 1]
+        s_inv[:, 1, 1] = s[:, 0, 0]
+        s_inv[:, 0, 1] = -s[:, 0, 1]
+        s_inv[:, 1, 0] = -s[:, 1, 0]
+        s_inv /= det[:, None, None]
+        k = P[:, :, :2] @ s_inv  # (3, 3, 2)
+        y = z - self.x[:, :2]
+        self.x = self.x + np.einsum("aij,aj->ai", k, y)
+        i_kh = self._I - np.concatenate((k, np.zeros((3, 3, 1))), axis=2)
+        # Joseph form, as filterpy: P = (I - KH) P (I - KH)^T + K R K^T
+        self.P = i_kh @ P @ i_kh.transpose(0, 2, 1) + k @ self._R @ k.transpose(0, 2, 1)
+
+
+class _FilterpyFilters:
+    """Three filterpy ``KalmanFilter`` objects (the reference implementation)."""
+
+    def __init__(self, x0: np.ndarray, p0: np.ndarray, r: np.ndarray, h: np.ndarray) -> None:
+        self._filters = []
+        for axis in range(3):
+            kf = KalmanFilter(dim_x=3, dim_z=2, dim_u=1)
+            kf.x = x0[axis].reshape(3, 1).copy()
+            kf.P = p0.copy()
+            kf.H = h
+            kf.R = r
+            self._filters.append(kf)
+
+    @property
+    def x(self) -> np.ndarray:
+        return np.array([kf.x[:, 0] for kf in self._filters])
+
+    def clamp_disturbance(self, dmax: float) -> None:
+        for kf in self._filters:
+            kf.x[2, 0] = min(max(kf.x[2, 0], -dmax), dmax)
+
+    def predict(self, u: np.ndarray, b: np.ndarray, f: np.ndarray, q: np.ndarray) -> None:
+        for axis, kf in enumerate(self._filters):
+            kf.predict(u=np.array([[u[axis]]]), B=b.reshape(3, 1), F=f, Q=q)
+
+    def update(self, z: np.ndarray) -> None:
+        for axis, kf in enumerate(self._filters):
+            kf.update(z[axis].reshape(2, 1))
+
+
 class KalmanDisturbanceEstimator:
-    """Three filterpy filters (N, E, D) on [p, v, d]; see the module docstring."""
+    """The per-axis [p, v, d] filter on N, E, D; see the module docstring."""
 
     def __init__(self, config: KalmanConfig | None = None) -> None:
         self.config = config if config is not None else KalmanConfig()
@@ -60,7 +140,7 @@ class KalmanDisturbanceEstimator:
         self._H = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
         self._cached_dt = math.nan
         self._F = np.eye(3)
-        self._B = np.zeros((3, 1))
+        self._B = np.zeros(3)
         self._Q = np.zeros((3, 3))
         self.failures = 0
         self.reset()
@@ -76,7 +156,7 @@ class KalmanDisturbanceEstimator:
 
     def reset(self) -> None:
         """Forget the estimate; the next measurement re-initialises the filters."""
-        self._filters: list[KalmanFilter] | None = None
+        self._filters: _BatchedFilters | _FilterpyFilters | None = None
         self._t_prev = math.nan
         self._last: EstimatorOutput | None = None
 
@@ -98,22 +178,20 @@ class KalmanDisturbanceEstimator:
         else:
             decay, b_v, b_p = 1.0, dt, 0.5 * dt * dt
         self._F = np.array([[1.0, b_v, b_p], [0.0, decay, b_v], [0.0, 0.0, 1.0]])
-        self._B = np.array([[b_p], [b_v], [0.0]])
-        g = self._B[:, 0]
+        self._B = np.array([b_p, b_v, 0.0])
+        g = self._B
         self._Q = np.outer(g, g) * (c.accel_noise_m_s2**2) + np.diag([0.0, 0.0, (c.disturbance_rate_m_s3**2) * dt])
         self._cached_dt = dt
 
     def _start(self, measured: VehicleState) -> None:
-        filters = []
         c = self.config
-        for axis in range(3):
-            kf = KalmanFilter(dim_x=3, dim_z=2, dim_u=1)
-            kf.x = np.array([[measured.position_ned_m[axis]], [measured.velocity_ned_m_s[axis]], [0.0]])
-            kf.P = np.diag([c.position_noise_m**2, c.velocity_noise_m_s**2, c.max_disturbance_m_s2**2])
-            kf.H = self._H
-            kf.R = self._R
-            filters.append(kf)
-        self._filters = filters
+        p, v = measured.position_ned_m, measured.velocity_ned_m_s
+        x0 = np.array([[p[0], v[0], 0.0], [p[1], v[1], 0.0], [p[2], v[2], 0.0]])
+        p0 = np.diag([c.position_noise_m**2, c.velocity_noise_m_s**2, c.max_disturbance_m_s2**2])
+        if c.implementation == "filterpy":
+            self._filters = _FilterpyFilters(x0, p0, self._R, self._H)
+        else:
+            self._filters = _BatchedFilters(x0, p0, self._R)
 
     def update(self, t_s: float, measured: VehicleState, applied_accel_ned_m_s2: Vec3 | None) -> EstimatorOutput:
         """Predict with the applied acceleration over the elapsed time, then fuse p and v."""
@@ -131,8 +209,9 @@ class KalmanDisturbanceEstimator:
             self.failures += 1
             return self._last if self._last is not None else EstimatorOutput(measured)
         dt = t_s - self._t_prev
-        if self._filters is None or not (0.0 < dt <= self.config.max_dt_s):
-            if self._filters is not None and dt == 0.0 and self._last is not None:
+        filters = self._filters
+        if filters is None or not (0.0 < dt <= self.config.max_dt_s):
+            if filters is not None and dt == 0.0 and self._last is not None:
                 return self._last
             self._start(measured)
             self._t_prev = t_s
@@ -140,27 +219,27 @@ class KalmanDisturbanceEstimator:
             return self._last
         u = (0.0, 0.0, 0.0) if applied is None or not math.isfinite(sum(applied)) else applied
         self._matrices(dt)
+        filters.predict(np.array(u, dtype=float), self._B, self._F, self._Q)
+        filters.update(np.array([[p[0], v[0]], [p[1], v[1]], [p[2], v[2]]]))
         dmax = self.config.max_disturbance_m_s2
-        d = [0.0, 0.0, 0.0]
-        pos = [0.0, 0.0, 0.0]
-        vel = [0.0, 0.0, 0.0]
-        assert self._filters is not None
-        for axis, kf in enumerate(self._filters):
-            kf.predict(u=np.array([[u[axis]]]), B=self._B, F=self._F, Q=self._Q)
-            kf.update(np.array([[p[axis]], [v[axis]]]))
-            kf.x[2, 0] = min(max(kf.x[2, 0], -dmax), dmax)
-            pos[axis], vel[axis], d[axis] = (float(kf.x[0, 0]), float(kf.x[1, 0]), float(kf.x[2, 0]))
+        if isinstance(filters, _BatchedFilters):
+            np.clip(filters.x[:, 2], -dmax, dmax, out=filters.x[:, 2])
+        else:
+            filters.clamp_disturbance(dmax)
+        x = filters.x.tolist()
+        if not math.isfinite(sum(x[0]) + sum(x[1]) + sum(x[2])):
+            raise FloatingPointError("non-finite filter state")
         self._t_prev = t_s
         state = measured
         if self.config.smooth_state:
             state = VehicleState(
                 measured.time_s,
-                (pos[0], pos[1], pos[2]),
-                (vel[0], vel[1], vel[2]),
+                (x[0][0], x[1][0], x[2][0]),
+                (x[0][1], x[1][1], x[2][1]),
                 measured.attitude_wxyz,
                 measured.body_rates_frd_rad_s,
             )
-        self._last = EstimatorOutput(state, (d[0], d[1], d[2]))
+        self._last = EstimatorOutput(state, (x[0][2], x[1][2], x[2][2]))
         return self._last
 
 
