@@ -145,12 +145,13 @@ class SensorNoise:
         if self._silent:
             return state
         c = self.config
-        n = self._rng.standard_normal(15)
+        n: list[float] = self._rng.standard_normal(15).tolist()  # Python floats: no per-element conversion
 
         def add(v: tuple[float, ...], sigma: float, i: int) -> Vec3:
-            return (v[0] + sigma * float(n[i]), v[1] + sigma * float(n[i + 1]), v[2] + sigma * float(n[i + 2]))
+            return (v[0] + sigma * n[i], v[1] + sigma * n[i + 1], v[2] + sigma * n[i + 2])
 
-        rx, ry, rz = (0.5 * c.attitude_rad * float(x) for x in n[6:9])
+        half = 0.5 * c.attitude_rad
+        rx, ry, rz = half * n[6], half * n[7], half * n[8]
         w, x, y, z = state.attitude_wxyz
         q = (
             w - x * rx - y * ry - z * rz,
