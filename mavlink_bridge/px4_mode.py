@@ -79,9 +79,16 @@ def mode_from_custom_mode(custom_mode: int) -> FlightMode:
     return mode_from_main_sub((custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF)
 
 
-def base_mode_of(mode: FlightMode, armed: bool) -> int:
-    """HEARTBEAT.base_mode: CUSTOM_MODE_ENABLED, control flags of the mode, SAFETY_ARMED."""
-    flags = _F.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | _BASE_FLAGS.get(mode, _AUTO_FLAGS)
+def base_mode_of(mode: FlightMode, armed: bool, *, rates_only: bool = False) -> int:
+    """HEARTBEAT.base_mode: CUSTOM_MODE_ENABLED, control flags of the mode, SAFETY_ARMED.
+
+    OFFBOARD reports STABILIZE only while attitude (or a higher level) is controlled; with body
+    rates only PX4's control mode has no attitude flag, so the heartbeat is 1 / 129.
+    """
+    if mode is FlightMode.OFFBOARD and rates_only:
+        flags = _F.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    else:
+        flags = _F.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | _BASE_FLAGS.get(mode, _AUTO_FLAGS)
     if armed:
         flags |= _F.MAV_MODE_FLAG_SAFETY_ARMED
     return flags

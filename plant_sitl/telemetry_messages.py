@@ -86,6 +86,7 @@ class VehicleSnapshot:
     mission_seq: int = 0
     mission_total: int = 0
     uid: int = 1
+    offboard_rates_only: bool = False
     extras: dict[str, float] = field(default_factory=dict)
 
 
@@ -107,7 +108,7 @@ def _heartbeat(s: VehicleSnapshot) -> Any:
     return M.MAVLink_heartbeat_message(
         M.MAV_TYPE_QUADROTOR,
         M.MAV_AUTOPILOT_PX4,
-        base_mode_of(s.mode, s.armed),
+        base_mode_of(s.mode, s.armed, rates_only=s.offboard_rates_only),
         custom_mode_of(s.mode),
         s.system_status,
         3,

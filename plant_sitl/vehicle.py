@@ -24,7 +24,7 @@ from mavlink_bridge.flight_log import FlightLog
 from mavlink_bridge.frames import yaw_of
 from mavlink_bridge.link import Link
 from mavlink_bridge.mavlink import mavlink2
-from mavlink_bridge.types import Address, FlightMode, GeoPoint, LandedState, Setpoint
+from mavlink_bridge.types import Address, AttitudeSetpoint, FlightMode, GeoPoint, LandedState, Setpoint
 from plant_sitl.airframe import Airframe, load_airframe
 from plant_sitl.airframe_params import AIRFRAME_PARAMS, airframe_defaults, effective_airframe
 from plant_sitl.cfo_mcc_params import CfoMccGains
@@ -315,6 +315,7 @@ class SitlVehicle(VehicleCommands):
             mission_seq=max(0, self.mission_server.current_seq),
             mission_total=self.mission_server.count(),
             uid=self.config.instance + 1,
+            offboard_rates_only=isinstance(self._offboard, AttitudeSetpoint) and self._offboard.attitude_wxyz is None,
         )
         self._snapshot_cache = snap
         return snap
@@ -422,6 +423,7 @@ class SitlVehicle(VehicleCommands):
 
     def close(self) -> None:
         """Close the log and the links."""
+        self._ball.close()
         if self.flight_log is not None:
             self.flight_log.close()
         for link in self.links:

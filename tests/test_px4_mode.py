@@ -110,6 +110,12 @@ BASE_MODES = [
 ]
 
 
+def test_rates_only_offboard_base_mode_has_no_stabilize_flag() -> None:
+    assert base_mode_of(FlightMode.OFFBOARD, False, rates_only=True) == 1
+    assert base_mode_of(FlightMode.OFFBOARD, True, rates_only=True) == 129
+    assert base_mode_of(FlightMode.HOLD, True, rates_only=True) == 157  # only OFFBOARD depends on it
+
+
 @pytest.mark.parametrize(("mode", "disarmed", "armed"), BASE_MODES, ids=[m.value for m, _, _ in BASE_MODES])
 def test_base_mode_values(mode: FlightMode, disarmed: int, armed: int) -> None:
     assert base_mode_of(mode, armed=False) == disarmed

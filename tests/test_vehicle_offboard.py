@@ -18,6 +18,7 @@ from mavlink_bridge import commands
 from mavlink_bridge.frames import euler_to_quat, quat_to_euler
 from mavlink_bridge.mavlink import mavlink2 as M
 from mavlink_bridge.types import AttitudeSetpoint, FlightMode, PositionTarget
+from plant_sitl.telemetry_messages import build
 
 NAN = math.nan
 LEVEL = (1.0, 0.0, 0.0, 0.0)
@@ -213,6 +214,10 @@ def test_body_rates_with_thrust(rig: SimRig) -> None:
     assert quat_to_euler(rig.truth.attitude_wxyz)[0] == pytest.approx(roll, abs=0.08)  # zero rate holds the angle
     assert rig.truth.velocity_ned_m_s[1] > 0.3  # rolled right: drifting east
     assert rig.mode() == FlightMode.OFFBOARD
+    # PX4: rates-only offboard has no attitude control flag, so base_mode drops STABILIZE.
+    assert build("HEARTBEAT", rig.vehicle.snapshot()).base_mode == 129
+    rig.run(0.1, raw(attitude_target(LEVEL, thrust)))
+    assert build("HEARTBEAT", rig.vehicle.snapshot()).base_mode == 145
 
 
 def test_quaternion_normalised_within_tolerance_rejected_beyond(rig: SimRig) -> None:
