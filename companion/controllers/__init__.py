@@ -12,6 +12,7 @@ from typing import Any
 
 from companion.controllers.attitude_map import AttitudeLimits, MotionLimits, acceleration_to_attitude
 from companion.controllers.base import ControlContext, Controller, ControllerConfigError, ControlOutput
+from companion.controllers.lbmpc import LbmpcController
 from companion.controllers.lqr import LqrConfig, LqrController
 from companion.controllers.mpc import MpcConfig, MpcController
 from companion.controllers.pid import PidConfig, PidController
@@ -22,6 +23,7 @@ CONTROLLERS: dict[str, Callable[[Mapping[str, Any]], Controller]] = {
     "lqr": LqrController.from_config,
     "pid": PidController.from_config,
     "tube_mpc": TubeMpcController.from_config,
+    "lbmpc": LbmpcController.from_config,
 }
 
 
