@@ -6,6 +6,7 @@ Subcommands::
     companion demo [--report DIR]          # what `make demo` runs: SITL + MPC mission over UDP
     companion run SCRIPT.py --connect URL  # a mission script using companion.script_api
     companion bench [mpc|plant|loop|latency|all]
+    companion identify --connect URL [--lockstep] [--airframe-name NAME] [--out FILE]  # or --sitl --airframe NAME
 
 Exit codes: 0 success; 1 the flight was aborted (refused command, timeout, link lost —
 the message says which); 2 bad arguments or configuration (named file and key); 3 the link
@@ -61,6 +62,10 @@ def build_parser() -> argparse.ArgumentParser:
     bench = sub.add_parser("bench", help="benchmarks (printed tables; numbers for the README)")
     bench.add_argument("which", nargs="?", default="all", choices=("all", "mpc", "plant", "loop", "latency"))
     bench.add_argument("--quick", action="store_true", help="fewer repetitions")
+
+    from companion.identify import add_identify_parser
+
+    add_identify_parser(sub)
     return p
 
 
@@ -88,6 +93,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             from companion.bench import bench
 
             return bench(args.which, quick=args.quick)
+        if args.command == "identify":
+            from companion.identify import identify_command
+
+            return identify_command(args)
     except (MissionError, ControllerConfigError, TrajectoryConfigError, UrlError) as exc:
         print(f"companion: {exc}", file=sys.stderr)
         return EXIT_CONFIG
