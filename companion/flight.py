@@ -108,13 +108,20 @@ class Flight:
         self._on_tick = on_tick
         self._estimator = make_estimator(estimator)
         self._controllers: list[Controller] = []
+        previous_cfg: object = None
         for i, seg in enumerate(mission.segments):
             name = controller_override or seg.controller
             # A segment's controller_config is written for its own controller, not for an override.
             seg_config = seg.controller_config if name == seg.controller else {}
             try:
                 cfg = controller_config(name, {**seg_config, **(controller_config_overrides or {})})
-                self._controllers.append(make_controller(cfg))
+                if cfg == previous_cfg:
+                    # Consecutive segments flown by the same controller share it: plans, warm
+                    # starts and whatever it learned carry over the boundary (no reset there).
+                    self._controllers.append(self._controllers[-1])
+                else:
+                    self._controllers.append(make_controller(cfg))
+                previous_cfg = cfg
             except ControllerConfigError as exc:
                 raise ControllerConfigError(f"{mission.source}: segment[{i}] controller {name!r}: {exc}") from exc
         self._phase_started_s = math.nan
@@ -139,7 +146,7 @@ class Flight:
         self._reference: Trajectory | None = None
         self._hold_reference: Trajectory | None = None
         self._events_done = 0
-        self._last_accel: Vec3 = (0.0, 0.0, 0.0)
+        self._last_accel: Vec3 | None = None  # None: the last setpoint was not flown (priming)
         self._takeoff_sent = False
         self._land_accepted = False
         self.fallbacks = 0
@@ -245,6 +252,7 @@ class Flight:
             return TickInfo(self.phase, None, None, None)
         assert state is not None and status is not None
         self._estimated = self._estimate(now_s, state)
+        self._last_accel = None  # set again only if this tick streams a setpoint that is flown
         if self.phase is Phase.SET_PARAMS:
             return self._set_params(now_s)
         if self.phase is Phase.ARM:
@@ -365,7 +373,9 @@ class Flight:
         seg = self.mission.segments[self._segment_index]
         self._segment_start_s = now_s
         self._reference = _place(seg, state.position_ned_m)
-        self._controllers[self._segment_index].reset()
+        i = self._segment_index
+        if i == 0 or self._controllers[i] is not self._controllers[i - 1]:
+            self._controllers[i].reset()
         log.info(
             "segment %d: %s on %s for %.1f s",
             self._segment_index,
@@ -416,17 +426,21 @@ class Flight:
         if self.phase in (Phase.PRIME, Phase.ENTER_OFFBOARD, Phase.ARM):
             index = 0
         controller = self._controllers[index]
+        # Only TRACK and HOLD fly our setpoints: before that they prime the stream while PX4's
+        # own mode (or the ground) holds the vehicle.
+        applied = self.phase in (Phase.TRACK, Phase.HOLD)
         ctx = ControlContext(
             time_s=t_ref,
             state=est.state,
             reference=reference,
             hover_thrust_normalized=self.hover_thrust,
             disturbance_accel_ned_m_s2=est.disturbance_accel_ned_m_s2,
+            setpoint_applied=applied,
         )
         start = self._wall()
         out = controller.step(ctx)
         step_time = self._wall() - start
-        self._last_accel = out.acceleration_ned_m_s2
+        self._last_accel = out.acceleration_ned_m_s2 if applied else None
         if out.fallback is not None:
             self.fallbacks += 1
         ref = reference.sample(t_ref).position_ned_m
@@ -444,8 +458,8 @@ class Flight:
         return TickInfo(self.phase, out.setpoint, out, ref)
 
     def controller_fallbacks(self) -> int:
-        """Fallbacks counted by all controllers."""
-        return sum(c.fallback_count for c in self._controllers)
+        """Fallbacks counted by all controllers (a controller shared by segments once)."""
+        return sum(c.fallback_count for c in {id(c): c for c in self._controllers}.values())
 
 
 def _place(seg: Segment, start_ned_m: Vec3) -> Trajectory:

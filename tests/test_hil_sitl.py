@@ -294,7 +294,6 @@ def test_companion_killed_vehicle_fails_safe(case: str, mission_file: Path, tmp_
             wait_for(lambda: samples[-1].vehicle_time_s >= t_offboard + 2.0, 10.0, "2 s of tracking", observe)
             companion.send_signal(signal.SIGKILL)
             assert companion.wait(5.0) == -signal.SIGKILL
-            t_kill = samples[-1].vehicle_time_s
             final = expected_modes[-1]
             wait_for(lambda: samples[-1].mode.value == final, 30.0, f"failsafe {final}", observe)
             t_seen = samples[-1].vehicle_time_s
@@ -312,8 +311,10 @@ def test_companion_killed_vehicle_fails_safe(case: str, mission_file: Path, tmp_
     assert loss_s <= t_failsafe - t_last <= loss_s + 0.02  # PX4 offboardCheck: setpoint older than COM_OF_LOSS_T
     t_action = after[len(expected_modes) - 1][0]
     assert t_action - t_last <= loss_s + action_delay_s + 0.02
-    # seen from the ground station too, within one (1 Hz) heartbeat of that
-    assert t_seen - t_kill <= loss_s + action_delay_s + 1.0 + 0.1
+    # seen from the ground station too, within one (1 Hz) heartbeat of that. Measured from the
+    # last setpoint in the vehicle's log: the observer's own last sample before the kill can lag
+    # behind the vehicle when this process gets little CPU.
+    assert t_seen - t_last <= loss_s + action_delay_s + 1.0 + 0.1
     # no crash: no NaN, above 0.3 m until the landing (or to the end of the observation)
     truth = [(t, r) for t, r in topic(vlog, "/vehicle/truth") if t >= t_last]
     for _, r in truth:
@@ -328,7 +329,7 @@ def test_companion_killed_vehicle_fails_safe(case: str, mission_file: Path, tmp_
     print(
         f"\n[{case}] last setpoint t={t_last:.3f} s -> {after[0][1]} after {t_failsafe - t_last:.3f} s, "
         f"{expected_modes[-1]} after {t_action - t_last:.3f} s (simulated); GCS saw {final} "
-        f"{t_seen - t_kill:.2f} s after the kill"
+        f"{t_seen - t_last:.2f} s after the last setpoint"
     )
 
 

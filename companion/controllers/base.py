@@ -49,6 +49,10 @@ class ControlContext:
         hover_thrust_normalized: Thrust that holds altitude (MPC_THR_HOVER or the online
             estimate), in (0, 1).
         disturbance_accel_ned_m_s2: Estimated disturbance acceleration (force / mass).
+        setpoint_applied: Whether the vehicle flies this controller's setpoints (OFFBOARD).
+            False while the stream is primed in another mode (PX4 requires setpoints before
+            OFFBOARD is accepted): a learning controller must not take its output for the
+            input that moved the vehicle then.
     """
 
     time_s: float
@@ -56,6 +60,7 @@ class ControlContext:
     reference: Trajectory
     hover_thrust_normalized: float = 0.5
     disturbance_accel_ned_m_s2: Vec3 = ZERO3
+    setpoint_applied: bool = True
 
 
 @dataclass(frozen=True, slots=True)
