@@ -11,212 +11,35 @@ whose torques go through the same mixer; body-rate setpoints always use the PX4 
 :class:`InnerLoopCommand` (what arrives in SET_ATTITUDE_TARGET) and :class:`EnvironmentInputs` (wind and
 disturbances, see :mod:`plant_sitl.environment`); :meth:`Quadrotor.snapshot` returns the truth.
 
-The C structs are mirrored by ``ctypes.Structure`` classes; ``kernel_abi()`` reports the C sizes, which
-are checked at load time. The C is C99 with no CPython API (ctypes, not an import, loads it).
+The C structs and the library load live in :mod:`plant_sitl.kernel_abi` (sizes checked at load time),
+the values in :mod:`plant_sitl.kernel_types` (re-exported here).
 """
 
 from __future__ import annotations
 
 import ctypes
-import importlib.machinery
 import math
-from dataclasses import dataclass
-from enum import IntEnum
-from pathlib import Path
 
 from plant_sitl.airframe import ROTOR_SPIN, Airframe
 from plant_sitl.cfo_mcc_params import CfoMccGains
 from plant_sitl.inner_loop_params import InnerLoopGains, kernel_gain_values
+from plant_sitl.kernel_abi import LIB as _LIB
+from plant_sitl.kernel_abi import KernelError, _CfoGains, _Gains, _Inputs, _PlantParams, _State
+from plant_sitl.kernel_types import (
+    CALM,
+    CfoMccStatus,
+    EnvironmentInputs,
+    InnerLoop,
+    InnerLoopCommand,
+    InnerLoopStatus,
+    PlantState,
+    SetpointKind,
+    Vec3,
+    Vec4,
+)
 
-Vec3 = tuple[float, float, float]
-Vec4 = tuple[float, float, float, float]
-_ABI_VERSION = 2
 _GROUND_DAMPING_TIME_S = 0.05
 """Time constant of horizontal-velocity and yaw-rate damping while resting on the ground (skid friction)."""
-
-_D3 = ctypes.c_double * 3
-_D4 = ctypes.c_double * 4
-_D5 = ctypes.c_double * 5
-
-
-class KernelError(RuntimeError):
-    """The compiled kernel is missing or does not match this module."""
-
-
-class _PlantParams(ctypes.Structure):
-    _fields_ = [
-        ("mass_kg", ctypes.c_double), ("inertia_kg_m2", _D3),
-        ("rotor_x_m", _D4), ("rotor_y_m", _D4), ("spin", _D4),
-        ("thrust_coeff", ctypes.c_double), ("torque_coeff", ctypes.c_double),
-        ("rotor_inertia", ctypes.c_double), ("max_rotor_speed", ctypes.c_double),
-        ("motor_time_constant_s", ctypes.c_double),
-        ("drag_linear", _D3), ("drag_rotational", _D3),
-        ("rotor_radius_m", ctypes.c_double), ("rotor_plane_height_m", ctypes.c_double),
-        ("ground_effect_coeff", ctypes.c_double), ("ground_effect_max_gain", ctypes.c_double),
-        ("gravity", ctypes.c_double), ("ground_damping_time_s", ctypes.c_double),
-    ]  # fmt: skip
-
-
-class _Gains(ctypes.Structure):
-    _fields_ = [
-        ("att_p", _D3), ("yaw_weight", ctypes.c_double), ("rate_max", _D3),
-        ("rate_p", _D3), ("rate_i", _D3), ("rate_d", _D3), ("rate_ff", _D3), ("int_lim", _D3),
-        ("gyro_lpf", _D5), ("dgyro_lpf", _D5), ("yaw_tq_alpha", ctypes.c_double),
-    ]  # fmt: skip
-
-
-class _CfoGains(ctypes.Structure):
-    _fields_ = [
-        ("inner_loop", ctypes.c_int32), ("reserved", ctypes.c_int32),
-        ("alpha_h", _D3), ("alpha_e", _D3), ("alpha_m", _D3), ("inertia_kg_m2", _D3), ("torque_per_unit", _D3),
-        ("actuator_tau_s", ctypes.c_double),
-    ]  # fmt: skip
-
-
-class _Inputs(ctypes.Structure):
-    _fields_ = [
-        ("kind", ctypes.c_int32), ("armed", ctypes.c_int32),
-        ("q_sp", _D4), ("rates_sp", _D3), ("yaw_rate_ff", ctypes.c_double), ("thrust", ctypes.c_double),
-        ("wind_ned", _D3), ("force_dist_ned", _D3), ("torque_dist_frd", _D3),
-        ("motor_effectiveness", _D4),
-    ]  # fmt: skip
-
-
-class _State(ctypes.Structure):
-    _fields_ = [
-        ("pos", _D3), ("vel", _D3), ("q", _D4), ("w", _D3), ("rotor", _D4),
-        ("rate_int", _D3), ("gyro_d1", _D3), ("gyro_d2", _D3), ("dgyro_d1", _D3), ("dgyro_d2", _D3),
-        ("gyro_prev", _D3), ("yaw_tq_filt", ctypes.c_double), ("sat_pos", _D3), ("sat_neg", _D3),
-        ("motor_cmd", _D4), ("specific_force", _D3), ("rates_sp_out", _D3), ("torque_sp", _D3),
-        ("thrust_sp", ctypes.c_double), ("contact", ctypes.c_double), ("fault_count", ctypes.c_double),
-        ("step_count", ctypes.c_int64), ("inner_phase", ctypes.c_int64),
-        ("hod_v", _D3 * 3), ("cfo_z", _D3 * 3), ("cfo_u", _D3), ("cfo_u_applied", _D3), ("torque_alloc", _D3),
-        ("cfo_valid", ctypes.c_double), ("law_last", ctypes.c_double),
-    ]  # fmt: skip
-
-
-def _load_library() -> ctypes.CDLL:
-    here = Path(__file__).resolve().parent
-    for suffix in importlib.machinery.EXTENSION_SUFFIXES:
-        candidate = here / f"_kernel{suffix}"
-        if candidate.is_file():
-            lib = ctypes.CDLL(str(candidate))
-            break
-    else:
-        raise KernelError(
-            f"compiled kernel _kernel*.so not found in {here}; build it with "
-            "`pip install -e . --no-deps --no-build-isolation`"
-        )
-    lib.kernel_abi.argtypes = [ctypes.POINTER(ctypes.c_int64)]
-    lib.kernel_abi.restype = ctypes.c_int64
-    lib.kernel_reset_controller.argtypes = [ctypes.POINTER(_State), ctypes.POINTER(_Gains)]
-    lib.kernel_reset_controller.restype = None
-    lib.kernel_advance.argtypes = [
-        ctypes.POINTER(_State), ctypes.POINTER(_PlantParams), ctypes.POINTER(_Gains), ctypes.POINTER(_CfoGains),
-        ctypes.POINTER(_Inputs), ctypes.c_double, ctypes.c_int64, ctypes.c_int64,
-    ]  # fmt: skip
-    lib.kernel_advance.restype = ctypes.c_int64
-    sizes = (ctypes.c_int64 * 6)()
-    lib.kernel_abi(sizes)
-    expected = (_ABI_VERSION, *(ctypes.sizeof(s) for s in (_PlantParams, _Gains, _Inputs, _State, _CfoGains)))
-    if tuple(sizes) != expected:
-        raise KernelError(f"kernel ABI mismatch: C reports {tuple(sizes)}, Python expects {expected}; rebuild")
-    return lib
-
-
-_LIB = _load_library()
-
-
-class InnerLoop(IntEnum):
-    """Onboard attitude law (values of the SIM_INNER_LOOP parameter)."""
-
-    PX4 = 0
-    """PX4 cascade: attitude P -> rate PID (mc_att_control, mc_rate_control)."""
-    CFO_MCC = 1
-    """Seed 003 section 3.3: HOD + compensation function observer + model compensation control per Euler angle."""
-
-
-class SetpointKind(IntEnum):
-    """What the inner loop tracks: an attitude (SET_ATTITUDE_TARGET q) or body rates (its body_*_rate)."""
-
-    ATTITUDE = 0
-    BODY_RATES = 1
-
-
-@dataclass(frozen=True, slots=True)
-class InnerLoopCommand:
-    """Setpoint for the onboard inner loop; disarmed means motors at 0."""
-
-    kind: SetpointKind = SetpointKind.ATTITUDE
-    attitude_wxyz: Vec4 = (1.0, 0.0, 0.0, 0.0)
-    body_rates_frd_rad_s: Vec3 = (0.0, 0.0, 0.0)
-    yaw_rate_ff_rad_s: float = math.nan
-    thrust_normalized: float = 0.0
-    armed: bool = False
-
-
-@dataclass(frozen=True, slots=True)
-class EnvironmentInputs:
-    """What the environment applies to the vehicle over the next steps."""
-
-    wind_ned_m_s: Vec3 = (0.0, 0.0, 0.0)
-    force_disturbance_ned_n: Vec3 = (0.0, 0.0, 0.0)
-    torque_disturbance_frd_n_m: Vec3 = (0.0, 0.0, 0.0)
-
-
-CALM = EnvironmentInputs()
-
-
-@dataclass(frozen=True, slots=True)
-class PlantState:
-    """Ground truth of the simulated vehicle after the last step.
-
-    ``specific_force_frd_m_s2`` is what an ideal accelerometer reads, ``R^T (dv/dt - g e_z)`` averaged over the
-    last step: (0, 0, -g) at rest, 0 in free fall, and a large spike in the step that touches down.
-    ``rotor_speeds_rad_s`` include the loss of effectiveness (a failed rotor stops); ``motor_commands`` are the
-    mixer outputs u_i in [0, 1] before it.
-    """
-
-    time_s: float
-    position_ned_m: Vec3
-    velocity_ned_m_s: Vec3
-    attitude_wxyz: Vec4
-    body_rates_frd_rad_s: Vec3
-    rotor_speeds_rad_s: Vec4
-    motor_commands: Vec4
-    specific_force_frd_m_s2: Vec3
-    on_ground: bool
-
-
-@dataclass(frozen=True, slots=True)
-class InnerLoopStatus:
-    """What the inner loop produced at its last update (ATTITUDE_TARGET, actuator telemetry)."""
-
-    rates_setpoint_frd_rad_s: Vec3
-    torque_setpoint_normalized: Vec3
-    thrust_setpoint_normalized: float
-    rate_integrator: Vec3
-    setpoint_faults: int
-
-
-@dataclass(frozen=True, slots=True)
-class CfoMccStatus:
-    """CFO-MCC memory after its last update, channels (roll, pitch, yaw) = ZYX Euler angles.
-
-    ``disturbance_estimate_rad_s2`` is the CFO's ``f^``: everything but ``b u`` in ``angle'' = f + u / J``
-    (coupling, drag, unmodelled motor lag, disturbance torque / J); ``setpoint_*`` are the HOD's smoothed
-    setpoint and its derivatives; ``torque_n_m`` is the body torque the mixer allocated. ``valid`` is False until
-    the first CFO-MCC update after a reset, disarm or switch (the observers then start from the measured state).
-    """
-
-    valid: bool
-    setpoint_rad: Vec3
-    setpoint_rate_rad_s: Vec3
-    setpoint_accel_rad_s2: Vec3
-    angle_estimate_rad: Vec3
-    rate_estimate_rad_s: Vec3
-    disturbance_estimate_rad_s2: Vec3
-    torque_n_m: Vec3
 
 
 def mixer_torque_per_unit(airframe: Airframe) -> Vec3:
@@ -511,3 +334,18 @@ class Quadrotor:
             disturbance_estimate_rad_s2=(z[0][2], z[1][2], z[2][2]),
             torque_n_m=_vec3(s.cfo_u),
         )
+
+
+__all__ = [
+    "CALM",
+    "CfoMccStatus",
+    "EnvironmentInputs",
+    "InnerLoop",
+    "InnerLoopCommand",
+    "InnerLoopStatus",
+    "KernelError",
+    "PlantState",
+    "Quadrotor",
+    "SetpointKind",
+    "mixer_torque_per_unit",
+]

@@ -1,0 +1,110 @@
+"""The C kernel's binary interface: ctypes mirrors of its structs and the loaded library.
+
+``plant_sitl/_kernel.c`` is C99 without the CPython API, built in place as ``_kernel*.so``
+(setuptools ext-modules) and loaded with ctypes. The ``Structure`` classes mirror the C structs
+field by field; ``kernel_abi()`` reports the C sizes and the ABI version, which are checked at
+load time, so a stale build fails with a clear :class:`KernelError` instead of corrupting memory.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import importlib.machinery
+from pathlib import Path
+
+_ABI_VERSION = 2
+
+_D3 = ctypes.c_double * 3
+_D4 = ctypes.c_double * 4
+_D5 = ctypes.c_double * 5
+
+
+class KernelError(RuntimeError):
+    """The compiled kernel is missing or does not match this module."""
+
+
+class _PlantParams(ctypes.Structure):
+    _fields_ = [
+        ("mass_kg", ctypes.c_double), ("inertia_kg_m2", _D3),
+        ("rotor_x_m", _D4), ("rotor_y_m", _D4), ("spin", _D4),
+        ("thrust_coeff", ctypes.c_double), ("torque_coeff", ctypes.c_double),
+        ("rotor_inertia", ctypes.c_double), ("max_rotor_speed", ctypes.c_double),
+        ("motor_time_constant_s", ctypes.c_double),
+        ("drag_linear", _D3), ("drag_rotational", _D3),
+        ("rotor_radius_m", ctypes.c_double), ("rotor_plane_height_m", ctypes.c_double),
+        ("ground_effect_coeff", ctypes.c_double), ("ground_effect_max_gain", ctypes.c_double),
+        ("gravity", ctypes.c_double), ("ground_damping_time_s", ctypes.c_double),
+    ]  # fmt: skip
+
+
+class _Gains(ctypes.Structure):
+    _fields_ = [
+        ("att_p", _D3), ("yaw_weight", ctypes.c_double), ("rate_max", _D3),
+        ("rate_p", _D3), ("rate_i", _D3), ("rate_d", _D3), ("rate_ff", _D3), ("int_lim", _D3),
+        ("gyro_lpf", _D5), ("dgyro_lpf", _D5), ("yaw_tq_alpha", ctypes.c_double),
+    ]  # fmt: skip
+
+
+class _CfoGains(ctypes.Structure):
+    _fields_ = [
+        ("inner_loop", ctypes.c_int32), ("reserved", ctypes.c_int32),
+        ("alpha_h", _D3), ("alpha_e", _D3), ("alpha_m", _D3), ("inertia_kg_m2", _D3), ("torque_per_unit", _D3),
+        ("actuator_tau_s", ctypes.c_double),
+    ]  # fmt: skip
+
+
+class _Inputs(ctypes.Structure):
+    _fields_ = [
+        ("kind", ctypes.c_int32), ("armed", ctypes.c_int32),
+        ("q_sp", _D4), ("rates_sp", _D3), ("yaw_rate_ff", ctypes.c_double), ("thrust", ctypes.c_double),
+        ("wind_ned", _D3), ("force_dist_ned", _D3), ("torque_dist_frd", _D3),
+        ("motor_effectiveness", _D4),
+    ]  # fmt: skip
+
+
+class _State(ctypes.Structure):
+    _fields_ = [
+        ("pos", _D3), ("vel", _D3), ("q", _D4), ("w", _D3), ("rotor", _D4),
+        ("rate_int", _D3), ("gyro_d1", _D3), ("gyro_d2", _D3), ("dgyro_d1", _D3), ("dgyro_d2", _D3),
+        ("gyro_prev", _D3), ("yaw_tq_filt", ctypes.c_double), ("sat_pos", _D3), ("sat_neg", _D3),
+        ("motor_cmd", _D4), ("specific_force", _D3), ("rates_sp_out", _D3), ("torque_sp", _D3),
+        ("thrust_sp", ctypes.c_double), ("contact", ctypes.c_double), ("fault_count", ctypes.c_double),
+        ("step_count", ctypes.c_int64), ("inner_phase", ctypes.c_int64),
+        ("hod_v", _D3 * 3), ("cfo_z", _D3 * 3), ("cfo_u", _D3), ("cfo_u_applied", _D3), ("torque_alloc", _D3),
+        ("cfo_valid", ctypes.c_double), ("law_last", ctypes.c_double),
+    ]  # fmt: skip
+
+
+def _load_library() -> ctypes.CDLL:
+    here = Path(__file__).resolve().parent
+    for suffix in importlib.machinery.EXTENSION_SUFFIXES:
+        candidate = here / f"_kernel{suffix}"
+        if candidate.is_file():
+            lib = ctypes.CDLL(str(candidate))
+            break
+    else:
+        raise KernelError(
+            f"compiled kernel _kernel*.so not found in {here}; build it with "
+            "`pip install -e . --no-deps --no-build-isolation`"
+        )
+    lib.kernel_abi.argtypes = [ctypes.POINTER(ctypes.c_int64)]
+    lib.kernel_abi.restype = ctypes.c_int64
+    lib.kernel_reset_controller.argtypes = [ctypes.POINTER(_State), ctypes.POINTER(_Gains)]
+    lib.kernel_reset_controller.restype = None
+    lib.kernel_advance.argtypes = [
+        ctypes.POINTER(_State), ctypes.POINTER(_PlantParams), ctypes.POINTER(_Gains), ctypes.POINTER(_CfoGains),
+        ctypes.POINTER(_Inputs), ctypes.c_double, ctypes.c_int64, ctypes.c_int64,
+    ]  # fmt: skip
+    lib.kernel_advance.restype = ctypes.c_int64
+    sizes = (ctypes.c_int64 * 6)()
+    lib.kernel_abi(sizes)
+    expected = (_ABI_VERSION, *(ctypes.sizeof(s) for s in (_PlantParams, _Gains, _Inputs, _State, _CfoGains)))
+    if tuple(sizes) != expected:
+        raise KernelError(f"kernel ABI mismatch: C reports {tuple(sizes)}, Python expects {expected}; rebuild")
+    return lib
+
+
+LIB = _load_library()
+
+
+__all__ = ["LIB", "KernelError"]
