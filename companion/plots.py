@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import matplotlib
@@ -102,4 +102,118 @@ def plot_histogram(samples_us: Mapping[str, np.ndarray], path: Path, xlabel: str
     return path
 
 
-__all__ = ["plot_attitude", "plot_errors", "plot_histogram", "plot_paths_3d"]
+def plot_ball_catch(
+    side_paths: Mapping[str, tuple[np.ndarray, str]],
+    relative_ne_m: np.ndarray,
+    caught: np.ndarray,
+    cup_radius_m: float,
+    path: Path,
+    title: str,
+) -> Path:
+    """Seed 002 Fig. 5: side view of one throw, and where each ball crossed the cup plane (top view).
+
+    ``side_paths`` maps a label to ((n, 2) points along the throw / up, matplotlib format);
+    ``relative_ne_m`` (n, 2) is the ball's north/east offset from the cup centre at the crossing.
+    """
+    fig, (side, top) = plt.subplots(1, 2, figsize=(12, 5), gridspec_kw={"width_ratios": [1.6, 1.0]})
+    for label, (xy, fmt) in side_paths.items():
+        if len(xy):
+            side.plot(xy[:, 0], xy[:, 1], fmt, ms=3, lw=1.2, label=label)
+    side.set_xlabel("along the throw [m]")
+    side.set_ylabel("up [m]")
+    side.set_aspect("equal", adjustable="datalim")
+    side.grid(alpha=0.3)
+    side.legend(fontsize=8, loc="upper right")
+    side.set_title(title, fontsize=10)
+    ok = np.asarray(caught, dtype=bool)
+    rel = np.asarray(relative_ne_m, dtype=float).reshape(-1, 2)
+    top.add_patch(plt.Circle((0.0, 0.0), cup_radius_m, fill=False, color="k", lw=1.5, label="cup opening"))
+    top.plot(rel[ok, 1], rel[ok, 0], "o", color="tab:green", ms=4, label=f"caught ({int(ok.sum())})")
+    top.plot(rel[~ok, 1], rel[~ok, 0], "x", color="tab:red", ms=5, label=f"missed ({int((~ok).sum())})")
+    top.set_xlabel("east of cup centre [m]")
+    top.set_ylabel("north of cup centre [m]")
+    top.set_aspect("equal", adjustable="datalim")
+    top.grid(alpha=0.3)
+    top.legend(fontsize=8, loc="upper right")
+    top.set_title("ball at the cup plane", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_tube(
+    time_s: np.ndarray,
+    state_ned: np.ndarray,
+    nominal_ned: np.ndarray,
+    reference_ned_m: np.ndarray,
+    half_widths: np.ndarray,
+    path: Path,
+    title: str,
+) -> Path:
+    """Tube MPC: x and the nominal x̄ ± the tube S per NED axis, and e = x − x̄ against S's box.
+
+    ``state_ned`` and ``nominal_ned`` are [p (3), v (3)] per tick, ``half_widths`` (6,) the bounding
+    box of S (h_S(±e_i)).
+    """
+    fig, axes = plt.subplots(3, 2, figsize=(11, 8), sharex=True)
+    for i, lab in enumerate(("north", "east", "down")):
+        ax = axes[i, 0]
+        lo, hi = nominal_ned[:, i] - half_widths[i], nominal_ned[:, i] + half_widths[i]
+        ax.fill_between(time_s, lo, hi, alpha=0.3, label="x̄ ⊕ S (position)")
+        ax.plot(time_s, reference_ned_m[:, i], "k--", lw=0.8, label="reference")
+        ax.plot(time_s, nominal_ned[:, i], lw=0.9, label="nominal x̄")
+        ax.plot(time_s, state_ned[:, i], lw=0.9, label="vehicle x")
+        ax.set_ylabel(f"{lab} [m]")
+        ax.grid(alpha=0.3)
+        ax = axes[i, 1]
+        for k, name in ((i, "position error [m]"), (i + 3, "velocity error [m/s]")):
+            (line,) = ax.plot(time_s, state_ned[:, k] - nominal_ned[:, k], lw=0.8, label=name)
+            ax.axhline(half_widths[k], color=line.get_color(), ls="--", lw=0.8)
+            ax.axhline(-half_widths[k], color=line.get_color(), ls="--", lw=0.8)
+        ax.set_ylabel(f"{lab}: x − x̄ (dashed: ±h_S)")
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=7, loc="upper right")
+    axes[0, 1].legend(fontsize=7, loc="upper right")
+    axes[2, 0].set_xlabel("time [s]")
+    axes[2, 1].set_xlabel("time [s]")
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_panels(
+    panels: Sequence[tuple[str, Sequence[tuple[np.ndarray, np.ndarray, str, str]]]],
+    path: Path,
+    title: str,
+    *,
+    xlabel: str = "time [s]",
+) -> Path:
+    """Stacked panels on one x axis: each a y label and lines (x, y, label, matplotlib format) — seed 002 Figs. 2–4."""
+    fig, axes = plt.subplots(len(panels), 1, figsize=(9, 2.6 * len(panels) + 0.8), sharex=True, squeeze=False)
+    for ax, (ylabel, lines) in zip(axes[:, 0], panels, strict=True):
+        for x, y, label, fmt in lines:
+            ax.plot(x, y, fmt, lw=1.0, ms=4, label=label)
+        ax.set_ylabel(ylabel)
+        ax.grid(alpha=0.3)
+        if any(label for _, _, label, _ in lines):
+            ax.legend(fontsize=8, loc="best")
+    axes[-1, 0].set_xlabel(xlabel)
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+__all__ = [
+    "plot_attitude",
+    "plot_ball_catch",
+    "plot_errors",
+    "plot_histogram",
+    "plot_panels",
+    "plot_paths_3d",
+    "plot_tube",
+]

@@ -222,6 +222,20 @@ def default_px4_parameters() -> list[ParamSpec]:
         _f("CFO_YAW_ALPHA_E", 40.0, 0.1, 1000, "rad/s", "CFO-MCC yaw observer bandwidth"),
         _f("CFO_YAW_ALPHA_M", 8.0, 0.1, 1000, "rad/s", "CFO-MCC yaw control bandwidth"),
         _f("CFO_ACT_TAU", -1.0, -1, 1, "s", "CFO-MCC observer motor model (-1: airframe, 0: none as in seed 003)"),
+        # Thrown ball of seed 002's ball catching and its motion-capture feed over zenoh (plant_sitl/ball.py).
+        _e("SIM_BALL_EN", 0, _OFF_ON, "Thrown-ball simulation and its 120 Hz motion-capture feed (zenoh)"),
+        _i("SIM_BALL_SEED", 1, 0, 2_000_000_000, "", "Seed of the throws: throw n draws from (seed, n)"),
+        _i("SIM_BALL_THROW", -1, -1, 1_000_000, "", "Set to n >= 0 to release throw n now (-1: none)"),
+        _f("SIM_BALL_NOISE", 0.001, 0, 0.1, "m", "Motion-capture position noise sigma per axis (Vicon ~1 mm)"),
+        _f("SIM_BALL_CD", 0.5, 0, 2, "", "Ball drag coefficient C_D (6 g, 33 mm ball)"),
+        _f("SIM_BALL_CL", 0.0, 0, 0.5, "", "Largest Magnus lift coefficient; per throw C_L ~ U(0, CL) (0: no spin)"),
+        _f("SIM_BALL_RATE", 120.0, 10, 1000, "Hz", "Motion-capture sample rate"),
+        _f("SIM_BALL_REACH", 0.5, 0, 3, "m", "Radius of the disc of aimed crossing points on the aim plane"),
+        _f("SIM_BALL_AIM_N", 0.0, -100, 100, "m", "Centre of the aimed crossing points, north"),
+        _f("SIM_BALL_AIM_E", 0.0, -100, 100, "m", "Centre of the aimed crossing points, east"),
+        _f("SIM_BALL_AIM_D", -0.6, -10, 0, "m", "Aim plane, down (cup of a vehicle hovering at 0.5 m)"),
+        _i("SIM_BALL_ZPORT", 7447, 1, 65535, "", "Zenoh TCP port on 127.0.0.1 of the motion-capture feed"),
+        _e("SIM_BALL_ZLISTEN", 0, {0: "Connect", 1: "Listen"}, "Zenoh: connect to the port or listen on it"),
     ]
 
 

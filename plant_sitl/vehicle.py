@@ -27,6 +27,7 @@ from mavlink_bridge.mavlink import mavlink2
 from mavlink_bridge.types import Address, AttitudeSetpoint, FlightMode, GeoPoint, LandedState, Setpoint
 from plant_sitl.airframe import Airframe, load_airframe
 from plant_sitl.airframe_params import AIRFRAME_PARAMS, airframe_defaults, effective_airframe
+from plant_sitl.ball import BallSim
 from plant_sitl.cfo_mcc_params import CfoMccGains
 from plant_sitl.command_handler import CommandHandler
 from plant_sitl.commander import Commander
@@ -133,6 +134,7 @@ class SitlVehicle(VehicleCommands):
         self._mode_logged: FlightMode | None = None
         self._motor_failure_done = False
         self.flight_log = FlightLog(config.log_path, source="plant-sitl") if config.log_path else None
+        self._ball = BallSim(self.params, self.flight_log)  # SIM_BALL_*: thrown ball + mocap feed (seed 002)
         self._log_every = max(1, round(1.0 / (config.log_rate_hz * config.control_period_s)))
         self._chunks = 0
         self.lockstep = False  # set by the runner's owner: no 10 Hz TIMESYNC stream beside step requests
@@ -253,6 +255,7 @@ class SitlVehicle(VehicleCommands):
         self.control.mission_events.clear()
         self._output = out
         self.plant.advance(n_steps, out.command, self.environment.inputs(t))
+        self._ball.step(self.time_s)
         self.environment.battery.update(n_steps * self.config.physics_dt_s, truth.rotor_speeds_rad_s)
         # Telemetry for the end of this chunk reports the state at the end of it.
         self._estimate = self.environment.sensor_noise.apply(self.plant.snapshot())
