@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 from companion.flight import Flight
 from companion.flight_logging import CompanionLog
@@ -19,7 +21,7 @@ def fly_mission(
     mission: Mission,
     *,
     controller: str | None = None,
-    estimator: str = "kalman",
+    estimator: str | Mapping[str, Any] = "kalman",
     lockstep: bool = False,
     rate_hz: float = 50.0,
     log_path: Path | None = None,

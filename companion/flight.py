@@ -92,7 +92,7 @@ class Flight:
         mission: Mission,
         *,
         controller_override: str | None = None,
-        estimator: str = "kalman",
+        estimator: str | Mapping[str, Any] = "kalman",
         controller_config_overrides: Mapping[str, Any] | None = None,
         wall_clock: Callable[[], float] = time.perf_counter,
         on_tick: Callable[[Flight, float, TickInfo], None] | None = None,
