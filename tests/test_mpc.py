@@ -207,7 +207,9 @@ def test_attitude_lag_model_tracks_a_circle_on_its_own_dynamics() -> None:
 
 
 def test_registry_and_config_files() -> None:
-    assert set(CONTROLLERS) == {"mpc", "lqr", "pid", "tube_mpc"}
+    assert {"mpc", "lqr", "pid", "tube_mpc", "lbmpc"} <= set(CONTROLLERS)
+    for name in CONTROLLERS:  # every registered controller ships a config of the same name
+        assert (CONFIGS / f"{name}.toml").is_file(), name
     for path in sorted(CONFIGS.glob("*.toml")):
         with open(path, "rb") as f:
             ctrl = make_controller(tomllib.load(f))
