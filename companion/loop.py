@@ -22,7 +22,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from companion.flight import Flight, Phase, TickInfo
-from mavlink_bridge.link import wait_any
+from mavlink_bridge.link import AdaptiveSpin, wait_any
 from mavlink_bridge.streamer import SetpointStreamer
 from mavlink_bridge.vehicle_link import VehicleLink
 
@@ -75,15 +75,17 @@ def run_lockstep(
     """Fly ``flight`` against a lockstep SITL.
 
     ``spin_s``: poll for the step request this long before sleeping (the vehicle answers a
-    grant within its chunk time; both processes then use a core each while flying).
+    grant within its chunk time; both processes then use a core each while flying). The
+    budget backs off by itself when the vehicle answers slower (:class:`AdaptiveSpin`).
     """
     period = 1.0 / rate_hz
     stats = LoopStats()
     streamer = vehicle.make_streamer()
+    spin = AdaptiveSpin(spin_s)
     wall0 = time.perf_counter()
     t0: float | None = None
     while not flight.done:
-        request = vehicle.wait_for_step(link_timeout_s, spin_s=spin_s)
+        request = vehicle.wait_for_step(link_timeout_s, spin=spin)
         if request is None:
             stats.link_lost = f"no lockstep step request from {vehicle.url} for {link_timeout_s:.1f} s: vehicle lost"
             flight.abort(stats.link_lost)

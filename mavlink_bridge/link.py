@@ -69,25 +69,71 @@ def wait_any(links: Iterable[Link], timeout_s: float, *, spin_s: float = 0.0) ->
     the datagram pays the wake-up — measured on this 2-core VM: the 70 s demo mission took
     3.5 s wall sleeping and 2.2 s spinning.
     """
-    fds = [fd for fd in (link.fileno() for link in links) if fd >= 0]
+    _wait_fds([fd for fd in (link.fileno() for link in links) if fd >= 0], timeout_s, spin_s)
+
+
+def _wait_fds(fds: list[int], timeout_s: float, spin_s: float) -> bool:
+    """Spin, then sleep; True when data came while spinning."""
     if not fds or timeout_s <= 0.0:
-        return
+        return False
     if spin_s > 0.0:
         end = time.perf_counter() + min(spin_s, timeout_s)
         while True:
             if select.select(fds, [], [], 0.0)[0]:
-                return
-            now = time.perf_counter()
-            if now >= end:
+                return True
+            if time.perf_counter() >= end:
                 break
             os.sched_yield()
         timeout_s -= min(spin_s, timeout_s)
         if timeout_s <= 0.0:
-            return
+            return False
     select.select(fds, [], [], timeout_s)
+    return False
+
+
+class AdaptiveSpin:
+    """A spin budget for :func:`wait_any` that backs off when spinning does not pay.
+
+    Each wait spins up to ``max_spin_s``; data arriving during the spin is a hit. After
+    ``misses_to_back_off`` misses in a row — the peer answers slower than the budget, which on
+    a machine with more runnable processes than cores means the spinner is only taking CPU
+    from the process it waits for — the next ``back_off_waits`` waits sleep at once, then
+    spinning is tried again. ``max_spin_s`` = 0 always sleeps.
+    """
+
+    def __init__(self, max_spin_s: float, *, misses_to_back_off: int = 8, back_off_waits: int = 250) -> None:
+        if not max_spin_s >= 0.0:
+            raise ValueError(f"spin budget must be >= 0 s, got {max_spin_s}")
+        self.max_spin_s = max_spin_s
+        self.misses_to_back_off = misses_to_back_off
+        self.back_off_waits = back_off_waits
+        self.hits = 0
+        self.misses = 0
+        self.back_offs = 0
+        self._misses_in_row = 0
+        self._sleep_left = 0
+
+    def wait(self, links: Iterable[Link], timeout_s: float) -> None:
+        """Wait like :func:`wait_any`, spinning while that pays."""
+        fds = [fd for fd in (link.fileno() for link in links) if fd >= 0]
+        if self.max_spin_s <= 0.0 or self._sleep_left > 0:
+            self._sleep_left = max(0, self._sleep_left - 1)
+            _wait_fds(fds, timeout_s, 0.0)
+            return
+        if _wait_fds(fds, timeout_s, self.max_spin_s):
+            self.hits += 1
+            self._misses_in_row = 0
+            return
+        self.misses += 1
+        self._misses_in_row += 1
+        if self._misses_in_row >= self.misses_to_back_off:
+            self.back_offs += 1
+            self._misses_in_row = 0
+            self._sleep_left = self.back_off_waits
 
 
 __all__ = [
+    "AdaptiveSpin",
     "Link",
     "LinkStats",
     "MemoryLink",

@@ -15,7 +15,7 @@ from collections.abc import Callable
 from typing import Any
 
 from mavlink_bridge import lockstep
-from mavlink_bridge.link import Link, wait_any
+from mavlink_bridge.link import AdaptiveSpin, Link, wait_any
 from mavlink_bridge.lockstep import MAX_GRANT_NS, StepRequest
 from mavlink_bridge.types import Address
 
@@ -85,13 +85,13 @@ class LockstepClient:
         *,
         on_message: Callable[[Any], object] | None = None,
         clock: Callable[[], float] = time.monotonic,
-        spin_s: float = 0.0,
+        spin: AdaptiveSpin | None = None,
     ) -> StepRequest | None:
         """Block (at most ``timeout_s`` of ``clock``) until a step request is pending.
 
         Every message read is passed to ``on_message`` first, so telemetry stays current; reading
-        stops right after the request. Waits with :func:`~mavlink_bridge.link.wait_any`
-        (spinning ``spin_s`` first). A link with no file descriptor (in-memory) cannot receive
+        stops right after the request. Waits with :func:`~mavlink_bridge.link.wait_any`, or
+        with ``spin`` (spin-then-sleep). A link with no file descriptor (in-memory) cannot receive
         while we block, so the wait ends as soon as it runs dry.
         """
         if self.pending_request is not None:
@@ -101,7 +101,10 @@ class LockstepClient:
             remaining = deadline - clock()
             msg = self.link.recv(0.0)
             if msg is None and remaining > 0.0 and self.link.fileno() >= 0:
-                wait_any([self.link], remaining, spin_s=spin_s)
+                if spin is not None:
+                    spin.wait([self.link], remaining)
+                else:
+                    wait_any([self.link], remaining)
                 msg = self.link.recv(0.0)
             if msg is not None:
                 if on_message is not None:

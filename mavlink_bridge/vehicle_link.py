@@ -32,7 +32,7 @@ from typing import Any
 from mavlink_bridge import commands
 from mavlink_bridge.commands import Command, CommandClient, FailureType, FailureUnit, PendingCommand
 from mavlink_bridge.errors import CommandRejected, CommandTimeout, LinkError, LinkLost, ParameterError
-from mavlink_bridge.link import Link, LinkStats, open_link, wait_any
+from mavlink_bridge.link import AdaptiveSpin, Link, LinkStats, open_link, wait_any
 from mavlink_bridge.lockstep import StepRequest
 from mavlink_bridge.lockstep_client import LockstepClient
 from mavlink_bridge.mavlink import mavlink2
@@ -363,16 +363,16 @@ class VehicleLink:
             raise ParameterError(f"{pending.describe()} on {self.url}")
         return pending.value
 
-    def wait_for_step(self, timeout_s: float, *, spin_s: float = 0.0) -> StepRequest | None:
+    def wait_for_step(self, timeout_s: float, *, spin: AdaptiveSpin | None = None) -> StepRequest | None:
         """Lockstep: block (bounded) until the vehicle's next step request; None on timeout.
 
-        ``spin_s``: poll this long before sleeping (see :func:`~mavlink_bridge.link.wait_any`).
+        ``spin``: poll before sleeping (see :class:`~mavlink_bridge.link.AdaptiveSpin`).
         """
         self.poll()
         request = self.lockstep.pending_request
         if request is None:
             request = self.lockstep.wait_for_request(
-                timeout_s, on_message=lambda msg: self._dispatch(msg, self.clock()), clock=self.clock, spin_s=spin_s
+                timeout_s, on_message=lambda msg: self._dispatch(msg, self.clock()), clock=self.clock, spin=spin
             )
         self.poll()
         return request

@@ -18,7 +18,7 @@ import time
 from dataclasses import dataclass
 from typing import Protocol
 
-from mavlink_bridge.link import Link, wait_any
+from mavlink_bridge.link import AdaptiveSpin, Link, wait_any
 
 log = logging.getLogger(__name__)
 
@@ -84,6 +84,7 @@ class RunConfig:
 def run(vehicle: SteppableVehicle, config: RunConfig, stop: threading.Event | None = None) -> None:
     """Run until duration_s of simulated time has passed or `stop` is set."""
     stop = stop or threading.Event()
+    spin = AdaptiveSpin(config.spin_s)
     engaged = False
     ever_engaged = False
     wall0, sim0 = time.monotonic(), vehicle.time_s
@@ -96,7 +97,7 @@ def run(vehicle: SteppableVehicle, config: RunConfig, stop: threading.Event | No
             vehicle.flush_log()
             next_flush = now + 0.5
         if config.lockstep and (engaged or not ever_engaged):
-            granted = _wait_for_grant(vehicle, config, stop, waiting_for_first=not ever_engaged)
+            granted = _wait_for_grant(vehicle, config, stop, spin, waiting_for_first=not ever_engaged)
             if granted is not None:
                 if not engaged:
                     log.info("lockstep engaged at t=%.3f s", vehicle.time_s)
@@ -127,7 +128,12 @@ def run(vehicle: SteppableVehicle, config: RunConfig, stop: threading.Event | No
 
 
 def _wait_for_grant(
-    vehicle: SteppableVehicle, config: RunConfig, stop: threading.Event, *, waiting_for_first: bool
+    vehicle: SteppableVehicle,
+    config: RunConfig,
+    stop: threading.Event,
+    spin: AdaptiveSpin,
+    *,
+    waiting_for_first: bool,
 ) -> int | None:
     vehicle.send_step_request()
     deadline = time.monotonic() + config.grant_timeout_s
@@ -147,7 +153,10 @@ def _wait_for_grant(
         elif now >= deadline:
             return None
         timeout = min(0.05, max(1e-4, (resend_at if waiting_for_first else deadline) - now))
-        wait_any(vehicle.links, timeout, spin_s=0.0 if waiting_for_first else config.spin_s)
+        if waiting_for_first:
+            wait_any(vehicle.links, timeout)
+        else:
+            spin.wait(vehicle.links, timeout)
     return None
 
 

@@ -17,7 +17,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from mavlink_bridge.errors import LinkError
-from mavlink_bridge.link import MemoryLink, PeerPolicy, TcpLink, UdpLink, open_link, wait_any
+from mavlink_bridge.link import AdaptiveSpin, MemoryLink, PeerPolicy, TcpLink, UdpLink, open_link, wait_any
 from mavlink_bridge.mavlink import mavlink2 as M
 from mavlink_bridge.mavlink import new_codec
 
@@ -311,6 +311,27 @@ def test_wait_any_spinning_sees_data_and_falls_back_to_sleeping(udp_links: list[
     wait_any([server], 0.02, spin_s=0.005)
     assert server.recv(0.0) is None
     wait_any([server], 0.0, spin_s=0.005)  # no time: returns at once
+
+
+def test_adaptive_spin_backs_off_when_the_peer_is_slower_than_the_budget(udp_links: list[UdpLink]) -> None:
+    server = udp(udp_links)
+    client = udp(udp_links, remote=("127.0.0.1", server.local_port), peer_policy=PeerPolicy.FIXED)
+    spin = AdaptiveSpin(0.001, misses_to_back_off=3, back_off_waits=2)
+    client.send(heartbeat())
+    spin.wait([server], WAIT_S)  # data within the budget: a hit
+    assert (spin.hits, spin.misses) == (1, 0)
+    assert server.recv(0.0) is not None
+    for _ in range(3):  # nothing comes: three misses in a row back off
+        spin.wait([server], 0.002)
+    assert (spin.misses, spin.back_offs) == (3, 1)
+    for _ in range(2):  # the back-off waits sleep without spinning (no hit or miss counted)
+        spin.wait([server], 0.002)
+    assert (spin.hits, spin.misses) == (1, 3)
+    client.send(heartbeat())
+    spin.wait([server], WAIT_S)  # spinning again afterwards
+    assert spin.hits == 2
+    with pytest.raises(ValueError, match="spin budget"):
+        AdaptiveSpin(-1.0)
 
 
 # TCP --------------------------------------------------------------------------------------------
