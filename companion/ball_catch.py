@@ -7,7 +7,9 @@
 2. starts ``plant-sitl`` in lockstep (Pelican airframe, SIM_BALL_* from the scenario, the plant
    connecting to that port) with an MCAP log;
 3. takes off to the hover altitude (0.5 m, PX4 NAV_TAKEOFF), enters OFFBOARD and flies one long
-   segment with the scenario's controller on an :class:`~companion.ball_reference.InterceptReference`;
+   segment with the scenario's controller on an :class:`~companion.ball_reference.InterceptReference`
+   (the controller as :meth:`~companion.ball_scenario.BallCatchScenario.flown_by` resolves it: a
+   ``[controllers.<label>]`` entry brings its own loop rate, estimator, reference limits and overrides);
 4. every ``throw_period_s`` sets ``SIM_BALL_THROW = n``; each tick it feeds every new sample to the
    :class:`~companion.ball_observer.BallObserver`, the estimate to the
    :class:`~companion.ball_intercept.BallInterceptor`, and re-targets the reference to the
@@ -258,15 +260,16 @@ def run_ball_catching(
         throws: Override the scenario's throw count.
         report_dir: Where the JSON, the PNG and the vehicle log go (default: a temporary folder,
             deleted afterwards; the returned dict then has no file paths).
-        controller: Override the scenario's controller (a :data:`companion.controllers.CONTROLLERS` name).
+        controller: Fly another controller than the scenario's: a label of its ``[controllers]`` (with that
+            entry's loop rate, estimator, reference limits and overrides) or a
+            :data:`companion.controllers.CONTROLLERS` name without an entry (its own config, no overrides).
     """
     scenario = load_scenario(scenario_path)
     if throws is not None:
         if throws < 1:
             raise ValueError(f"throws must be >= 1, got {throws}")
         scenario = _with(scenario, throws=throws)
-    if controller is not None:
-        scenario = _with(scenario, controller=controller, controller_config={}, estimator_config={})
+    scenario = scenario.flown_by(controller)
     with contextlib.ExitStack() as stack:
         folder = report_dir if report_dir is not None else Path(stack.enter_context(tempfile.TemporaryDirectory()))
         folder.mkdir(parents=True, exist_ok=True)
@@ -333,6 +336,9 @@ def _score(
     return {
         "scenario": scenario.name,
         "controller": scenario.controller,
+        "controller_label": scenario.label or scenario.controller,
+        "rate_hz": scenario.rate_hz,
+        "reference_limits": dataclasses.asdict(scenario.reference),
         "seed": scenario.seed,
         "throws": n,
         "throws_planned": scenario.throws,

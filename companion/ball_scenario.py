@@ -3,8 +3,19 @@
 Sections: ``[scenario]`` (controller, throws, seed, airframe, loop rate, hover altitude, throw
 timing), ``[ball]`` (the plant's SIM_BALL_* values: noise, drag, Magnus, reach), ``[observer]``,
 ``[intercept]``, ``[reference]``, ``[controller_config]`` (overrides of the controller's own
-config file) and ``[estimator_config]`` (options of the scenario's estimator). Unknown sections
-or keys and values of the wrong type raise :class:`ScenarioError` naming the file and the key.
+config file), ``[estimator_config]`` (options of the scenario's estimator) and ``[controllers]``.
+
+``[controllers.<label>]`` says how one controller flies the scenario: ``controller`` (registry
+name, default the label), and what differs from the shared values — ``rate_hz``, ``estimator``, a
+partial ``reference`` table and its own ``controller_config`` / ``estimator_config``. The
+scenario's ``controller`` may name such a label; :meth:`BallCatchScenario.flown_by` resolves a
+label (or a bare registry name, which flies the controller's own config) into the scenario that
+is flown. Top-level ``[controller_config]`` / ``[estimator_config]`` belong to a default
+controller without an entry (the older single-controller form). Reference limits may be ``inf``:
+the reference is then the predicted catch point itself, as in seed 002 §VI-D.
+
+Unknown sections or keys and values of the wrong type raise :class:`ScenarioError` naming the
+file and the key.
 """
 
 from __future__ import annotations
@@ -50,15 +61,32 @@ class InterceptSettings:
 
 @dataclass(frozen=True, slots=True)
 class ReferenceSettings:
-    """Limits of the reference that moves to the catch point."""
+    """Limits of the reference that moves to the catch point (``inf``: it jumps there)."""
 
     max_speed_m_s: float = 3.0
     max_accel_m_s2: float = 2.5
 
 
 @dataclass(frozen=True, slots=True)
+class ControllerEntry:
+    """``[controllers.<label>]``: one controller's way of flying the scenario (None: the shared value)."""
+
+    controller: str
+    description: str = ""
+    rate_hz: float | None = None
+    estimator: str | None = None
+    reference: Mapping[str, float] = field(default_factory=dict)
+    controller_config: Mapping[str, Any] = field(default_factory=dict)
+    estimator_config: Mapping[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True, slots=True)
 class BallCatchScenario:
-    """A validated ball-catching scenario."""
+    """A validated ball-catching scenario.
+
+    ``controller`` is a registry name or a label of ``controllers``; ``label`` is empty until
+    :meth:`flown_by` resolved it (then ``controller`` is the registry name and ``controllers`` is empty).
+    """
 
     name: str = "ball_catching"
     controller: str = "mpc"
@@ -76,11 +104,47 @@ class BallCatchScenario:
     reference: ReferenceSettings = ReferenceSettings()
     controller_config: Mapping[str, Any] = field(default_factory=dict)
     estimator_config: Mapping[str, Any] = field(default_factory=dict)
+    controllers: Mapping[str, ControllerEntry] = field(default_factory=dict)
+    label: str = ""
     source: str = "<scenario>"
 
     def estimator_table(self) -> dict[str, Any]:
         """``{"estimator": name, **estimator_config}`` for :func:`companion.estimators.make_estimator`."""
         return {**self.estimator_config, "estimator": self.estimator}
+
+    def flown_by(self, controller: str | None = None) -> BallCatchScenario:
+        """The scenario as flown by ``controller`` (a label of ``controllers`` or a registry name).
+
+        ``None`` is the scenario's own controller. A label applies its entry over the shared values;
+        the default controller without an entry keeps the top-level overrides; any other registry
+        name flies its own config file (no overrides: they were written for another controller).
+        A resolved scenario is returned as is for ``None`` or its own label.
+        """
+        if self.label and controller in (None, self.label):
+            return self  # already resolved
+        name = controller if controller is not None else self.controller
+        entry = self.controllers.get(name)
+        if entry is None:
+            own = name == self.controller and not self.label  # top-level overrides: the unresolved default only
+            return dataclasses.replace(
+                self,
+                controller=name,
+                label=name,
+                controller_config=self.controller_config if own else {},
+                estimator_config=self.estimator_config if own else {},
+                controllers={},
+            )
+        return dataclasses.replace(
+            self,
+            controller=entry.controller,
+            label=name,
+            rate_hz=entry.rate_hz if entry.rate_hz is not None else self.rate_hz,
+            estimator=entry.estimator if entry.estimator is not None else self.estimator,
+            reference=dataclasses.replace(self.reference, **entry.reference),
+            controller_config=dict(entry.controller_config),
+            estimator_config=dict(entry.estimator_config),
+            controllers={},
+        )
 
 
 _SECTIONS: dict[str, type] = {
@@ -90,18 +154,21 @@ _SECTIONS: dict[str, type] = {
     "reference": ReferenceSettings,
 }
 _TABLES = ("controller_config", "estimator_config")
-_TOP = {"scenario", *_TABLES, *_SECTIONS}
-_SCENARIO_SKIP = frozenset({"ball", "observer", "intercept", "reference", *_TABLES, "source"})
+_TOP = {"scenario", "controllers", *_TABLES, *_SECTIONS}
+_SCENARIO_SKIP = frozenset({*_SECTIONS, *_TABLES, "controllers", "label", "source"})
+_ENTRY_KEYS = {"controller": "str", "description": "str", "rate_hz": "float", "estimator": "str"}
 
 
-def _value(source: str, key: str, kind: Any, value: Any) -> Any:
+def _value(source: str, key: str, kind: Any, value: Any, allow_inf: bool = False) -> Any:
     if kind in ("int", int):
         if isinstance(value, bool) or not isinstance(value, int):
             raise ScenarioError(f"{source}: {key} must be an integer, got {value!r}")
         return value
     if kind in ("float", float):
-        if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-            raise ScenarioError(f"{source}: {key} must be a finite number, got {value!r}")
+        ok = isinstance(value, int | float) and not isinstance(value, bool)
+        if not ok or not (math.isfinite(value) or (allow_inf and value == math.inf)):
+            what = "a number (inf allowed)" if allow_inf else "a finite number"
+            raise ScenarioError(f"{source}: {key} must be {what}, got {value!r}")
         return float(value)
     if not isinstance(value, str) or not value:
         raise ScenarioError(f"{source}: {key} must be a non-empty string, got {value!r}")
@@ -115,7 +182,35 @@ def _table(source: str, where: str, cls: type, data: Any, skip: frozenset[str] =
     unknown = sorted(set(data) - set(fields) - ({"description"} if where == "scenario" else set()))
     if unknown:
         raise ScenarioError(f"{source}: unknown key {where}.{unknown[0]} (allowed: {', '.join(sorted(fields))})")
-    return {k: _value(source, f"{where}.{k}", fields[k], v) for k, v in data.items() if k in fields}
+    inf_ok = cls is ReferenceSettings
+    return {k: _value(source, f"{where}.{k}", fields[k], v, inf_ok) for k, v in data.items() if k in fields}
+
+
+def _plain_table(source: str, where: str, data: Any) -> dict[str, Any]:
+    if not isinstance(data, Mapping):
+        raise ScenarioError(f"{source}: [{where}] must be a table")
+    return dict(data)
+
+
+def _entry(source: str, label: str, data: Any) -> ControllerEntry:
+    where = f"controllers.{label}"
+    if not isinstance(data, Mapping):
+        raise ScenarioError(f"{source}: [{where}] must be a table")
+    allowed = {*_ENTRY_KEYS, "reference", *_TABLES}
+    unknown = sorted(set(data) - allowed)
+    if unknown:
+        raise ScenarioError(f"{source}: unknown key {where}.{unknown[0]} (allowed: {', '.join(sorted(allowed))})")
+    plain = {k: _value(source, f"{where}.{k}", kind, data[k]) for k, kind in _ENTRY_KEYS.items() if k in data}
+    plain.setdefault("controller", label)
+    reference = _table(source, f"{where}.reference", ReferenceSettings, data.get("reference", {}))
+    tables: dict[str, Any] = {name: _plain_table(source, f"{where}.{name}", data.get(name, {})) for name in _TABLES}
+    entry = ControllerEntry(**plain, reference=reference, **tables)
+    if entry.rate_hz is not None and not entry.rate_hz > 0:
+        raise ScenarioError(f"{source}: {where}.rate_hz is out of range")
+    for key, value in reference.items():
+        if not value > 0:
+            raise ScenarioError(f"{source}: {where}.reference.{key} is out of range")
+    return entry
 
 
 def parse_scenario(data: Mapping[str, Any], source: str = "<scenario>") -> BallCatchScenario:
@@ -125,13 +220,10 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<scenario>") -> BallC
         raise ScenarioError(f"{source}: unknown section [{unknown[0]}] (allowed: {', '.join(sorted(_TOP))})")
     top = _table(source, "scenario", BallCatchScenario, data.get("scenario", {}), _SCENARIO_SKIP)
     parts = {name: cls(**_table(source, name, cls, data.get(name, {}))) for name, cls in _SECTIONS.items()}
-    tables: dict[str, Any] = {}
-    for name in _TABLES:
-        table = data.get(name, {})
-        if not isinstance(table, Mapping):
-            raise ScenarioError(f"{source}: [{name}] must be a table")
-        tables[name] = dict(table)
-    scenario = BallCatchScenario(**top, **parts, **tables, source=source)
+    tables: dict[str, Any] = {name: _plain_table(source, name, data.get(name, {})) for name in _TABLES}
+    raw = _plain_table(source, "controllers", data.get("controllers", {}))
+    controllers = {label: _entry(source, label, entry) for label, entry in raw.items()}
+    scenario = BallCatchScenario(**top, **parts, **tables, controllers=controllers, source=source)
     checks = (
         ("scenario.throws", scenario.throws >= 1),
         ("scenario.rate_hz", scenario.rate_hz > 0),
@@ -147,6 +239,11 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<scenario>") -> BallC
     for key, ok in checks:
         if not ok:
             raise ScenarioError(f"{source}: {key} is out of range")
+    if scenario.controller in controllers and any(tables.values()):
+        raise ScenarioError(
+            f"{source}: [controller_config] / [estimator_config] and [controllers.{scenario.controller}] both "
+            "configure the default controller: move them into the entry"
+        )
     return scenario
 
 
@@ -166,6 +263,7 @@ def load_scenario(path: str | Path) -> BallCatchScenario:
 __all__ = [
     "BallCatchScenario",
     "BallSettings",
+    "ControllerEntry",
     "InterceptSettings",
     "ObserverSettings",
     "ReferenceSettings",
