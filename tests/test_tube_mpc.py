@@ -27,6 +27,7 @@ from companion.controllers.invariant_sets import TubeSetError
 from companion.controllers.model import ModelConfig, TrackingWeights
 from companion.controllers.qp_solvers import QpProblem, QpResult, make_solver
 from companion.controllers.tube_mpc import TubeConfig, TubeMpcConfig, TubeMpcController
+from companion.scenario_config import load_scenario
 from companion.trajectories import Hover, TrajectoryPoint, TubeMpcPaperTrajectory
 from mavlink_bridge.types import AttitudeSetpoint, PositionTarget, VehicleState
 
@@ -332,6 +333,103 @@ def test_disturbance_too_large_for_the_constraints_is_named() -> None:
         TubeMpcController(TubeMpcConfig(limits=MotionLimits(max_velocity_down_m_s=0.3)))
     with pytest.raises(TubeSetError, match=r"axis 'n': acceleration bound .* m/s\^2"):
         TubeMpcController(TubeMpcConfig(limits=MotionLimits(max_accel_horizontal_m_s2=1.2)))
+
+
+class _StackOnly:
+    """The same reference without ``preview_pieces``: the controller samples it as a stack."""
+
+    def __init__(self, inner: TubeMpcPaperTrajectory) -> None:
+        self._inner = inner
+        self.duration_s = inner.duration_s
+
+    def sample(self, t_s: float) -> TrajectoryPoint:
+        return self._inner.sample(t_s)
+
+    def evaluate_stack(self, t_s: np.ndarray) -> np.ndarray:
+        return self._inner.evaluate_stack(t_s)
+
+
+def test_the_preview_pieces_path_gives_the_stack_path_s_results_to_1e_9() -> None:
+    """update_from_pieces (cached per-segment maps) vs the sampled stack: same u, ū, x̄ on every tick."""
+    fast, slow = TubeMpcController(), TubeMpcController()
+    stack_only = _StackOnly(TRAJ)
+    rng = np.random.default_rng(3)
+    x = np.zeros(6)
+    worst = 0.0
+    for k in range(1500):  # 30 s: take-off, the point-to-point leg, its blend and the Lissajous leg
+        t = k * DT
+        w_hat = tuple(0.4 * np.sin(0.1 * t + np.arange(3)))
+        a = fast.step(ControlContext(t, vehicle(t, x), TRAJ, 0.45, w_hat))
+        b = slow.step(ControlContext(t, vehicle(t, x), stack_only, 0.45, w_hat))
+        assert a.fallback is None and b.fallback is None
+        keys = [key for key in b.log if key != "solve_time_s"]
+        worst = max(worst, *(abs(a.log[key] - b.log[key]) for key in keys))
+        worst = max(worst, *(abs(p - q) for p, q in zip(a.acceleration_ned_m_s2, b.acceleration_ned_m_s2, strict=True)))
+        x = fast.model.step(x, np.array(a.acceleration_ned_m_s2), rng.uniform(-0.5, 0.5, 3))
+    assert worst < 1e-9
+
+
+def test_the_log_keeps_the_nominal_state() -> None:
+    ctrl = TubeMpcController()
+    x = np.array([0.3, -0.2, -1.0, 0.1, 0.0, 0.0])
+    ctrl.step(ControlContext(0.0, vehicle(0.0, x), TRAJ, 0.5))
+    before = ctrl.nominal_state
+    out = ctrl.step(ControlContext(DT, vehicle(DT, x), TRAJ, 0.5))
+    logged = [out.log[f"xbar_{k}"] for k in ("n", "e", "d", "vn", "ve", "vd")]
+    after = ctrl.nominal_state
+    assert before is not None and after is not None
+    assert np.allclose(logged, after, atol=0.0)  # the x̄ this tick used (it advances at the next one)
+    assert not np.allclose(logged, before)  # x̄ moved with the nominal input
+
+
+_ENTRY = load_scenario("tube_mpc_paper").controller("tube_mpc")
+PAPER = controller_config(str(_ENTRY.config_path), _ENTRY.overrides)  # tube_mpc.toml + the scenario's overrides
+PAPER_CTRL = make_controller(PAPER)
+
+
+def test_the_scenario_s_tube_config_builds_with_the_paper_s_drag_and_its_hover_thrust() -> None:
+    ctrl = PAPER_CTRL
+    assert isinstance(ctrl, TubeMpcController)
+    assert ctrl.model.drag_per_s == pytest.approx(0.602 / 0.318, rel=1e-3)
+    assert ctrl.config.tube.design_hover_thrust == pytest.approx(0.40)
+    # U ⊖ K S at the design hover thrust: the vertical box of a 55° tilt limit holds the margin there ...
+    lo, hi = acceleration_bounds(0.40, ctrl.config.attitude, ctrl.config.limits)
+    assert lo[2] + ctrl.input_margin[2] < 0.0 < hi[2] - ctrl.input_margin[2]
+    # ... and not at PX4's default 0.5 (the check names the axis)
+    paper_tube = dict(PAPER["tube"], design_hover_thrust=0.5)
+    with pytest.raises(TubeSetError, match=r"axis 'd': acceleration bound"):
+        make_controller({**PAPER, "tube": paper_tube})
+    with pytest.raises(ControllerConfigError, match="design_hover_thrust"):
+        make_controller({**PAPER, "tube": dict(PAPER["tube"], design_hover_thrust=1.2)})
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), vertex_share=st.floats(0.0, 1.0), steps=st.integers(1, 400))
+def test_the_scenario_s_error_stays_in_its_tube_for_any_disturbance_in_w(
+    seed: int, vertex_share: float, steps: int
+) -> None:
+    """The property for the scenario's tube (drag in A, its W and K), through step() itself.
+
+    The vehicle is the controller's own model with u the applied input and w ∈ W (W's box
+    on the ZOH model, drawn at its vertices or uniformly); x̄ starts at x; e = x − x̄ must
+    stay in S on every tick, so the controller never logs an exit.
+    """
+    ctrl = PAPER_CTRL
+    assert isinstance(ctrl, TubeMpcController)
+    ctrl.reset()
+    rng = np.random.default_rng(seed)
+    half = w_half_widths(ctrl)
+    signs = rng.choice([-1.0, 1.0], (steps, 6))
+    w = np.where(rng.random((steps, 1)) < vertex_share, signs, rng.uniform(-1.0, 1.0, (steps, 6))) * half
+    x = np.zeros(6)
+    x[:3] = TRAJ.sample(10.0).position_ned_m
+    exits = ctrl.tube_exits
+    for k in range(steps):
+        t = 10.0 + k * DT  # on the Lissajous leg
+        out = ctrl.step(ControlContext(t, vehicle(t, x), TRAJ, 0.40))
+        assert out.fallback is None and out.log["in_tube"] == 1.0, (k, out.log["tube_error_norm"])
+        x = ctrl.model.A @ x + ctrl.model.B @ np.array(out.acceleration_ned_m_s2) + ctrl.model.d + w[k]
+    assert ctrl.tube_exits == exits
 
 
 def benchmark_step(steps: int = 3500, repeats: int = 3) -> dict[str, float]:

@@ -16,6 +16,7 @@ from companion.controllers.lbmpc import LbmpcController
 from companion.controllers.lqr import LqrConfig, LqrController
 from companion.controllers.mpc import MpcConfig, MpcController
 from companion.controllers.pid import PidConfig, PidController
+from companion.controllers.px4_position import Px4PositionController
 from companion.controllers.tube_mpc import TubeMpcController
 
 CONTROLLERS: dict[str, Callable[[Mapping[str, Any]], Controller]] = {
@@ -24,6 +25,7 @@ CONTROLLERS: dict[str, Callable[[Mapping[str, Any]], Controller]] = {
     "pid": PidController.from_config,
     "tube_mpc": TubeMpcController.from_config,
     "lbmpc": LbmpcController.from_config,
+    "px4": Px4PositionController.from_config,
 }
 
 

@@ -246,11 +246,39 @@ class TranslationalTube:
     velocity_margin: np.ndarray
     position_margin: np.ndarray
     input_margin: np.ndarray
+    _boxes: list[tuple[float, float, float, float]] = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        # per axis: a box inside S_j and the box around it, for a quick accept / reject (the
+        # controller tests e ∈ S every tick, and e is nearly always deep inside)
+        object.__setattr__(self, "_boxes", [_quick_boxes(t) for t in self.axes])
 
     def contains(self, error: np.ndarray | list[float], scale: float = 1.0) -> bool:
         """Whether e = x − x̄ (6,) [p, v] lies in scale · S (exact per axis)."""
         e = error.tolist() if isinstance(error, np.ndarray) else error
-        return all(t.polygon.contains((e[j], e[j + 3]), scale) for j, t in enumerate(self.axes))
+        for j, (inner_p, inner_v, outer_p, outer_v) in enumerate(self._boxes):
+            ep, ev = abs(e[j]), abs(e[j + 3])
+            if ep <= inner_p * scale and ev <= inner_v * scale:
+                continue
+            if ep > outer_p * scale or ev > outer_v * scale:
+                return False
+            if not self.axes[j].polygon.contains((e[j], e[j + 3]), scale):
+                return False
+        return True
+
+
+def _quick_boxes(tube: AxisTube) -> tuple[float, float, float, float]:
+    """Half-widths of a box inside S (inner p, v) and of the box around it (outer p, v).
+
+    The inner box α·(h_p, h_v), α = min_i b_i / (|n_i1| h_p + |n_i2| h_v) over the exact facets
+    |n_iᵀ e| ≤ b_i, lies in S (shrunk by 1e-9 against rounding); the bounding box (grown by 1e-8,
+    more than the exact test's tolerance) contains S.
+    """
+    hp, hv = (float(h) for h in tube.rpi.bounding_half_widths())
+    normals, offsets = tube.polygon.normals, tube.polygon.offsets
+    alpha = float(np.min(offsets / (np.abs(normals[:, 0]) * hp + np.abs(normals[:, 1]) * hv)))
+    inner = min(alpha, 1.0) * (1.0 - 1e-9)
+    return inner * hp, inner * hv, hp * (1.0 + 1e-8), hv * (1.0 + 1e-8)
 
 
 def translational_tube(

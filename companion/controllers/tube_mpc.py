@@ -10,7 +10,13 @@ of |a| ≤ ``disturbance_accel_m_s2 + model_mismatch_accel_m_s2``). Each tick:
    :attr:`~TubeMpcController.reinit_counts`; on the linear model with w ∈ W this never happens).
 2. Nominal MPC from x̄ — the condensed :class:`MpcQp` (terminal cost = DARE solution, no
    terminal set: feasibility rests on the soft velocity rows) with ū ∈ U ⊖ K S and v̄ ∈ X ⊖ S
-   from :mod:`invariant_sets` (S = Raković's ε-outer mRPI approximation).
+   from :mod:`invariant_sets` (S = Raković's ε-outer mRPI approximation). The QP vectors come
+   from the linear MPC's fast path: the reference preview as linear pieces and one cached
+   product per trajectory segment (:meth:`MpcQp.update_from_pieces`, :mod:`mpc_maps`), the
+   sampled stack (:meth:`MpcQp.update_from_preview`) for references without pieces — the
+   same QP to rounding (tests/test_tube_mpc.py checks 1e-9). U is checked (and first set) at
+   ``tube.design_hover_thrust`` (the vehicle's MPC_THR_HOVER); in flight it follows the
+   context's hover thrust.
 3. u = ū + K (x − x̄) − ŵ: K the ancillary discrete LQR gain (A_K = A + B K), ŵ the
    estimator's disturbance (optional: W then bounds its error). The nominal plans the net
    acceleration, so the input box is shifted by ŵ; where that box no longer contains 0 (ŵ or
@@ -22,14 +28,15 @@ of |a| ≤ ``disturbance_accel_m_s2 + model_mismatch_accel_m_s2``). Each tick:
    math, reused through :func:`~companion.controllers.base.acceleration_setpoint`.
 
 Fallbacks as :mod:`mpc`: shifted nominal plan (with the tube feedback), LQR, level hover; never
-raises. The jerk limit applies to ū only (K e is not rate-limited).
+raises. The jerk limit applies to ū only (K e is not rate-limited). ``ControlOutput.log`` keeps
+x̄ (``xbar_n`` ... ``xbar_vd``), ū, u, the tube membership and the moving bounds of every tick.
 """
 
 from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -40,6 +47,7 @@ from companion.controllers.attitude_map import (
     AttitudeLimits,
     MotionLimits,
     acceleration_bounds,
+    map_acceleration,
     usable_hover_thrust,
 )
 from companion.controllers.base import (
@@ -55,8 +63,8 @@ from companion.controllers.base import (
 from companion.controllers.invariant_sets import TranslationalTube, tighten, translational_tube
 from companion.controllers.model import ModelConfig, TrackingWeights
 from companion.controllers.mpc_qp import MpcPlan, MpcQp, dlqr
-from companion.controllers.qp_solvers import SOLVERS, QpSolver, make_solver
-from companion.trajectories import evaluate_stack
+from companion.controllers.qp_solvers import SOLVERS, QpResult, QpSolver, make_solver
+from companion.trajectories import PreviewGrid, PreviewPiece, evaluate_preview
 from mavlink_bridge.types import Vec3
 
 _LOG = logging.getLogger(__name__)
@@ -75,6 +83,7 @@ class TubeConfig:
     epsilon: float = 1e-3
     reinit_scale: float = 1.0
     use_disturbance_estimate: bool = True
+    design_hover_thrust: float = DEFAULT_HOVER_THRUST
 
     def __post_init__(self) -> None:
         for name in ("disturbance_accel_m_s2", "model_mismatch_accel_m_s2", "gain_position", "gain_velocity"):
@@ -86,6 +95,8 @@ class TubeConfig:
             raise ValueError("tube: the total disturbance bound must be > 0 on every axis")
         if not (math.isfinite(self.epsilon) and self.epsilon > 0.0):
             raise ValueError(f"tube.epsilon must be > 0, got {self.epsilon}")
+        if not 0.05 < self.design_hover_thrust < 0.95:
+            raise ValueError(f"tube.design_hover_thrust must be in (0.05, 0.95), got {self.design_hover_thrust}")
         if not self.reinit_scale >= 1.0:
             raise ValueError(f"tube.reinit_scale must be >= 1 (inf: never re-initialise), got {self.reinit_scale}")
 
@@ -160,24 +171,39 @@ class TubeMpcController:
         self.velocity_bounds = (np.array([t[0] for t in tight]), np.array([t[1] for t in tight]))
         if cfg.limits.velocity_limited:
             self.qp.set_velocity_bounds(*self.velocity_bounds)
-        lo, hi = acceleration_bounds(DEFAULT_HOVER_THRUST, cfg.attitude, cfg.limits)
+        lo, hi = acceleration_bounds(tc.design_hover_thrust, cfg.attitude, cfg.limits)
         for j, a in enumerate(AXES):  # the setup check; in flight the hover thrust may move them
             tighten(a, "acceleration", lo[j], hi[j], float(self.input_margin[j]), "m/s^2")
         self._u_lo, self._u_hi = np.zeros(3), np.zeros(3)  # full box (LQR fallback)
         self._ubar_lo, self._ubar_hi = np.zeros(3), np.zeros(3)  # tightened, shifted by ŵ
         self._bounds_key: tuple[float, ...] = ()
+        self._box_hover = math.nan
+        self._box: tuple[Vec3, Vec3] = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+        self._margin: list[float] = self.input_margin.tolist()
         self._bounds_log: dict[str, float] = {}
+        for j, axis in enumerate(AXES):  # X ⊖ S: fixed
+            self._bounds_log[f"tube_v_lo_{axis}"] = float(self.velocity_bounds[0][j])
+            self._bounds_log[f"tube_v_hi_{axis}"] = float(self.velocity_bounds[1][j])
         self._faults = FallbackLog(_LOG)
         self._fail_next = 0
         self._times = cfg.dt_s * np.arange(N + 1, dtype=float)
+        self._grid = PreviewGrid(self._times, self.qp.coords_buffer)  # the pieces land in the QP's slots
+        self._qp_vectors = (self.qp.f, self.qp.lower, self.qp.upper)  # live buffers
+        self._slack_index = N * model.nu if self.qp.soft else -1
+        self._use_estimate = tc.use_disturbance_estimate
+        self._attitude_out = cfg.setpoint == "attitude"
+        self._reference: object = None
+        self._reference_pieces: Callable[[float, PreviewGrid], tuple[PreviewPiece, ...] | None] | None = None
         self._x = np.zeros(6)
         self._z = np.zeros(9)
         self._xbar, self._ubar = self._z[:6], self._z[6:]
         self._ab = np.hstack([model.A, model.B])
+        self._axis_coefficients = _axis_coefficients(model.A, model.B)
+        self._d: list[float] = model.d.tolist()
         self._x_next = np.zeros(6)
         self.tube_exits = 0
         self.reinit_counts: dict[str, int] = {}
-        self._bounds(DEFAULT_HOVER_THRUST, np.zeros(3))
+        self._bounds(tc.design_hover_thrust, np.zeros(3))
         zeros = np.zeros(3)
         self.qp.update(np.zeros((N, 6)), np.zeros((N, 3)), zeros, x0=np.zeros(6), disturbance_ned_m_s2=zeros)
         self.reset()
@@ -194,6 +220,7 @@ class TubeMpcController:
     def reset(self) -> None:
         """Drop the plan and the nominal state (re-initialised at the next step); cold-start."""
         self._plan: MpcPlan | None = None
+        self._result: QpResult | None = None
         self._plan_time_s = math.nan
         self._z[:] = 0.0  # [x̄ (6), ū (3)]
         self._xbar_valid = False
@@ -217,6 +244,13 @@ class TubeMpcController:
         return dict(self._faults.by_kind)
 
     @property
+    def last_plan(self) -> MpcPlan | None:
+        """The last successful nominal plan (made from the solver's result when asked for)."""
+        if self._plan is None and self._result is not None:
+            self._plan = self.qp.plan_from(self._result)
+        return self._plan
+
+    @property
     def nominal_state(self) -> np.ndarray | None:
         """x̄ (6,) [p, v] NED, or None before the first step / after a reset."""
         return self._xbar.copy() if self._xbar_valid else None
@@ -230,27 +264,31 @@ class TubeMpcController:
         return self.tube.contains(error, scale)
 
     def _bounds(self, hover: float, w_hat: np.ndarray) -> None:
-        key = (hover, *w_hat.tolist())
+        """Ū = (U ⊖ K S) + ŵ per axis (ŵ moves every tick, so this is float arithmetic)."""
+        w = w_hat.tolist()
+        key = (hover, w[0], w[1], w[2])
         if key == self._bounds_key:
             return
-        lo, hi = acceleration_bounds(hover, self.config.attitude, self.config.limits)
-        self._u_lo[:], self._u_hi[:] = lo, hi
-        tl = self._u_lo + self.input_margin + w_hat
-        th = self._u_hi - self.input_margin + w_hat
-        # ŵ (or the hover thrust) beyond the design bound: the tightened box cannot hold the
-        # vehicle; that axis runs on the MPC's full box (no guarantee there) instead of drifting
-        degraded = (tl >= 0.0) | (th <= 0.0)
-        self._ubar_lo[:] = np.where(degraded, self._u_lo + w_hat, tl)
-        self._ubar_hi[:] = np.where(degraded, self._u_hi + w_hat, th)
+        if hover != self._box_hover:  # U itself only moves with the hover thrust
+            lo, hi = acceleration_bounds(hover, self.config.attitude, self.config.limits)
+            self._u_lo[:], self._u_hi[:] = lo, hi
+            self._box, self._box_hover = (lo, hi), hover
+        (lo, hi), m = self._box, self._margin
+        b_lo, b_hi, degraded = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], 0
+        for j in range(3):
+            tl, th = lo[j] + m[j] + w[j], hi[j] - m[j] + w[j]
+            # ŵ (or the hover thrust) beyond the design bound: the tightened box cannot hold the
+            # vehicle; that axis runs on the MPC's full box (no guarantee there) instead of drifting
+            if tl >= 0.0 or th <= 0.0:
+                tl, th, degraded = lo[j] + w[j], hi[j] + w[j], degraded + 1
+            b_lo[j], b_hi[j] = tl, th
+        self._ubar_lo[:], self._ubar_hi[:] = b_lo, b_hi
         self.qp.set_input_bounds(self._ubar_lo, self._ubar_hi)
         self._bounds_key = key
-        self._bounds_log["tube_degraded_axes"] = float(np.count_nonzero(degraded))
-        v_lo, v_hi = self.velocity_bounds
-        for j, axis in enumerate(AXES):  # logged every tick: built only when the bounds move
-            self._bounds_log[f"tube_u_lo_{axis}"] = float(self._ubar_lo[j])
-            self._bounds_log[f"tube_u_hi_{axis}"] = float(self._ubar_hi[j])
-            self._bounds_log[f"tube_v_lo_{axis}"] = float(v_lo[j])
-            self._bounds_log[f"tube_v_hi_{axis}"] = float(v_hi[j])
+        log = self._bounds_log  # logged every tick: rewritten only when the bounds move
+        log["tube_degraded_axes"] = float(degraded)
+        log["tube_u_lo_n"], log["tube_u_lo_e"], log["tube_u_lo_d"] = b_lo
+        log["tube_u_hi_n"], log["tube_u_hi_e"], log["tube_u_hi_d"] = b_hi
 
     def _reinit(self, x: np.ndarray, t_s: float, reason: str) -> None:
         self._xbar[:] = x
@@ -268,74 +306,108 @@ class TubeMpcController:
         if not 0 <= k <= self.config.max_plan_shift_steps:
             self._invalidate("time_gap")
             return
-        for _ in range(k):  # [A B] @ [x̄; ū] in one product (d = 0 for translational_model)
-            np.matmul(self._ab, self._z, out=self._x_next)
-            np.add(self._x_next, self.model.d, out=self._xbar)
+        if k and self._axis_coefficients is not None:  # per axis in floats (a few numpy calls cost more)
+            (app, apv, avp, avv, bp, bv), d = self._axis_coefficients, self._d
+            x, (u0, u1, u2) = self._xbar.tolist(), self._ubar.tolist()
+            for _ in range(k):
+                x = [
+                    app[0] * x[0] + apv[0] * x[3] + bp[0] * u0 + d[0],
+                    app[1] * x[1] + apv[1] * x[4] + bp[1] * u1 + d[1],
+                    app[2] * x[2] + apv[2] * x[5] + bp[2] * u2 + d[2],
+                    avp[0] * x[0] + avv[0] * x[3] + bv[0] * u0 + d[3],
+                    avp[1] * x[1] + avv[1] * x[4] + bv[1] * u1 + d[4],
+                    avp[2] * x[2] + avv[2] * x[5] + bv[2] * u2 + d[5],
+                ]
+            self._xbar[:] = x
+        else:
+            for _ in range(k):  # [A B] @ [x̄; ū] in one product
+                np.matmul(self._ab, self._z, out=self._x_next)
+                np.add(self._x_next, self.model.d, out=self._xbar)
         self._xbar_time_s = t_s if k else self._xbar_time_s
 
     def step(self, ctx: ControlContext) -> ControlOutput:
         """One tube-MPC tick; never raises."""
         cfg = self.config
-        hover = usable_hover_thrust(ctx.hover_thrust_normalized)
-        yaw, stack, error, reason = self._last_yaw, None, None, "exception"
+        hover = ctx.hover_thrust_normalized
+        if not 0.05 < hover < 0.95:
+            hover = usable_hover_thrust(hover)
+        yaw, error, reason, preview_ok = self._last_yaw, None, "exception", False
         try:
             self._advance_nominal(ctx.time_s)
             p, v, wd = ctx.state.position_ned_m, ctx.state.velocity_ned_m_s, ctx.disturbance_accel_ned_m_s2
             if not math.isfinite(p[0] + p[1] + p[2] + v[0] + v[1] + v[2]):
                 reason = "non_finite_state"
                 raise FloatingPointError(reason)
-            if cfg.tube.use_disturbance_estimate and math.isfinite(wd[0] + wd[1] + wd[2]):
+            if self._use_estimate and math.isfinite(wd[0] + wd[1] + wd[2]):
                 self._w_hat[:] = wd
-            x = self.model.state_vector(ctx.state, out=self._x)
+            x = self._x
+            x[:] = (*p, *v)
             if not self._xbar_valid:
                 self._reinit(x, ctx.time_s, self._pending_reinit)
-            error = x - self._xbar
-            e = error.tolist()
+            xb = self._xbar.tolist()
+            e = [p[0] - xb[0], p[1] - xb[1], p[2] - xb[2], v[0] - xb[3], v[1] - xb[4], v[2] - xb[5]]
             error_norm = math.sqrt(sum(c * c for c in e))
             inside = self.tube.contains(e)
             if not inside:
                 self.tube_exits += 1
                 if not self.tube.contains(e, cfg.tube.reinit_scale):
                     self._reinit(x, ctx.time_s, "left_tube")
-                    error[:] = 0.0
+                    xb = self._xbar.tolist()
                     e = [0.0] * 6
-            qp = self.qp
-            qp.x0[:] = self._xbar
-            qp.disturbance[:] = 0.0  # the nominal system is disturbance-free
-            stack = evaluate_stack(ctx.reference, ctx.time_s + self._times)
-            yaw = float(stack[0, 0, 3])
-            self._bounds(hover, self._w_hat)
-            qp.update_from_stack(stack, self._ubar)
+            error = e
+            self._bounds(hover, self._w_hat)  # before the update: u_prev is clipped to the new box
+            self._update_qp(ctx, xb)
+            preview_ok = True
+            yaw = self.qp.reference_yaw
+            solver = self.qp.solver
+            solver.update(*self._qp_vectors)
             if self._fail_next > 0:
                 self._fail_next -= 1
                 reason = "solver_failed"
                 raise RuntimeError("forced solver failure")
-            plan = qp.solve()
-            ubar = plan.inputs[0]
-            if not (plan.status_ok and np.isfinite(ubar).all()):
+            result = solver.solve()
+            un_bar, ue_bar, ud_bar = result[0][:3].tolist()
+            if not (result[1] and math.isfinite(un_bar + ue_bar + ud_bar)):
                 reason = "solver_failed"
-                raise RuntimeError(f"QP status {plan.status}")
-            ub, wh, kp, kv = ubar.tolist(), self._w_hat.tolist(), self._kp, self._kv
-            un, ue, ud = (ub[j] - wh[j] + kp[j] * e[j] + kv[j] * e[j + 3] for j in range(3))
-            setpoint, achieved, tilt = acceleration_setpoint((un, ue, ud), yaw, hover, cfg.attitude, cfg.setpoint)
+                raise RuntimeError(f"QP status {result[5]}")
+            wh, kp, kv = self._w_hat.tolist(), self._kp, self._kv
+            un = un_bar - wh[0] + kp[0] * e[0] + kv[0] * e[3]
+            ue = ue_bar - wh[1] + kp[1] * e[1] + kv[1] * e[4]
+            ud = ud_bar - wh[2] + kp[2] * e[2] + kv[2] * e[5]
+            mapped = None
+            if self._attitude_out:
+                mapped, achieved, tilt, _ = map_acceleration((un, ue, ud), yaw, hover, cfg.attitude)
+            if mapped is None:
+                setpoint, achieved, tilt = acceleration_setpoint((un, ue, ud), yaw, hover, cfg.attitude, cfg.setpoint)
+            else:
+                setpoint = mapped
         except Exception as exc:
             if reason == "exception":
                 _LOG.debug("tube MPC step raised", exc_info=exc)
-            return self._fallback(ctx, reason, stack, error, yaw, hover)
-        self._plan, self._plan_time_s = plan, ctx.time_s
-        self._ubar[:] = ubar
+            stack = self.qp.reference_stack() if preview_ok else None
+            err = np.array(error) if error is not None else None
+            return self._fallback(ctx, reason, stack, err, yaw, hover)
+        self._result, self._plan = result, None
+        self._plan_time_s = ctx.time_s
+        self._ubar[:] = (un_bar, ue_bar, ud_bar)
         self._last_yaw = yaw
         log = {
-            "solve_time_s": plan.solve_time_s,
-            "iterations": float(plan.iterations),
-            "qp_objective": plan.cost,
-            "slack": plan.slack,
+            "solve_time_s": result[3],
+            "iterations": float(result[2]),
+            "qp_objective": result[4],
+            "slack": result[0].item(self._slack_index) if self._slack_index >= 0 else 0.0,
             "u0_n": un,
             "u0_e": ue,
             "u0_d": ud,
-            "ubar_n": float(ubar[0]),
-            "ubar_e": float(ubar[1]),
-            "ubar_d": float(ubar[2]),
+            "ubar_n": un_bar,
+            "ubar_e": ue_bar,
+            "ubar_d": ud_bar,
+            "xbar_n": xb[0],
+            "xbar_e": xb[1],
+            "xbar_d": xb[2],
+            "xbar_vn": xb[3],
+            "xbar_ve": xb[4],
+            "xbar_vd": xb[5],
             "tilt_rad": tilt,
             "fallback": 0.0,
             "tube_error_norm": error_norm,
@@ -344,6 +416,25 @@ class TubeMpcController:
         }
         log.update(self._bounds_log)
         return ControlOutput(setpoint, achieved, None, log)
+
+    def _update_qp(self, ctx: ControlContext, xbar: list[float]) -> None:
+        """The nominal QP from x̄ (disturbance-free) on the reference preview, previous input ū.
+
+        The preview comes as linear pieces where the trajectory has them
+        (:meth:`MpcQp.update_from_pieces`, one cached product), else as a stack sampled on the
+        same grid (:meth:`MpcQp.update_from_preview`); both give the same QP to rounding.
+        """
+        qp, reference = self.qp, ctx.reference
+        if reference is not self._reference:  # look the preview method up once per trajectory
+            self._reference = reference
+            self._reference_pieces = getattr(reference, "preview_pieces", None)
+        pieces = None if self._reference_pieces is None else self._reference_pieces(ctx.time_s, self._grid)
+        if pieces is not None:  # x̄ and w = 0 (the nominal system is disturbance-free) in one write
+            qp.update_from_pieces(pieces, self._ubar.tolist(), push=False, x0_disturbance=(*xbar, 0.0, 0.0, 0.0))
+        else:
+            qp.x0_disturbance[:] = (*xbar, 0.0, 0.0, 0.0)
+            evaluate_preview(reference, ctx.time_s, self._grid, qp.stack_buffer)
+            qp.update_from_preview(self._ubar.tolist(), push=False)
 
     def _fallback(
         self,
@@ -363,10 +454,11 @@ class TubeMpcController:
         try:
             u: np.ndarray | None = None
             code = 1.0
-            if self._plan is not None:
+            plan = self.last_plan
+            if plan is not None:
                 k = round((ctx.time_s - self._plan_time_s) / cfg.dt_s)
                 if 1 <= k <= min(cfg.horizon_steps - 1, cfg.max_plan_shift_steps):
-                    ubar = self._plan.inputs[k]
+                    ubar = plan.inputs[k]
                     feedback = self.tube_gain @ error if error is not None and np.isfinite(error).all() else 0.0
                     u = ubar - self._w_hat + feedback
                     self._ubar[:] = ubar  # the nominal follows its own plan
@@ -394,6 +486,19 @@ class TubeMpcController:
             self._invalidate("fallback")
             self._ubar[:] = 0.0
             return hover_output(yaw, hover, cfg.setpoint, label)
+
+
+def _axis_coefficients(A: np.ndarray, B: np.ndarray) -> tuple[list[float], ...] | None:
+    """(A_pp, A_pv, A_vp, A_vv, B_p, B_v) per axis of the decoupled [p (3), v (3)] model, else None."""
+    idx = np.arange(3)
+    blocks = [A[idx, idx], A[idx, idx + 3], A[idx + 3, idx], A[idx + 3, idx + 3], B[idx, idx], B[idx + 3, idx]]
+    rebuilt_a, rebuilt_b = np.zeros_like(A), np.zeros_like(B)
+    rebuilt_a[idx, idx], rebuilt_a[idx, idx + 3] = blocks[0], blocks[1]
+    rebuilt_a[idx + 3, idx], rebuilt_a[idx + 3, idx + 3] = blocks[2], blocks[3]
+    rebuilt_b[idx, idx], rebuilt_b[idx + 3, idx] = blocks[4], blocks[5]
+    if not (np.array_equal(rebuilt_a, A) and np.array_equal(rebuilt_b, B)):
+        return None
+    return tuple(b.tolist() for b in blocks)
 
 
 __all__ = ["AXES", "TubeConfig", "TubeMpcConfig", "TubeMpcController"]
