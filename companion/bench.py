@@ -6,6 +6,12 @@
 * ``loop``    closed loop over UDP in lockstep: the 60 s demo mission, MPC 50 Hz, physics
               1 kHz; wall time and real-time factor; two runs with one seed must match.
 * ``latency`` real time (speed factor 1): telemetry-to-setpoint latency p50/p99.
+* ``tube_step`` tube MPC step time on its scenario and the offline set computation (companion.bench_tube_step).
+* ``tube_mpc_paper`` seed 003's comparison (companion.bench_tube): 5 controllers x the scenario's seeds over UDP
+  in lockstep, ~1 min; not part of ``all``.
+* ``lbmpc_step`` one LBMPC tick (dual EKF + QP) p50/p99 (companion.bench_lbmpc_step).
+* ``lbmpc``   seed 002's experiments over UDP in lockstep (companion.bench_lbmpc): ground effect, step response,
+  mis-learning (~1 min), ball catching; ``--scenario`` picks one; not part of ``all``.
 """
 
 from __future__ import annotations
@@ -13,6 +19,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from pathlib import Path
 from typing import Any
 
 from companion.commands_fly import fly_mission
@@ -71,9 +78,38 @@ def _print_table(title: str, rows: list[tuple[str, str]]) -> None:
         print(f"  {k.ljust(width)}  {v}")
 
 
-def bench(which: str, *, quick: bool = False) -> int:
+def bench(
+    which: str,
+    *,
+    quick: bool = False,
+    seeds: int | None = None,
+    report: Path | None = None,
+    scenario: str = "all",
+    seed: int | None = None,
+) -> int:
     """Run the selected benchmarks and print their tables."""
     status = 0
+    if which == "lbmpc":
+        from companion import bench_lbmpc
+
+        argv = ["--scenario", scenario, "--report", str(report or Path("runs/bench_lbmpc"))]
+        argv += (["--seed", str(seed)] if seed is not None else []) + (["--quick"] if quick else [])
+        return bench_lbmpc.main(argv)
+    if which in ("all", "lbmpc_step"):
+        from companion import bench_lbmpc_step
+
+        print("\n== LBMPC step, dual EKF + QP (companion.bench_lbmpc_step)")
+        status |= bench_lbmpc_step.main(["--steps", "2000" if quick else "4000"])
+    if which == "tube_mpc_paper":
+        from companion import bench_tube
+
+        summary = bench_tube.run(seeds=seeds, report=report or Path("runs/bench_tube_mpc_paper"))
+        return 0 if all(not r["errors"] for r in summary["results"].values()) else 1
+    if which in ("all", "tube_step"):
+        from companion import bench_tube_step
+
+        print("\n== tube MPC step (companion.bench_tube_step)")
+        print(bench_tube_step.format_report(bench_tube_step.run(steps=1000 if quick else 3500)))
     if which in ("all", "plant"):
         print("\n== plant (python -m plant_sitl.bench_plant)")
         status |= subprocess.call([sys.executable, "-m", "plant_sitl.bench_plant"])

@@ -5,7 +5,8 @@ Subcommands::
     companion fly --mission FILE --connect URL [--controller NAME] [--lockstep] [--report DIR]
     companion demo [--report DIR]          # what `make demo` runs: SITL + MPC mission over UDP
     companion run SCRIPT.py --connect URL  # a mission script using companion.script_api
-    companion bench [mpc|plant|loop|latency|all]
+    companion bench [mpc|plant|loop|latency|tube_step|tube_mpc_paper|lbmpc|lbmpc_step|all] [--seeds N] [--report DIR]
+    companion bench lbmpc [--scenario ground_effect|step_response|mislearning|ball_catching|all] [--seed N]
     companion identify --connect URL [--lockstep] [--airframe-name NAME] [--out FILE]  # or --sitl --airframe NAME
 
 Exit codes: 0 success; 1 the flight was aborted (refused command, timeout, link lost —
@@ -60,8 +61,17 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--lockstep", action="store_true")
 
     bench = sub.add_parser("bench", help="benchmarks (printed tables; numbers for the README)")
-    bench.add_argument("which", nargs="?", default="all", choices=("all", "mpc", "plant", "loop", "latency"))
+    bench.add_argument(
+        "which", nargs="?", default="all",
+        choices=("all", "mpc", "plant", "loop", "latency", "tube_step", "tube_mpc_paper", "lbmpc", "lbmpc_step"),
+    )  # fmt: skip
     bench.add_argument("--quick", action="store_true", help="fewer repetitions")
+    bench.add_argument("--seeds", type=int, default=None, help="tube_mpc_paper: number of seeds")
+    bench.add_argument("--report", type=Path, default=None, help="tube_mpc_paper, lbmpc: results folder")
+    bench.add_argument(
+        "--scenario", default="all", help="lbmpc: ground_effect, step_response, mislearning, ball_catching or all"
+    )
+    bench.add_argument("--seed", type=int, default=None, help="lbmpc: SIM_SEED of every flight")
 
     from companion.identify import add_identify_parser
 
@@ -92,7 +102,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == "bench":
             from companion.bench import bench
 
-            return bench(args.which, quick=args.quick)
+            return bench(
+                args.which,
+                quick=args.quick,
+                seeds=args.seeds,
+                report=args.report,
+                scenario=args.scenario,
+                seed=args.seed,
+            )
         if args.command == "identify":
             from companion.identify import identify_command
 

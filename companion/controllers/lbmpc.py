@@ -11,7 +11,9 @@ Each tick (40 Hz, N = 15 by default):
    nominal one, ω with θ. Its first input ũ_m = K x̂_m + c_m is sent as SET_ATTITUDE_TARGET (commanded
    pitch and roll at the reference yaw, normalized thrust).
 4. The EKF update (P₂, P₃, β̂ with bound()) with (y_m, ũ_m) gives x̂_{m+1} and the learned model
-   (A + F, B + H, k + z) the next QP uses.
+   (A + F, B + H, k + z) the next QP uses — only when the vehicle flies ũ_m
+   (``ControlContext.setpoint_applied``); while the stream is primed in another mode x̂ restarts
+   from the measurement each tick and β̂ is kept.
 
 Called faster than 1/dt_s, the controller holds its last output on ticks that fall before the next
 model step (a 50 Hz loop runs it at 40 Hz); after a gap longer than ``max_time_gap_s`` the estimator
@@ -242,7 +244,7 @@ class LbmpcController:
         qp_time = time.perf_counter() - t_qp
         self._u[:] = u
         t_ekf = time.perf_counter()
-        self._update_estimate(y)
+        self._learn(y, ctx.setpoint_applied)
         ekf_time = time.perf_counter() - t_ekf
         setpoint, accel = command_setpoint(u, self._frame, self.model.params.k_t_m_s2)
         log = self._log(info, u)
@@ -277,6 +279,18 @@ class LbmpcController:
         self._t_model = t
         self._plans = None
         return False
+
+    def _learn(self, y: np.ndarray, applied: bool) -> None:
+        """The EKF update with (y_m, ũ_m) — only if ũ_m is what the vehicle flies.
+
+        While the stream is primed in another mode (``setpoint_applied`` False) ũ_m did not move the
+        vehicle: no update (it would learn the other mode's control as model error); the next tick
+        restarts x̂ from its measurement, β̂ kept.
+        """
+        if applied:
+            self._update_estimate(y)
+        else:
+            self.ekf.initialized = False
 
     def _update_estimate(self, y: np.ndarray) -> None:
         if self.ekf.update(y, self._u):
@@ -378,7 +392,7 @@ class LbmpcController:
             self._faults.record(label, ctx.time_s)
             self._u[:] = u
             assert y is not None
-            self._update_estimate(y)
+            self._learn(y, ctx.setpoint_applied)
             setpoint, accel = command_setpoint(u, self._frame, self.model.params.k_t_m_s2)
             log = self._log({}, u)
             log["fallback"] = code
@@ -390,7 +404,7 @@ class LbmpcController:
             self._plans = None
             if y is not None and self.ekf.initialized:
                 try:
-                    self._update_estimate(y)
+                    self._learn(y, ctx.setpoint_applied)
                 except Exception:
                     self.ekf.initialized = False
             return hover_output(yaw, self.model.params.hover_thrust_normalized, "attitude", label)
