@@ -55,7 +55,7 @@ def bench_loop(seed: int = 7) -> dict[str, Any]:
     }
 
 
-def bench_latency(duration_s: float = 10.0) -> dict[str, Any]:
+def bench_latency(duration_s: float = 10.0, *, busy_poll: bool = True) -> dict[str, Any]:
     """Real-time flight: how long from fresh telemetry to the setpoint leaving."""
     mission = parse_mission(
         {
@@ -65,7 +65,7 @@ def bench_latency(duration_s: float = 10.0) -> dict[str, Any]:
         "<latency bench>",
     )
     with start_sitl(lockstep=False, speed_factor=1.0) as sitl:
-        flight, stats = fly_mission(sitl.companion_url, mission, lockstep=False, progress=False)
+        flight, stats = fly_mission(sitl.companion_url, mission, lockstep=False, progress=False, busy_poll=busy_poll)
     m = flight_metrics(flight, stats)
     return {"latency": m["latency"], "deadline_misses": m["deadline_misses"], "result": m["result"],
             "error": m["error"], "rmse_m": m["rmse_m"]}
@@ -133,19 +133,21 @@ def bench(
         )
         print(json.dumps(r))
     if which in ("all", "latency"):
-        r = bench_latency(5.0 if quick else 10.0)
-        lat = r["latency"]
-        _print_table(
-            "real time (speed factor 1): telemetry -> setpoint latency",
-            [
-                ("p50", f"{lat['p50_us'] / 1000:.3f} ms"),
-                ("p99", f"{lat['p99_us'] / 1000:.3f} ms"),
-                ("max", f"{lat['max_us'] / 1000:.3f} ms"),
-                ("ticks measured", str(lat["count"])),
-                ("deadline misses", str(r["deadline_misses"])),
-                ("result", f"{r['result']} {r['error'] or ''}"),
-            ],
-        )
+        for busy_poll in (True, False):
+            r = bench_latency(5.0 if quick else 10.0, busy_poll=busy_poll)
+            lat = r["latency"]
+            how = "busy poll (default)" if busy_poll else "sleeping in select (--no-busy-poll)"
+            _print_table(
+                f"real time (speed factor 1): telemetry -> setpoint latency, {how}",
+                [
+                    ("p50", f"{lat['p50_us'] / 1000:.3f} ms"),
+                    ("p99", f"{lat['p99_us'] / 1000:.3f} ms"),
+                    ("max", f"{lat['max_us'] / 1000:.3f} ms"),
+                    ("ticks measured", str(lat["count"])),
+                    ("deadline misses", str(r["deadline_misses"])),
+                    ("result", f"{r['result']} {r['error'] or ''}"),
+                ],
+            )
     return status
 
 

@@ -47,6 +47,10 @@ def build_parser() -> argparse.ArgumentParser:
     fly.add_argument("--rate-hz", type=float, default=50.0)
     fly.add_argument("--report", type=Path, default=None, help="write metrics.json, log and plots here")
     fly.add_argument("--vehicle-timeout", type=float, default=15.0, help="seconds to wait for the vehicle")
+    fly.add_argument(
+        "--no-busy-poll", action="store_true",
+        help="real time: sleep until telemetry arrives (saves a core; telemetry-to-setpoint p99 ~4 ms instead of ~1.5)",
+    )  # fmt: skip
 
     demo = sub.add_parser("demo", help="start plant-sitl in lockstep and fly the default mission with MPC")
     demo.add_argument("--report", type=Path, default=Path("runs/demo"))

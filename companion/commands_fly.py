@@ -27,8 +27,13 @@ def fly_mission(
     log_path: Path | None = None,
     vehicle_timeout_s: float = 15.0,
     progress: bool | None = None,
+    busy_poll: bool = True,
 ) -> tuple[Flight, LoopStats]:
-    """Connect, fly, close; raises LinkError if the vehicle never appears."""
+    """Connect, fly, close; raises LinkError if the vehicle never appears.
+
+    ``busy_poll`` (real time only): poll the link instead of sleeping, one core's worth of CPU
+    for the lowest telemetry-to-setpoint latency (see :func:`companion.loop.run_realtime`).
+    """
     vehicle = VehicleLink.connect(url, lockstep=lockstep)
     flight_log: CompanionLog | None = None
     try:
@@ -48,7 +53,7 @@ def fly_mission(
             if lockstep:
                 stats = run_lockstep(vehicle, flight, rate_hz=rate_hz, progress=bar)
             else:
-                stats = run_realtime(vehicle, flight, rate_hz=rate_hz, progress=bar)
+                stats = run_realtime(vehicle, flight, rate_hz=rate_hz, progress=bar, busy_poll=busy_poll)
         finally:
             bar.close()
         return flight, stats
@@ -71,6 +76,7 @@ def fly(args: argparse.Namespace) -> int:
         rate_hz=args.rate_hz,
         log_path=log_path,
         vehicle_timeout_s=args.vehicle_timeout,
+        busy_poll=not args.no_busy_poll,
     )
     metrics = flight_metrics(flight, stats)
     name = args.controller or mission.segments[0].controller

@@ -35,8 +35,6 @@ TRIGGER_MESSAGE = "ATTITUDE_QUATERNION"
 LOCKSTEP_LINK_TIMEOUT_S = 0.5
 # Lockstep: poll for the vehicle's step request this long before sleeping in select.
 LOCKSTEP_SPIN_S = 0.002
-# Real time: poll (instead of sleeping) from this long before the next expected telemetry.
-DEFAULT_SPIN_S = 0.003
 
 
 @dataclass(slots=True)
@@ -119,37 +117,34 @@ def run_realtime(
     max_consecutive_failures: int = 3,
     progress: ProgressFn | None = None,
     max_time_s: float = 3600.0,
-    spin_s: float = DEFAULT_SPIN_S,
+    busy_poll: bool = True,
 ) -> LoopStats:
     """Fly ``flight`` in real time, ticking on fresh attitude telemetry.
 
-    ``spin_s``: how long before the next expected telemetry the loop stops sleeping and polls
-    the socket (CPU cost ≈ spin_s / period of one core; 0 sleeps until the datagram wakes it).
+    ``busy_poll``: poll the socket instead of sleeping in select (``sched_yield`` between
+    polls), at the cost of one core. A process woken from select by the datagram pays the
+    wake-up and cold caches; measured on this 2-core VM, telemetry-to-setpoint latency p50 /
+    p99 was 1.0 / 3.8 ms sleeping, 1.0-1.8 / 3.0-3.8 ms polling only the last 3-8 ms before the
+    expected telemetry, and 0.69 / 1.5 ms polling all the time. False sleeps (no CPU cost).
     """
     period = 1.0 / rate_hz
     stats = LoopStats()
     streamer = vehicle.make_streamer(max_consecutive_failures=max_consecutive_failures)
     wall0 = time.perf_counter()
     last_tick = -math.inf
-    last_fresh = -math.inf
     seen = vehicle.telemetry.count(TRIGGER_MESSAGE)
     t0: float | None = None
     links = [vehicle.link]
     while not flight.done:
         now = time.perf_counter()
-        # Sleep until spin_s before the next expected telemetry, then poll without sleeping: a
-        # process woken from select() by the datagram pays the scheduler's and the cold caches'
-        # price (measured here: telemetry-to-setpoint p50 1.2-1.9 ms sleeping, 0.47 ms polling).
-        wake_at = min(last_tick + 1.5 * period, last_fresh + period - spin_s)
-        wait_any(links, max(0.0, min(period * 0.5, wake_at - now)))
+        timeout = max(0.0, min(period * 0.5, last_tick + 1.5 * period - now))
+        wait_any(links, timeout, spin_s=timeout if busy_poll else 0.0)
         woke = time.perf_counter()
         vehicle.poll()
         count = vehicle.telemetry.count(TRIGGER_MESSAGE)
         fresh = count != seen
         if not ((fresh and woke - last_tick >= 0.8 * period) or woke - last_tick >= 1.5 * period):
             continue
-        if fresh:
-            last_fresh = woke
         seen = count
         last_tick = woke
         t = vehicle.telemetry.vehicle_time_s
@@ -221,7 +216,6 @@ class ProgressBar:
 
 
 __all__ = [
-    "DEFAULT_SPIN_S",
     "LOCKSTEP_LINK_TIMEOUT_S",
     "LOCKSTEP_SPIN_S",
     "LoopStats",
