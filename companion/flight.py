@@ -9,6 +9,12 @@ trajectory segments → hold → NAV_LAND → landed and disarmed.
 (or None when nothing should be streamed). Every wait has a timeout; a refused command, a
 timeout or a lost link ends in ``Phase.ABORT`` with a message — never an exception, so the
 loop can stop streaming and let the vehicle's failsafe act.
+
+The estimator's "applied input" is the controller's commanded acceleration by default. With
+``applied_input = "attitude"`` in the estimator table it is the acceleration the vehicle realises
+with the commanded collective thrust along its *measured* body -z axis (seed 003 eq. Pi_1:
+``a = g e_z - (T / m) R e_z``, ``T / m = g thrust / MPC_THR_HOVER``), so a slow attitude loop
+does not leave the tilt lag inside the disturbance estimate.
 """
 
 from __future__ import annotations
@@ -25,15 +31,16 @@ from typing import Any
 from companion.controller_configs import controller_config
 from companion.controllers import make_controller
 from companion.controllers.base import ControlContext, Controller, ControllerConfigError, ControlOutput
-from companion.estimators import make_estimator
+from companion.controllers.model import GRAVITY_M_S2
+from companion.estimators import EstimatorConfigError, make_estimator
 from companion.mission_config import Mission, Segment
 from companion.run_record import RunRecord
 from companion.trajectories import Hover, Trajectory, from_config
 from mavlink_bridge.commands import PendingCommand
-from mavlink_bridge.frames import yaw_of
+from mavlink_bridge.frames import quat_rotate, yaw_of
 from mavlink_bridge.mavlink import message_id
 from mavlink_bridge.params_client import PendingParam
-from mavlink_bridge.types import FlightMode, LandedState, Setpoint, Vec3, VehicleState
+from mavlink_bridge.types import AttitudeSetpoint, FlightMode, LandedState, Quat, Setpoint, Vec3, VehicleState
 from mavlink_bridge.vehicle_link import VehicleLink
 
 log = logging.getLogger(__name__)
@@ -65,6 +72,22 @@ PHASE_TIMEOUT_S = {
 }
 
 
+APPLIED_INPUTS = ("commanded", "attitude")
+"""Estimator ``applied_input`` choices (see the module docstring)."""
+
+
+def realised_acceleration_ned(thrust_normalized: float, hover_thrust_normalized: float, attitude_wxyz: Quat) -> Vec3:
+    """NED acceleration of ``thrust_normalized`` along the body -z of ``attitude_wxyz``, plus gravity.
+
+    The same quantity as ``ControlOutput.acceleration_ned_m_s2`` (zero at hover; drag not included).
+
+    Thrust is linear in the normalized command (PX4 ``THR_MDL_FAC = 0``), so ``T / m = g thrust / hover``.
+    """
+    specific_n = GRAVITY_M_S2 * thrust_normalized / hover_thrust_normalized
+    fx, fy, fz = quat_rotate(attitude_wxyz, (0.0, 0.0, -specific_n))
+    return (fx, fy, fz + GRAVITY_M_S2)
+
+
 @dataclass(frozen=True, slots=True)
 class TickInfo:
     """What one tick did (for logs and the progress bar)."""
@@ -82,7 +105,8 @@ class Flight:
         vehicle: The link to the vehicle.
         mission: A validated mission.
         controller_override: Fly every segment with this controller instead.
-        estimator: Estimator name ("kalman" or "passthrough").
+        estimator: Estimator name ("kalman" or "passthrough") or table; its ``applied_input`` key
+            ("commanded", the default, or "attitude") is Flight's (module docstring).
         wall_clock: Monotonic wall clock (timing statistics only).
     """
 
@@ -106,7 +130,11 @@ class Flight:
         self.hover_thrust = 0.5
         self._wall = wall_clock
         self._on_tick = on_tick
-        self._estimator = make_estimator(estimator)
+        est_table: dict[str, Any] = {"estimator": estimator} if isinstance(estimator, str) else dict(estimator)
+        self._applied_input = est_table.pop("applied_input", "commanded")
+        if self._applied_input not in APPLIED_INPUTS:
+            raise EstimatorConfigError(f"applied_input must be one of {APPLIED_INPUTS}, got {self._applied_input!r}")
+        self._estimator = make_estimator(est_table)
         self._controllers: list[Controller] = []
         previous_cfg: object = None
         for i, seg in enumerate(mission.segments):
@@ -147,6 +175,7 @@ class Flight:
         self._hold_reference: Trajectory | None = None
         self._events_done = 0
         self._last_accel: Vec3 | None = None  # None: the last setpoint was not flown (priming)
+        self._last_thrust: float | None = None  # its collective thrust (attitude setpoints only)
         self._takeoff_sent = False
         self._land_accepted = False
         self.fallbacks = 0
@@ -348,7 +377,10 @@ class Flight:
 
     # Control ---------------------------------------------------------------------------------
     def _estimate(self, now_s: float, measured: VehicleState) -> Any:
-        return self._estimator.update(now_s, measured, self._last_accel)
+        applied = self._last_accel
+        if applied is not None and self._applied_input == "attitude" and self._last_thrust is not None:
+            applied = realised_acceleration_ned(self._last_thrust, self.hover_thrust, measured.attitude_wxyz)
+        return self._estimator.update(now_s, measured, applied)
 
     def _stream_hold(self, now_s: float, state: VehicleState, *, arm: bool = False) -> TickInfo:
         if self._hold_reference is None or (self.phase is Phase.PRIME and now_s == self._phase_started_s):
@@ -441,6 +473,8 @@ class Flight:
         out = controller.step(ctx)
         step_time = self._wall() - start
         self._last_accel = out.acceleration_ned_m_s2 if applied else None
+        sp = out.setpoint
+        self._last_thrust = sp.thrust_normalized if isinstance(sp, AttitudeSetpoint) else None
         if out.fallback is not None:
             self.fallbacks += 1
         ref = reference.sample(t_ref).position_ned_m

@@ -30,8 +30,9 @@ motors) with the same numbers. Why these values (measured with the plant kernel 
   drag and steps overshoot (19 % at 60, 14 % at 100). The kernel caps ``a_e`` at ``0.25 / dt_inner`` (62 rad/s at
   250 Hz): an observer faster than its sampling destabilises the compensation.
 * ``a_m = 14`` (roll/pitch), ``8`` (yaw): a 10 deg roll step reaches 90 % in 0.34 s with 3.5 % overshoot on
-  the SIH quad (PX4 loop 0.42 s), 0.69 s with 14 % on the tube quad (torque-limited: ~0.27 rad/s against
-  K4; PX4 default gains 2.2 s); a 30 deg yaw step on the SIH quad 0.77 s with no overshoot (PX4 27 %).
+  the SIH quad (PX4 loop 0.42 s), 0.30 s with 22 % on the tube quad (its 0.5 m arm gives 1.1 N m against
+  K4; 0.69 s with 14 % when it had the 150 mm frame's 0.165 N m); a 30 deg yaw step on the SIH quad 0.77 s with
+  no overshoot (PX4 27 %).
 
 Limits: J is the controller's model (``b = 1/J``); overestimating b (J model too small by 2x) makes the SIH quad
 limit-cycle by ~2 deg, underestimating it is harmless. The Euler channels are singular at pitch +-90 deg.

@@ -183,8 +183,9 @@ def test_tube_mpc_sim_tracks_steps_much_faster_than_the_px4_default_gains() -> N
     _report("tube_mpc_sim 10 deg roll step, CFO-MCC                  ", cfo)
     _report("tube_mpc_sim 10 deg roll step, PX4 default gains        ", px4_default)
     _report("tube_mpc_sim 10 deg roll step, PX4 airframe gains (+FF) ", px4_tuned)
-    # the torque authority sustains only ~0.27 rad/s against the drag: 10 deg needs > 0.55 s
-    assert 0.55 < cfo.t90_s < 0.5 * px4_default.t90_s
+    # 1.1 N m of authority (arm 0.5 m) sustains ~1.8 rad/s against K4, so the MCC's double pole at
+    # a_m = 14 rad/s sets the pace (t90 of a critically damped pair: 3.89 / a_m = 0.28 s), not the rotors
+    assert 0.25 < cfo.t90_s < 0.5 * px4_default.t90_s
     assert cfo.overshoot < 0.3
     assert abs(cfo.final_error) < 0.03
     assert abs(cfo.final_error) < abs(px4_default.final_error)

@@ -17,13 +17,16 @@ import pytest
 from conftest import GCS_CLIENT, SimRig
 
 from companion.controllers import MpcController
-from companion.flight import PHASE_TIMEOUT_S, Flight, Phase, TickInfo
+from companion.controllers.model import GRAVITY_M_S2
+from companion.estimators import EstimatorConfigError
+from companion.flight import PHASE_TIMEOUT_S, Flight, Phase, TickInfo, realised_acceleration_ned
 from companion.mission_config import Mission, parse_mission
 from mavlink_bridge import commands
 from mavlink_bridge.commands import CommandClient
+from mavlink_bridge.frames import euler_to_quat
 from mavlink_bridge.link import MemoryLink
 from mavlink_bridge.mavlink import mavlink2 as M
-from mavlink_bridge.types import Address, FlightMode
+from mavlink_bridge.types import Address, FlightMode, Vec3, VehicleState
 from mavlink_bridge.vehicle_link import VehicleLink
 
 # Loose for now: the controllers are still being tuned. The lead tightens this after tuning.
@@ -208,6 +211,48 @@ def test_segments_and_events_airborne(make_rig: Callable[..., SimRig]) -> None:
     assert type(f.controllers[0]).__name__ == "PidController" and type(f.controllers[1]).__name__ == "LqrController"
     assert rmse(f) < TRACKING_RMSE_BOUND_M
     assert rig.vehicle.commander.armed  # land = false: the mission ends airborne
+
+
+def test_realised_acceleration_is_thrust_along_the_measured_body_z() -> None:
+    g = GRAVITY_M_S2  # the companion's model gravity
+    assert realised_acceleration_ned(0.4, 0.4, (1.0, 0.0, 0.0, 0.0)) == pytest.approx((0.0, 0.0, 0.0), abs=1e-12)
+    assert realised_acceleration_ned(0.0, 0.4, (1.0, 0.0, 0.0, 0.0)) == pytest.approx((0.0, 0.0, g))  # free fall
+    # rolled right by 20 deg at hover / cos 20: holds altitude and accelerates east by g tan 20 (yaw 90: south)
+    roll = math.radians(20.0)
+    a = realised_acceleration_ned(0.4 / math.cos(roll), 0.4, euler_to_quat(roll, 0.0, 0.0))
+    assert a == pytest.approx((0.0, g * math.tan(roll), 0.0), abs=1e-9)
+    a = realised_acceleration_ned(0.4 / math.cos(roll), 0.4, euler_to_quat(roll, 0.0, math.pi / 2))
+    assert a == pytest.approx((-g * math.tan(roll), 0.0, 0.0), abs=1e-9)
+
+
+def test_attitude_applied_input_feeds_the_realised_acceleration(make_rig: Callable[..., SimRig]) -> None:
+    """applied_input = "attitude": the estimator sees thrust along the measured attitude, not the command."""
+    with pytest.raises(EstimatorConfigError, match="applied_input"):
+        lonely_flight(estimator={"estimator": "kalman", "applied_input": "measured"})
+    rig = make_rig({"SIM_SEED": 4})
+    rig.takeoff(1.5, settle=False)
+    m = mission([{"controller": "mpc", "duration_s": 3.0, "trajectory": CIRCLE}], takeoff="none", land=False)
+    f = Flight(rig.api, m, estimator={"estimator": "kalman", "applied_input": "attitude"})
+    seen: list[tuple[Vec3 | None, Vec3 | None]] = []  # (what the estimator got, the command)
+    inner = f._estimator
+
+    class Spy:
+        def reset(self) -> None:
+            inner.reset()
+
+        def update(self, t_s: float, measured: VehicleState, applied: Vec3 | None) -> Any:
+            seen.append((applied, f._last_accel))
+            return inner.update(t_s, measured, applied)
+
+    f._estimator = Spy()
+    fly(rig, f)
+    assert f.phase is Phase.DONE, f.error
+    flown = [(a, c) for a, c in seen if a is not None and c is not None]
+    assert len(flown) > 100 and all((a is None) == (c is None) for a, c in seen)
+    # the realised acceleration follows the command (within the attitude loop's lag) but is not the command
+    diff = np.array([np.subtract(a, c) for a, c in flown])
+    assert 1e-3 < float(np.sqrt(np.mean(diff**2))) < 1.0
+    assert rmse(f) < TRACKING_RMSE_BOUND_M
 
 
 # Faults ------------------------------------------------------------------------------------------
