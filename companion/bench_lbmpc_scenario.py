@@ -22,14 +22,12 @@ Mistakes raise :class:`~companion.scenario_config.ScenarioError` naming the file
 from __future__ import annotations
 
 import math
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from companion.controller_configs import configs_dir
-from companion.scenario_config import Scenario, ScenarioError, parse_scenario, scenario_path
+from companion.scenario_config import Scenario, ScenarioError, parse_scenario, read_scenario_toml
 
 KINDS = ("ground_effect", "step_response", "mislearning")
 
@@ -100,16 +98,7 @@ class LbmpcScenario:
 
 def load_lbmpc_scenario(name_or_path: str | Path) -> LbmpcScenario:
     """Read and validate ``configs/scenarios/<name>.toml`` (or a path)."""
-    path = scenario_path(name_or_path)
-    try:
-        with open(path, "rb") as f:
-            data = tomllib.load(f)
-    except FileNotFoundError as exc:
-        known = sorted(p.stem for p in (configs_dir() / "scenarios").glob("lbmpc_*.toml"))
-        raise ScenarioError(f"{path}: scenario file not found (known: {', '.join(known)})") from exc
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: not valid TOML: {exc}") from exc
-    return parse_lbmpc_scenario(data, str(path))
+    return parse_lbmpc_scenario(*read_scenario_toml(name_or_path, known_glob="lbmpc_*.toml"))
 
 
 def parse_lbmpc_scenario(data: Mapping[str, Any], source: str = "<scenario>") -> LbmpcScenario:

@@ -146,18 +146,22 @@ def scenario_path(name_or_path: str | Path) -> Path:
     return p if p.suffix == ".toml" else configs_dir() / "scenarios" / f"{p}.toml"
 
 
-def load_scenario(name_or_path: str | Path) -> Scenario:
-    """Read and validate a scenario by name or path; errors name the file (and the key)."""
+def read_scenario_toml(name_or_path: str | Path, *, known_glob: str = "*.toml") -> tuple[dict[str, Any], str]:
+    """The TOML table of a scenario file and its path; a missing file lists the known ones."""
     path = scenario_path(name_or_path)
     try:
         with open(path, "rb") as f:
-            data = tomllib.load(f)
+            return tomllib.load(f), str(path)
     except FileNotFoundError as exc:
-        known = sorted(p.stem for p in (configs_dir() / "scenarios").glob("*.toml"))
+        known = sorted(p.stem for p in (configs_dir() / "scenarios").glob(known_glob))
         raise ScenarioError(f"{path}: scenario file not found (known: {', '.join(known)})") from exc
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{path}: not valid TOML: {exc}") from exc
-    return parse_scenario(data, str(path))
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """Read and validate a scenario by name or path; errors name the file (and the key)."""
+    return parse_scenario(*read_scenario_toml(name_or_path))
 
 
 def parse_scenario(data: Mapping[str, Any], source: str = "<scenario>") -> Scenario:
