@@ -44,6 +44,8 @@ import math
 from dataclasses import dataclass, fields, replace
 from typing import Any
 
+from plant_sitl.inner_loop_params import field_values
+
 Vec3 = tuple[float, float, float]
 MAX_ALPHA_RAD_S = 1000.0
 """Upper bound of every bandwidth (the observers run at the inner-loop rate, 1 kHz by default)."""
@@ -89,14 +91,7 @@ class CfoMccGains:
         Raises:
             ValueError: an unknown name, a non-numeric or out-of-range value; the message names ``source``.
         """
-        known = set(cls.px4_names())
-        kwargs: dict[str, float] = {}
-        for key, value in values.items():
-            if key not in known:
-                raise ValueError(f"{source}: unknown CFO-MCC parameter {key!r}")
-            if isinstance(value, bool) or not isinstance(value, int | float):
-                raise ValueError(f"{source}: CFO-MCC parameter {key!r} must be a number, got {value!r}")
-            kwargs[key.lower()] = float(value)
+        kwargs = field_values(values, cls.px4_names(), source, "CFO-MCC")
         try:
             return cls(**kwargs)
         except ValueError as exc:

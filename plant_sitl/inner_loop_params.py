@@ -20,6 +20,18 @@ from typing import Any
 _ALPHA_BYPASS = 1.0
 
 
+def field_values(values: dict[str, Any], known: tuple[str, ...], source: str, what: str) -> dict[str, float]:
+    """Parameter-named numbers -> dataclass field values (lower case); errors name ``source`` and the key."""
+    kwargs: dict[str, float] = {}
+    for key, value in values.items():
+        if key not in known:
+            raise ValueError(f"{source}: unknown {what} parameter {key!r}")
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ValueError(f"{source}: {what} parameter {key!r} must be a number, got {value!r}")
+        kwargs[key.lower()] = float(value)
+    return kwargs
+
+
 @dataclass(frozen=True, slots=True)
 class InnerLoopGains:
     """PX4 inner-loop parameters (defaults: PX4 main, facts section 6). Field = lower-case PX4 name."""
@@ -72,14 +84,7 @@ class InnerLoopGains:
         Raises:
             ValueError: an unknown name or a non-numeric value; the message names ``source`` and the key.
         """
-        known = set(cls.px4_names())
-        kwargs: dict[str, float] = {}
-        for key, value in values.items():
-            if key not in known:
-                raise ValueError(f"{source}: unknown inner-loop parameter {key!r}")
-            if isinstance(value, bool) or not isinstance(value, int | float):
-                raise ValueError(f"{source}: inner-loop parameter {key!r} must be a number, got {value!r}")
-            kwargs[key.lower()] = float(value)
+        kwargs = field_values(values, cls.px4_names(), source, "inner-loop")
         try:
             return cls(**kwargs)
         except ValueError as exc:
