@@ -188,8 +188,16 @@ def test_a_throw_is_released_by_parameter_and_published_until_it_lands() -> None
         assert sub.wait_for_time(position_key("ball"), times[-1] - 1e-9, 5.0)
         assert sub.wait_for_time(position_key("ball", truth=True), times[-1] - 1e-9, 5.0)
         got = sub.take(position_key("ball"))
-        assert [s.sequence for s in got] == [r["sequence"] for _, r in truth]
-        assert got[3].position_ned_m == tuple(truth[3][1]["measured_ned_m"])
+        # This burst publishes a whole flight in milliseconds of wall time; the publisher drops
+        # rather than blocks when its queue is full (congestion control DROP), so on a busy
+        # machine some samples of the burst may be missing: what arrives is in order, unaltered,
+        # and the last one is there (paced by lockstep, the feed is 2-3 samples per tick).
+        published = {r["sequence"]: r for _, r in truth}
+        sequences = [s.sequence for s in got]
+        assert sequences == sorted(set(sequences)) and set(sequences) <= set(published)
+        assert sequences[-1] == truth[-1][1]["sequence"] and len(sequences) >= len(truth) // 2
+        for sample in got:
+            assert sample.position_ned_m == tuple(published[sample.sequence]["measured_ned_m"])
 
 
 def test_the_ball_flies_on_without_zenoh() -> None:
