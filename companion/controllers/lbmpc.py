@@ -47,7 +47,7 @@ from companion.controllers.lbmpc_config import LbmpcConfig, LbmpcSetup, build_ax
 from companion.controllers.lbmpc_frames import HeadingFrame, command_setpoint, measure
 from companion.controllers.lbmpc_model import LbmpcModel, build_model, load_model_params
 from companion.controllers.lbmpc_qp import AxisQp, LearnedPrediction, learned_target
-from companion.controllers.qp_solvers import QpSolver, make_solver
+from companion.controllers.qp_solvers import QpSolver, make_solver, reset_quietly
 from companion.estimators.dual_ekf import DualEkf
 from companion.estimators.dual_ekf_math import PARAMETER_NAMES, seed_parametrization
 
@@ -140,10 +140,7 @@ class LbmpcController:
         self._u[:] = self.model.hover_input
         for qp in self.qps:
             qp.reset()
-            try:
-                qp.solver.reset()
-            except Exception:  # a reset must not raise either
-                _LOG.exception("QP solver reset failed")
+            reset_quietly(qp.solver)
 
     # Introspection ------------------------------------------------------------------------------
     @property

@@ -44,7 +44,7 @@ from companion.controllers.base import (
 )
 from companion.controllers.model import ModelConfig, PredictionModel, TrackingWeights
 from companion.controllers.mpc_qp import MpcPlan, MpcQp, dlqr
-from companion.controllers.qp_solvers import SOLVERS, QpResult, QpSolver, make_solver
+from companion.controllers.qp_solvers import SOLVERS, QpResult, QpSolver, make_solver, reset_quietly
 from companion.trajectories import PreviewGrid, PreviewPiece, evaluate_preview
 
 _LOG = logging.getLogger(__name__)
@@ -153,10 +153,7 @@ class MpcController:
         self._plan_time_s = math.nan
         self._u_applied: tuple[float, float, float] = (0.0, 0.0, 0.0)  # last tick's achieved input
         self._last_yaw = 0.0
-        try:
-            self.qp.solver.reset()
-        except Exception:  # a reset must not raise either
-            _LOG.exception("QP solver reset failed")
+        reset_quietly(self.qp.solver)
 
     @property
     def fallback_count(self) -> int:
@@ -274,10 +271,7 @@ class MpcController:
     def _fallback(self, ctx: ControlContext, reason: str, preview_ok: bool, yaw: float, hover: float) -> ControlOutput:
         """Shifted previous plan, else LQR, else level hover."""
         cfg = self.config
-        try:
-            self.qp.solver.reset()
-        except Exception:
-            _LOG.exception("QP solver reset failed")
+        reset_quietly(self.qp.solver)
         try:
             u: np.ndarray | None = None
             code = 1.0

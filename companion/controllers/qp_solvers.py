@@ -17,6 +17,7 @@ dense) and ``piqp_sparse``. piqp is an optional dependency (the ``bench`` extra)
 
 from __future__ import annotations
 
+import logging
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -277,6 +278,14 @@ class PiqpSolver:
             self._build(*self._last)
 
 
+def reset_quietly(solver: QpSolver) -> None:
+    """Reset ``solver``'s warm start; a failing reset is logged, never raised (it runs in flight)."""
+    try:
+        solver.reset()
+    except Exception:
+        logging.getLogger(__name__).exception("QP solver reset failed")
+
+
 SOLVERS: dict[str, Callable[[Mapping[str, Any] | None], QpSolver]] = {
     "daqp": DaqpSolver,
     "osqp": OsqpSolver,
@@ -312,5 +321,6 @@ __all__ = [
     "QpSolver",
     "QpSolverError",
     "make_solver",
+    "reset_quietly",
     "timed_solve",
 ]

@@ -63,7 +63,7 @@ from companion.controllers.base import (
 from companion.controllers.invariant_sets import TranslationalTube, tighten, translational_tube
 from companion.controllers.model import ModelConfig, TrackingWeights
 from companion.controllers.mpc_qp import MpcPlan, MpcQp, dlqr
-from companion.controllers.qp_solvers import SOLVERS, QpResult, QpSolver, make_solver
+from companion.controllers.qp_solvers import SOLVERS, QpResult, QpSolver, make_solver, reset_quietly
 from companion.trajectories import PreviewGrid, PreviewPiece, evaluate_preview
 from mavlink_bridge.types import Vec3
 
@@ -228,10 +228,7 @@ class TubeMpcController:
         self._pending_reinit = "start"
         self._w_hat = np.zeros(3)
         self._last_yaw = 0.0
-        try:
-            self.qp.solver.reset()
-        except Exception:  # a reset must not raise either
-            _LOG.exception("QP solver reset failed")
+        reset_quietly(self.qp.solver)
 
     @property
     def fallback_count(self) -> int:
@@ -447,10 +444,7 @@ class TubeMpcController:
     ) -> ControlOutput:
         """Shifted nominal plan (+ K e), else LQR on the full box, else level hover."""
         cfg = self.config
-        try:
-            self.qp.solver.reset()
-        except Exception:
-            _LOG.exception("QP solver reset failed")
+        reset_quietly(self.qp.solver)
         try:
             u: np.ndarray | None = None
             code = 1.0
