@@ -166,7 +166,7 @@ def test_feasible_under_bounds(seed: int, scale: float) -> None:
         plan, theta, slack = z[: qp.N], z[qp.N], z[qp.N + 1]
         assert np.all(plan >= p.u_lo - 1e-9) and np.all(plan <= p.u_hi + 1e-9)
         xbar = qp.nominal_states(plan)
-        tol = slack + 1e-7
+        tol = slack + 2e-6  # DAQP's primal feasibility tolerance is 1e-6 (hypothesis found 7.1e-7 on omega)
         assert np.all(xbar[0] <= p.x1_hi + tol) and np.all(xbar[0] >= p.x1_lo - tol)
         assert np.all(xbar[1:] <= p.x_hi + tol) and np.all(xbar[1:] >= p.x_lo - tol)
         assert p.omega.contains(xbar[-1], theta, tol)
