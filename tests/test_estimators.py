@@ -1,9 +1,11 @@
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
+import scipy.linalg
 
 from companion.controllers.model import GRAVITY_M_S2 as G
 from companion.estimators import (
@@ -130,12 +132,13 @@ def test_hover_thrust_from_telemetry_uses_the_tilted_thrust() -> None:
     assert est.hover_thrust_normalized == pytest.approx(true_hover, abs=0.01)
 
 
-@pytest.mark.parametrize("drag", [0.0, 0.8])
-def test_batched_kalman_equals_the_filterpy_reference(drag: float) -> None:
+@pytest.mark.parametrize(("drag", "model"), [(0.0, "constant"), (0.8, "constant"), (0.0, "ramp"), (0.8, "ramp")])
+def test_batched_kalman_equals_the_filterpy_reference(drag: float, model: str) -> None:
     """The stacked three-axis filter runs filterpy's equations: same estimates to 1e-12."""
     rng = np.random.default_rng(3)
-    batched = KalmanDisturbanceEstimator(KalmanConfig(drag_per_s=drag, smooth_state=True))
-    reference = KalmanDisturbanceEstimator(KalmanConfig(drag_per_s=drag, smooth_state=True, implementation="filterpy"))
+    cfg = KalmanConfig(drag_per_s=drag, smooth_state=True, disturbance_model=model)
+    batched = KalmanDisturbanceEstimator(cfg)
+    reference = KalmanDisturbanceEstimator(dataclasses.replace(cfg, implementation="filterpy"))
     t = 0.0
     for k in range(400):
         t += DT if k % 50 else 0.013  # also changing dt (re-discretisation)
@@ -147,6 +150,48 @@ def test_batched_kalman_equals_the_filterpy_reference(drag: float) -> None:
         np.testing.assert_allclose(a.state.position_ned_m, b.state.position_ned_m, atol=1e-12)
         np.testing.assert_allclose(a.state.velocity_ned_m_s, b.state.velocity_ned_m_s, atol=1e-12)
     assert batched.failures == reference.failures == 0
+
+
+def ramp_tracking_error(model: str, seconds: float = 20.0) -> np.ndarray:
+    """Mean d̂ − d (the lag, noise averaged out) over the last 5 s with d ramping at ±0.15 m/s³ (seed 003's sine
+    at its zero crossing)."""
+    est = KalmanDisturbanceEstimator(KalmanConfig(drag_per_s=1.9, disturbance_rate_m_s3=0.3, disturbance_model=model))
+    rng = np.random.default_rng(11)
+    x = np.zeros(6)
+    errors = []
+    for k in range(int(seconds / DT)):
+        t = k * DT
+        d = np.array([0.15, -0.15, 0.05]) * t
+        u = np.array([0.3 * math.sin(0.5 * t), -0.2, 0.1])
+        d_hat = np.array(est.update(t, measured(t, x, rng), (u[0], u[1], u[2])).disturbance_accel_ned_m_s2)
+        errors.append(d_hat - d)
+        for _ in range(10):
+            acc = u + d - 1.9 * x[3:]
+            x[:3] += x[3:] * DT / 10 + 0.5 * acc * (DT / 10) ** 2
+            x[3:] += acc * DT / 10
+    return np.mean(errors[-250:], axis=0)
+
+
+def test_ramp_disturbance_model_removes_the_lag_on_a_ramp() -> None:
+    constant, ramp = ramp_tracking_error("constant"), ramp_tracking_error("ramp")
+    assert constant[0] < -0.02 and constant[1] > 0.02  # trails the ramp
+    assert np.all(np.abs(ramp[:2]) < 0.2 * np.abs(constant[:2]))
+
+
+@pytest.mark.parametrize("drag", [0.0, 1.893])
+def test_ramp_discretisation_is_the_matrix_exponential(drag: float) -> None:
+    est = KalmanDisturbanceEstimator(KalmanConfig(drag_per_s=drag, disturbance_model="ramp"))
+    est._matrices(0.02)
+    a = np.zeros((5, 5))  # [p, v, d, ḋ, u]
+    a[0, 1], a[1, 1], a[1, 2], a[2, 3], a[1, 4] = 1.0, -drag, 1.0, 1.0, 1.0
+    phi = scipy.linalg.expm(a * 0.02)
+    np.testing.assert_allclose(est._F, phi[:4, :4], atol=1e-12)
+    np.testing.assert_allclose(est._B, phi[:4, 4], atol=1e-12)
+
+
+def test_kalman_disturbance_model_is_checked() -> None:
+    with pytest.raises(EstimatorConfigError, match="disturbance_model"):
+        KalmanConfig(disturbance_model="sine")
 
 
 def test_kalman_implementation_is_checked() -> None:

@@ -7,6 +7,12 @@ This is the disturbance-augmented observer of offset-free MPC (Pannocchia & Rawl
 2003; Maeder, Borrelli & Morari, Automatica 2009): with d fed to the MPC as an offset the
 closed loop has no steady-state error for a constant disturbance.
 
+``disturbance_model = "ramp"`` adds the disturbance's rate to the state, [p, v, d, ḋ] with
+d̈ = noise (the internal-model principle: a disturbance model that integrates twice is tracked
+without lag when it ramps). A constant-disturbance filter trails a ramp ḋ by ḋ / (its d gain):
+measured on seed 003's σ = 0.5 sin(0.1 t) N (ḋ ≤ 0.16 m/s³ on 0.318 kg), that lag left a 1.2–1.7 cm
+position bias in every controller while the sine crosses zero.
+
 Two implementations of the same filter (config ``implementation``):
 
 * ``"batched"`` (default): the three axes share F, B, Q, H and R, so predict and update run
@@ -36,6 +42,7 @@ from mavlink_bridge.types import ZERO3, Vec3, VehicleState
 _LOG = logging.getLogger(__name__)
 
 IMPLEMENTATIONS = ("batched", "filterpy")
+DISTURBANCE_MODELS = ("constant", "ramp")
 
 
 @dataclass(frozen=True, slots=True)
@@ -46,6 +53,8 @@ class KalmanConfig:
     velocity_noise_m_s: float = 0.05
     accel_noise_m_s2: float = 0.5
     disturbance_rate_m_s3: float = 0.5
+    disturbance_model: str = "constant"
+    disturbance_accel_rate_m_s4: float = 0.1
     drag_per_s: float = 0.0
     max_disturbance_m_s2: float = 5.0
     max_dt_s: float = 0.5
@@ -57,9 +66,13 @@ class KalmanConfig:
             raise EstimatorConfigError(
                 f"kalman.implementation must be one of {IMPLEMENTATIONS}, got {self.implementation!r}"
             )
+        if self.disturbance_model not in DISTURBANCE_MODELS:
+            raise EstimatorConfigError(
+                f"kalman.disturbance_model must be one of {DISTURBANCE_MODELS}, got {self.disturbance_model!r}"
+            )
         for f in fields(self):
             value = getattr(self, f.name)
-            if f.name in ("smooth_state", "implementation"):
+            if f.name in ("smooth_state", "implementation", "disturbance_model"):
                 continue
             if not (isinstance(value, (int, float)) and math.isfinite(value)):
                 raise EstimatorConfigError(f"kalman.{f.name} must be a finite number, got {value!r}")
@@ -73,10 +86,12 @@ class _BatchedFilters:
     """filterpy's predict/update equations on the three axes at once (rows = N, E, D)."""
 
     def __init__(self, x0: np.ndarray, p0: np.ndarray, r: np.ndarray) -> None:
-        self.x = x0.copy()  # (3 axes, 3 states)
-        self.P = np.broadcast_to(p0, (3, 3, 3)).copy()
+        n = x0.shape[1]
+        self.x = x0.copy()  # (3 axes, n states)
+        self.P = np.broadcast_to(p0, (3, n, n)).copy()
         self._R = r
-        self._I = np.eye(3)
+        self._I = np.eye(n)
+        self._pad = np.zeros((3, n, n - 2))
 
     def predict(self, u: np.ndarray, b: np.ndarray, f: np.ndarray, q: np.ndarray) -> None:
         self.x = self.x @ f.T + u[:, None] * b
@@ -92,10 +107,10 @@ class _BatchedFilters:
         s_inv[:, 0, 1] = -s[:, 0, 1]
         s_inv[:, 1, 0] = -s[:, 1, 0]
         s_inv /= det[:, None, None]
-        k = P[:, :, :2] @ s_inv  # (3, 3, 2)
+        k = P[:, :, :2] @ s_inv  # (3, n, 2)
         y = z - self.x[:, :2]
         self.x = self.x + np.einsum("aij,aj->ai", k, y)
-        i_kh = self._I - np.concatenate((k, np.zeros((3, 3, 1))), axis=2)
+        i_kh = self._I - np.concatenate((k, self._pad), axis=2)
         # Joseph form, as filterpy: P = (I - KH) P (I - KH)^T + K R K^T
         self.P = i_kh @ P @ i_kh.transpose(0, 2, 1) + k @ self._R @ k.transpose(0, 2, 1)
 
@@ -105,9 +120,10 @@ class _FilterpyFilters:
 
     def __init__(self, x0: np.ndarray, p0: np.ndarray, r: np.ndarray, h: np.ndarray) -> None:
         self._filters = []
+        n = x0.shape[1]
         for axis in range(3):
-            kf = KalmanFilter(dim_x=3, dim_z=2, dim_u=1)
-            kf.x = x0[axis].reshape(3, 1).copy()
+            kf = KalmanFilter(dim_x=n, dim_z=2, dim_u=1)
+            kf.x = x0[axis].reshape(n, 1).copy()
             kf.P = p0.copy()
             kf.H = h
             kf.R = r
@@ -123,7 +139,7 @@ class _FilterpyFilters:
 
     def predict(self, u: np.ndarray, b: np.ndarray, f: np.ndarray, q: np.ndarray) -> None:
         for axis, kf in enumerate(self._filters):
-            kf.predict(u=np.array([[u[axis]]]), B=b.reshape(3, 1), F=f, Q=q)
+            kf.predict(u=np.array([[u[axis]]]), B=b.reshape(-1, 1), F=f, Q=q)
 
     def update(self, z: np.ndarray) -> None:
         for axis, kf in enumerate(self._filters):
@@ -137,11 +153,12 @@ class KalmanDisturbanceEstimator:
         self.config = config if config is not None else KalmanConfig()
         c = self.config
         self._R = np.diag([c.position_noise_m**2, c.velocity_noise_m_s**2])
-        self._H = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+        self._n = 4 if c.disturbance_model == "ramp" else 3
+        self._H = np.eye(2, self._n)
         self._cached_dt = math.nan
-        self._F = np.eye(3)
-        self._B = np.zeros(3)
-        self._Q = np.zeros((3, 3))
+        self._F = np.eye(self._n)
+        self._B = np.zeros(self._n)
+        self._Q = np.zeros((self._n, self._n))
         self.failures = 0
         self.reset()
 
@@ -177,17 +194,30 @@ class KalmanDisturbanceEstimator:
             b_p = (dt - b_v) / k
         else:
             decay, b_v, b_p = 1.0, dt, 0.5 * dt * dt
-        self._F = np.array([[1.0, b_v, b_p], [0.0, decay, b_v], [0.0, 0.0, 1.0]])
-        self._B = np.array([b_p, b_v, 0.0])
+        if self._n == 3:
+            self._F = np.array([[1.0, b_v, b_p], [0.0, decay, b_v], [0.0, 0.0, 1.0]])
+            self._B = np.array([b_p, b_v, 0.0])
+            walk = [0.0, 0.0, (c.disturbance_rate_m_s3**2) * dt]
+        else:
+            # d(s) = d0 + ḋ s: the ramp reaches v through ∫ e^{−k(dt−s)} s ds = b_p, p through (dt²/2 − b_p)/k
+            c_v, c_p = (b_p, (0.5 * dt * dt - b_p) / k) if k * dt > 1e-6 else (0.5 * dt * dt, dt**3 / 6.0)
+            self._F = np.array(
+                [[1.0, b_v, b_p, c_p], [0.0, decay, b_v, c_v], [0.0, 0.0, 1.0, dt], [0.0, 0.0, 0.0, 1.0]]
+            )
+            self._B = np.array([b_p, b_v, 0.0, 0.0])
+            walk = [0.0, 0.0, (c.disturbance_rate_m_s3**2) * dt, (c.disturbance_accel_rate_m_s4**2) * dt]
         g = self._B
-        self._Q = np.outer(g, g) * (c.accel_noise_m_s2**2) + np.diag([0.0, 0.0, (c.disturbance_rate_m_s3**2) * dt])
+        self._Q = np.outer(g, g) * (c.accel_noise_m_s2**2) + np.diag(walk)
         self._cached_dt = dt
 
     def _start(self, measured: VehicleState) -> None:
         c = self.config
         p, v = measured.position_ned_m, measured.velocity_ned_m_s
-        x0 = np.array([[p[0], v[0], 0.0], [p[1], v[1], 0.0], [p[2], v[2], 0.0]])
-        p0 = np.diag([c.position_noise_m**2, c.velocity_noise_m_s**2, c.max_disturbance_m_s2**2])
+        x0 = np.zeros((3, self._n))
+        x0[:, 0], x0[:, 1] = p, v
+        prior = [c.position_noise_m**2, c.velocity_noise_m_s**2, c.max_disturbance_m_s2**2]
+        # ḋ starts at 0 with the spread of a disturbance that crosses its bound in ~1 s
+        p0 = np.diag([*prior, c.max_disturbance_m_s2**2] if self._n == 4 else prior)
         if c.implementation == "filterpy":
             self._filters = _FilterpyFilters(x0, p0, self._R, self._H)
         else:
