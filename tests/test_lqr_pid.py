@@ -5,7 +5,15 @@ import math
 import numpy as np
 import pytest
 
-from companion.controllers import LqrController, MpcConfig, MpcController, PidConfig, PidController, make_controller
+from companion.controllers import (
+    LqrConfig,
+    LqrController,
+    MpcConfig,
+    MpcController,
+    PidConfig,
+    PidController,
+    make_controller,
+)
 from companion.controllers.attitude_map import AttitudeLimits, MotionLimits, acceleration_bounds
 from companion.controllers.base import ControlContext, ControllerConfigError
 from companion.controllers.model import TrackingWeights, translational_model
@@ -67,6 +75,22 @@ def test_lqr_tracks_a_circle_and_saturates() -> None:
     lo, hi = acceleration_bounds(0.5, AttitudeLimits(), MotionLimits())
     assert (accels >= np.array(lo) - 1e-9).all() and (accels <= np.array(hi) + 1e-9).all()
     assert np.isclose(accels[0, 0], hi[0]) and np.isclose(accels[0, 1], lo[1])
+
+
+def test_lqr_without_feedforward_is_the_regulator_and_lags_a_moving_reference() -> None:
+    circle = Circle(radius_m=1.0, angular_speed_rad_s=0.6, ramp_s=2.0)
+    x0 = np.array([1.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    regulator = LqrController(LqrConfig(feedforward="none"))
+    errors, _ = fly(regulator, circle, 20.0, x0=x0)
+    assert np.sqrt(np.mean(errors[-250:] ** 2)) > 0.05  # the 0.36 m/s^2 centripetal acceleration is not fed forward
+    # on a hover point both forms are the same law: u = -w - K (x - x_ref)
+    state = vehicle(0.0, np.array([0.1, -0.05, -0.9, 0.05, 0.0, 0.02]))
+    ctx = ControlContext(0.0, state, Hover(origin_ned_m=(0.0, 0.0, -1.0)), 0.5, (0.2, -0.1, 0.3))
+    np.testing.assert_allclose(
+        regulator.step(ctx).acceleration_ned_m_s2, LqrController().step(ctx).acceleration_ned_m_s2, atol=1e-12
+    )
+    with pytest.raises(ControllerConfigError, match="feedforward"):
+        LqrConfig(feedforward="preview")
 
 
 def test_pid_reaches_a_step_and_rejects_a_constant_disturbance() -> None:

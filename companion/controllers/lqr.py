@@ -1,9 +1,16 @@
 """Infinite-horizon discrete LQR on the MPC's prediction model, with input saturation.
 
-u = clip(a_ref − w − K (x − x_ref), u_min, u_max), K from the discrete algebraic Riccati
-equation for the same (A, B, Q, R) as the MPC, so the two differ only by the horizon and the
-constraints (the unconstrained MPC with the Riccati terminal weight is this law). It is also
-the MPC's second fallback. The tube-MPC paper's "LQR" baseline (seed 003, §4.2) is this form.
+u = clip(u_ff − K (x − x_ref), u_min, u_max), K from the discrete algebraic Riccati equation
+for the same (A, B, Q, R) as the MPC. Two feed-forward forms (config ``feedforward``):
+
+* ``"full"`` (default): u_ff = a_ref + k v_ref − w, the input that makes the reference a model
+  trajectory. The LQR and the MPC then differ only by the horizon and the constraints (the
+  unconstrained MPC with the Riccati terminal weight *is* this law). It is also the MPC's second
+  fallback.
+* ``"none"``: u_ff = −w, the textbook LQR regulator on the error to the moving reference point
+  (offset-free through the disturbance estimate w, but no knowledge of where the reference is
+  going). Our reading of the tube-MPC paper's "LQR" baseline (seed 003, §4.2: RMSE 0.410 m
+  against MPC 0.141 m, settling 9.57 s): with full feed-forward it would equal its MPC.
 """
 
 from __future__ import annotations
@@ -33,6 +40,8 @@ from companion.trajectories import evaluate_stack
 
 _LOG = logging.getLogger(__name__)
 
+FEEDFORWARD_KINDS = ("full", "none")
+
 
 @dataclass(frozen=True)
 class LqrConfig:
@@ -44,10 +53,13 @@ class LqrConfig:
     weights: TrackingWeights = field(default_factory=TrackingWeights)
     limits: MotionLimits = field(default_factory=MotionLimits)
     attitude: AttitudeLimits = field(default_factory=AttitudeLimits)
+    feedforward: str = "full"
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.dt_s) and self.dt_s > 0.0):
             raise ControllerConfigError(f"lqr.dt_s must be > 0, got {self.dt_s}")
+        if self.feedforward not in FEEDFORWARD_KINDS:
+            raise ControllerConfigError(f"lqr.feedforward must be one of {FEEDFORWARD_KINDS}, got {self.feedforward!r}")
         if self.setpoint not in SETPOINT_KINDS:
             raise ControllerConfigError(f"lqr.setpoint must be one of {SETPOINT_KINDS}, got {self.setpoint!r}")
 
@@ -94,6 +106,8 @@ class LqrController:
             yaw = float(ref[0, 0, 3])
             w = np.asarray(ctx.disturbance_accel_ned_m_s2, dtype=float)
             x_ref, u_ff = self.model.reference_point(ref[0], w)
+            if cfg.feedforward == "none":
+                u_ff = -w
             lo, hi = acceleration_bounds(hover, cfg.attitude, cfg.limits)
             u = np.clip(u_ff - self.gain @ (x - x_ref), lo, hi)
             if not np.isfinite(u).all():
@@ -107,4 +121,4 @@ class LqrController:
         return ControlOutput(setpoint, achieved, None, {"u0_n": un, "u0_e": ue, "u0_d": ud, "tilt_rad": tilt})
 
 
-__all__ = ["LqrConfig", "LqrController"]
+__all__ = ["FEEDFORWARD_KINDS", "LqrConfig", "LqrController"]
