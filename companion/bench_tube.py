@@ -24,7 +24,7 @@ import multiprocessing
 import queue
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from pathlib import Path
 from typing import Any, cast
@@ -56,9 +56,19 @@ Progress = Callable[[float], None]
 
 
 def fly_run(
-    scenario: Scenario, label: str, seed: int, progress: Progress | None = None, *, vehicle_timeout_s: float = 30.0
+    scenario: Scenario,
+    label: str,
+    seed: int,
+    progress: Progress | None = None,
+    *,
+    vehicle_timeout_s: float = 30.0,
+    vehicle_params: Mapping[str, float] | None = None,
 ) -> RunData:
-    """One flight of ``label`` with disturbance seed ``seed``; a vehicle that never answers is a failed run."""
+    """One flight of ``label`` with disturbance seed ``seed``; a vehicle that never answers is a failed run.
+
+    ``vehicle_params`` replace the scenario's plant parameters (``--set``: e.g. ``SIM_DIST_SIG=0`` flies the
+    paper's disturbance without its noise term).
+    """
     entry = scenario.controller(label)
     logs: list[tuple[float, ...]] = []
     missing = (math.nan,) * len(_LOGGED)
@@ -74,7 +84,7 @@ def fly_run(
             progress(0.0 if math.isnan(tracked) else min(1.0, tracked / scenario.mission.tracking_duration_s))
 
     wall0 = time.perf_counter()
-    params = scenario.vehicle_params_for(label, seed)
+    params = {**scenario.vehicle_params_for(label, seed), **(vehicle_params or {})}
     # Flight hands the estimator spec to make_estimator, which takes a name or a table
     estimator = cast(str, dict(scenario.estimator))
     grant_timeout = ["--grant-timeout", str(LOCKSTEP_TIMEOUT_S)]
@@ -147,7 +157,9 @@ def _init_worker(progress_queue: Any) -> None:
     _QUEUE = progress_queue
 
 
-def _work(source: str, label: str, seed: int, index: int) -> tuple[RunData, dict[str, float]]:
+def _work(
+    source: str, label: str, seed: int, index: int, params: Mapping[str, float]
+) -> tuple[RunData, dict[str, float]]:
     scenario = load_scenario(source)
     last = [0.0]
 
@@ -157,7 +169,7 @@ def _work(source: str, label: str, seed: int, index: int) -> tuple[RunData, dict
             last[0] = now
             _QUEUE.put((index, fraction))
 
-    run = fly_run(scenario, label, seed, report)
+    run = fly_run(scenario, label, seed, report, vehicle_params=params)
     return run, measure(scenario, run)
 
 
@@ -191,8 +203,10 @@ def run(
     jobs: int = DEFAULT_JOBS,
     controllers: Sequence[str] | None = None,
     progress: bool | None = None,
+    vehicle_params: Mapping[str, float] | None = None,
 ) -> dict[str, Any]:
     """Fly every (controller, seed), print the table, write the report folder; returns the summary."""
+    params = dict(vehicle_params or {})
     scenario = load_scenario(scenario_name)
     labels = list(controllers) if controllers else [c.label for c in scenario.controllers]
     for label in labels:
@@ -210,11 +224,11 @@ def run(
                     bar.fractions[i] = fraction
                     bar.draw()
 
-                run_data = fly_run(scenario, label, seed, tick)
+                run_data = fly_run(scenario, label, seed, tick, vehicle_params=params)
                 results.append((run_data, measure(scenario, run_data)))
                 bar.fractions[i], bar.done = 1.0, bar.done + 1
         else:
-            results = _parallel(scenario.source, tasks, jobs, bar)
+            results = _parallel(scenario.source, tasks, jobs, bar, params)
     finally:
         bar.close()
     order = {(label, seed): i for i, (label, seed) in enumerate(tasks)}
@@ -229,14 +243,14 @@ def run(
 
 
 def _parallel(
-    source: str, tasks: list[tuple[str, int]], jobs: int, bar: _Bar
+    source: str, tasks: list[tuple[str, int]], jobs: int, bar: _Bar, params: Mapping[str, float]
 ) -> list[tuple[RunData, dict[str, float]]]:
     ctx = multiprocessing.get_context("fork")
     progress_queue = ctx.Queue()
     out: list[tuple[RunData, dict[str, float]]] = []
     with ProcessPoolExecutor(jobs, mp_context=ctx, initializer=_init_worker, initargs=(progress_queue,)) as pool:
         pending: dict[Future[tuple[RunData, dict[str, float]]], int] = {
-            pool.submit(_work, source, label, seed, i): i for i, (label, seed) in enumerate(tasks)
+            pool.submit(_work, source, label, seed, i, params): i for i, (label, seed) in enumerate(tasks)
         }
         while pending:
             done, _ = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
@@ -255,6 +269,22 @@ def _parallel(
     return out
 
 
+def parse_param_assignments(items: Sequence[str]) -> dict[str, float]:
+    """``["SIM_DIST_SIG=0", ...]`` -> ``{"SIM_DIST_SIG": 0.0}``; a malformed item is a ValueError naming it."""
+    out: dict[str, float] = {}
+    for item in items:
+        name, sep, text = item.partition("=")
+        name = name.strip()
+        try:
+            value = float(text)
+        except ValueError:
+            value = math.nan
+        if not sep or not name or not math.isfinite(value):
+            raise ValueError(f"--set {item!r}: expected PARAM=VALUE with a finite number")
+        out[name] = value
+    return out
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m companion.bench_tube [SCENARIO] [--seeds N] [--report DIR] [--jobs J] [--controllers a,b]``."""
     p = argparse.ArgumentParser(prog="companion.bench_tube", description=__doc__.splitlines()[0])
@@ -264,8 +294,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--jobs", type=int, default=DEFAULT_JOBS, help="flights at a time")
     p.add_argument("--controllers", default=None, help="comma-separated labels (default: all of the scenario)")
     p.add_argument("--no-progress", action="store_true")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="PARAM=VALUE",
+        help="plant parameter for every flight, over the scenario's (e.g. SIM_DIST_SIG=0: no noise term)",
+    )
     args = p.parse_args(list(argv) if argv is not None else None)
     labels = [x for x in args.controllers.split(",") if x] if args.controllers else None
+    try:
+        params = parse_param_assignments(args.set)
+    except ValueError as exc:
+        p.error(str(exc))
     summary = run(
         args.scenario,
         seeds=args.seeds,
@@ -273,11 +314,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         jobs=args.jobs,
         controllers=labels,
         progress=False if args.no_progress else None,
+        vehicle_params=params,
     )
     return 0 if all(r["errors"] == [] for r in summary["results"].values()) else 1
 
 
-__all__ = ["DEFAULT_SCENARIO", "fly_run", "main", "measure", "run"]
+__all__ = ["DEFAULT_SCENARIO", "fly_run", "main", "measure", "parse_param_assignments", "run"]
 
 
 if __name__ == "__main__":

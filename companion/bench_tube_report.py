@@ -18,7 +18,10 @@ from typing import Any
 
 import numpy as np
 
-from companion.bench_tube_metrics import RunData, aggregate
+from companion.bench_tube_metrics import RunData, aggregate, controller_box
+from companion.bench_tube_wind_bound import scenario_wind_bounds
+from companion.controller_configs import controller_config
+from companion.controllers.attitude_map import acceleration_bounds
 from companion.plots import plot_errors, plot_paths_3d, plot_tube
 from companion.scenario_config import Scenario
 
@@ -63,9 +66,28 @@ def summarise(
         "turn_window_s": _window(scenario.turn_window),
         "results": results,
         "goals": check_goals(scenario, results),
+        "wind_bound": wind_bound(scenario, runs),
         "wall_time_s": wall_time_s,
         "jobs": jobs,
     }
+
+
+def wind_bound(scenario: Scenario, runs: Sequence[tuple[RunData, Mapping[str, float]]]) -> dict[str, float] | None:
+    """The wind error's lower bounds for the goal controller's box U (None without wind or goal controller).
+
+    :func:`~companion.bench_tube_wind_bound.scenario_wind_bounds` at the flights' hover thrust.
+    """
+    label = scenario.goals.controller
+    if not label:
+        return None
+    entry = scenario.controller(label)
+    box = controller_box(controller_config(str(entry.config_path), entry.overrides), label)
+    hover = next((run.hover_thrust for run, _ in runs if run.label == label and run.time_s.size), None)
+    if hover is None:
+        return None
+    _, hi = acceleration_bounds(hover, box.attitude, box.limits)
+    events = [(ev.param, ev.value) for ev in scenario.mission.events]
+    return scenario_wind_bounds(scenario.airframe, events, box.attitude.max_tilt_deg, hi[0])
 
 
 def _window(window: Any) -> list[float] | None:
@@ -150,11 +172,27 @@ def format_table(summary: Mapping[str, Any]) -> str:
     lines.insert(2, "-" * len(lines[0]))
     seeds = summary["seeds"]
     lines.append(_legend(summary, len(seeds)))
+    bound = _bound_line(summary)
+    if bound:
+        lines.append(bound)
     for g in summary["goals"]:
         value = g["value"]
         shown = ", ".join(_num(v, 3) for v in value) if isinstance(value, list) else _num(value, 3)
         lines.append(f"goal {'met    ' if g['met'] else 'NOT met'}  {g['goal']}: {shown}")
     return "\n".join(lines)
+
+
+def _bound_line(summary: Mapping[str, Any]) -> str:
+    b = summary.get("wind_bound")
+    if not b:
+        return ""
+    return (
+        f"wind error lower bound (any controller, the wind known at its onset; bench_tube_wind_bound): "
+        f"{b['physics_m']:.3f} m with full thrust at any tilt, {b['tilt_m']:.3f} m within the tilt limit, "
+        f"{b['box_m']:.3f} m within {summary['goals'][0]['goal'].split()[0] if summary['goals'] else 'the'}'s box U "
+        f"({b['wind_m_s']:g} m/s wind; torque {b['max_torque_n_m']:.2f} N m -> tilt rate <= "
+        f"{b['max_tilt_rate_rad_s']:.2f} rad/s)"
+    )
 
 
 def _legend(summary: Mapping[str, Any], n_seeds: int) -> str:
@@ -183,6 +221,9 @@ def format_markdown(summary: Mapping[str, Any]) -> str:
     for label in summary["controllers"]:
         lines.append("| " + " | ".join([label, *_cells(summary["results"][label])]) + " |")
     lines += ["", _legend(summary, len(summary["seeds"])), ""]
+    bound = _bound_line(summary)
+    if bound:
+        lines += [bound, ""]
     for g in summary["goals"]:
         value = g["value"]
         shown = ", ".join(_num(v, 3) for v in value) if isinstance(value, list) else _num(value, 3)

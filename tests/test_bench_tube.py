@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from companion.bench_tube import fly_run, run
+from companion.bench_tube import fly_run, parse_param_assignments, run
 from companion.bench_tube_metrics import Box, RunData, aggregate, run_metrics, turn_overshoot, violations
 from companion.bench_tube_report import check_goals, format_markdown, format_table, summarise, write_report
 from companion.bench_tube_step import record, time_steps
@@ -116,6 +116,17 @@ def test_table_json_markdown_and_plots(tmp_path: Path) -> None:
     assert data["results"]["tube_mpc"]["mean"]["settling_time_s"] == pytest.approx(2.0)
     assert len(data["results"]["tube_mpc"]["per_seed"]) == 2
     assert all(p.stat().st_size > 1000 for p in files if p.suffix == ".png")
+    # the wind's lower bound (bench_tube_wind_bound) for the goal controller's box sits beside the goals
+    bound = data["wind_bound"]
+    assert bound["wind_m_s"] == 3.5 and bound["box_m"] > bound["physics_m"] > 0.05
+    assert "wind error lower bound" in table and "wind error lower bound" in md
+
+
+def test_set_option_parses_plant_parameters() -> None:
+    assert parse_param_assignments(["SIM_DIST_SIG=0", " SIM_WIND_E = 1.5"]) == {"SIM_DIST_SIG": 0.0, "SIM_WIND_E": 1.5}
+    for bad in ("SIM_DIST_SIG", "=1", "SIM_DIST_SIG=nan", "SIM_DIST_SIG=x"):
+        with pytest.raises(ValueError, match="PARAM=VALUE"):
+            parse_param_assignments([bad])
 
 
 def test_goals_are_checked_against_means_and_totals() -> None:

@@ -25,7 +25,10 @@ def paper_data() -> dict[str, Any]:
 def test_the_paper_scenario_parses_with_its_controllers_numbers_and_goals() -> None:
     s = load_scenario("tube_mpc_paper")
     assert isinstance(s, Scenario) and s.source == str(PAPER)
-    assert [c.label for c in s.controllers] == ["tube_mpc", "mpc", "lqr", "pid", "px4"]
+    assert [c.label for c in s.controllers] == ["tube_mpc", "mpc", "lqr", "lqr_ff", "pid", "px4"]
+    # the paper's LQR is the regulator; lqr_ff the same controller with the MPC's feed-forward
+    assert s.controller("lqr").overrides["feedforward"] == "none"
+    assert s.controller("lqr_ff").controller == "lqr" and s.controller("lqr_ff").overrides["feedforward"] == "full"
     assert s.airframe == "tube_mpc_sim" and s.seeds >= 1
     tube = s.controller("tube_mpc")
     assert tube.config_path.name == "tube_mpc.toml" and tube.overrides["tube"]["design_hover_thrust"] == 0.40
