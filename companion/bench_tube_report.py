@@ -66,6 +66,7 @@ def summarise(
         "turn_window_s": _window(scenario.turn_window),
         "results": results,
         "goals": check_goals(scenario, results),
+        "goal_controller": scenario.goals.controller,
         "wind_bound": wind_bound(scenario, runs),
         "wall_time_s": wall_time_s,
         "jobs": jobs,
@@ -189,7 +190,7 @@ def _bound_line(summary: Mapping[str, Any]) -> str:
     return (
         f"wind error lower bound (any controller, the wind known at its onset; bench_tube_wind_bound): "
         f"{b['physics_m']:.3f} m with full thrust at any tilt, {b['tilt_m']:.3f} m within the tilt limit, "
-        f"{b['box_m']:.3f} m within {summary['goals'][0]['goal'].split()[0] if summary['goals'] else 'the'}'s box U "
+        f"{b['box_m']:.3f} m within {summary['goal_controller']}'s box U "
         f"({b['wind_m_s']:g} m/s wind; torque {b['max_torque_n_m']:.2f} N m -> tilt rate <= "
         f"{b['max_tilt_rate_rad_s']:.2f} rad/s)"
     )
