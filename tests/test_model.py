@@ -83,8 +83,10 @@ def test_state_vector_and_references() -> None:
     stack = Circle(radius_m=1.0, angular_speed_rad_s=1.0).evaluate_stack(np.array([0.0, 0.1]))
     w = np.array([0.1, 0.0, -0.2])
     u = m.input_reference(stack, w)
-    np.testing.assert_allclose(u, stack[:, 2, :3] + 0.5 * stack[:, 1, :3] - w)  # a + k v − w
-    x_ref, u0 = m.reference_point(stack[0], w)
+    cont = stack[:, 2, :3] + 0.5 * stack[:, 1, :3]  # a + k v
+    np.testing.assert_allclose(u, 0.5 * (cont[:-1] + cont[1:]) - w)  # its mean over the hold, − w
+    assert u.shape == (1, 3)
+    x_ref, u0 = m.reference_point(stack, w)
     np.testing.assert_allclose(x_ref, np.concatenate([stack[0, 0, :3], stack[0, 1, :3]]))
     np.testing.assert_allclose(u0, u[0])
 
@@ -98,12 +100,22 @@ def test_reference_is_a_model_trajectory_with_drag() -> None:
     stack = traj.evaluate_stack(t)
     x = np.concatenate([stack[0, 0, :3], stack[0, 1, :3]])
     u = m.input_reference(stack, np.zeros(3))
+    assert u.shape == (100, 3)  # one hold input per interval
     for j in range(100):
-        x = m.step(x, 0.5 * (u[j] + u[j + 1]))  # ZOH of a smooth input: midpoint is O(dt²)
+        x = m.step(x, u[j])
     np.testing.assert_allclose(x[:3], stack[-1, 0, :3], atol=2e-4)
+    np.testing.assert_allclose(x[3:], stack[-1, 1, :3], atol=1e-4)  # the hold mean: O(dt³) per step
+    # The start-of-interval input lags the feed-forward by dt/2: the velocity ends visibly off.
+    xs = np.concatenate([stack[0, 0, :3], stack[0, 1, :3]])
+    cont = stack[:, 2, :3] + k * stack[:, 1, :3]
+    for j in range(100):
+        xs = m.step(xs, cont[j])
+    assert np.abs(xs[3:] - stack[-1, 1, :3]).max() > 10 * np.abs(x[3:] - stack[-1, 1, :3]).max()
 
 
 def test_config_errors_and_weights() -> None:
+    with pytest.raises(ValueError, match="t_k and t_k"):
+        translational_model(DT).reference_point(np.zeros((3, 4)), np.zeros(3))
     with pytest.raises(ModelConfigError, match="dt_s"):
         translational_model(0.0)
     with pytest.raises(ModelConfigError, match="drag_per_s"):

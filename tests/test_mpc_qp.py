@@ -161,7 +161,8 @@ def test_fast_path_builds_the_same_vectors_as_the_generic_update() -> None:
     fast.disturbance[:] = w
     fast.update_from_stack(stack, np.array([0.1, 0.2, 0.0]), push=False)
     x_ref = np.concatenate([stack[1:, 0, :3], stack[1:, 1, :3]], axis=1)
-    slow.update(x_ref, stack[:-1, 2, :3] - w, np.array([0.1, 0.2, 0.0]), x0=x0, disturbance_ned_m_s2=w, push=False)
+    u_ref = 0.5 * (stack[:-1, 2, :3] + stack[1:, 2, :3]) - w  # the hold mean of a (no drag)
+    slow.update(x_ref, u_ref, np.array([0.1, 0.2, 0.0]), x0=x0, disturbance_ned_m_s2=w, push=False)
     np.testing.assert_allclose(fast.f, slow.f, atol=1e-12)
     np.testing.assert_array_equal(fast.lower, slow.lower)
     np.testing.assert_allclose(fast.upper, slow.upper, atol=1e-12)

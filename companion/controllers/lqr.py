@@ -102,10 +102,10 @@ class LqrController:
         yaw = self._last_yaw
         try:
             x = self.model.state_vector(ctx.state, out=self._x0)
-            ref = evaluate_stack(ctx.reference, np.array([ctx.time_s]))
+            ref = evaluate_stack(ctx.reference, np.array([ctx.time_s, ctx.time_s + self.model.dt_s]))
             yaw = float(ref[0, 0, 3])
             w = np.asarray(ctx.disturbance_accel_ned_m_s2, dtype=float)
-            x_ref, u_ff = self.model.reference_point(ref[0], w)
+            x_ref, u_ff = self.model.reference_point(ref, w)
             if cfg.feedforward == "none":
                 u_ff = -w
             lo, hi = acceleration_bounds(hover, cfg.attitude, cfg.limits)

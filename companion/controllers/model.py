@@ -82,26 +82,38 @@ class PredictionModel:
         return x
 
     def input_reference(self, stack: np.ndarray, w: np.ndarray) -> np.ndarray:
-        """Inputs (n, nu) that make the reference a model trajectory: a + k v − w per axis.
+        """Zero-order-hold inputs (n − 1, nu) that make the reference a model trajectory.
 
-        One input per row of ``stack`` (n, 3, 4). With attitude lag the lateral inputs are
-        divided by G's DC gain n0/d0.
+        ``stack`` (n, 3, 4) is sampled at the ends t_k, t_{k+1} of n − 1 hold intervals. The
+        continuous input that flies the reference is a + k v − w per axis; a zero-order hold
+        applies one constant over each interval, and the constant that reproduces the
+        reference's velocity change over it is the interval's mean of a + k v, taken here as
+        the mean of the two ends (its midpoint value, exact to O(dt²)). Using the value at the
+        interval's start instead lags the feed-forward by dt/2: with drag, the lag leaves an
+        outward error k·(dt/2)·a_ref/k_p at every turn of a curved reference (measured on
+        seed 003's Lissajous leg: 3.4 mm at each east turning point, gone with the mean).
+        With attitude lag the lateral inputs are divided by G's DC gain n0/d0.
         """
-        u: np.ndarray = stack[:, 2, :3] - w
+        cont = stack[:, 2, :3]
         if self.drag_per_s:
-            u += self.drag_per_s * stack[:, 1, :3]
+            cont = cont + self.drag_per_s * stack[:, 1, :3]
+        u: np.ndarray = 0.5 * (cont[:-1] + cont[1:]) - w
         if self.attitude_lag and self.lag_dc_gain != 1.0:
             u[:, :2] /= self.lag_dc_gain
         return u
 
-    def reference_point(self, stack_row: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Reference state (nx,) and input (nu,) of one stack row (3, 4), for the LQR law."""
+    def reference_point(self, stack: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Reference state (nx,) at t_k and hold input (nu,) over [t_k, t_{k+1}], for the LQR law.
+
+        ``stack`` (2, 3, 4) is the reference sampled at t_k and t_k + dt_s.
+        """
+        if stack.shape[0] != 2:
+            raise ValueError(f"reference_point needs the stack at t_k and t_k + dt, got {stack.shape[0]} rows")
         x_ref = np.zeros((1, self.nx))
-        row = stack_row[None]
-        self.reference_states(row, x_ref)
+        self.reference_states(stack[:1], x_ref)
         if self.attitude_lag:
-            x_ref[0, 6:8] += self.drag_per_s * stack_row[1, :2] - w[:2]
-        return x_ref[0], self.input_reference(row, w)[0]
+            x_ref[0, 6:8] += self.drag_per_s * stack[0, 1, :2] - w[:2]
+        return x_ref[0], self.input_reference(stack, w)[0]
 
     def reference_error(self, xfree: np.ndarray, stack: np.ndarray, w: np.ndarray, out: np.ndarray) -> None:
         """Out = x_k − r_k, k = 1..N, flattened, for predictions ``xfree`` (N·nx,) and a stack.

@@ -285,8 +285,8 @@ class MpcController:
             w = self.qp.disturbance
             finite = self._x0_fresh and np.isfinite(x0).all() and np.isfinite(w).all()
             stack = self.qp.reference_stack() if preview_ok else None
-            if u is None and stack is not None and finite and np.isfinite(stack[0]).all():
-                x_ref, u_ff = self.model.reference_point(stack[0], w)
+            if u is None and stack is not None and finite and np.isfinite(stack[:2]).all():
+                x_ref, u_ff = self.model.reference_point(stack[:2], w)
                 self._bounds(hover)
                 u = np.clip(u_ff - self.lqr_gain @ (x0 - x_ref), self._u_min, self._u_max)
                 kind, code = "lqr", 2.0

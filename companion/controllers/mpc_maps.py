@@ -174,7 +174,7 @@ def stack_map(
         w = theta[nx : nx + 3]
         model.reference_error(free_x @ theta, stack, w, e)
         E_map[:, j] = e
-        U_map[:, j] = model.input_reference(stack[:-1], w).reshape(-1)
+        U_map[:, j] = model.input_reference(stack, w).reshape(-1)
     K_ts = gq @ E_map - np.tile(two_r, N)[:, None] * U_map
     K = np.zeros((N * nu, nb + ns))
     K[:, :nb], K[:, nb:] = on_b(K_ts[:, :nth], nx, nb), K_ts[:, nth:]

@@ -336,7 +336,7 @@ class MpcQp:
                 raise ValueError(f"stack must have shape {self.stack_buffer.shape}, got {stack.shape}")
             self.stack_buffer[...] = stack
         self.update_from_preview(u_prev, push=push)
-        self._u_ref = self.model.input_reference(self.stack_buffer[:-1], self.disturbance)
+        self._u_ref = self.model.input_reference(self.stack_buffer, self.disturbance)
         self._stale_u = False
         return self._u_ref
 
@@ -530,7 +530,7 @@ class MpcQp:
             self.model.reference_error(xfree, stack, w, self._e)
         if self._stale_u:
             self._stale_u = False
-            self._u_ref = self.model.input_reference(stack[:-1], w)
+            self._u_ref = self.model.input_reference(stack, w)
 
     def _free_response(self, offsets: np.ndarray | None) -> np.ndarray:
         self._free_product()

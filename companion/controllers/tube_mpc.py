@@ -459,8 +459,8 @@ class TubeMpcController:
                     kind = "shifted_plan"
             x = self._x
             fresh = error is not None and np.isfinite(x).all() and np.isfinite(self._w_hat).all()
-            if u is None and stack is not None and fresh and np.isfinite(stack[0]).all():
-                x_ref, u_ff = self.model.reference_point(stack[0], self._w_hat)
+            if u is None and stack is not None and fresh and np.isfinite(stack[:2]).all():
+                x_ref, u_ff = self.model.reference_point(stack[:2], self._w_hat)
                 self._bounds(hover, self._w_hat)
                 u = np.clip(u_ff - self.lqr_gain @ (x - x_ref), self._u_lo, self._u_hi)
                 kind, code = "lqr", 2.0
