@@ -270,19 +270,33 @@ def _parallel(
 
 
 def parse_param_assignments(items: Sequence[str]) -> dict[str, float]:
-    """``["SIM_DIST_SIG=0", ...]`` -> ``{"SIM_DIST_SIG": 0.0}``; a malformed item is a ValueError naming it."""
+    """``["SIM_DIST_SIG=0.0", "SIM_NOISE_EN=0"]`` -> ``{"SIM_DIST_SIG": 0.0, "SIM_NOISE_EN": 0}``.
+
+    An integer literal stays an int (plant-sitl refuses ``0.0`` for an INT32 parameter such as
+    SIM_NOISE_EN; a FLOAT parameter takes the int); a malformed item is a ValueError naming it.
+    """
     out: dict[str, float] = {}
     for item in items:
         name, sep, text = item.partition("=")
         name = name.strip()
-        try:
-            value = float(text)
-        except ValueError:
-            value = math.nan
-        if not sep or not name or not math.isfinite(value):
+        value = _finite_number(text.strip())
+        if not sep or not name or value is None:
             raise ValueError(f"--set {item!r}: expected PARAM=VALUE with a finite number")
         out[name] = value
     return out
+
+
+def _finite_number(text: str) -> float | None:
+    """An int for an integer literal, else a finite float, else None."""
+    try:
+        return int(text)
+    except ValueError:
+        pass
+    try:
+        value = float(text)
+    except ValueError:
+        return None
+    return value if math.isfinite(value) else None
 
 
 def main(argv: Sequence[str] | None = None) -> int:
