@@ -8,10 +8,19 @@ Per flight (:func:`run_metrics`; times are seconds after tracking starts):
   :func:`companion.metrics.step_metrics` defines them (overshoot past the step's end point along the
   step, in % of the step; settling = until the error to the moving reference stays within
   max(5 % of the step, 0.05 m) to the end of the window).
-* ``turn_overshoot_percent`` / ``turn_overshoot_m``: at every turning point of the reference's north
-  and east coordinates inside ``turn_window_s`` (where its velocity component changes sign), how far
-  the vehicle's coordinate goes past the reference's extreme value, between the midpoints to the
-  neighbouring turning points; the worst, in m and in % of that axis' reference half-range.
+* ``turn_overshoot_percent`` / ``turn_overshoot_m``: the systematic overshoot in the turns. At every
+  turning point of the reference's north and east coordinates inside ``turn_window_s`` (where its
+  velocity component changes sign) the *excursion* is how far the vehicle's path goes past the
+  reference's extreme value (negative: it turns inside). The path is the least-squares quadratic
+  through the measured coordinate within :data:`TURN_FIT_HALF_WINDOW_S` of the turning point (the
+  turn's shape without the position sensor's ~3 mm rms noise). The overshoot is the larger over the
+  two axes of the mean excursion over that axis' turns, in m and in % of the axis' reference
+  half-range, signed (negative: the vehicle turns inside the reference, no overshoot): an overshoot
+  (seed 003's MPC: "20-30 %") happens at every turn, while the paper's N(0, 0.1) force noise moves the
+  path ~2 cm rms at random (both signs, any turn) and a slowly varying offset pushes maxima out and
+  minima in; the mean keeps the first and averages out the others, and left unclipped it stays an
+  unbiased figure to average over seeds.
+  ``turn_excursion_worst_m``: the largest single excursion (JSON), noise included.
 * ``max_wind_error_m``: max ||p − r|| over the mission's wind window.
 * ``state_violations``: ticks whose measured NED velocity lies outside the controller's configured box
   X (``[limits]``: |v_n|, |v_e| ≤ max horizontal, −max up ≤ v_d ≤ max down), by more than 1e-6 m/s.
@@ -44,11 +53,16 @@ from companion.controllers.base import dataclass_from_config
 from companion.metrics import percentiles_us
 from companion.mission_config import StepWindow
 
+TURN_FIT_HALF_WINDOW_S = 0.5
+"""Half-width of the quadratic fit at each turning point (50 samples at 50 Hz; the reference's own
+departure from a parabola over it, A·(ωΔt)⁴/24, is 0.8 mm at the window's edges on seed 003's east axis)."""
+
 TILT_TOLERANCE_DEG = 0.5
 """Measured tilt above the configured maximum that still counts as within it (inner-loop tracking)."""
 
 METRIC_KEYS = (
     "rmse_m", "rmse_all_m", "overshoot_percent", "settling_time_s", "turn_overshoot_m", "turn_overshoot_percent",
+    "turn_excursion_worst_m",
     "max_wind_error_m", "state_violations", "input_violations", "state_violations_before_wind",
     "input_violations_before_wind", "tube_exit_ticks_before_wind", "solve_p50_us", "solve_p99_us", "step_p99_us",
     "fallbacks", "wall_time_s",
@@ -114,29 +128,49 @@ def _window_mask(t: np.ndarray, window: StepWindow | None) -> np.ndarray:
     return (t >= window.start_s) & (t <= window.end_s)
 
 
-def turn_overshoot(
-    time_s: np.ndarray, position_ned_m: np.ndarray, reference_ned_m: np.ndarray, window: StepWindow
-) -> tuple[float, float]:
-    """Worst excursion past the reference's turning points (m, % of the axis half-range), N and E."""
+def turn_excursions(
+    time_s: np.ndarray,
+    position_ned_m: np.ndarray,
+    reference_ned_m: np.ndarray,
+    window: StepWindow,
+    fit_half_window_s: float = TURN_FIT_HALF_WINDOW_S,
+) -> list[tuple[int, float, float, float]]:
+    """(axis, time, excursion m, axis half-range m) at each N/E turning point (module docstring)."""
     sel = _window_mask(time_s, window)
     t, p, r = time_s[sel], position_ned_m[sel], reference_ned_m[sel]
-    worst_m, worst_pct = 0.0, 0.0
+    out: list[tuple[int, float, float, float]] = []
     if t.size < 3:
-        return math.nan, math.nan
+        return out
     for j in range(2):
         dr = np.diff(r[:, j])
         turns = np.nonzero(np.sign(dr[1:]) * np.sign(dr[:-1]) < 0)[0] + 1  # sign change of the velocity
         half_range = 0.5 * float(r[:, j].max() - r[:, j].min())
-        if turns.size == 0 or half_range < 1e-6:
+        if half_range < 1e-6:
             continue
-        edges = np.concatenate([[0], (turns[1:] + turns[:-1]) // 2, [t.size]])
-        for i, k in enumerate(turns):
+        for k in turns:
+            near = np.abs(t - t[k]) <= fit_half_window_s
+            if np.count_nonzero(near) < 5:
+                continue
             sign = 1.0 if r[k, j] > r[k - 1, j] else -1.0  # a maximum: the coordinate rose into it
-            past = sign * (p[edges[i] : edges[i + 1], j] - r[k, j])
-            excess = max(0.0, float(past.max()))
-            if excess > worst_m:
-                worst_m, worst_pct = excess, 100.0 * excess / half_range
-    return worst_m, worst_pct
+            dt = t[near] - t[k]
+            path = np.polyval(np.polyfit(dt, sign * (p[near, j] - r[k, j]), 2), dt)
+            out.append((j, float(t[k]), float(path.max()), half_range))
+    return out
+
+
+def turn_overshoot(
+    time_s: np.ndarray, position_ned_m: np.ndarray, reference_ned_m: np.ndarray, window: StepWindow
+) -> tuple[float, float]:
+    """Systematic overshoot in the turns (m, % of the axis half-range; signed); NaN without turning points."""
+    found = turn_excursions(time_s, position_ned_m, reference_ned_m, window)
+    worst_m, worst_pct = -math.inf, math.nan
+    for j in range(2):
+        ex = [(e, h) for axis, _, e, h in found if axis == j]
+        if ex:
+            mean = float(np.mean([e for e, _ in ex]))
+            if mean > worst_m:
+                worst_m, worst_pct = mean, 100.0 * mean / ex[0][1]
+    return (worst_m, worst_pct) if found else (math.nan, math.nan)
 
 
 def violations(run: RunData, box: Box, mask: np.ndarray) -> tuple[int, int]:
@@ -177,6 +211,8 @@ def run_metrics(
     out["settling_time_s"] = float(run.flight.get("settling_time_s", nan))
     turn_m, turn_pct = turn_overshoot(t, p, r, turn_window) if turn_window is not None else (nan, nan)
     out["turn_overshoot_m"], out["turn_overshoot_percent"] = turn_m, turn_pct
+    found = turn_excursions(t, p, r, turn_window) if turn_window is not None else []
+    out["turn_excursion_worst_m"] = max((e for _, _, e, _ in found), default=nan)
     if wind_window is not None:
         in_wind = _window_mask(t, wind_window)
         out["max_wind_error_m"] = float(err[in_wind].max()) if in_wind.any() else nan
@@ -218,11 +254,13 @@ __all__ = [
     "METRIC_KEYS",
     "SUMMED",
     "TILT_TOLERANCE_DEG",
+    "TURN_FIT_HALF_WINDOW_S",
     "Box",
     "RunData",
     "aggregate",
     "controller_box",
     "run_metrics",
+    "turn_excursions",
     "turn_overshoot",
     "violations",
 ]

@@ -12,7 +12,15 @@ import numpy as np
 import pytest
 
 from companion.bench_tube import fly_run, parse_param_assignments, run
-from companion.bench_tube_metrics import Box, RunData, aggregate, run_metrics, turn_overshoot, violations
+from companion.bench_tube_metrics import (
+    Box,
+    RunData,
+    aggregate,
+    run_metrics,
+    turn_excursions,
+    turn_overshoot,
+    violations,
+)
 from companion.bench_tube_report import check_goals, format_markdown, format_table, summarise, write_report
 from companion.bench_tube_step import record, time_steps
 from companion.cli import build_parser
@@ -63,7 +71,30 @@ def test_turn_overshoot_is_the_excursion_past_the_reference_turning_points() -> 
     wide, lagging = made_up(scale=1.1), made_up(scale=0.9)
     metres, percent = turn_overshoot(wide.time_s, wide.position_ned_m, wide.reference_ned_m, window)
     assert metres == pytest.approx(0.2, abs=1e-3) and percent == pytest.approx(10.0, abs=0.1)  # 10 % of 2 m
-    assert turn_overshoot(lagging.time_s, lagging.position_ned_m, lagging.reference_ned_m, window)[0] == 0.0
+    inside_m, inside_pct = turn_overshoot(lagging.time_s, lagging.position_ned_m, lagging.reference_ned_m, window)
+    assert inside_m == pytest.approx(-0.2, abs=1e-3) and inside_pct == pytest.approx(-10.0, abs=0.1)  # turns inside
+
+
+def test_turn_overshoot_is_systematic_not_the_noise() -> None:
+    window = StepWindow(10.0, 50.0)
+    rng = np.random.default_rng(3)
+    for true_excess_m in (0.0, 0.005):  # an exact path, then one 5 mm wider at every turn
+        run_data = made_up(scale=1.0 + true_excess_m / 2.0)
+        t, r = run_data.time_s, run_data.reference_ned_m
+        noisy = run_data.position_ned_m + rng.normal(0.0, 0.003, run_data.position_ned_m.shape)  # sensor, 3 mm rms
+        metres, _ = turn_overshoot(t, noisy, r, window)
+        assert metres == pytest.approx(true_excess_m, abs=0.0015)
+        raw = max(float(np.max(np.abs(noisy[:, 0]))) - 2.0, 0.0)  # the raw samples' peak reads the noise
+        assert raw > true_excess_m + 0.005
+    # A constant 1 cm offset pushes the maxima out and the minima in: not an overshoot, though the worst turn
+    # excursion is the offset.
+    shifted = made_up()
+    shifted.position_ned_m[:, 0] += 0.01
+    four = StepWindow(15.0, 55.0)  # turning points at 20, 30, 40 and 50 s: two maxima, two minima
+    found = turn_excursions(shifted.time_s, shifted.position_ned_m, shifted.reference_ned_m, four)
+    assert sorted(round(e, 4) for _, _, e, _ in found) == [-0.01, -0.01, 0.01, 0.01]
+    overshoot_m, _ = turn_overshoot(shifted.time_s, shifted.position_ned_m, shifted.reference_ned_m, four)
+    assert overshoot_m == pytest.approx(0.0, abs=1e-4)
 
 
 def test_violations_count_ticks_outside_x_and_u() -> None:
@@ -123,7 +154,9 @@ def test_table_json_markdown_and_plots(tmp_path: Path) -> None:
 
 
 def test_set_option_parses_plant_parameters() -> None:
-    assert parse_param_assignments(["SIM_DIST_SIG=0", " SIM_WIND_E = 1.5"]) == {"SIM_DIST_SIG": 0.0, "SIM_WIND_E": 1.5}
+    parsed = parse_param_assignments(["SIM_DIST_SIG=0.0", " SIM_WIND_E = 1.5", "SIM_NOISE_EN=0"])
+    assert parsed == {"SIM_DIST_SIG": 0.0, "SIM_WIND_E": 1.5, "SIM_NOISE_EN": 0}
+    assert type(parsed["SIM_NOISE_EN"]) is int  # plant-sitl refuses "0.0" for an INT32 parameter
     for bad in ("SIM_DIST_SIG", "=1", "SIM_DIST_SIG=nan", "SIM_DIST_SIG=x"):
         with pytest.raises(ValueError, match="PARAM=VALUE"):
             parse_param_assignments([bad])
