@@ -88,7 +88,8 @@ def wind_bound(scenario: Scenario, runs: Sequence[tuple[RunData, Mapping[str, fl
         return None
     _, hi = acceleration_bounds(hover, box.attitude, box.limits)
     events = [(ev.param, ev.value) for ev in scenario.mission.events]
-    return scenario_wind_bounds(scenario.airframe, events, box.attitude.max_tilt_deg, hi[0])
+    periodic_n = float(scenario.vehicle_params.get("SIM_DIST_AMP", 0.0))
+    return scenario_wind_bounds(scenario.airframe, events, box.attitude.max_tilt_deg, hi[0], periodic_n)
 
 
 def _window(window: Any) -> list[float] | None:
@@ -193,6 +194,17 @@ def _bound_line(summary: Mapping[str, Any]) -> str:
         f"{b['box_m']:.3f} m within {summary['goal_controller']}'s box U "
         f"({b['wind_m_s']:g} m/s wind; torque {b['max_torque_n_m']:.2f} N m -> tilt rate <= "
         f"{b['max_tilt_rate_rad_s']:.2f} rad/s)"
+        + _hold_clause(b)
+    )
+
+
+def _hold_clause(b: Mapping[str, Any]) -> str:
+    hold, box = b.get("hold_accel_m_s2"), b.get("box_accel_m_s2")
+    if hold is None or box is None or hold <= box:
+        return ""
+    return (
+        f"; holding station takes {hold:.1f} m/s^2 when the periodic force term pushes with the wind, "
+        f"more than U's {box:.1f} per axis: the box saturates and the error grows again"
     )
 
 

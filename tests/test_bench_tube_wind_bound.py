@@ -79,3 +79,8 @@ def test_scenario_bounds_pick_the_strongest_wind_event() -> None:
     assert bounds["box_m"] > bounds["tilt_m"] >= bounds["physics_m"] > 0.05  # issue 4's 0.05 m is below all three
     assert np.isclose(bounds["max_tilt_rate_rad_s"], PAPER.max_torque_n_m / 0.602)
     assert scenario_wind_bounds("tube_mpc_sim", [("SIM_MOT_FAIL", 1.0)], 55.0, 7.38) is None
+    # Holding station: the drag k w (6.63 m/s^2) plus the paper's 0.5 N periodic term on 0.318 kg (1.57 m/s^2)
+    held = scenario_wind_bounds("tube_mpc_sim", [("SIM_WIND_N", 3.5)], 55.0, 7.38, periodic_force_n=0.5)
+    assert held is not None
+    assert held["hold_accel_m_s2"] == pytest.approx(0.602 * 3.5 / 0.318 + 0.5 / 0.318, rel=1e-9)
+    assert held["hold_accel_m_s2"] > held["box_accel_m_s2"] == 7.38
