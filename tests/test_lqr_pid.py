@@ -16,7 +16,7 @@ from companion.controllers import (
 )
 from companion.controllers.attitude_map import AttitudeLimits, MotionLimits, acceleration_bounds
 from companion.controllers.base import ControlContext, ControllerConfigError
-from companion.controllers.model import TrackingWeights, translational_model
+from companion.controllers.model import ModelConfig, TrackingWeights, translational_model
 from companion.controllers.mpc_qp import dlqr
 from companion.trajectories import Circle, Hover
 from mavlink_bridge.types import AttitudeSetpoint, VehicleState
@@ -75,6 +75,31 @@ def test_lqr_tracks_a_circle_and_saturates() -> None:
     lo, hi = acceleration_bounds(0.5, AttitudeLimits(), MotionLimits())
     assert (accels >= np.array(lo) - 1e-9).all() and (accels <= np.array(hi) + 1e-9).all()
     assert np.isclose(accels[0, 0], hi[0]) and np.isclose(accels[0, 1], lo[1])
+
+
+def test_feedforward_with_drag_has_no_radial_bias_on_a_circle() -> None:
+    # seed 003's drag k = K1/m = 1.89 1/s, its east Lissajous frequency 0.2 pi rad/s, radius 2 m; the plant is the
+    # exact zero-order-hold model, so any radial bias is the feed-forward's. With the hold's start value of a + k v
+    # instead of its mean the vehicle flew 3.7 mm outside the circle (k (dt/2) a_ref / k_p).
+    k, omega, radius = 1.893, 0.2 * math.pi, 2.0
+    config = LqrConfig(model=ModelConfig(drag_per_s=k), attitude=AttitudeLimits(max_tilt_deg=55.0))
+    circle = Circle(radius_m=radius, angular_speed_rad_s=omega, ramp_s=2.0, laps=4.0)
+    seconds = 4.0 * 2.0 * math.pi / omega
+    t = DT * np.arange(int(round(seconds / DT)))
+    ref = np.array([circle.sample(ti).position_ned_m for ti in t])
+    late = t > seconds / 2.0  # two whole laps after the ramp
+    centre = ref[late, :2].mean(axis=0)
+    ctrl, x = LqrController(config), np.zeros(6)
+    model = translational_model(DT, drag_per_s=k)
+    radial, errors = [], []
+    for ti, r in zip(t, ref, strict=True):
+        out = ctrl.step(ControlContext(ti, vehicle(ti, x), circle, 0.5))
+        radial.append(np.linalg.norm(x[:2] - centre) - np.linalg.norm(r[:2] - centre))
+        errors.append(np.linalg.norm(x[:3] - r))
+        x = model.step(x, np.array(out.acceleration_ned_m_s2))
+    bias = float(np.mean(np.array(radial)[late]))
+    assert abs(bias) < 5e-4
+    assert np.sqrt(np.mean(np.array(errors)[late] ** 2)) < 2e-3
 
 
 def test_lqr_without_feedforward_is_the_regulator_and_lags_a_moving_reference() -> None:
