@@ -50,7 +50,8 @@ DEFAULT_JOBS = 2
 LOCKSTEP_TIMEOUT_S = 10.0
 _U0 = ("u0_n", "u0_e", "u0_d")
 _XBAR = ("xbar_n", "xbar_e", "xbar_d", "xbar_vn", "xbar_ve", "xbar_vd")
-_LOGGED = (*_U0, *_XBAR, "in_tube")
+_BOX = ("u_box_n", "u_box_e")
+_LOGGED = (*_U0, *_XBAR, "in_tube", *_BOX)
 
 Progress = Callable[[float], None]
 
@@ -127,6 +128,7 @@ def fly_run(
         u0_ned_m_s2=extra[:, :3],
         nominal_state=extra[:, 3:9] if half_widths is not None else None,
         in_tube=extra[:, 9],
+        u_box_ne_m_s2=extra[:, 10:12],
         tube_half_widths=half_widths,
         hover_thrust=flight.hover_thrust,
         flight={k: metrics[k] for k in ("overshoot_percent", "settling_time_s", "fallbacks")},

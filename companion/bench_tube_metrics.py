@@ -27,7 +27,8 @@ Per flight (:func:`run_metrics`; times are seconds after tracking starts):
 * ``input_violations``: ticks on which (a) the commanded virtual control u0 (the acceleration the outer
   loop hands to the attitude map, logged as ``u0_*``, before the map's tilt and thrust limiting) lies
   outside the controller's box U = :func:`~companion.controllers.attitude_map.acceleration_bounds` at the
-  vehicle's hover thrust by more than 1e-6 m/s², or (b) the thrust setpoint lies outside
+  vehicle's hover thrust (horizontally the half-widths the controller logged that tick, ``u_box_*``,
+  when its box follows the disturbance estimate) by more than 1e-6 m/s², or (b) the thrust setpoint lies outside
   [thrust_min, thrust_max], or (c) the measured tilt exceeds ``max_tilt_deg`` by more than
   :data:`TILT_TOLERANCE_DEG` (the inner loop's tracking error at the limit). Controllers that stream
   position targets (``px4``) have only (c).
@@ -104,6 +105,8 @@ class RunData:
     result: str
     error: str | None
     wall_time_s: float
+    u_box_ne_m_s2: np.ndarray | None = None
+    """Per tick, the horizontal half-widths (N, E) of the box U the controller used (NaN: not logged)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -180,6 +183,12 @@ def violations(run: RunData, box: Box, mask: np.ndarray) -> tuple[int, int]:
     state = np.any((v < v_lo - 1e-6) | (v > v_hi + 1e-6), axis=1)
     u_lo, u_hi = (np.array(b) for b in acceleration_bounds(run.hover_thrust, box.attitude, box.limits))
     u = run.u0_ned_m_s2[mask]
+    if run.u_box_ne_m_s2 is not None:  # the box moved with the disturbance estimate: the one in force that tick
+        logged = run.u_box_ne_m_s2[mask]
+        u_hi = np.tile(u_hi, (u.shape[0], 1))
+        u_hi[:, :2] = np.where(np.isfinite(logged), logged, u_hi[:, :2])
+        u_lo = np.tile(u_lo, (u.shape[0], 1))
+        u_lo[:, :2] = np.where(np.isfinite(logged), -logged, u_lo[:, :2])
     with np.errstate(invalid="ignore"):
         command = np.any((u < u_lo - 1e-6) | (u > u_hi + 1e-6), axis=1)
         thrust = run.thrust_setpoint[mask]

@@ -86,10 +86,27 @@ def wind_bound(scenario: Scenario, runs: Sequence[tuple[RunData, Mapping[str, fl
     hover = next((run.hover_thrust for run, _ in runs if run.label == label and run.time_s.size), None)
     if hover is None:
         return None
-    _, hi = acceleration_bounds(hover, box.attitude, box.limits)
     events = [(ev.param, ev.value) for ev in scenario.mission.events]
     periodic_n = float(scenario.vehicle_params.get("SIM_DIST_AMP", 0.0))
-    return scenario_wind_bounds(scenario.airframe, events, box.attitude.max_tilt_deg, hi[0], periodic_n)
+    plain = scenario_wind_bounds(scenario.airframe, events, box.attitude.max_tilt_deg, math.inf, periodic_n)
+    if plain is None:
+        return None
+    axis = int(plain["axis"])
+
+    def box_along_wind(push_m_s2: float) -> float:  # U's half-width along the wind axis at a steady push
+        need = [0.0, 0.0, 0.0]
+        need[axis] = push_m_s2
+        return acceleration_bounds(hover, box.attitude, box.limits, need)[1][axis]
+
+    push = plain["push_m_s2"]
+    return scenario_wind_bounds(
+        scenario.airframe,
+        events,
+        box.attitude.max_tilt_deg,
+        box_along_wind(push),
+        periodic_n,
+        hold_box_accel_m_s2=box_along_wind(plain["hold_accel_m_s2"]),
+    )
 
 
 def _window(window: Any) -> list[float] | None:
@@ -193,8 +210,7 @@ def _bound_line(summary: Mapping[str, Any]) -> str:
         f"{b['physics_m']:.3f} m with full thrust at any tilt, {b['tilt_m']:.3f} m within the tilt limit, "
         f"{b['box_m']:.3f} m within {summary['goal_controller']}'s box U "
         f"({b['wind_m_s']:g} m/s wind; torque {b['max_torque_n_m']:.2f} N m -> tilt rate <= "
-        f"{b['max_tilt_rate_rad_s']:.2f} rad/s)"
-        + _hold_clause(b)
+        f"{b['max_tilt_rate_rad_s']:.2f} rad/s)" + _hold_clause(b)
     )
 
 

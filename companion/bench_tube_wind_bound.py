@@ -126,13 +126,16 @@ def scenario_wind_bounds(
     max_tilt_deg: float,
     max_horizontal_accel_m_s2: float,
     periodic_force_n: float = 0.0,
+    hold_box_accel_m_s2: float | None = None,
 ) -> dict[str, float] | None:
     """The three bounds for a scenario's strongest wind event (``SIM_WIND_N`` / ``SIM_WIND_E``), or None.
 
     ``max_tilt_deg`` and ``max_horizontal_accel_m_s2`` are the goal controller's tilt limit and per-axis
     acceleration bound (its box U). Also ``hold_accel_m_s2``: what holding station in the wind takes along
     its axis when the scenario's periodic force term (``SIM_DIST_AMP``, ``periodic_force_n``) pushes the same
-    way, k·w + a/m; above ``box_accel_m_s2`` the box U cannot hold the vehicle and the error grows again.
+    way, k·w + a/m; above ``box_accel_m_s2`` (``hold_box_accel_m_s2``: U's half-width along the wind axis
+    at that push, for a box that follows the disturbance; else ``max_horizontal_accel_m_s2``) the box U
+    cannot hold the vehicle and the error grows again.
     """
     winds = [(abs(value), name[-1]) for name, value in events if name in ("SIM_WIND_N", "SIM_WIND_E") and value]
     if not winds:
@@ -141,8 +144,9 @@ def scenario_wind_bounds(
     limits = airframe_wind_limits(airframe, axis)
     hold = limits.drag_n_s_m * speed / limits.mass_kg + abs(periodic_force_n) / limits.mass_kg
     return {
+        "push_m_s2": limits.drag_n_s_m * speed / limits.mass_kg,
         "hold_accel_m_s2": hold,
-        "box_accel_m_s2": max_horizontal_accel_m_s2,
+        "box_accel_m_s2": max_horizontal_accel_m_s2 if hold_box_accel_m_s2 is None else hold_box_accel_m_s2,
         "wind_m_s": speed,
         "axis": 0.0 if axis == "N" else 1.0,
         "max_torque_n_m": limits.max_torque_n_m,

@@ -12,6 +12,7 @@ from companion.controllers.attitude_map import (
     MotionLimits,
     acceleration_bounds,
     acceleration_to_attitude,
+    disturbance_rectangle,
 )
 from companion.controllers.model import GRAVITY_M_S2 as G
 from mavlink_bridge.frames import quat_rotate, quat_to_euler, yaw_of
@@ -152,3 +153,34 @@ def test_acceleration_bounds_follow_tilt_and_thrust() -> None:
     assert hi[2] == pytest.approx(down)
     capped_lo, capped_hi = acceleration_bounds(0.5, LIMITS, MotionLimits(max_accel_horizontal_m_s2=1.0))
     assert capped_hi[0] == 1.0 and capped_lo[1] == -1.0
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.floats(0.1, 20.0), st.floats(0.0, 30.0), st.floats(0.0, 30.0))
+def test_disturbance_rectangle_is_inscribed_with_equal_margins(radius: float, need_n: float, need_e: float) -> None:
+    h_n, h_e = disturbance_rectangle(radius, need_n, need_e)
+    assert h_n**2 + h_e**2 == pytest.approx(radius**2, rel=1e-9)  # a corner on the circle: inscribed, no waste
+    if need_n**2 + need_e**2 <= radius**2 * (1.0 - 1e-9):  # the cone can hold the push: equal room beyond it
+        assert h_n - need_n == pytest.approx(h_e - need_e, abs=1e-9 * radius)
+        assert h_n >= need_n - 1e-12 and h_e >= need_e - 1e-12
+        square = radius / math.sqrt(2.0)  # no other rectangle leaves more room on its tighter axis
+        assert min(h_n - need_n, h_e - need_e) >= min(square - need_n, square - need_e) - 1e-9 * radius
+    elif need_n**2 + need_e**2 > radius**2 * (1.0 + 1e-9):  # it cannot: the rectangle points along the push
+        assert h_n * need_e == pytest.approx(h_e * need_n, abs=1e-9 * radius * radius)
+
+
+def test_disturbance_box_makes_room_along_the_push_and_stays_realisable() -> None:
+    limits = AttitudeLimits(max_tilt_deg=55.0, horizontal_box="disturbance")
+    motion = MotionLimits(max_accel_horizontal_m_s2=10.5, max_accel_down_m_s2=2.5)
+    square_lo, square_hi = acceleration_bounds(0.4, AttitudeLimits(max_tilt_deg=55.0), motion, (8.2, 0.0, 0.0))
+    assert square_hi[0] == pytest.approx((G - 2.5) * math.tan(math.radians(55.0)) / math.sqrt(2.0))  # 7.4: ŵ ignored
+    assert acceleration_bounds(0.4, limits, motion) == (square_lo, square_hi)  # no estimate: the square
+    assert acceleration_bounds(0.4, limits, motion, (0.0, 0.0, 3.0)) == (square_lo, square_hi)  # vertical: no effect
+    lo, hi = acceleration_bounds(0.4, limits, motion, (8.2, -0.3, 1.0))  # seed 003's wind + its periodic term
+    assert hi[0] > 10.0 > 8.2 + 1.5 and hi[1] > 0.3 + 1.5  # room for the tube's K S (1.5 m/s^2) on both axes
+    assert lo[2:] == square_lo[2:] and hi[2:] == square_hi[2:]
+    for corner in ((lo[0], lo[1], hi[2]), (hi[0], lo[1], hi[2]), (lo[0], hi[1], hi[2])):  # weakest thrust
+        cmd = acceleration_to_attitude(corner, 0.0, 0.4, limits)
+        np.testing.assert_allclose(cmd.acceleration_ned_m_s2, corner, atol=1e-9)
+    with pytest.raises(ValueError, match="horizontal_box"):
+        AttitudeLimits(horizontal_box="circle")

@@ -4,6 +4,7 @@ baseline side by side, two at a time) through the bench's own entry point."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -110,6 +111,19 @@ def test_violations_count_ticks_outside_x_and_u() -> None:
     run_data.thrust_setpoint[40] = 1.2  # thrust setpoint outside [min, max]
     assert violations(run_data, BOX, mask) == (7, 8)
     assert violations(run_data, BOX, run_data.time_s >= 0.2) == (0, 8)  # ticks 0-9 are left out
+
+
+def test_input_violations_use_the_box_the_controller_logged() -> None:
+    run_data = made_up(seconds=2.0)
+    mask = np.ones(run_data.time_s.size, dtype=bool)
+    _, u_hi = acceleration_bounds(0.5, BOX.attitude, BOX.limits)
+    run_data.u0_ned_m_s2[:, 0] = -(u_hi[0] + 1.0)  # past the square on every tick
+    assert violations(run_data, BOX, mask) == (0, mask.size)
+    boxes = np.full((mask.size, 2), u_hi[0] + 2.0)  # the disturbance box was wider along north ...
+    boxes[:10, 0] = u_hi[0] + 0.5  # ... except on 10 ticks
+    boxes[10:20] = np.nan  # not logged: the square
+    with_box = dataclasses.replace(run_data, u_box_ne_m_s2=boxes)
+    assert violations(with_box, BOX, mask) == (0, 20)
 
 
 def test_run_metrics_windows_and_aggregate() -> None:

@@ -403,6 +403,25 @@ def test_the_scenario_s_tube_config_builds_with_the_paper_s_drag_and_its_hover_t
         make_controller({**PAPER, "tube": dict(PAPER["tube"], design_hover_thrust=1.2)})
 
 
+def test_the_scenario_s_disturbance_box_holds_the_wind_and_its_periodic_term() -> None:
+    """Seed 003's 3.5 m/s wind (6.6 m/s²) plus 0.5 N on 0.318 kg: 8.2 m/s² north, more than the square's 7.4."""
+    w = np.array([8.2, 0.3, 0.5])
+    traj = Hover((0.0, 0.0, -2.5))
+    drift = {}
+    for box in ("disturbance", "square"):
+        ctrl = make_controller({**PAPER, "attitude": dict(PAPER["attitude"], horizontal_box=box)})
+        assert isinstance(ctrl, TubeMpcController)
+        x = np.array([0.0, 0.0, -2.5, 0.0, 0.0, 0.0])
+        for k in range(250):
+            out = ctrl.step(ControlContext(k * DT, vehicle(k * DT, x), traj, 0.40, tuple(w)))
+            x = ctrl.model.step(x, np.array(out.acceleration_ned_m_s2), w)
+        drift[box] = float(np.abs(x[:3] - (0.0, 0.0, -2.5)).max())
+        if box == "disturbance":
+            assert out.log["u_box_n"] > 10.0 and out.log["u0_n"] == pytest.approx(-8.2, abs=1e-3)
+            assert out.log["tube_degraded_axes"] == 0.0  # U ⊖ K S + ŵ still holds 0 on every axis
+    assert drift["disturbance"] < 1e-3 < 1.0 < drift["square"]
+
+
 @settings(max_examples=25, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), vertex_share=st.floats(0.0, 1.0), steps=st.integers(1, 400))
 def test_the_scenario_s_error_stays_in_its_tube_for_any_disturbance_in_w(

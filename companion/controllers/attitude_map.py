@@ -19,6 +19,7 @@ several times cheaper than numpy.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from math import acos, cos, isfinite, sin, sqrt
 
@@ -28,16 +29,27 @@ from mavlink_bridge.types import AttitudeSetpoint, Vec3
 DEFAULT_HOVER_THRUST = 0.5  # PX4 MPC_THR_HOVER default, used when the given one is unusable
 
 
+HORIZONTAL_BOXES = ("square", "disturbance")
+"""How :func:`acceleration_bounds` fits the horizontal box into the tilt cone (``AttitudeLimits.horizontal_box``)."""
+
+
 @dataclass(frozen=True, slots=True)
 class AttitudeLimits:
-    """Tilt and thrust limits of the map (PX4 MPC_TILTMAX_AIR 45°, MPC_THR_MIN/MAX 0.12/1.0)."""
+    """Tilt and thrust limits of the map (PX4 MPC_TILTMAX_AIR 45°, MPC_THR_MIN/MAX 0.12/1.0).
+
+    ``horizontal_box`` is how the outer loops' per-axis box is fitted into the tilt cone
+    (:func:`acceleration_bounds`): "square" or "disturbance".
+    """
 
     max_tilt_deg: float = 35.0
     thrust_min: float = 0.12
     thrust_max: float = 1.0
+    horizontal_box: str = "square"
     tan_max_tilt: float = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
+        if self.horizontal_box not in HORIZONTAL_BOXES:
+            raise ValueError(f"horizontal_box must be one of {HORIZONTAL_BOXES}, got {self.horizontal_box!r}")
         if not 0.0 < self.max_tilt_deg < 89.0:
             raise ValueError(f"max_tilt_deg must be in (0, 89), got {self.max_tilt_deg}")
         if not 0.0 <= self.thrust_min < self.thrust_max <= 1.0:
@@ -203,14 +215,22 @@ def map_acceleration(
 
 
 def acceleration_bounds(
-    hover_thrust_normalized: float, limits: AttitudeLimits, motion: MotionLimits | None = None
+    hover_thrust_normalized: float,
+    limits: AttitudeLimits,
+    motion: MotionLimits | None = None,
+    disturbance_ned_m_s2: Sequence[float] | None = None,
 ) -> tuple[Vec3, Vec3]:
     """Per-axis box on the commanded NED acceleration that the map realises without clipping.
 
     Vertical: up to the maximum thrust at full tilt, down to the minimum thrust, each capped by
-    the motion limits (PX4 MPC_ACC_UP_MAX, MPC_ACC_DOWN_MAX). Horizontal: the square inscribed
-    in the tilt cone at the weakest vertical thrust of the box, (g − a_down) tan(tilt) / √2 per
-    axis, capped by MPC_ACC_HOR_MAX — so every point of the box is realisable.
+    the motion limits (PX4 MPC_ACC_UP_MAX, MPC_ACC_DOWN_MAX). Horizontal: a rectangle inscribed
+    in the tilt cone's circle at the weakest vertical thrust of the box, radius
+    c = (g − a_down) tan(tilt), each half-width capped by MPC_ACC_HOR_MAX — so every point of the
+    box is realisable. ``limits.horizontal_box`` "square" (or no disturbance given) is the
+    inscribed square, c / √2 per axis; "disturbance" is the rectangle that leaves equal room beyond
+    the estimated disturbance |ŵ| on both axes (:func:`disturbance_rectangle`): the square holds a
+    steady push of at most c / √2 (7.4 m/s² at 55° with 2.5 m/s² down), the rectangle up to c
+    along one axis, which seed 003's 3.5 m/s wind plus its periodic force term needs (8.2 m/s²).
     """
     g = GRAVITY_M_S2
     m = motion if motion is not None else MotionLimits(math.inf, math.inf, math.inf, math.inf, math.inf, math.inf)
@@ -219,17 +239,45 @@ def acceleration_bounds(
         min(g * limits.thrust_max / hover * math.cos(math.radians(limits.max_tilt_deg)) - g, m.max_accel_up_m_s2), 0.0
     )
     down = max(min(g * (1.0 - limits.thrust_min / hover), m.max_accel_down_m_s2), 0.0)
-    horizontal = min((g - down) * limits.tan_max_tilt / math.sqrt(2.0), m.max_accel_horizontal_m_s2)
-    return (-horizontal, -horizontal, -up), (horizontal, horizontal, down)
+    radius = (g - down) * limits.tan_max_tilt
+    if limits.horizontal_box == "disturbance" and disturbance_ned_m_s2 is not None:
+        h_n, h_e = disturbance_rectangle(radius, abs(disturbance_ned_m_s2[0]), abs(disturbance_ned_m_s2[1]))
+    else:
+        h_n = h_e = radius / math.sqrt(2.0)
+    cap = m.max_accel_horizontal_m_s2
+    h_n, h_e = min(h_n, cap), min(h_e, cap)
+    return (-h_n, -h_e, -up), (h_n, h_e, down)
+
+
+def disturbance_rectangle(radius: float, need_n: float, need_e: float) -> tuple[float, float]:
+    """Half-widths (h_n, h_e) of the rectangle inscribed in a circle of ``radius`` with equal margins.
+
+    Maximises the smaller margin h − need over the rectangles with h_n² + h_e² = radius²: the margins
+    are equal, (need_n + s)² + (need_e + s)² = radius². No need gives the square; a need outside the
+    circle (the thrust cannot hold it) gives the rectangle pointing along the need, with no margin.
+    Non-finite needs give the square.
+    """
+    if not (isfinite(need_n) and isfinite(need_e)) or radius <= 0.0:
+        return radius / sqrt(2.0), radius / sqrt(2.0)
+    total = need_n + need_e
+    disc = total * total - 2.0 * (need_n * need_n + need_e * need_e - radius * radius)
+    if disc >= 0.0:
+        s = 0.5 * (sqrt(disc) - total)
+        if s >= 0.0:
+            return need_n + s, need_e + s
+    norm = sqrt(need_n * need_n + need_e * need_e)
+    return radius * need_n / norm, radius * need_e / norm
 
 
 __all__ = [
     "DEFAULT_HOVER_THRUST",
+    "HORIZONTAL_BOXES",
     "AttitudeCommand",
     "AttitudeLimits",
     "MotionLimits",
     "acceleration_bounds",
     "acceleration_to_attitude",
+    "disturbance_rectangle",
     "level_hover",
     "map_acceleration",
     "usable_hover_thrust",

@@ -108,7 +108,7 @@ class LqrController:
             x_ref, u_ff = self.model.reference_point(ref, w)
             if cfg.feedforward == "none":
                 u_ff = -w
-            lo, hi = acceleration_bounds(hover, cfg.attitude, cfg.limits)
+            lo, hi = acceleration_bounds(hover, cfg.attitude, cfg.limits, w.tolist())
             u = np.clip(u_ff - self.gain @ (x - x_ref), lo, hi)
             if not np.isfinite(u).all():
                 raise FloatingPointError("non-finite LQR input")
@@ -118,7 +118,8 @@ class LqrController:
             self._faults.record("non_finite:hover", ctx.time_s)
             return hover_output(yaw, hover, cfg.setpoint, "non_finite:hover")
         self._last_yaw = yaw
-        return ControlOutput(setpoint, achieved, None, {"u0_n": un, "u0_e": ue, "u0_d": ud, "tilt_rad": tilt})
+        log = {"u0_n": un, "u0_e": ue, "u0_d": ud, "tilt_rad": tilt, "u_box_n": hi[0], "u_box_e": hi[1]}
+        return ControlOutput(setpoint, achieved, None, log)
 
 
 __all__ = ["FEEDFORWARD_KINDS", "LqrConfig", "LqrController"]

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -126,7 +126,8 @@ class MpcController:
         if cfg.limits.velocity_limited:
             v_lo, v_hi = cfg.limits.velocity_box()
             self.qp.set_velocity_bounds(np.array(v_lo), np.array(v_hi))
-        self._bounds_hover = math.nan
+        self._bounds_key: tuple[float, ...] = (math.nan,)
+        self._disturbance_box = cfg.attitude.horizontal_box == "disturbance"
         self._x0_fresh = False
         self._u_min = np.zeros(3)
         self._u_max = np.zeros(3)
@@ -176,13 +177,15 @@ class MpcController:
         """Treat the next ``count`` solves as failed (to exercise the fallback path)."""
         self._fail_next += count
 
-    def _bounds(self, hover: float) -> None:
-        if hover != self._bounds_hover:
-            lo, hi = acceleration_bounds(hover, self.config.attitude, self.config.limits)
+    def _bounds(self, hover: float, w: Sequence[float] | None = None) -> None:
+        """U at this hover thrust (and, with ``horizontal_box = "disturbance"``, this disturbance estimate)."""
+        key = (hover, w[0], w[1]) if self._disturbance_box and w is not None else (hover,)
+        if key != self._bounds_key:
+            lo, hi = acceleration_bounds(hover, self.config.attitude, self.config.limits, w)
             self._u_min[:] = lo
             self._u_max[:] = hi
             self.qp.set_input_bounds(self._u_min, self._u_max)
-            self._bounds_hover = hover
+            self._bounds_key = key
 
     def step(self, ctx: ControlContext) -> ControlOutput:
         """One MPC tick; never raises."""
@@ -201,8 +204,7 @@ class MpcController:
                 reason = "non_finite_state"
                 raise FloatingPointError(reason)
             qp = self.qp
-            if hover != self._bounds_hover:
-                self._bounds(hover)
+            self._bounds(hover, w)
             reference = ctx.reference
             if reference is not self._reference:  # look the preview method up once per trajectory
                 self._reference = reference
@@ -263,6 +265,8 @@ class MpcController:
             "u0_d": ud,
             "tilt_rad": tilt,
             "fallback": 0.0,
+            "u_box_n": self._u_max.item(0),
+            "u_box_e": self._u_max.item(1),
         }
         if self._log_full_cost:  # costs a few µs: the constant terms of the cost
             log["cost"] = self.qp.full_cost(self.qp.plan_from(result))
@@ -287,7 +291,7 @@ class MpcController:
             stack = self.qp.reference_stack() if preview_ok else None
             if u is None and stack is not None and finite and np.isfinite(stack[:2]).all():
                 x_ref, u_ff = self.model.reference_point(stack[:2], w)
-                self._bounds(hover)
+                self._bounds(hover, w.tolist())
                 u = np.clip(u_ff - self.lqr_gain @ (x0 - x_ref), self._u_min, self._u_max)
                 kind, code = "lqr", 2.0
             if u is None or not np.isfinite(u).all():
@@ -298,6 +302,7 @@ class MpcController:
             setpoint, achieved, tilt = acceleration_setpoint((un, ue, ud), yaw, hover, cfg.attitude, cfg.setpoint)
             self._u_applied = achieved
             log = {"fallback": code, "u0_n": un, "u0_e": ue, "u0_d": ud, "tilt_rad": tilt}
+            log["u_box_n"], log["u_box_e"] = self._u_max.item(0), self._u_max.item(1)
             return ControlOutput(setpoint, achieved, label, log)
         except Exception:
             label = f"{reason}:hover"

@@ -128,7 +128,7 @@ class PidController:
             v_sp = self._limit_velocity(self._kp * (ref[0, :3] - p) + ref[1, :3])
             e_v = v_sp - v
             a_unsat = self._kvp * e_v + self._integral - self._kvd * self._v_dot + ref[2, :3] - w
-            lo, hi = acceleration_bounds(hover, cfg.attitude, cfg.limits)
+            lo, hi = acceleration_bounds(hover, cfg.attitude, cfg.limits, w.tolist())
             a_sp = np.clip(a_unsat, lo, hi)
             # anti-windup: no integration further into a saturated direction
             pushing = ((a_unsat > hi) & (e_v > 0.0)) | ((a_unsat < lo) & (e_v < 0.0))
@@ -143,7 +143,8 @@ class PidController:
         self._v_prev = v
         self._t_prev = ctx.time_s
         self._last_yaw = yaw
-        return ControlOutput(setpoint, achieved, None, {"u0_n": un, "u0_e": ue, "u0_d": ud, "tilt_rad": tilt})
+        log = {"u0_n": un, "u0_e": ue, "u0_d": ud, "tilt_rad": tilt, "u_box_n": hi[0], "u_box_e": hi[1]}
+        return ControlOutput(setpoint, achieved, None, log)
 
 
 __all__ = ["PidConfig", "PidController"]

@@ -178,6 +178,7 @@ class TubeMpcController:
         self._ubar_lo, self._ubar_hi = np.zeros(3), np.zeros(3)  # tightened, shifted by ŵ
         self._bounds_key: tuple[float, ...] = ()
         self._box_hover = math.nan
+        self._disturbance_box = cfg.attitude.horizontal_box == "disturbance"
         self._box: tuple[Vec3, Vec3] = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
         self._margin: list[float] = self.input_margin.tolist()
         self._bounds_log: dict[str, float] = {}
@@ -261,15 +262,20 @@ class TubeMpcController:
         return self.tube.contains(error, scale)
 
     def _bounds(self, hover: float, w_hat: np.ndarray) -> None:
-        """Ū = (U ⊖ K S) + ŵ per axis (ŵ moves every tick, so this is float arithmetic)."""
+        """Ū = (U ⊖ K S) + ŵ per axis (ŵ moves every tick, so this is float arithmetic).
+
+        U moves with the hover thrust, and with ``horizontal_box = "disturbance"`` with ŵ too (the
+        rectangle in the tilt cone that leaves equal room beyond |ŵ| on both horizontal axes).
+        """
         w = w_hat.tolist()
         key = (hover, w[0], w[1], w[2])
         if key == self._bounds_key:
             return
-        if hover != self._box_hover:  # U itself only moves with the hover thrust
-            lo, hi = acceleration_bounds(hover, self.config.attitude, self.config.limits)
+        if hover != self._box_hover or self._disturbance_box:
+            lo, hi = acceleration_bounds(hover, self.config.attitude, self.config.limits, w)
             self._u_lo[:], self._u_hi[:] = lo, hi
             self._box, self._box_hover = (lo, hi), hover
+            self._bounds_log["u_box_n"], self._bounds_log["u_box_e"] = hi[0], hi[1]
         (lo, hi), m = self._box, self._margin
         b_lo, b_hi, degraded = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], 0
         for j in range(3):
@@ -473,6 +479,7 @@ class TubeMpcController:
             un, ue, ud = (float(c) for c in u)
             setpoint, achieved, tilt = acceleration_setpoint((un, ue, ud), yaw, hover, cfg.attitude, cfg.setpoint)
             log = {"fallback": code, "u0_n": un, "u0_e": ue, "u0_d": ud, "tilt_rad": tilt}
+            log["u_box_n"], log["u_box_e"] = self._u_hi.item(0), self._u_hi.item(1)
             return ControlOutput(setpoint, achieved, label, log)
         except Exception:
             label = f"{reason}:hover"
