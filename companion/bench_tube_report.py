@@ -208,7 +208,8 @@ def _bound_line(summary: Mapping[str, Any]) -> str:
     return (
         f"wind error lower bound (any controller, the wind known at its onset; bench_tube_wind_bound): "
         f"{b['physics_m']:.3f} m with full thrust at any tilt, {b['tilt_m']:.3f} m within the tilt limit, "
-        f"{b['box_m']:.3f} m within {summary['goal_controller']}'s box U "
+        f"{b['box_m']:.3f} m within {summary['goal_controller']}'s box U, "
+        f"{b.get('level_m', math.nan):.3f} m within U holding altitude "
         f"({b['wind_m_s']:g} m/s wind; torque {b['max_torque_n_m']:.2f} N m -> tilt rate <= "
         f"{b['max_tilt_rate_rad_s']:.2f} rad/s)" + _hold_clause(b)
     )

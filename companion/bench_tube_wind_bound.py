@@ -17,7 +17,10 @@ max_t |x(t)| ≥ x_fast(t*). Three versions of a_h, each a rigorous bound under 
 * ``physics``: full rotor thrust at any tilt up to 90° (a_h = T_max sin θ / m), altitude free;
 * ``tilt``: the same with the scenario's tilt limit θ ≤ ``max_tilt_deg``;
 * ``box``: the controllers' input box too (a_h ≤ the per-axis acceleration bound of
-  :func:`~companion.controllers.attitude_map.acceleration_bounds`).
+  :func:`~companion.controllers.attitude_map.acceleration_bounds`);
+* ``level``: the box, for a vehicle that holds its altitude: the thrust's vertical part balances
+  gravity, a_h = g tan θ. The three above let the thrust climb (full thrust at a small tilt), which
+  the error norm then sees as a height error; this one is the bound for controllers that keep height.
 
 Torque and thrust come from ``configs/airframes/<name>.toml`` read as data (the companion does not
 import the plant): X geometry, τ_max = 2 T_max · arm · sin 45° (two rotors at full thrust, two off),
@@ -33,6 +36,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from companion.controller_configs import configs_dir
+from companion.controllers.model import GRAVITY_M_S2
 
 STEP_S = 1e-4
 """Integration step of the bound (the test checks 1e-5 agrees to 0.1 mm)."""
@@ -92,6 +96,7 @@ def wind_error_lower_bound(
     *,
     max_tilt_deg: float = 90.0,
     max_horizontal_accel_m_s2: float = math.inf,
+    hold_altitude: bool = False,
     step_s: float = STEP_S,
 ) -> WindBound:
     """max_t |x(t)| ≥ the returned drift for every controller (see the module docstring)."""
@@ -111,7 +116,11 @@ def wind_error_lower_bound(
         theta_next = min(tilt_max, rate_hold * (t - (1.0 - math.exp(-decay * t)) / decay))
         theta_mid = 0.5 * (theta + theta_next)
         theta = theta_next
-        a = push - k * v - min(max_horizontal_accel_m_s2, thrust_accel * math.sin(theta_mid))
+        if hold_altitude:  # T cos θ = m g, and no more than the rotors give
+            a_h = min(GRAVITY_M_S2 * math.tan(theta_mid), thrust_accel * math.sin(theta_mid))
+        else:
+            a_h = thrust_accel * math.sin(theta_mid)
+        a = push - k * v - min(max_horizontal_accel_m_s2, a_h)
         v_next = v + a * step_s
         if v_next <= 0.0 < v:  # the fastest vehicle stops: its drift is the bound
             return WindBound(x + 0.5 * v * (v / max(-a, 1e-12)), t - step_s + v / max(-a, 1e-12))
@@ -155,6 +164,13 @@ def scenario_wind_bounds(
         "tilt_m": wind_error_lower_bound(limits, speed, max_tilt_deg=max_tilt_deg).drift_m,
         "box_m": wind_error_lower_bound(
             limits, speed, max_tilt_deg=max_tilt_deg, max_horizontal_accel_m_s2=max_horizontal_accel_m_s2
+        ).drift_m,
+        "level_m": wind_error_lower_bound(
+            limits,
+            speed,
+            max_tilt_deg=max_tilt_deg,
+            max_horizontal_accel_m_s2=max_horizontal_accel_m_s2,
+            hold_altitude=True,
         ).drift_m,
     }
 

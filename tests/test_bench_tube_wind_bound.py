@@ -38,6 +38,10 @@ def test_bound_falls_with_torque_and_is_converged_in_the_step() -> None:
     # the box (a per-axis acceleration cap) and the tilt limit can only make it larger
     boxed = wind_error_lower_bound(PAPER, 3.5, max_tilt_deg=55.0, max_horizontal_accel_m_s2=7.38).drift_m
     assert boxed > wind_error_lower_bound(PAPER, 3.5, max_tilt_deg=55.0).drift_m >= fine - 1e-9
+    # holding altitude (a_h = g tan θ, not full thrust at a small tilt) is the tightest: 0.23 m in the 9.9 m/s² box
+    level = wind_error_lower_bound(PAPER, 3.5, max_tilt_deg=55.0, max_horizontal_accel_m_s2=9.9, hold_altitude=True)
+    assert level.drift_m > wind_error_lower_bound(PAPER, 3.5, max_tilt_deg=55.0, max_horizontal_accel_m_s2=9.9).drift_m
+    assert level.drift_m == pytest.approx(0.230, abs=0.005)
 
 
 def test_thrust_that_cannot_hold_the_wind_gives_an_infinite_bound() -> None:
@@ -77,6 +81,7 @@ def test_scenario_bounds_pick_the_strongest_wind_event() -> None:
     assert bounds is not None
     assert bounds["wind_m_s"] == 3.5 and bounds["axis"] == 0.0
     assert bounds["box_m"] > bounds["tilt_m"] >= bounds["physics_m"] > 0.05  # issue 4's 0.05 m is below all three
+    assert bounds["level_m"] > bounds["box_m"]
     assert np.isclose(bounds["max_tilt_rate_rad_s"], PAPER.max_torque_n_m / 0.602)
     assert scenario_wind_bounds("tube_mpc_sim", [("SIM_MOT_FAIL", 1.0)], 55.0, 7.38) is None
     # Holding station: the drag k w (6.63 m/s^2) plus the paper's 0.5 N periodic term on 0.318 kg (1.57 m/s^2)
