@@ -30,6 +30,7 @@ of |a| ≤ ``disturbance_accel_m_s2 + model_mismatch_accel_m_s2``). Each tick:
 Fallbacks as :mod:`mpc`: shifted nominal plan (with the tube feedback), LQR, level hover; never
 raises. The jerk limit applies to ū only (K e is not rate-limited). ``ControlOutput.log`` keeps
 x̄ (``xbar_n`` ... ``xbar_vd``), ū, u, the tube membership and the moving bounds of every tick.
+The configuration dataclasses live in :mod:`companion.controllers.tube_mpc_config` (re-exported here).
 """
 
 from __future__ import annotations
@@ -37,21 +38,16 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from companion.controllers.attitude_map import (
-    DEFAULT_HOVER_THRUST,
-    AttitudeLimits,
-    MotionLimits,
     acceleration_bounds,
     map_acceleration,
     usable_hover_thrust,
 )
 from companion.controllers.base import (
-    SETPOINT_KINDS,
     ControlContext,
     ControllerConfigError,
     ControlOutput,
@@ -61,75 +57,14 @@ from companion.controllers.base import (
     hover_output,
 )
 from companion.controllers.invariant_sets import TranslationalTube, tighten, translational_tube
-from companion.controllers.model import ModelConfig, TrackingWeights
 from companion.controllers.mpc_qp import MpcPlan, MpcQp, dlqr
-from companion.controllers.qp_solvers import SOLVERS, QpResult, QpSolver, make_solver, reset_quietly
+from companion.controllers.qp_solvers import QpResult, QpSolver, make_solver, reset_quietly
+from companion.controllers.tube_mpc_config import TubeConfig, TubeMpcConfig
 from companion.trajectories import PreviewGrid, PreviewPiece, evaluate_preview
 from mavlink_bridge.types import Vec3
 
 _LOG = logging.getLogger(__name__)
 AXES = ("n", "e", "d")
-
-
-@dataclass(frozen=True, slots=True)
-class TubeConfig:
-    """Config table ``[tube]``: the disturbance bound, the ancillary gain and the tube policy."""
-
-    disturbance_accel_m_s2: Vec3 = (0.5, 0.5, 0.5)
-    model_mismatch_accel_m_s2: Vec3 = (0.5, 0.5, 0.5)
-    gain_position: Vec3 = (50.0, 50.0, 50.0)
-    gain_velocity: Vec3 = (5.0, 5.0, 5.0)
-    gain_input: Vec3 = (1.0, 1.0, 1.0)
-    epsilon: float = 1e-3
-    reinit_scale: float = 1.0
-    use_disturbance_estimate: bool = True
-    design_hover_thrust: float = DEFAULT_HOVER_THRUST
-
-    def __post_init__(self) -> None:
-        for name in ("disturbance_accel_m_s2", "model_mismatch_accel_m_s2", "gain_position", "gain_velocity"):
-            if any(not (math.isfinite(v) and v >= 0.0) for v in getattr(self, name)):
-                raise ValueError(f"tube.{name} must be finite and >= 0")
-        if any(not (math.isfinite(v) and v > 0.0) for v in self.gain_input):
-            raise ValueError("tube.gain_input must be > 0")
-        if any(a + b <= 0.0 for a, b in zip(self.disturbance_accel_m_s2, self.model_mismatch_accel_m_s2, strict=True)):
-            raise ValueError("tube: the total disturbance bound must be > 0 on every axis")
-        if not (math.isfinite(self.epsilon) and self.epsilon > 0.0):
-            raise ValueError(f"tube.epsilon must be > 0, got {self.epsilon}")
-        if not 0.05 < self.design_hover_thrust < 0.95:
-            raise ValueError(f"tube.design_hover_thrust must be in (0.05, 0.95), got {self.design_hover_thrust}")
-        if not self.reinit_scale >= 1.0:
-            raise ValueError(f"tube.reinit_scale must be >= 1 (inf: never re-initialise), got {self.reinit_scale}")
-
-
-@dataclass(frozen=True)
-class TubeMpcConfig:
-    """``configs/controllers/tube_mpc.toml`` (the MPC's keys plus ``[tube]``)."""
-
-    horizon_steps: int = 20
-    dt_s: float = 0.02
-    solver: str = "daqp"
-    solver_settings: Mapping[str, Any] = field(default_factory=dict)
-    setpoint: str = "attitude"
-    max_plan_shift_steps: int = 10
-    slack_linear_weight: float = 1e4
-    slack_quadratic_weight: float = 1e2
-    model: ModelConfig = field(default_factory=ModelConfig)
-    weights: TrackingWeights = field(default_factory=TrackingWeights)
-    limits: MotionLimits = field(default_factory=MotionLimits)
-    attitude: AttitudeLimits = field(default_factory=AttitudeLimits)
-    tube: TubeConfig = field(default_factory=TubeConfig)
-
-    def __post_init__(self) -> None:
-        if self.horizon_steps < 1:
-            raise ControllerConfigError(f"tube_mpc.horizon_steps must be >= 1, got {self.horizon_steps}")
-        if not (math.isfinite(self.dt_s) and self.dt_s > 0.0):
-            raise ControllerConfigError(f"tube_mpc.dt_s must be > 0, got {self.dt_s}")
-        if self.solver not in SOLVERS:
-            raise ControllerConfigError(f"tube_mpc.solver: unknown QP solver {self.solver!r}; known: {sorted(SOLVERS)}")
-        if self.setpoint not in SETPOINT_KINDS:
-            raise ControllerConfigError(f"tube_mpc.setpoint must be one of {SETPOINT_KINDS}, got {self.setpoint!r}")
-        if self.model.attitude_lag:
-            raise ControllerConfigError("tube_mpc.model.attitude_lag must be false: the tube is per [p, v] axis")
 
 
 class TubeMpcController:
