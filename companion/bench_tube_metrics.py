@@ -165,7 +165,11 @@ def turn_overshoot(
     time_s: np.ndarray, position_ned_m: np.ndarray, reference_ned_m: np.ndarray, window: StepWindow
 ) -> tuple[float, float]:
     """Systematic overshoot in the turns (m, % of the axis half-range; signed); NaN without turning points."""
-    found = turn_excursions(time_s, position_ned_m, reference_ned_m, window)
+    return systematic_overshoot(turn_excursions(time_s, position_ned_m, reference_ned_m, window))
+
+
+def systematic_overshoot(found: Sequence[tuple[int, float, float, float]]) -> tuple[float, float]:
+    """:func:`turn_overshoot` from the :func:`turn_excursions` already found."""
     worst_m, worst_pct = -math.inf, math.nan
     for j in range(2):
         ex = [(e, h) for axis, _, e, h in found if axis == j]
@@ -218,9 +222,8 @@ def run_metrics(
     out["rmse_all_m"] = float(np.sqrt(np.mean(err**2)))
     out["overshoot_percent"] = float(run.flight.get("overshoot_percent", nan))
     out["settling_time_s"] = float(run.flight.get("settling_time_s", nan))
-    turn_m, turn_pct = turn_overshoot(t, p, r, turn_window) if turn_window is not None else (nan, nan)
-    out["turn_overshoot_m"], out["turn_overshoot_percent"] = turn_m, turn_pct
     found = turn_excursions(t, p, r, turn_window) if turn_window is not None else []
+    out["turn_overshoot_m"], out["turn_overshoot_percent"] = systematic_overshoot(found)
     out["turn_excursion_worst_m"] = max((e for _, _, e, _ in found), default=nan)
     if wind_window is not None:
         in_wind = _window_mask(t, wind_window)
@@ -269,6 +272,7 @@ __all__ = [
     "aggregate",
     "controller_box",
     "run_metrics",
+    "systematic_overshoot",
     "turn_excursions",
     "turn_overshoot",
     "violations",

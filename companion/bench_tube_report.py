@@ -88,25 +88,13 @@ def wind_bound(scenario: Scenario, runs: Sequence[tuple[RunData, Mapping[str, fl
         return None
     events = [(ev.param, ev.value) for ev in scenario.mission.events]
     periodic_n = float(scenario.vehicle_params.get("SIM_DIST_AMP", 0.0))
-    plain = scenario_wind_bounds(scenario.airframe, events, box.attitude.max_tilt_deg, math.inf, periodic_n)
-    if plain is None:
-        return None
-    axis = int(plain["axis"])
 
-    def box_along_wind(push_m_s2: float) -> float:  # U's half-width along the wind axis at a steady push
+    def box_along_wind(axis: int, push_m_s2: float) -> float:  # U's half-width along the wind at a steady push
         need = [0.0, 0.0, 0.0]
         need[axis] = push_m_s2
         return acceleration_bounds(hover, box.attitude, box.limits, need)[1][axis]
 
-    push = plain["push_m_s2"]
-    return scenario_wind_bounds(
-        scenario.airframe,
-        events,
-        box.attitude.max_tilt_deg,
-        box_along_wind(push),
-        periodic_n,
-        hold_box_accel_m_s2=box_along_wind(plain["hold_accel_m_s2"]),
-    )
+    return scenario_wind_bounds(scenario.airframe, events, box.attitude.max_tilt_deg, box_along_wind, periodic_n)
 
 
 def _window(window: Any) -> list[float] | None:

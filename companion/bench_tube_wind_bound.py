@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import math
 import tomllib
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from companion.controller_configs import configs_dir
@@ -133,44 +133,47 @@ def scenario_wind_bounds(
     airframe: str,
     events: Sequence[tuple[str, float]],
     max_tilt_deg: float,
-    max_horizontal_accel_m_s2: float,
+    max_horizontal_accel_m_s2: float | Callable[[int, float], float],
     periodic_force_n: float = 0.0,
-    hold_box_accel_m_s2: float | None = None,
 ) -> dict[str, float] | None:
-    """The three bounds for a scenario's strongest wind event (``SIM_WIND_N`` / ``SIM_WIND_E``), or None.
+    """The bounds for a scenario's strongest wind event (``SIM_WIND_N`` / ``SIM_WIND_E``), or None.
 
     ``max_tilt_deg`` and ``max_horizontal_accel_m_s2`` are the goal controller's tilt limit and per-axis
-    acceleration bound (its box U). Also ``hold_accel_m_s2``: what holding station in the wind takes along
-    its axis when the scenario's periodic force term (``SIM_DIST_AMP``, ``periodic_force_n``) pushes the same
-    way, k·w + a/m; above ``box_accel_m_s2`` (``hold_box_accel_m_s2``: U's half-width along the wind axis
-    at that push, for a box that follows the disturbance; else ``max_horizontal_accel_m_s2``) the box U
-    cannot hold the vehicle and the error grows again.
+    acceleration bound (its box U): a number, or for a box that follows the disturbance estimate a function
+    (wind axis 0 = N / 1 = E, steady push m/s²) -> U's half-width along that axis. The bounds take U at the
+    wind's push. Also ``hold_accel_m_s2``: what holding station in the wind takes along its axis when the
+    scenario's periodic force term (``SIM_DIST_AMP``, ``periodic_force_n``) pushes the same way, k·w + a/m;
+    above ``box_accel_m_s2`` (U at that push) the box cannot hold the vehicle and the error grows again.
     """
     winds = [(abs(value), name[-1]) for name, value in events if name in ("SIM_WIND_N", "SIM_WIND_E") and value]
     if not winds:
         return None
     speed, axis = max(winds)
     limits = airframe_wind_limits(airframe, axis)
-    hold = limits.drag_n_s_m * speed / limits.mass_kg + abs(periodic_force_n) / limits.mass_kg
+    push = limits.drag_n_s_m * speed / limits.mass_kg
+    hold = push + abs(periodic_force_n) / limits.mass_kg
+    index = 0 if axis == "N" else 1
+    box = max_horizontal_accel_m_s2
+
+    def box_at(need_m_s2: float) -> float:
+        return box(index, need_m_s2) if callable(box) else box
+
+    box_push = box_at(push)
     return {
-        "push_m_s2": limits.drag_n_s_m * speed / limits.mass_kg,
+        "push_m_s2": push,
         "hold_accel_m_s2": hold,
-        "box_accel_m_s2": max_horizontal_accel_m_s2 if hold_box_accel_m_s2 is None else hold_box_accel_m_s2,
+        "box_accel_m_s2": box_at(hold),
         "wind_m_s": speed,
-        "axis": 0.0 if axis == "N" else 1.0,
+        "axis": float(index),
         "max_torque_n_m": limits.max_torque_n_m,
         "max_tilt_rate_rad_s": limits.max_tilt_rate_rad_s,
         "physics_m": wind_error_lower_bound(limits, speed).drift_m,
         "tilt_m": wind_error_lower_bound(limits, speed, max_tilt_deg=max_tilt_deg).drift_m,
         "box_m": wind_error_lower_bound(
-            limits, speed, max_tilt_deg=max_tilt_deg, max_horizontal_accel_m_s2=max_horizontal_accel_m_s2
+            limits, speed, max_tilt_deg=max_tilt_deg, max_horizontal_accel_m_s2=box_push
         ).drift_m,
         "level_m": wind_error_lower_bound(
-            limits,
-            speed,
-            max_tilt_deg=max_tilt_deg,
-            max_horizontal_accel_m_s2=max_horizontal_accel_m_s2,
-            hold_altitude=True,
+            limits, speed, max_tilt_deg=max_tilt_deg, max_horizontal_accel_m_s2=box_push, hold_altitude=True
         ).drift_m,
     }
 
