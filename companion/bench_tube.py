@@ -34,8 +34,11 @@ import numpy as np
 from companion.bench_tube_metrics import RunData, controller_box, run_metrics
 from companion.bench_tube_report import format_table, summarise, write_report
 from companion.controller_configs import controller_config
+from companion.controllers import make_controller
+from companion.controllers.base import ControllerConfigError
 from companion.flight import Flight, TickInfo
 from companion.loop import run_lockstep
+from companion.mission_config import MissionError
 from companion.report import flight_metrics
 from companion.scenario_config import Scenario, load_scenario
 from companion.sitl_process import start_sitl
@@ -211,8 +214,12 @@ def run(
     params = dict(vehicle_params or {})
     scenario = load_scenario(scenario_name)
     labels = list(controllers) if controllers else [c.label for c in scenario.controllers]
-    for label in labels:
-        scenario.controller(label)  # KeyError names an unknown label before anything flies
+    for label in labels:  # an unknown label (KeyError) or a bad controller table fails before anything flies
+        entry = scenario.controller(label)
+        try:
+            make_controller(controller_config(str(entry.config_path), entry.overrides))
+        except (ControllerConfigError, ValueError) as exc:
+            raise ControllerConfigError(f"{scenario_name}: controller {label!r}: {exc}") from exc
     tasks = [(label, seed) for seed in scenario.seed_values(seeds) for label in labels]
     bar = _Bar(len(tasks), progress)
     results: list[tuple[RunData, dict[str, float]]] = []
@@ -323,15 +330,20 @@ def main(argv: Sequence[str] | None = None) -> int:
         params = parse_param_assignments(args.set)
     except ValueError as exc:
         p.error(str(exc))
-    summary = run(
-        args.scenario,
-        seeds=args.seeds,
-        report=args.report,
-        jobs=args.jobs,
-        controllers=labels,
-        progress=False if args.no_progress else None,
-        vehicle_params=params,
-    )
+    try:
+        summary = run(
+            args.scenario,
+            seeds=args.seeds,
+            report=args.report,
+            jobs=args.jobs,
+            controllers=labels,
+            progress=False if args.no_progress else None,
+            vehicle_params=params,
+        )
+    except (MissionError, ControllerConfigError, KeyError) as exc:
+        message = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
+        print(f"companion.bench_tube: error: {message}", file=sys.stderr)
+        return 2
     return 0 if all(r["errors"] == [] for r in summary["results"].values()) else 1
 
 

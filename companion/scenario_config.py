@@ -128,11 +128,13 @@ class Scenario:
         for c in self.controllers:
             if c.label == label:
                 return c
-        raise KeyError(label)
+        raise KeyError(f"unknown controller label {label!r}; the scenario has {[c.label for c in self.controllers]}")
 
     def seed_values(self, count: int | None = None) -> list[int]:
         """SIM_SEED of each run: ``first_seed + i`` for ``count`` (default :attr:`seeds`) runs."""
         n = self.seeds if count is None else count
+        if n < 1:
+            raise ScenarioError(f"{self.name}: the number of seeds must be >= 1, got {n}")
         return [self.first_seed + i for i in range(n)]
 
     def vehicle_params_for(self, label: str, seed: int) -> dict[str, float | int]:

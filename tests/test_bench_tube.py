@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from companion.bench_tube import fly_run, parse_param_assignments, run
+from companion.bench_tube import main as bench_main
 from companion.bench_tube_metrics import (
     Box,
     RunData,
@@ -26,6 +27,7 @@ from companion.bench_tube_report import check_goals, format_markdown, format_tab
 from companion.bench_tube_step import record, time_steps
 from companion.cli import build_parser
 from companion.controllers.attitude_map import AttitudeLimits, MotionLimits, acceleration_bounds
+from companion.controllers.base import ControllerConfigError
 from companion.controllers.tube_mpc import TubeMpcController
 from companion.mission_config import StepWindow
 from companion.scenario_config import load_scenario, parse_scenario, scenario_path
@@ -239,3 +241,19 @@ def test_a_vehicle_that_never_answers_is_a_failed_run_not_an_exception(short_sce
     assert data.airframe == "tube_mpc_sim"
     failed = fly_run(broken, "px4", 1, vehicle_timeout_s=2.0)
     assert failed.result == "error" and failed.error is not None and failed.time_s.size == 0
+
+
+def test_bad_controller_tables_seeds_and_labels_fail_before_anything_flies(tmp_path: Path, capsys) -> None:
+    text = scenario_path("tube_mpc_paper").read_text()
+    bad = tmp_path / "bad.toml"
+    tube_attitude = 'attitude = { max_tilt_deg = 55.0, horizontal_box = "disturbance" }'  # the first: tube_mpc's
+    bad.write_text(text.replace(tube_attitude, tube_attitude.replace("disturbance", "circle"), 1))
+    with pytest.raises(ControllerConfigError, match=r"controller 'tube_mpc'.*horizontal_box"):
+        run(str(bad), seeds=1, report=tmp_path / "r", progress=False)
+    assert not (tmp_path / "r").exists()  # nothing flew, nothing was written
+    assert bench_main([str(bad), "--seeds", "1", "--no-progress", "--report", str(tmp_path / "r")]) == 2
+    assert bench_main(["--controllers", "nope", "--no-progress"]) == 2
+    assert bench_main(["--seeds", "0", "--no-progress", "--report", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err
+    assert "horizontal_box must be one of" in err
+    assert "unknown controller label 'nope'" in err and "seeds must be >= 1" in err
