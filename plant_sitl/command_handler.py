@@ -1,9 +1,16 @@
 """COMMAND_LONG / COMMAND_INT handling with exactly one COMMAND_ACK per command.
 
 Semantics follow PX4 ``mavlink_receiver.cpp`` and ``Commander::handle_command`` (facts §5):
-targets must be ours or 0 (else no ACK); NaN params mean "unset"; a retransmission (same
-sender, command and params, ``confirmation`` > 0, within RETRANSMIT_WINDOW_S) is answered with
-the first ACK again and **not executed twice**. Unknown commands get UNSUPPORTED.
+targets must be ours or 0 (else no ACK); NaN params mean "unset". Unknown commands get UNSUPPORTED.
+
+Retransmissions (MAVLink command protocol, https://mavlink.io/en/services/command.html: a sender
+that gets no ACK resends the command with ``confirmation`` incremented) are answered with the first
+ACK again and **not executed twice**. A message is a retransmission only if it is the *last*
+command this sender (system, component **and link**) sent, with the same id and params (NaN equal
+to NaN), a ``confirmation`` higher than the one seen last, within RETRANSMIT_WINDOW_S of its
+execution. Anything else is a new command and is executed: HOLD (confirmation 0), RTL, HOLD
+(confirmation 1) ends in HOLD, because RTL came from the same sender in between (issue 12 hole 5).
+COMMAND_INT has no confirmation field, so it is always a new command.
 """
 
 from __future__ import annotations
@@ -67,11 +74,24 @@ class VehicleActions(Protocol):
         """DO_SET_HOME."""
 
 
-@dataclass(frozen=True, slots=True)
-class _Executed:
+@dataclass(slots=True)
+class _LastCommand:
+    """The last command one sender (system, component, link) sent, and what it got."""
+
+    command: int
     params: tuple[float, ...]
+    confirmation: int
     result: int
     time_s: float
+
+    def is_retransmitted_by(self, command: int, params: tuple[float, ...], confirmation: int, now_s: float) -> bool:
+        """Same command and params, a higher confirmation, within the window of the execution."""
+        return (
+            command == self.command
+            and confirmation > self.confirmation
+            and now_s - self.time_s <= RETRANSMIT_WINDOW_S
+            and _nan_eq(self.params, params)
+        )
 
 
 def _nan_eq(a: tuple[float, ...], b: tuple[float, ...]) -> bool:
@@ -85,7 +105,8 @@ class CommandHandler:
         self.own = own
         self.actions = actions
         self.announce = announce
-        self._history: OrderedDict[tuple[int, int, int], _Executed] = OrderedDict()
+        # (system, component, link index) -> that sender's last command; bounded LRU.
+        self._last: OrderedDict[tuple[int, int, int], _LastCommand] = OrderedDict()
         self.executed = 0
         self.duplicates = 0
         self.ignored = 0
@@ -113,24 +134,20 @@ class CommandHandler:
         else:
             params = tuple(float(getattr(msg, f"param{i}")) for i in range(1, 8))
             confirmation = int(msg.confirmation)
-        key = (msg.get_srcSystem(), msg.get_srcComponent(), command)
-        previous = self._history.get(key)
-        if (
-            previous is not None
-            and confirmation > 0
-            and now_s - previous.time_s <= RETRANSMIT_WINDOW_S
-            and _nan_eq(previous.params, params)
-        ):
+        sender = (msg.get_srcSystem(), msg.get_srcComponent(), link_index)
+        last = self._last.get(sender)
+        if last is not None and last.is_retransmitted_by(command, params, confirmation, now_s):
+            last.confirmation = confirmation
             self.duplicates += 1
-            return self._ack(msg, command, previous.result)
+            return self._ack(msg, command, last.result)
         decision = self._execute(command, params, is_int, msg, link_index)
         if decision.text:
             severity = M.MAV_SEVERITY_INFO if decision.accepted else M.MAV_SEVERITY_CRITICAL
             self.announce(severity, decision.text)
-        self._history[key] = _Executed(params, decision.result, now_s)
-        self._history.move_to_end(key)
-        while len(self._history) > 64:
-            self._history.popitem(last=False)
+        self._last[sender] = _LastCommand(command, params, confirmation, decision.result, now_s)
+        self._last.move_to_end(sender)
+        while len(self._last) > 64:
+            self._last.popitem(last=False)
         self.executed += 1
         return self._ack(msg, command, decision.result)
 

@@ -223,6 +223,45 @@ def test_retransmission_history_is_per_sender() -> None:
     assert len(rig.actions.calls) == 3
 
 
+def test_another_command_in_between_makes_the_same_command_new() -> None:
+    """Issue 12 hole 5: HOLD (0), RTL, HOLD (1) from one sender: the second HOLD is executed."""
+    rig = Rig()
+    hold, rtl = (SET_MODE, 1.0, 4.0, 3.0), (SET_MODE, 1.0, 4.0, 5.0)
+    rig.long(*hold, confirmation=0)
+    rig.long(*rtl, confirmation=0)
+    check_ack(rig.long(*hold, confirmation=1), SET_MODE, ACCEPTED)
+    assert [c[1][0] for c in rig.actions.calls] == [FlightMode.HOLD, FlightMode.RTL, FlightMode.HOLD]
+    rig.long(ARM, 1)
+    rig.long(M.MAV_CMD_NAV_LAND)  # another command id in between also breaks the chain
+    rig.long(ARM, 1, confirmation=1)
+    assert len(rig.actions.calls) == 6 and rig.handler.duplicates == 0
+
+
+def test_retransmission_needs_an_increasing_confirmation() -> None:
+    rig = Rig()
+    rig.long(ARM, 1, confirmation=0)
+    rig.long(ARM, 1, confirmation=2)  # a retransmission (some were lost)
+    rig.long(ARM, 1, confirmation=2)  # not higher than the last one: a new command
+    rig.long(ARM, 1, confirmation=1)
+    assert len(rig.actions.calls) == 3 and rig.handler.duplicates == 1
+
+
+def test_retransmission_history_is_per_link() -> None:
+    rig = Rig()
+    rig.long(ARM, 1, link=0)
+    rig.long(ARM, 1, confirmation=1, link=1)  # same ids on another link: another sender
+    rig.long(ARM, 1, confirmation=2, link=0)  # a genuine retransmission on link 0
+    assert len(rig.actions.calls) == 2 and rig.handler.duplicates == 1
+
+
+def test_other_senders_do_not_break_a_retransmission() -> None:
+    rig = Rig()
+    rig.long(ARM, 1, src=GCS)
+    rig.long(ARM, 0, src=(245, 190))  # someone else disarms
+    rig.long(ARM, 1, confirmation=1, src=GCS)  # GCS's own last command is still that ARM
+    assert rig.actions.calls == [("arm", (True, False)), ("arm", (False, False))]
+
+
 # Routing ---------------------------------------------------------------------------------------------
 
 
