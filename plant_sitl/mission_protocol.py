@@ -12,6 +12,7 @@
   OPERATION_CANCELLED.
 * An upload item with the wrong seq makes the server ask again for the one it expects. A seq beyond the count
   gets INVALID_SEQUENCE and aborts the upload.
+* A complete upload passes ``plan_checker`` (:mod:`plant_sitl.mission_feasibility`) or is refused, keeping the old plan.
 * Targets as PX4 ``CHECK_SYSID_COMPID_MISSION``: target_system ours, target_component ours, 0 or MISSIONPLANNER 190.
 
 Stored items (:mod:`plant_sitl.mission_items`) use the MISSION_ITEM_INT encoding. Nothing here raises on input: bad
@@ -27,6 +28,7 @@ from enum import Enum
 
 from mavlink_bridge.mavlink import MAVLinkMessage, mavlink2
 from mavlink_bridge.types import Address
+from plant_sitl.mission_feasibility import MissionRefusal
 from plant_sitl.mission_items import (
     ALL,
     FENCE,
@@ -106,6 +108,7 @@ class MissionServer:
         item_retry_s: Resend interval of a pending MISSION_REQUEST during upload.
         protocol_timeout_s: A transfer is cancelled after this long without a message from the partner.
         validator: Optional vehicle check per uploaded item: returns a MAV_MISSION_RESULT error to refuse it.
+        plan_checker: Optional check of a complete plan (type, items): a MissionRefusal is the MISSION_ACK result.
     """
 
     def __init__(
@@ -116,12 +119,14 @@ class MissionServer:
         item_retry_s: float = 0.25,
         protocol_timeout_s: float = 5.0,
         validator: Callable[[MissionItem], int | None] | None = None,
+        plan_checker: Callable[[int, Sequence[MissionItem]], MissionRefusal | None] | None = None,
     ) -> None:
         self.own = own
         self.capacity = dict(DEFAULT_CAPACITY if capacity is None else capacity)
         self.item_retry_s = item_retry_s
         self.protocol_timeout_s = protocol_timeout_s
         self.validator = validator
+        self.plan_checker = plan_checker
         self.stats = MissionServerStats()
         self.last_error: str | None = None
         self._plans: dict[int, tuple[MissionItem, ...]] = {t: () for t in PLAN_TYPES}
@@ -169,6 +174,9 @@ class MissionServer:
             error = error or self._check(item)
             if error is not None:
                 raise ValueError(f"mission item {i} ({item}) refused with MAV_MISSION_RESULT {error}")
+        refusal = self._check_plan(mission_type, items)
+        if refusal is not None:
+            raise ValueError(f"{refusal.text} (MAV_MISSION_RESULT {refusal.result})")
         self._commit(mission_type, list(items))
 
     # Vehicle-side messages ---------------------------------------------------------------------
@@ -289,6 +297,9 @@ class MissionServer:
         if t.seq < t.count:
             return [self._request(t, now)]
         self._transfer = None
+        refusal = self._check_plan(t.mission_type, t.items)
+        if refusal is not None:  # the stored plan stays as it was
+            return [self._refuse(sender, refusal.result, t.mission_type, refusal.text)]
         self._commit(t.mission_type, t.items)
         self._last_upload = (sender, t.mission_type, t.count)
         self.stats.uploads += 1
@@ -382,6 +393,12 @@ class MissionServer:
             except Exception:  # a failing vehicle validator refuses the item instead of crashing the link
                 error = int(_M.MAV_MISSION_ERROR)
         return error
+
+    def _check_plan(self, mission_type: int, items: Sequence[MissionItem]) -> MissionRefusal | None:
+        try:
+            return None if self.plan_checker is None else self.plan_checker(mission_type, items)
+        except Exception as exc:  # a failing vehicle check refuses the plan instead of crashing the link
+            return MissionRefusal(int(_M.MAV_MISSION_ERROR), f"mission check failed: {exc}")
 
     def _commit(self, mission_type: int, items: list[MissionItem]) -> None:
         self._plans[mission_type] = tuple(items)

@@ -93,6 +93,8 @@ def default_px4_parameters() -> list[ParamSpec]:
         _i("MAV_SYS_ID", 1, 1, 250, "", "MAVLink system id of the vehicle"),
         # Mission, takeoff and return (navigator).
         _f("MIS_TAKEOFF_ALT", 2.5, 0, 1000, "m", "Takeoff altitude above home when the command gives none"),
+        _f("MIS_DIST_1WP", 900.0, 0, 10000, "m", "Maximum distance from home to the first waypoint (0: no check)"),
+        _f("MIS_DIST_WPS", 900.0, 0, 10000, "m", "Maximum distance between two waypoints (0: no check)"),
         _f("NAV_ACC_RAD", 2.0, 0.05, 200, "m", "Mission waypoint acceptance radius (rc.mc_defaults 2 m)"),
         _f("NAV_MC_ALT_RAD", 0.8, 0.05, 200, "m", "Multicopter altitude acceptance radius (waypoints, takeoff)"),
         _f("RTL_RETURN_ALT", 30.0, 0, 1000, "m", "Return altitude above home (rc.mc_defaults 30 m)"),

@@ -117,7 +117,7 @@ class SitlVehicle(VehicleCommands):
         self.commander = Commander(self._param, self.announce)
         self.commands = CommandHandler(self.own, self, self.announce)
         self.param_server = ParamServer(self.params, self.own)
-        self.mission_server = MissionServer(self.own)
+        self.mission_server = MissionServer(self.own, plan_checker=self._check_mission_plan)
         self.mission_server.on_change(self._mission_changed)
         self.control = FlightControl(self._param)
         self._env_dirty = False

@@ -4,6 +4,8 @@ A mixin of :class:`plant_sitl.vehicle.SitlVehicle`, kept apart so each module ho
 concept: PX4 ``Commander::handle_command`` and navigator semantics for arm/disarm, modes,
 takeoff (NaN altitude -> MIS_TAKEOFF_ALT), land, RTL, reposition, mission start, termination,
 failure injection behind SYS_FAILURE_EN, and the message-interval / request-message services.
+Uploaded missions pass PX4's feasibility checks (:mod:`plant_sitl.mission_feasibility`: lat/lon range,
+MIS_DIST_1WP, MIS_DIST_WPS) before they replace the stored one; a refusal is also a critical STATUSTEXT.
 """
 
 from __future__ import annotations
@@ -17,16 +19,20 @@ from mavlink_bridge.geo import geo_to_ned
 from mavlink_bridge.mavlink import mavlink2
 from mavlink_bridge.types import FlightMode, GeoPoint
 from plant_sitl.commander import ACCEPTED, DENIED, TEMPORARILY_REJECTED, Decision
+from plant_sitl.mission_feasibility import FeasibilityLimits, MissionRefusal, check_plan
 from plant_sitl.position_control import NavState
 from plant_sitl.streams import message_name_of
 from plant_sitl.telemetry_messages import autopilot_version, build
 from plant_sitl.vehicle_missions import local_mission
 
 if TYPE_CHECKING:
+    from collections.abc import Sequence
+
     from mavlink_bridge.link import Link
     from plant_sitl.commander import Commander
     from plant_sitl.flight_control import FlightControl
     from plant_sitl.kernel import PlantState
+    from plant_sitl.mission_items import MissionItem
     from plant_sitl.mission_protocol import MissionServer
     from plant_sitl.params import ParameterTable
     from plant_sitl.streams import StreamScheduler
@@ -189,6 +195,14 @@ class VehicleCommands:
         return Decision(DENIED, "Set home is not supported in this SITL (use --home)")
 
     # Missions --------------------------------------------------------------------------------
+    def _check_mission_plan(self, mission_type: int, items: Sequence[MissionItem]) -> MissionRefusal | None:
+        """MissionServer plan_checker: PX4 feasibility checks against home; a refusal is announced."""
+        limits = FeasibilityLimits(self._param("MIS_DIST_1WP"), self._param("MIS_DIST_WPS"))
+        refusal = check_plan(items, mission_type, self.config.home, limits)
+        if refusal is not None:
+            self.announce(M.MAV_SEVERITY_CRITICAL, refusal.text)
+        return refusal
+
     def _mission_changed(self, mission_type: int) -> None:
         if mission_type == 0 and self.commander.mode == FlightMode.MISSION:
             self._load_mission(0)
