@@ -31,6 +31,7 @@ from mavlink_bridge.mavlink import (
     MAVLinkMessage,
     mavlink2,
 )
+from mavlink_bridge.peer_text import printable
 from mavlink_bridge.px4_mode import main_sub_of
 from mavlink_bridge.types import Address, FlightMode
 
@@ -307,7 +308,7 @@ class CommandClient:
             return False
         name = msg.get_type()
         if name == "STATUSTEXT":
-            self._attach_text(self._reassemble(msg), now_s)
+            self._attach_text(printable(self._reassemble(msg)), now_s)
             return False
         if name != "COMMAND_ACK" or msg.get_srcComponent() != self.target.component_id:
             return False

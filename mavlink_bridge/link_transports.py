@@ -2,7 +2,10 @@
 
 UDP peers follow PX4 (``mavlink_main.cpp``): a bound socket answers the first sender it hears
 from (``PeerPolicy.FIRST_SENDER``), the last one (``LAST_SENDER``, MAVSDK's ``udpin``), or a
-fixed remote. Serial ports are opened raw with termios (no pyserial dependency).
+fixed remote. :meth:`UdpLink.lock_peer` then pins the peer (the companion calls it on the
+vehicle's first valid HEARTBEAT): datagrams from any other address are dropped and counted in
+``foreign_dropped``, and nothing is ever sent to them. Serial ports are opened raw with termios
+(no pyserial dependency).
 """
 
 from __future__ import annotations
@@ -19,6 +22,8 @@ from mavlink_bridge.errors import LinkError
 from mavlink_bridge.link_base import MAX_DATAGRAM, CodecLink, PeerPolicy
 from mavlink_bridge.url import Endpoint, Scheme
 
+_FOREIGN_PER_READ = 256  # foreign datagrams skipped per _read before it yields to the caller
+
 
 class UdpLink(CodecLink):
     """MAVLink over one UDP socket.
@@ -26,7 +31,10 @@ class UdpLink(CodecLink):
     Args:
         bind: Local (host, port) to bind, or None for an ephemeral port.
         remote: Initial peer, or None to wait for the first datagram.
-        peer_policy: Whom to send to once datagrams arrive.
+        peer_policy: Whom to send to once datagrams arrive (until :meth:`lock_peer`).
+
+    ``last_sender`` is the address of the datagram the latest received messages came from (all
+    messages :meth:`recv` returns between two reads come from one datagram).
     """
 
     def __init__(
@@ -52,6 +60,9 @@ class UdpLink(CodecLink):
         self._policy = peer_policy
         self._locked = remote is not None and peer_policy is PeerPolicy.FIXED
         self._heard = False
+        self.peer_lock: tuple[str, int] | None = None
+        self.last_sender: tuple[str, int] | None = None
+        self.foreign_dropped = 0
 
     @property
     def local_port(self) -> int:
@@ -82,10 +93,37 @@ class UdpLink(CodecLink):
                 return None
         except ConnectionRefusedError:
             return None
-        if self._policy is PeerPolicy.LAST_SENDER or (self._policy is PeerPolicy.FIRST_SENDER and not self._heard):
-            self.remote = (addr[0], addr[1])
-        self._heard = True
-        return data
+        return self._from_peer(data, addr)
+
+    def lock_peer(self, addr: tuple[str, int]) -> None:
+        """Talk to ``addr`` only from now on: send there, drop (and count) datagrams from anyone else."""
+        self.peer_lock = self.remote = (addr[0], addr[1])
+
+    def _from_peer(self, data: bytes, addr: tuple[str, ...]) -> bytes:
+        """Sender filter of one received datagram: its data, or b"" if it and the next ones were foreign.
+
+        After :meth:`lock_peer` a datagram from another address is dropped and counted, and the next
+        one is read instead (at most _FOREIGN_PER_READ, so a flood cannot hold the caller). Before,
+        the peer policy learns the remote from the sender.
+        """
+        skipped = 0
+        while True:
+            sender = (str(addr[0]), int(addr[1]))
+            if self.peer_lock is None or sender == self.peer_lock:
+                first = self._policy is PeerPolicy.FIRST_SENDER
+                if self.peer_lock is None and (self._policy is PeerPolicy.LAST_SENDER or (first and not self._heard)):
+                    self.remote = sender
+                self._heard = True
+                self.last_sender = sender
+                return data
+            self.foreign_dropped += 1
+            skipped += 1
+            if skipped >= _FOREIGN_PER_READ:
+                return b""
+            try:
+                data, addr = self._sock.recvfrom(MAX_DATAGRAM)
+            except (BlockingIOError, ConnectionRefusedError):
+                return b""
 
     def close(self) -> None:
         """Close the socket."""

@@ -28,6 +28,7 @@ from typing import Any
 from mavlink_bridge.errors import ParameterError
 from mavlink_bridge.link import Link
 from mavlink_bridge.mavlink import MAVLinkMessage, mavlink2
+from mavlink_bridge.peer_text import printable
 from mavlink_bridge.types import Address
 
 _M = mavlink2
@@ -240,7 +241,7 @@ class ParamClient:
             return False
         if msg.get_srcSystem() != self.target.system_id or msg.get_srcComponent() != self.target.component_id:
             return False
-        name = str(msg.param_id)
+        name = printable(msg.param_id)  # peer text: never raw into a log or the terminal
         try:
             ptype = ParamType(int(msg.param_type))
         except ValueError:

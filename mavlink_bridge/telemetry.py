@@ -29,6 +29,7 @@ from typing import Any, NamedTuple
 
 from mavlink_bridge.frames import euler_to_quat, quat_rotate, yaw_of
 from mavlink_bridge.mavlink import MAV_SYS_STATUS_PREARM_CHECK, mavlink2
+from mavlink_bridge.peer_text import printable
 from mavlink_bridge.px4_mode import mode_from_custom_mode
 from mavlink_bridge.types import (
     Address,
@@ -330,7 +331,7 @@ class Telemetry:
         text = str(msg.text)
         chunk_id = int(getattr(msg, "id", 0) or 0)
         if chunk_id == 0:
-            self.status_texts.append(StatusText(now_s, int(msg.severity), text))
+            self.status_texts.append(StatusText(now_s, int(msg.severity), printable(text)))
             return
         # Multi-chunk text (MAVLink 2 id/chunk_seq): the last chunk is shorter than the field.
         if chunk_id not in self._text_chunks and len(self._text_chunks) >= 4:
@@ -339,7 +340,7 @@ class Telemetry:
         parts.append(text)
         if len(text) < _STATUSTEXT_CHUNK or len(parts) >= 8:
             del self._text_chunks[chunk_id]
-            self.status_texts.append(StatusText(now_s, int(msg.severity), "".join(parts)))
+            self.status_texts.append(StatusText(now_s, int(msg.severity), printable("".join(parts))))
 
     # Typed accessors -------------------------------------------------------------------------
     @property

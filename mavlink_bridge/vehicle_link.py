@@ -13,6 +13,15 @@ counts an onboard-controller heartbeat from its *own* system id (``mavlink_recei
 The heartbeat is sent from :meth:`VehicleLink.poll`, i.e. from the caller's loop, never from a
 thread that could outlive it (mavlink.io heartbeat guidance; ecosystem_reliability.md §C.3).
 
+Peer lock (MAVSDK ``udpin`` semantics): on a UDP link, the first valid HEARTBEAT from the expected
+vehicle (its system and component id, through the link's CRC and signature checks) pins the link to
+the address that datagram came from (:meth:`~mavlink_bridge.link.UdpLink.lock_peer`). From then on
+datagrams from any other address are dropped and counted (``foreign_dropped``) and nothing is sent
+to them, so a junk or spoofing sender on another port can neither feed us nor draw replies (issue 12
+hole 7). Before the lock, a ``udpin`` link answers the last sender, as MAVSDK and PX4 do. Text the
+vehicle sends (STATUSTEXT) is passed through :func:`~mavlink_bridge.peer_text.printable` before it
+reaches a log.
+
 Two layers, kept apart:
 
 * the **non-blocking core** (``poll``, properties, commands returning ``PendingCommand``,
@@ -32,11 +41,12 @@ from typing import Any
 from mavlink_bridge import commands
 from mavlink_bridge.commands import Command, CommandClient, FailureType, FailureUnit, PendingCommand
 from mavlink_bridge.errors import CommandRejected, CommandTimeout, LinkError, LinkLost, ParameterError
-from mavlink_bridge.link import AdaptiveSpin, Link, LinkStats, open_link, wait_any
+from mavlink_bridge.link import AdaptiveSpin, Link, LinkStats, UdpLink, open_link, wait_any
 from mavlink_bridge.lockstep import StepRequest
 from mavlink_bridge.lockstep_client import LockstepClient
 from mavlink_bridge.mavlink import mavlink2
 from mavlink_bridge.params_client import ParamClient, ParamType, PendingParam
+from mavlink_bridge.peer_text import printable
 from mavlink_bridge.streamer import SetpointStreamer
 from mavlink_bridge.telemetry import DEFAULT_VEHICLE, Heartbeat, Telemetry
 from mavlink_bridge.timesync import Timesync
@@ -154,9 +164,23 @@ class VehicleLink:
         name = msg.get_type()
         if name == "HEARTBEAT" and (len(self.heard) < _MAX_HEARD or self._source(msg) in self.heard):
             self.heard[self._source(msg)] = int(msg.autopilot)
+        if name == "HEARTBEAT" and self._source(msg) == self.vehicle:
+            self._lock_onto_vehicle()
         elif name == "STATUSTEXT" and msg.get_srcSystem() == self.vehicle.system_id:
             level = logging.WARNING if int(msg.severity) <= _M.MAV_SEVERITY_WARNING else logging.INFO
-            _log.log(level, "vehicle %d: %s", self.vehicle.system_id, msg.text)
+            _log.log(level, "vehicle %d: %s", self.vehicle.system_id, printable(msg.text))
+
+    def _lock_onto_vehicle(self) -> None:
+        """Pin a UDP link to the address the vehicle's HEARTBEAT just came from (see the module docstring)."""
+        link = self.link
+        if isinstance(link, UdpLink) and link.peer_lock is None and link.last_sender is not None:
+            link.lock_peer(link.last_sender)
+            _log.info("%s: locked onto vehicle %d at %s:%d", self.url, self.vehicle.system_id, *link.last_sender)
+
+    @property
+    def foreign_dropped(self) -> int:
+        """Datagrams dropped because they came from another address than the locked vehicle."""
+        return self.link.foreign_dropped if isinstance(self.link, UdpLink) else 0
 
     @staticmethod
     def _source(msg: Any) -> Address:
