@@ -103,7 +103,6 @@ def test_junk_sender_gets_nothing_after_lock_on_and_the_flight_is_unaffected(
     junk_flight: tuple[VehicleLink, JunkSender, int],
 ) -> None:
     api, junk, vehicle_port = junk_flight
-    assert isinstance(api.link, UdpLink) and api.link.peer_lock == (LOOPBACK, vehicle_port)
     streamer = api.make_streamer()
     hover = PositionTarget(position_ned_m=(0.0, 0.0, -2.5), yaw_rad=0.0)
     aside = PositionTarget(position_ned_m=(2.0, 0.0, -2.5), yaw_rad=0.0)
@@ -136,7 +135,7 @@ def test_junk_sender_gets_nothing_after_lock_on_and_the_flight_is_unaffected(
     assert junk.received == 0, f"the companion sent {junk.received} datagrams to the junk sender"
     assert api.foreign_dropped >= junk.sent // 2  # the rest may still be in flight
     assert not any("SPOOF" in t.text for t in api.telemetry.status_texts)
-    assert api.link.remote == (LOOPBACK, vehicle_port)
+    assert isinstance(api.link, UdpLink) and api.link.peer_lock == api.link.remote == (LOOPBACK, vehicle_port)
 
 
 # Lock-on and filtering at the UdpLink level --------------------------------------------------------------
