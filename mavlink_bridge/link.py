@@ -7,7 +7,9 @@ bad signatures) are dropped and counted in :class:`LinkStats`, never raised.
 
 ``open_link(url)`` takes MAVSDK-style URLs (:mod:`mavlink_bridge.url`). UDP peers follow
 PX4 (``mavlink_main.cpp``): a bound socket answers the first sender it hears from
-(``PeerPolicy.FIRST_SENDER``), or a fixed remote until then.
+(``PeerPolicy.FIRST_SENDER``), or a fixed remote until then. ``UdpLink.lock_peer`` pins the
+peer afterwards (VehicleLink does it on the vehicle's first valid HEARTBEAT): datagrams from
+other addresses are dropped, counted in ``foreign_dropped`` and never answered.
 """
 
 from __future__ import annotations

@@ -2,11 +2,16 @@
 
 Canonical forms (MAVSDK >= v3, ``core/cli_arg.cpp``)::
 
-    udpin://0.0.0.0:14540        bind and listen; reply to whoever talks to us
+    udpin://0.0.0.0:14540        bind and listen; reply to whoever talks to us, then only to
+                                 the vehicle once its first valid HEARTBEAT arrived (lock-on)
     udpout://127.0.0.1:14550     send to host:port from an ephemeral local port
     tcpin://0.0.0.0:5760         listen and accept one client
     tcpout://127.0.0.1:5760      connect to a TCP server
     serial:///dev/ttyACM0:921600 serial device with a mandatory baud rate
+
+Lock-on (:class:`~mavlink_bridge.vehicle_link.VehicleLink`, as MAVSDK's ``udpin`` learns its one
+remote): after the expected vehicle's first valid HEARTBEAT, datagrams from any other address are
+dropped and counted and never answered.
 
 ``udp://`` (deprecated in MAVSDK) is read as ``udpin://``. :func:`to_pymavlink` translates to
 pymavlink's ``mavlink_connection`` form; its serial syntax has no scheme and takes the baud as a
