@@ -231,10 +231,13 @@ def test_another_command_in_between_makes_the_same_command_new() -> None:
     rig.long(*rtl, confirmation=0)
     check_ack(rig.long(*hold, confirmation=1), SET_MODE, ACCEPTED)
     assert [c[1][0] for c in rig.actions.calls] == [FlightMode.HOLD, FlightMode.RTL, FlightMode.HOLD]
+    rig.long(M.MAV_CMD_NAV_RETURN_TO_LAUNCH)  # RTL as its own command id, then HOLD with confirmation 2
+    check_ack(rig.long(*hold, confirmation=2), SET_MODE, ACCEPTED)
+    assert [c[0] for c in rig.actions.calls[3:]] == ["rtl", "set_mode"]
     rig.long(ARM, 1)
     rig.long(M.MAV_CMD_NAV_LAND)  # another command id in between also breaks the chain
     rig.long(ARM, 1, confirmation=1)
-    assert len(rig.actions.calls) == 6 and rig.handler.duplicates == 0
+    assert len(rig.actions.calls) == 8 and rig.handler.duplicates == 0
 
 
 def test_retransmission_needs_an_increasing_confirmation() -> None:

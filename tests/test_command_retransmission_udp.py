@@ -2,10 +2,11 @@
 
 MAVLink command protocol (https://mavlink.io/en/services/command.html): a sender that got no
 COMMAND_ACK resends the same command with ``confirmation`` incremented, and the vehicle must not
-execute it twice. Anything else is a new command: HOLD (confirmation 0), RTL, HOLD (confirmation
-1) must end in HOLD; before the fix it was ACKed ACCEPTED as a "retransmission" and the vehicle
-stayed in RTL. Commands are sent raw (COMMAND_LONG with a chosen confirmation), as an attacker or
-a buggy client would; the mode and arming state are read from the vehicle's HEARTBEAT.
+execute it twice. Anything else is a new command: HOLD (DO_SET_MODE, confirmation 0), RTL
+(NAV_RETURN_TO_LAUNCH), HOLD (confirmation 1) must end in HOLD; before the fix the second HOLD was
+ACKed ACCEPTED as a "retransmission" and the vehicle stayed in RTL. Commands are sent raw
+(COMMAND_LONG with a chosen confirmation), as an attacker or a buggy client would; the mode and
+arming state are read from the vehicle's HEARTBEAT.
 """
 
 from __future__ import annotations
@@ -73,7 +74,10 @@ def test_hold_rtl_hold_with_confirmation_ends_in_hold(sitl_process: SitlProcess)
     recorder = AckRecorder(api)
     try:
         api.wait_for_vehicle(timeout_s=10.0)
-        hold, rtl = commands.hold(armed=False), commands.rtl(armed=False)
+        # RTL as its own command (NAV_RETURN_TO_LAUNCH, as MAVSDK's return_to_launch sends it): the
+        # old handler keyed its history by command id, so it still saw the first HOLD as "the last DO_SET_MODE".
+        hold = commands.hold(armed=False)
+        rtl = commands.make_command(M.MAV_CMD_NAV_RETURN_TO_LAUNCH)
         assert send_and_wait_ack(api, recorder, hold, 0) == ACCEPTED
         assert wait_mode(api, FlightMode.HOLD)
         assert send_and_wait_ack(api, recorder, rtl, 0) == ACCEPTED
