@@ -10,8 +10,6 @@ dropped and counted in :class:`LinkStats`, never raised. The façade is :mod:`ma
 from __future__ import annotations
 
 import contextlib
-import hashlib
-import hmac
 import struct
 import time
 from collections import deque
@@ -21,12 +19,11 @@ from enum import Enum
 from typing import Any, Protocol
 
 from mavlink_bridge.mavlink import BAD_DATA_TYPE, MAVLinkMessage, new_codec
+from mavlink_bridge.signing import LinkSigning, SigningState
 
 MAX_DATAGRAM = 65535
 # Bytes per batched datagram: under a 1500-byte Ethernet MTU with IP/UDP headers.
 MAX_BATCH_BYTES = 1400
-# Seconds between 1970 and the MAVLink signing epoch (2015-01-01 00:00:00 UTC).
-_SIGNING_EPOCH_S = 1420070400
 
 
 @dataclass(slots=True)
@@ -70,6 +67,11 @@ class Link(Protocol):
         initial_timestamp: int | None = None,
     ) -> None:
         """Sign outgoing messages and reject unsigned input (MAVLink 2 signing)."""
+
+    def attach_signing(
+        self, state: SigningState, *, link_id: int = 0, allow_unsigned: Callable[[int], bool] | None = None
+    ) -> None:
+        """Sign and check with a signing state shared by all links of the system."""
 
     def fileno(self) -> int:
         """A selectable file descriptor (-1 if none)."""
@@ -224,28 +226,38 @@ class CodecLink:
         allow_unsigned: Callable[[int], bool] | None = None,
         initial_timestamp: int | None = None,
     ) -> None:
-        """MAVLink 2 signing: sign what we send, reject unsigned or badly signed input.
+        """MAVLink 2 signing with a state of this link alone (see :meth:`attach_signing` to share one).
 
         Args:
             secret_key: 32-byte shared key (SETUP_SIGNING).
             link_id: Our signing link id.
             allow_unsigned: Message ids accepted unsigned (e.g. RADIO_STATUS); default none.
-            initial_timestamp: 10 us units since 2015-01-01; default now.
+            initial_timestamp: 10 us units since 2015-01-01; the local timestamp is never behind now.
         """
         if len(secret_key) != 32:
             raise ValueError(f"MAVLink signing key must be 32 bytes, got {len(secret_key)}")
-        signing = self.codec.signing
-        signing.secret_key = bytes(secret_key)
-        signing.sign_outgoing = True
-        signing.link_id = link_id
-        signing.timestamp = (
-            initial_timestamp if initial_timestamp is not None else int((time.time() - _SIGNING_EPOCH_S) * 100_000)
-        )
-        self.codec.check_signature = _signature_first(self.codec)
-        if allow_unsigned is None:
-            signing.allow_unsigned_callback = lambda _mav, _msg_id: False
-        else:
-            signing.allow_unsigned_callback = lambda _mav, msg_id: bool(allow_unsigned(msg_id))
+        state = SigningState(bytes(secret_key), initial_timestamp=initial_timestamp or 0)
+        self.attach_signing(state, link_id=link_id, allow_unsigned=allow_unsigned)
+
+    def attach_signing(
+        self, state: SigningState, *, link_id: int = 0, allow_unsigned: Callable[[int], bool] | None = None
+    ) -> None:
+        """Sign and check with a :class:`SigningState` shared by every link of this system.
+
+        While the state has a key, what we send is signed and input without a valid signature is
+        dropped (``allow_unsigned`` ids excepted); with no key, nothing is signed or checked. The
+        stream record and local timestamp are the state's, so a frame accepted on one link is a
+        replay on every other (mavlink.io message_signing; :mod:`mavlink_bridge.signing`).
+        """
+        signing = LinkSigning(state, link_id, allow_unsigned)
+        self.codec.signing = signing
+        self.codec.check_signature = signing.check_signature
+
+    @property
+    def signing(self) -> SigningState | None:
+        """The attached signing state, if any."""
+        signing = getattr(self.codec, "signing", None)
+        return signing.state if isinstance(signing, LinkSigning) else None
 
     def close(self) -> None:
         """Nothing to release by default."""
@@ -255,34 +267,6 @@ class CodecLink:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
-
-
-def _signature_first(codec: Any) -> Callable[[bytearray, int, int], bool]:
-    """MAVLink 2 signature check that verifies the signature before touching stream state.
-
-    pymavlink 2.4.50 records a stream's timestamp before it verifies the signature, so one forged
-    frame with a future timestamp locks the genuine sender out ("old timestamp"). The MAVLink
-    signing spec (and the C library) only accepts a timestamp from a correctly signed frame.
-    """
-    signing = codec.signing
-
-    def check(msgbuf: bytearray, src_system: int, src_component: int) -> bool:
-        tlow, thigh = struct.unpack("<IH", bytes(msgbuf[-12:-6]))
-        timestamp = tlow + (thigh << 32)
-        digest = hashlib.sha256(bytes(signing.secret_key) + bytes(msgbuf[:-6])).digest()[:6]
-        if not hmac.compare_digest(digest, bytes(msgbuf[-6:])):
-            return False
-        stream = (msgbuf[-13], src_system, src_component)
-        last = signing.stream_timestamps.get(stream)
-        if last is not None and timestamp <= last:
-            return False  # replay
-        if last is None and timestamp + 6_000_000 < signing.timestamp:
-            return False  # a new stream more than a minute in the past
-        signing.stream_timestamps[stream] = timestamp
-        signing.timestamp = max(signing.timestamp, timestamp)
-        return True
-
-    return check
 
 
 __all__ = ["MAX_BATCH_BYTES", "MAX_DATAGRAM", "CodecLink", "Link", "LinkStats", "PeerPolicy"]

@@ -20,6 +20,7 @@ from pathlib import Path
 
 from mavlink_bridge.errors import LinkError
 from mavlink_bridge.link import Link, PeerPolicy, UdpLink
+from mavlink_bridge.signing import parse_key_hex
 from mavlink_bridge.types import GeoPoint
 from plant_sitl.airframe import AirframeError, available_airframes, load_airframe
 from plant_sitl.params import ParamError
@@ -76,7 +77,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=None, help="seed of every random process (SIM_SEED)")
     p.add_argument("--home", type=_home, default=DEFAULT_HOME, help="home LAT,LON,ALT_AMSL")
     p.add_argument("--log", type=Path, default=None, help="MCAP flight log path")
-    p.add_argument("--signing-key", default=None, help="MAVLink 2 signing key, 64 hex digits")
+    signing = p.add_mutually_exclusive_group()
+    signing.add_argument("--signing-key", default=None, help="MAVLink 2 signing key, 64 hex digits (in memory)")
+    signing.add_argument(
+        "--signing-key-file", type=Path, default=None, metavar="PATH",
+        help="PX4 .secret-style key file (32-byte key + 8-byte timestamp, mode 0600); if missing, "
+        "the vehicle starts unsigned and a SETUP_SIGNING provisions it",
+    )  # fmt: skip
     p.add_argument("--physics-dt", type=float, default=0.001, help="physics step (s), default 1 ms")
     p.add_argument("-v", "--verbose", action="store_true")
     return p
@@ -103,25 +110,30 @@ def _open_links(args: argparse.Namespace) -> list[tuple[Link, Profile]]:
     return links
 
 
+def _signing_note(vehicle: SitlVehicle) -> str:
+    state = vehicle.signing.state
+    if state is None:
+        return ""
+    if state.enabled:
+        return ", MAVLink 2 signing on all links"
+    return f", unsigned until a SETUP_SIGNING provisions {state.key_file}"
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the process exit code."""
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(asctime)s %(name)s %(levelname)s %(message)s")
     try:
-        try:
-            key = bytes.fromhex(args.signing_key) if args.signing_key else None
-        except ValueError as exc:
-            raise ValueError(f"--signing-key must be 64 hex digits (32 bytes): {exc}") from exc
-        if key is not None and len(key) != 32:
-            raise ValueError("--signing-key must be 64 hex digits (32 bytes)")
+        key = parse_key_hex(args.signing_key, "--signing-key") if args.signing_key is not None else None
         params = dict(args.param)
         if args.seed is not None:
             params["SIM_SEED"] = str(args.seed)
         airframe = load_airframe(args.airframe)
         config = VehicleConfig(
             airframe=airframe.name, system_id=1 + args.instance, physics_dt_s=args.physics_dt, home=args.home,
-            params=params, signing_key=key, log_path=args.log, instance=args.instance,
+            params=params, signing_key=key, signing_key_file=args.signing_key_file, log_path=args.log,
+            instance=args.instance,
         )
         run_config = RunConfig(lockstep=args.lockstep, speed_factor=args.speed_factor, duration_s=args.duration,
                                grant_timeout_s=args.grant_timeout, spin_s=args.lockstep_spin_us * 1e-6)
@@ -149,7 +161,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(
         f"plant-sitl: {airframe.name}, sysid {config.system_id}, "
         f"{'lockstep' if run_config.lockstep else f'speed factor {run_config.speed_factor:g}'}, "
-        f"API udp {links[0][0].local_port} -> {links[0][0].remote}",  # type: ignore[attr-defined]
+        f"API udp {links[0][0].local_port} -> {links[0][0].remote}"  # type: ignore[attr-defined]
+        f"{_signing_note(vehicle)}",
         flush=True,
     )
     try:

@@ -40,6 +40,7 @@ from plant_sitl.navigator import MissionEventKind
 from plant_sitl.param_protocol import ParamServer
 from plant_sitl.params import ParameterTable
 from plant_sitl.position_control import NavState
+from plant_sitl.signing_setup import SigningSetup, signing_state
 from plant_sitl.sim_config import ENVIRONMENT_PARAMS, environment_config
 from plant_sitl.streams import Profile, StreamScheduler
 from plant_sitl.telemetry_messages import VehicleSnapshot, build
@@ -49,7 +50,6 @@ log = logging.getLogger(__name__)
 M = mavlink2
 
 DEFAULT_HOME = GeoPoint(47.397742, 8.545594, 488.0)
-_UNSIGNED_OK = frozenset({M.MAVLINK_MSG_ID_HEARTBEAT, M.MAVLINK_MSG_ID_RADIO_STATUS})
 _STATUSTEXT_LEN = 50
 
 
@@ -66,6 +66,7 @@ class VehicleConfig:
     params: dict[str, Any] = field(default_factory=dict)
     params_source: str = "--param"
     signing_key: bytes | None = None
+    signing_key_file: Path | None = None  # PX4 /mavlink/.secret: key + timestamp (plant_sitl.signing_setup)
     log_path: Path | None = None
     log_rate_hz: float = 100.0
     instance: int = 0
@@ -138,9 +139,8 @@ class SitlVehicle(VehicleCommands):
         self._log_every = max(1, round(1.0 / (config.log_rate_hz * config.control_period_s)))
         self._chunks = 0
         self.lockstep = False  # set by the runner's owner: no 10 Hz TIMESYNC stream beside step requests
-        if config.signing_key is not None:
-            for link in self.links:
-                link.enable_signing(config.signing_key, allow_unsigned=lambda msg_id: msg_id in _UNSIGNED_OK)
+        self.signing = SigningSetup(signing_state(config.signing_key, config.signing_key_file), self.links, self.own,
+                                    self.announce, lambda: self.commander.armed, lambda: self.time_s)
         self._log_params()
 
     # Parameters --------------------------------------------------------------------------------
@@ -427,6 +427,7 @@ class SitlVehicle(VehicleCommands):
     def close(self) -> None:
         """Close the log and the links."""
         self._ball.close()
+        self.signing.close()
         if self.flight_log is not None:
             self.flight_log.close()
         for link in self.links:
@@ -466,6 +467,8 @@ class SitlVehicle(VehicleCommands):
         elif kind.startswith("MISSION_"):
             for reply in self.mission_server.handle(msg, self.time_s):
                 link.send(reply)
+        elif kind == "SETUP_SIGNING":
+            self.signing.handle(msg)
         elif kind == "PING":
             if msg.target_system == 0 and msg.target_component == 0:
                 link.send(M.MAVLink_ping_message(msg.time_usec, msg.seq, msg.get_srcSystem(), msg.get_srcComponent()))
