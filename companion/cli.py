@@ -7,6 +7,7 @@ Subcommands::
     companion run SCRIPT.py --connect URL  # a mission script using companion.script_api
     companion bench [mpc|plant|loop|latency|tube_step|tube_mpc_paper|lbmpc|lbmpc_step|all] [--seeds N] [--report DIR]
     companion bench lbmpc [--scenario ground_effect|step_response|mislearning|ball_catching|all] [--seed N]
+    companion sign-setup --connect URL (--key-file F | --generate F)  # MAVLink 2 signing (SETUP_SIGNING)
     companion identify --connect URL [--lockstep] [--airframe-name NAME] [--out FILE]  # or --sitl --airframe NAME
 
 Exit codes: 0 success; 1 the flight was aborted (refused command, timeout, link lost —
@@ -24,8 +25,10 @@ from pathlib import Path
 
 from companion.controllers.base import ControllerConfigError
 from companion.mission_config import MissionError
+from companion.signing_cli import add_sign_setup_parser, add_signing_arguments, sign_setup_command, signing_from_args
 from companion.trajectories import TrajectoryConfigError
 from mavlink_bridge.errors import BridgeError, LinkError, UrlError
+from mavlink_bridge.signing import SigningKeyError
 
 log = logging.getLogger("companion")
 
@@ -51,6 +54,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--no-busy-poll", action="store_true",
         help="real time: sleep until telemetry arrives (saves a core; telemetry-to-setpoint p99 ~4 ms instead of ~1.5)",
     )  # fmt: skip
+    add_signing_arguments(fly)
 
     demo = sub.add_parser("demo", help="start plant-sitl in lockstep and fly the default mission with MPC")
     demo.add_argument("--report", type=Path, default=Path("runs/demo"))
@@ -63,6 +67,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("script", type=Path)
     run.add_argument("--connect", default="udpin://0.0.0.0:14540")
     run.add_argument("--lockstep", action="store_true")
+    add_signing_arguments(run)
 
     bench = sub.add_parser("bench", help="benchmarks (printed tables; numbers for the README)")
     bench.add_argument(
@@ -80,6 +85,7 @@ def build_parser() -> argparse.ArgumentParser:
     from companion.identify import add_identify_parser
 
     add_identify_parser(sub)
+    add_sign_setup_parser(sub)
     return p
 
 
@@ -102,7 +108,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == "run":
             from companion.script_api import run_script
 
-            return run_script(args.script, args.connect, lockstep=args.lockstep)
+            return run_script(args.script, args.connect, lockstep=args.lockstep, signing=signing_from_args(args))
         if args.command == "bench":
             from companion.bench import bench
 
@@ -118,7 +124,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             from companion.identify import identify_command
 
             return identify_command(args)
-    except (MissionError, ControllerConfigError, TrajectoryConfigError, UrlError) as exc:
+        if args.command == "sign-setup":
+            return sign_setup_command(args)
+    except (MissionError, ControllerConfigError, TrajectoryConfigError, UrlError, SigningKeyError) as exc:
         print(f"companion: {exc}", file=sys.stderr)
         return EXIT_CONFIG
     except LinkError as exc:

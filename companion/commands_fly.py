@@ -13,6 +13,8 @@ from companion.flight_logging import CompanionLog
 from companion.loop import LoopStats, ProgressBar, run_lockstep, run_realtime
 from companion.mission_config import Mission, load_mission
 from companion.report import flight_metrics, results_table, write_run_folder
+from companion.signing_cli import require_signed_vehicle, signing_from_args
+from mavlink_bridge.signing import SigningState
 from mavlink_bridge.vehicle_link import VehicleLink
 
 
@@ -28,13 +30,15 @@ def fly_mission(
     vehicle_timeout_s: float = 15.0,
     progress: bool | None = None,
     busy_poll: bool = True,
+    signing: SigningState | None = None,
 ) -> tuple[Flight, LoopStats]:
     """Connect, fly, close; raises LinkError if the vehicle never appears.
 
     ``busy_poll`` (real time only): poll the link instead of sleeping, one core's worth of CPU
     for the lowest telemetry-to-setpoint latency (see :func:`companion.loop.run_realtime`).
+    ``signing``: sign all traffic and require a signing vehicle (:mod:`companion.signing_cli`).
     """
-    vehicle = VehicleLink.connect(url, lockstep=lockstep)
+    vehicle = VehicleLink.connect(url, lockstep=lockstep, signing=signing)
     flight_log: CompanionLog | None = None
     try:
         # Opened once the link is: a bad URL leaves no half-written log behind.
@@ -48,6 +52,7 @@ def fly_mission(
             rate_hz=rate_hz,
         )
         vehicle.wait_for_vehicle(vehicle_timeout_s)
+        require_signed_vehicle(vehicle)
         bar = ProgressBar(mission.tracking_duration_s, enabled=progress)
         try:
             if lockstep:
@@ -66,6 +71,7 @@ def fly_mission(
 def fly(args: argparse.Namespace) -> int:
     """The subcommand; exit code 0 when the mission completed."""
     mission = load_mission(args.mission)
+    signing = signing_from_args(args)
     log_path = args.report / "companion.mcap" if args.report else None
     flight, stats = fly_mission(
         args.connect,
@@ -77,6 +83,7 @@ def fly(args: argparse.Namespace) -> int:
         log_path=log_path,
         vehicle_timeout_s=args.vehicle_timeout,
         busy_poll=not args.no_busy_poll,
+        signing=signing,
     )
     metrics = flight_metrics(flight, stats)
     name = args.controller or mission.segments[0].controller

@@ -29,9 +29,11 @@ from typing import Any
 from companion.flight import Flight
 from companion.loop import LoopStats, run_lockstep, run_realtime
 from companion.mission_config import Mission, Segment
+from companion.signing_cli import require_signed_vehicle
 from mavlink_bridge.commands import arm, disarm, land, takeoff
 from mavlink_bridge.commands import hold as hold_mode
 from mavlink_bridge.errors import BridgeError, LinkError
+from mavlink_bridge.signing import SigningState
 from mavlink_bridge.types import FlightMode, LandedState
 from mavlink_bridge.vehicle_link import VehicleLink
 
@@ -149,8 +151,11 @@ class Drone:
             raise BridgeError("landing did not finish in time")
 
 
-def run_script(path: Path, url: str, *, lockstep: bool = False) -> int:
-    """Import ``path`` and call its ``main(drone)``; 0 on success, 1 on a flight error."""
+def run_script(path: Path, url: str, *, lockstep: bool = False, signing: SigningState | None = None) -> int:
+    """Import ``path`` and call its ``main(drone)``; 0 on success, 1 on a flight error.
+
+    ``signing``: sign all traffic and require a signing vehicle (``--signing-key[-file]``).
+    """
     if not path.is_file():
         print(f"companion: mission script {path} not found", file=sys.stderr)
         return 2
@@ -164,8 +169,11 @@ def run_script(path: Path, url: str, *, lockstep: bool = False) -> int:
     if not callable(entry):
         print(f"companion: {path} has no main(drone) function", file=sys.stderr)
         return 2
-    with VehicleLink.connect(url, lockstep=lockstep) as vehicle:
+    with VehicleLink.connect(url, lockstep=lockstep, signing=signing) as vehicle:
         try:
+            if signing is not None:
+                vehicle.wait_for_vehicle(15.0)
+                require_signed_vehicle(vehicle)
             entry(Drone(vehicle, lockstep=lockstep))
         except LinkError as exc:
             print(f"companion: {exc}", file=sys.stderr)

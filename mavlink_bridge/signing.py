@@ -52,6 +52,9 @@ TICKS_PER_S = 100_000  # timestamp unit: 10 us
 NEW_STREAM_WINDOW = 60 * TICKS_PER_S  # a new stream may be at most one minute behind
 SAVE_PERIOD_S = 10.0  # the spec asks for at least once a minute
 ZERO_KEY = bytes(KEY_BYTES)
+# Accepted without a valid signature (PX4's allowlist without ADSB_VEHICLE / COLLISION): HEARTBEAT (0)
+# for discovery, RADIO_STATUS (109) from SiK radios that cannot sign.
+UNSIGNED_ALLOWLIST = frozenset({0, 109})
 
 
 class SigningKeyError(ValueError):
@@ -96,7 +99,7 @@ def read_key_file(path: Path) -> tuple[bytes, int]:
         text = data.decode("ascii")
     except UnicodeDecodeError:
         text = ""
-    if text.strip():
+    if text.strip() and all(c.isprintable() or c.isspace() for c in text):
         return parse_key_hex(text, f"signing key file {path}"), 0
     raise SigningKeyError(
         f"signing key file {path} has {len(data)} bytes: expected 40 (key + timestamp, PX4 .secret), "
@@ -145,7 +148,7 @@ class SigningState:
         key_file: Path | None = None,
         clock: Callable[[], float] = time.time,
     ) -> None:
-        self._lock = threading.Lock()
+        self._lock = threading.RLock()
         self._clock = clock
         self.key: bytes | None = None
         self.key_file = key_file
@@ -189,8 +192,10 @@ class SigningState:
     # Timestamps ------------------------------------------------------------------------------
     @property
     def timestamp(self) -> int:
-        """The local timestamp: never behind the wall clock, never moving back."""
-        return max(self._timestamp, wall_clock_timestamp(self._clock()))
+        """The local timestamp: never behind the wall clock, never moving back (even if the clock does)."""
+        with self._lock:
+            self._timestamp = max(self._timestamp, wall_clock_timestamp(self._clock()))
+            return self._timestamp
 
     def advance(self, timestamp: int) -> None:
         """Move the local timestamp forward to `timestamp` (never back); saves when due."""
@@ -305,6 +310,7 @@ __all__ = [
     "KEY_BYTES",
     "KEY_FILE_BYTES",
     "NEW_STREAM_WINDOW",
+    "UNSIGNED_ALLOWLIST",
     "LinkSigning",
     "SigningKeyError",
     "SigningState",

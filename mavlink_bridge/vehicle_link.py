@@ -37,6 +37,7 @@ from mavlink_bridge.lockstep import StepRequest
 from mavlink_bridge.lockstep_client import LockstepClient
 from mavlink_bridge.mavlink import mavlink2
 from mavlink_bridge.params_client import ParamClient, ParamType, PendingParam
+from mavlink_bridge.signing import UNSIGNED_ALLOWLIST, SigningState
 from mavlink_bridge.streamer import SetpointStreamer
 from mavlink_bridge.telemetry import DEFAULT_VEHICLE, Heartbeat, Telemetry
 from mavlink_bridge.timesync import Timesync
@@ -109,15 +110,20 @@ class VehicleLink:
         system_id: int | None = None,
         component_id: int = ONBOARD_COMPUTER_COMPONENT,
         remote: tuple[str, int] | None = None,
+        signing: SigningState | None = None,
         **options: Any,
     ) -> VehicleLink:
         """Open ``url`` (MAVSDK form, e.g. ``udpin://0.0.0.0:14540``) and wrap it.
 
-        ``system_id`` defaults to ``vehicle_system_id`` (see the module docstring). Other keyword
+        ``system_id`` defaults to ``vehicle_system_id`` (see the module docstring). ``signing``:
+        sign everything we send and drop input without a valid signature (HEARTBEAT and
+        RADIO_STATUS excepted, PX4's allowlist), as a vehicle with a key requires. Other keyword
         arguments go to the constructor. Raises UrlError / LinkError naming the URL.
         """
         own = Address(vehicle_system_id if system_id is None else system_id, component_id)
         link = open_link(url, system_id=own.system_id, component_id=own.component_id, remote=remote)
+        if signing is not None:
+            link.attach_signing(signing, allow_unsigned=lambda msg_id: msg_id in UNSIGNED_ALLOWLIST)
         return cls(link, vehicle=Address(vehicle_system_id, 1), own=own, url=url, **options)
 
     # Non-blocking core -----------------------------------------------------------------------

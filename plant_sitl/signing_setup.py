@@ -26,13 +26,13 @@ from typing import Any
 from mavlink_bridge.codec import targets_us
 from mavlink_bridge.link import Link
 from mavlink_bridge.mavlink import mavlink2
-from mavlink_bridge.signing import KEY_BYTES, SigningKeyError, SigningState
+from mavlink_bridge.signing import KEY_BYTES, UNSIGNED_ALLOWLIST, SigningKeyError, SigningState
 from mavlink_bridge.types import Address
 
 log = logging.getLogger(__name__)
 M = mavlink2
 
-UNSIGNED_OK = frozenset({M.MAVLINK_MSG_ID_HEARTBEAT, M.MAVLINK_MSG_ID_RADIO_STATUS})
+UNSIGNED_OK = UNSIGNED_ALLOWLIST
 _MAX_TIMESTAMP = (1 << 48) - 1  # the signature trailer holds 48 bits
 
 
