@@ -123,7 +123,8 @@ def sign_setup_command(args: argparse.Namespace) -> int:
         return EXIT_CONFIG
     current_state = SigningState(current[0], initial_timestamp=current[1]) if current else None
     try:
-        with VehicleLink.connect(args.connect, signing=current_state) as vehicle:
+        # No TIMESYNC answers: a lockstep vehicle would take them as grants from us.
+        with VehicleLink.connect(args.connect, signing=current_state, timesync=False) as vehicle:
             vehicle.wait_for_vehicle(args.vehicle_timeout)
             print(provision(vehicle, key))
     except LinkError as exc:

@@ -16,7 +16,8 @@ timestamp (issue 12, hole 1). The local timestamp follows the wall clock (pymavl
 per frame sent, so a link's timestamp fell behind real time and a 70 s old frame still looked
 "within a minute"). One step stricter than the spec: the stored timestamp is also a floor for
 every stream after a restart, so nothing signed before the restart (even within its last
-minute) is accepted after it.
+minute) is accepted after it. The timestamp is saved every 10 s while frames flow, on a key change
+and on close, so a crash (SIGKILL) leaves at most the last 10 s to the one-minute rule alone.
 
 Key file: PX4's ``/mavlink/.secret`` layout, 32-byte key + 8-byte little-endian timestamp, mode
 0600; an all-zero key means "no key" (SETUP_SIGNING with a zero key disables signing). The
@@ -182,12 +183,15 @@ class SigningState:
         """A key is set: everything sent is signed and everything received is checked."""
         return self.key is not None
 
-    def set_key(self, key: bytes | None, initial_timestamp: int = 0) -> None:
-        """New key (None or all zero: signing off), local timestamp at least initial_timestamp; saved."""
+    def set_key(self, key: bytes | None, initial_timestamp: int = 0) -> bool:
+        """New key (None or all zero: signing off), local timestamp at least initial_timestamp.
+
+        Returns whether it was saved to the key file (False without one, or on an I/O error).
+        """
         with self._lock:
             self._set_key(key)
             self._timestamp = max(self._timestamp, int(initial_timestamp))
-        self.save()
+        return self.save()
 
     # Timestamps ------------------------------------------------------------------------------
     @property

@@ -100,7 +100,7 @@ class SigningSetup:
             self._refuse("bad fields", "key must be 32 bytes and the timestamp 48 bits")
             return
         was_enabled = state.enabled
-        state.set_key(key, timestamp)
+        saved = state.set_key(key, timestamp)
         self.changes += 1
         if not state.enabled:
             text = "Signing disabled"
@@ -108,6 +108,8 @@ class SigningSetup:
             text = "Signing key changed"
         else:
             text = "Signing key set: signing enforced on all links"
+        if state.key_file is not None and not saved:
+            text += f" (not saved to {state.key_file.name})"
         log.warning("%s (SETUP_SIGNING from %d/%d)", text, msg.get_srcSystem(), msg.get_srcComponent())
         self._announce(M.MAV_SEVERITY_NOTICE, text)
 

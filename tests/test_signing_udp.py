@@ -5,6 +5,7 @@
 * a signed frame 70 s old (a new stream) is refused, one 30 s old is accepted (spec window);
 * after a restart with the key file, frames signed before the restart are refused (persisted
   timestamp), a fresh signed command works;
+* the script API (``companion run``) signs with a key; without one its PARAM_SET is dropped;
 * ``companion sign-setup`` provisions a vehicle started with a missing key file, unsigned
   commands are then refused, and a signed lockstep ``companion fly`` completes.
 """
@@ -21,7 +22,8 @@ from typing import Any
 import pytest
 from conftest import start_sitl
 
-from companion.cli import EXIT_LINK, EXIT_OK, main
+from companion.cli import EXIT_ABORTED, EXIT_LINK, EXIT_OK, main
+from companion.script_api import run_script
 from companion.sitl_process import start_sitl as start_companion_sitl
 from mavlink_bridge import commands
 from mavlink_bridge.errors import CommandTimeout
@@ -197,3 +199,24 @@ def test_a_signing_companion_names_a_vehicle_that_does_not_sign(
                 "--signing-key", KEY.hex(), "--vehicle-timeout", "20"]  # fmt: skip
         assert main(argv) == EXIT_LINK
     assert "does not sign its messages" in capsys.readouterr().err
+
+
+SCRIPT = """
+def main(drone):
+    drone.wait_until_ready()
+    drone.set_param("MIS_TAKEOFF_ALT", 1.5)
+    print("param set")
+"""
+
+
+def test_the_script_api_signs_and_an_unsigned_script_cannot_set_params(
+    key_file: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    script = tmp_path / "mission.py"
+    script.write_text(SCRIPT)
+    extra = ["--signing-key-file", str(key_file)]
+    with start_companion_sitl(lockstep=False, params={"SIM_SEED": 1}, extra_args=extra) as sitl:
+        assert run_script(script, sitl.companion_url, signing=SigningState(KEY)) == EXIT_OK
+        assert "param set" in capsys.readouterr().out
+        assert run_script(script, sitl.companion_url) == EXIT_ABORTED  # PARAM_SET dropped: no echo
+        assert "setting MIS_TAKEOFF_ALT" in capsys.readouterr().err
