@@ -8,7 +8,7 @@ reliability §C.4). A key file is PX4's ``.secret`` layout (32-byte key + 8-byte
 
 ``companion sign-setup --connect URL (--key-file F | --generate F) [--current-key-file G]``
 provisions the key with SETUP_SIGNING (msg 256: target, key, initial timestamp; mavlink.io
-message_signing) and then verifies it took effect: a *signed* PARAM_REQUEST_READ must be
+message_signing; an all-zero key clears it) and then verifies it took effect: a *signed* PARAM_REQUEST_READ must be
 answered by a PARAM_VALUE correctly signed with the new key. A vehicle that already has a key
 only takes a SETUP_SIGNING signed with it (``--current-key-file``), and none while armed. The key
 travels in clear text: provision over a link you trust (USB, a cable), as PX4 and MAVProxy advise.
@@ -57,11 +57,17 @@ def add_signing_arguments(parser: argparse.ArgumentParser) -> None:
 def signing_from_args(args: argparse.Namespace) -> SigningState | None:
     """The signing state the options ask for (None: unsigned); SigningKeyError on bad input."""
     if getattr(args, "signing_key", None) is not None:
-        return SigningState(parse_key_hex(args.signing_key, "--signing-key"))
+        return SigningState(_nonzero(parse_key_hex(args.signing_key, "--signing-key"), "--signing-key"))
     if getattr(args, "signing_key_file", None) is not None:
         key, timestamp = read_key_file(args.signing_key_file)
-        return SigningState(key, initial_timestamp=timestamp)
+        return SigningState(_nonzero(key, f"signing key file {args.signing_key_file}"), initial_timestamp=timestamp)
     return None
+
+
+def _nonzero(key: bytes, what: str) -> bytes:
+    if not any(key):
+        raise SigningKeyError(f"{what} is all zero, which means signing off: give the vehicle's key")
+    return key
 
 
 def signed_frames_received(vehicle: VehicleLink) -> int:
@@ -164,6 +170,11 @@ def provision(vehicle: VehicleLink, key: bytes, *, answer_timeout_s: float = 2.0
             value = vehicle.run_get_param("MAV_SYS_ID", timeout_s=answer_timeout_s)
         except BridgeError:
             continue
+        if not new_state.enabled:
+            return (
+                f"companion: signing disabled on vehicle {target.system_id} via {vehicle.url} (all-zero key); "
+                f"verified: an unsigned PARAM_REQUEST_READ was answered (MAV_SYS_ID = {int(value)})"
+            )
         return (
             f"companion: signing key provisioned on vehicle {target.system_id} via {vehicle.url}; verified: "
             f"a signed PARAM_REQUEST_READ was answered with a PARAM_VALUE signed with the new key (MAV_SYS_ID = "

@@ -236,6 +236,8 @@ class CodecLink:
         """
         if len(secret_key) != 32:
             raise ValueError(f"MAVLink signing key must be 32 bytes, got {len(secret_key)}")
+        if not any(secret_key):
+            raise ValueError("an all-zero MAVLink signing key means signing off (SETUP_SIGNING)")
         state = SigningState(bytes(secret_key), initial_timestamp=initial_timestamp or 0)
         self.attach_signing(state, link_id=link_id, allow_unsigned=allow_unsigned)
 

@@ -30,6 +30,7 @@ def mission(tmp_path: Path) -> Path:
         ("--signing-key", "zz" * 32, "--signing-key is not hexadecimal"),
         ("--signing-key", "ab" * 16, "--signing-key must be 64 hex digits"),
         ("--signing-key-file", "/nonexistent/key", "/nonexistent/key does not exist"),
+        ("--signing-key", "00" * 32, "--signing-key is all zero, which means signing off"),
     ],
 )
 def test_companion_fly_bad_key_exit_2(

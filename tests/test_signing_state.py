@@ -206,3 +206,9 @@ def test_parse_key_hex_accepts_exactly_32_bytes(data: bytes) -> None:
 
 def test_allowlist_is_heartbeat_and_radio_status() -> None:
     assert {M.MAVLINK_MSG_ID_HEARTBEAT, M.MAVLINK_MSG_ID_RADIO_STATUS} == UNSIGNED_ALLOWLIST
+
+
+def test_enable_signing_refuses_a_zero_key() -> None:
+    link, _ = MemoryLink.pair((1, 1), (2, 1))
+    with pytest.raises(ValueError, match="all-zero"):
+        link.enable_signing(bytes(32))

@@ -220,3 +220,22 @@ def test_the_script_api_signs_and_an_unsigned_script_cannot_set_params(
         assert "param set" in capsys.readouterr().out
         assert run_script(script, sitl.companion_url) == EXIT_ABORTED  # PARAM_SET dropped: no echo
         assert "setting MIS_TAKEOFF_ALT" in capsys.readouterr().err
+
+
+def test_sign_setup_changes_a_key_only_with_the_current_one_and_a_zero_key_clears_it(
+    key_file: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    old, new, zero = tmp_path / "old.key", tmp_path / "new.key", tmp_path / "zero.key"
+    old.write_bytes(KEY)
+    new.write_text(bytes(range(100, 132)).hex())
+    zero.write_bytes(bytes(32))
+    extra = ["--signing-key-file", str(key_file)]
+    with start_companion_sitl(lockstep=False, params={"SIM_SEED": 1}, extra_args=extra) as sitl:
+        url = sitl.companion_url
+        assert main(["sign-setup", "--connect", url, "--key-file", str(new)]) == EXIT_ABORTED  # not signed
+        assert "did not take the signing key" in capsys.readouterr().err
+        assert read_key_file(key_file)[0] == KEY
+        assert main(["sign-setup", "--connect", url, "--key-file", str(new), "--current-key-file", str(old)]) == 0
+        assert "verified" in capsys.readouterr().out and read_key_file(key_file)[0] == bytes(range(100, 132))
+        assert main(["sign-setup", "--connect", url, "--key-file", str(zero), "--current-key-file", str(new)]) == 0
+        assert "signing disabled" in capsys.readouterr().out and read_key_file(key_file)[0] == bytes(32)
