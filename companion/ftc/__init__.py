@@ -1,7 +1,10 @@
-"""Fault-tolerant control cores for the Qball-X4 of seed 004 (§2, §3.5-3.6): model, flatness planner, MHE.
+"""Fault-tolerant control cores for the Qball-X4 of seed 004 (§2, §3.5-3.6): model, planner, MHE, FT-MPC.
 
-Self-contained computational cores (no MAVLink, no plant): :mod:`companion.ftc.qball_model` (the §2
-model with per-rotor effectiveness), :mod:`companion.ftc.bezier` (eq. 74-80 references),
-:mod:`companion.ftc.flatness` (eq. 77-87 planning and the Steps 1-5 re-planning) and
-:mod:`companion.ftc.mhe` (the α moving-horizon estimator of Problem 2).
+Self-contained computational cores (no MAVLink, no plant_sitl): :mod:`companion.ftc.qball_model` (the §2
+model with per-rotor effectiveness α_i, loader of configs/airframes/qball_x4.toml),
+:mod:`companion.ftc.bezier` (eq. 74-80 references), :mod:`companion.ftc.flatness` (eq. 72-87 planning,
+the Steps 1-6 re-planning and the [reading]s of the ρ T_max bound), :mod:`companion.ftc.mhe` (the α
+moving-horizon estimator of Problem 2), :mod:`companion.ftc.ft_mpc` (the FT-MPC / plain MPC),
+:mod:`companion.ftc.qball_sim` (closed-loop data with known α) and the three ``*_report`` modules that
+print the §4.5-4.6 figures and step times.
 """

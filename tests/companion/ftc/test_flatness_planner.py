@@ -151,3 +151,14 @@ def test_replan_that_starts_above_the_damaged_bound_is_a_named_error_or_relaxed(
         replan(nominal.plan, 2.5, P, damaged)
     relaxed = replan(nominal.plan, 2.5, P, damaged, allow_initial_excess=True)
     assert relaxed.t_f_s > nominal.t_f_s
+
+
+def test_chapter_steps_re_plan_from_a_moving_state_agrees_with_bisection() -> None:
+    r = READINGS["headroom"]
+    slow = make_plan(rest_state(0, 0), (20, 30, 0, 0), 0.0, 9.0, r)
+    damaged = RotorLimits(8.0, 0.1, (1.0, 1.0, 1.0, 0.75))
+    start = slow.flat_state(2.5)
+    bis = minimal_time_plan(P, damaged, r, start, (20, 30, 0, 0), 2.5)
+    steps = chapter_iteration(P, damaged, r, start, (20, 30, 0, 0), 2.5, t_f_guess_s=4.0)
+    assert steps.t_f_s == pytest.approx(bis.t_f_s, rel=2e-3)
+    assert bis.t_f_s - 2.5 > 0.0
