@@ -10,6 +10,7 @@ Run: ``python -m companion.ftc.ftmpc_report [--seeds N]``.
 from __future__ import annotations
 
 import argparse
+import os
 import time
 from dataclasses import dataclass
 from typing import Literal
@@ -36,6 +37,7 @@ class ScenarioResult:
     steady_attitude_error_rad: float
     final_alpha_estimate: tuple[float, ...]
     step_times_us: np.ndarray
+    step_cpu_us: np.ndarray
 
 
 def run_scenario(
@@ -53,20 +55,22 @@ def run_scenario(
     mpc = FtMpc(params, cfg)
     mhe = AlphaMhe(params, MheConfig(dt_s=cfg.dt_s))
     times: list[float] = []
-    pending = [0]
+    cpu: list[float] = []
+    pending = [0, 0]
 
     def hook(k: int, y: np.ndarray, u_prev: np.ndarray) -> None:
-        t0 = time.perf_counter_ns()
+        t0, c0 = time.perf_counter_ns(), time.thread_time_ns()
         if mode == "ft_mhe":
             mpc.set_alpha(mhe.step(y, u_prev if k > 0 else None).alpha)
         elif mode == "ft_known_alpha" and k * cfg.dt_s >= fault_time_s:
             mpc.set_alpha(np.asarray(alpha))
-        pending[0] = time.perf_counter_ns() - t0
+        pending[0], pending[1] = time.perf_counter_ns() - t0, time.thread_time_ns() - c0
 
     def controller(y: np.ndarray, k: int) -> np.ndarray:
-        t0 = time.perf_counter_ns()
+        t0, c0 = time.perf_counter_ns(), time.thread_time_ns()
         u = mpc.step(y, REFERENCE)
         times.append((time.perf_counter_ns() - t0 + pending[0]) / 1e3)
+        cpu.append((time.thread_time_ns() - c0 + pending[1]) / 1e3)
         return u
 
     rec = simulate(
@@ -89,6 +93,7 @@ def run_scenario(
         float(att_err.mean()),
         tuple(float(a) for a in mpc.alpha),
         np.asarray(times),
+        np.asarray(cpu),
     )
 
 
@@ -114,14 +119,17 @@ def main(argv: list[str] | None = None) -> None:
         att = np.array([r.steady_attitude_error_rad for r in results])
         errors[mode] = pos
         times = np.concatenate([r.step_times_us for r in results])
+        cpu = np.concatenate([r.step_cpu_us for r in results])
         (pm, ph), (am, ah) = _ci95(pos), _ci95(att)
         print(
             f"{mode:15s} steady position error {pm:.4f} ± {ph:.4f} m, attitude {am:.4f} ± {ah:.4f} rad; "
-            f"step p50 {np.percentile(times, 50):.0f} us, p99 {np.percentile(times, 99):.0f} us; "
+            f"step wall p50 {np.percentile(times, 50):.0f} / p99 {np.percentile(times, 99):.0f} us, "
+            f"thread CPU p50 {np.percentile(cpu, 50):.0f} / p99 {np.percentile(cpu, 99):.0f} us; "
             f"alpha used {np.round(results[0].final_alpha_estimate, 3)}"
         )
     ratio = errors["ft_mhe"] / errors["plain"]
     print(f"FT-MPC + MHE / plain MPC steady position error: {np.mean(ratio):.4f} (max over seeds {ratio.max():.4f})")
+    print(f"load average while measuring: {' '.join(f'{v:.2f}' for v in os.getloadavg())} on {os.cpu_count()} CPUs")
 
 
 if __name__ == "__main__":

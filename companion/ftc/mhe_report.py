@@ -12,6 +12,7 @@ Run: ``python -m companion.ftc.mhe_report [--draws N]``.
 from __future__ import annotations
 
 import argparse
+import os
 import time
 from dataclasses import dataclass
 
@@ -98,22 +99,29 @@ def random_alphas(n: int, seed: int, low: float = 0.6) -> list[tuple[float, floa
 
 
 def bench_mhe_step(params: QballParams, steps: int = 1500, config: MheConfig | None = None) -> tuple[float, float]:
-    """p50 and p99 (µs) of whole MHE steps on a faulty hover run (prints them)."""
+    """Wall-clock p50 and p99 (µs) of whole MHE steps on a faulty hover run (prints them and CPU time)."""
     cfg = config or MheConfig()
     mhe = AlphaMhe(params, cfg)
     pd = HoverPd(params)
     target = np.array([2.0, 3.0, 4.0])
     times: list[float] = []
+    cpu: list[float] = []
 
     def hook(k: int, y: np.ndarray, u_prev: np.ndarray) -> None:
-        t0 = time.perf_counter_ns()
+        t0, c0 = time.perf_counter_ns(), time.thread_time_ns()
         mhe.step(y, u_prev if k > 0 else None)
         times.append((time.perf_counter_ns() - t0) / 1e3)
+        cpu.append((time.thread_time_ns() - c0) / 1e3)
 
     simulate(params, lambda y, k: pd.pwm(y, target), duration_s=steps * cfg.dt_s, dt_s=cfg.dt_s, on_step=hook)
     t = np.asarray(times[cfg.window + 1 :])
+    c = np.asarray(cpu[cfg.window + 1 :])
     p50, p99 = float(np.percentile(t, 50)), float(np.percentile(t, 99))
-    print(f"MHE step (window {cfg.window}, {cfg.solver}): p50 {p50:.0f} us, p99 {p99:.0f} us over {t.size} steps")
+    print(
+        f"MHE step (window {cfg.window}, {cfg.solver}): wall p50 {p50:.0f} / p99 {p99:.0f} us, thread CPU p50 "
+        f"{np.percentile(c, 50):.0f} / p99 {np.percentile(c, 99):.0f} us over {t.size} steps "
+        f"(load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs)"
+    )
     return p50, p99
 
 
