@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from enum import StrEnum
 from typing import Any
 
 from mavlink_bridge.frames import quat_rotate, yaw_of
@@ -61,11 +62,35 @@ MAX_ACCELERATION_M_S2 = 100.0
 _LIMITS = {"position": MAX_POSITION_M, "velocity": MAX_VELOCITY_M_S, "acceleration": MAX_ACCELERATION_M_S2}
 
 
+class SetpointFault(StrEnum):
+    """What is wrong with a refused setpoint: a closed set, so counters and STATUSTEXT limits stay bounded."""
+
+    NO_THRUST = "no thrust (THROTTLE_IGNORE)"
+    THRUST_RANGE = "thrust outside [0, 1]"
+    NOTHING_SET = "nothing set in type_mask"
+    QUATERNION = "bad quaternion"
+    BODY_RATES = "bad body rates"
+    FRAME = "unsupported coordinate frame"
+    FORCE = "force setpoint unsupported"
+    POSITION = "bad position"
+    VELOCITY = "bad velocity"
+    ACCELERATION = "bad acceleration"
+    YAW = "bad yaw"
+    YAW_RATE = "bad yaw rate"
+    NO_ATTITUDE = "no attitude estimate"
+
+
 @dataclass(frozen=True, slots=True)
 class Rejected:
-    """A setpoint message that must not be acted on, and why."""
+    """A setpoint message that must not be acted on, why (text with values) and its category."""
 
     reason: str
+    fault: SetpointFault
+
+
+_FIELD_FAULT = {
+    "position": SetpointFault.POSITION, "velocity": SetpointFault.VELOCITY, "acceleration": SetpointFault.ACCELERATION
+}
 
 
 def _finite(*values: float) -> bool:
@@ -103,31 +128,33 @@ def decode_attitude_target(msg: Any) -> AttitudeSetpoint | Rejected:
     """Validate a SET_ATTITUDE_TARGET as PX4 reads it."""
     mask = int(msg.type_mask)
     if mask & ATT_THROTTLE_IGNORE:
-        return Rejected("attitude setpoint without thrust (THROTTLE_IGNORE) is not proof of life")
+        return Rejected(
+            "attitude setpoint without thrust (THROTTLE_IGNORE) is not proof of life", SetpointFault.NO_THRUST
+        )
     thrust = float(msg.thrust)
     if not math.isfinite(thrust) or not 0.0 <= thrust <= 1.0:
-        return Rejected(f"thrust {thrust} outside [0, 1]")
+        return Rejected(f"thrust {thrust} outside [0, 1]", SetpointFault.THRUST_RANGE)
     use_attitude = not mask & ATT_ATTITUDE_IGNORE
     use_rates = not mask & ATT_ROLL_RATE_IGNORE and not mask & ATT_PITCH_RATE_IGNORE
     if not use_attitude and not use_rates:
-        return Rejected("neither attitude nor body rates are set in type_mask")
+        return Rejected("neither attitude nor body rates are set in type_mask", SetpointFault.NOTHING_SET)
     attitude: Quat | None = None
     if use_attitude:
         q = [float(v) for v in msg.q]
         if not _finite(*q):
-            return Rejected("non-finite quaternion")
+            return Rejected("non-finite quaternion", SetpointFault.QUATERNION)
         norm = math.sqrt(sum(v * v for v in q))
         if abs(norm - 1.0) > _QUAT_NORM_TOLERANCE:
-            return Rejected(f"quaternion norm {norm:.3f} is not 1")
+            return Rejected(f"quaternion norm {norm:.3f} is not 1", SetpointFault.QUATERNION)
         attitude = (q[0] / norm, q[1] / norm, q[2] / norm, q[3] / norm)
     rates: Vec3 | None = None
     if use_rates or (use_attitude and not mask & ATT_YAW_RATE_IGNORE):
         r = _vec(msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate)
         if use_rates:
             if not _finite(*r):
-                return Rejected("non-finite body rates")
+                return Rejected("non-finite body rates", SetpointFault.BODY_RATES)
             if max(abs(v) for v in r) > MAX_BODY_RATE_RAD_S:
-                return Rejected(f"body rate beyond {MAX_BODY_RATE_RAD_S} rad/s")
+                return Rejected(f"body rate beyond {MAX_BODY_RATE_RAD_S} rad/s", SetpointFault.BODY_RATES)
             rates = r
         elif math.isfinite(r[2]) and abs(r[2]) <= MAX_BODY_RATE_RAD_S:
             # Attitude with yaw rate only: PX4 uses it as a world-z yaw-rate feed-forward.
@@ -177,29 +204,29 @@ def decode_position_target(msg: Any, attitude_wxyz: Quat | None = None) -> Posit
     """Validate a SET_POSITION_TARGET_LOCAL_NED; BODY_NED needs the current attitude."""
     frame = int(msg.coordinate_frame)
     if frame not in (_A.MAV_FRAME_LOCAL_NED, _A.MAV_FRAME_BODY_NED):
-        return Rejected(f"coordinate frame {frame} unsupported")
+        return Rejected(f"coordinate frame {frame} unsupported", SetpointFault.FRAME)
     mask = int(msg.type_mask)
     pos = None if mask & POS_IGNORE else _vec(msg.x, msg.y, msg.z)
     vel = None if mask & VEL_IGNORE else _vec(msg.vx, msg.vy, msg.vz)
     acc = None if mask & ACC_IGNORE else _vec(msg.afx, msg.afy, msg.afz)
     if acc is not None and mask & FORCE_SET:
-        return Rejected("force setpoints (FORCE_SET) are not supported")
+        return Rejected("force setpoints (FORCE_SET) are not supported", SetpointFault.FORCE)
     yaw = None if mask & YAW_IGNORE else float(msg.yaw)
     yaw_rate = None if mask & YAW_RATE_IGNORE else float(msg.yaw_rate)
     for name, value in (("position", pos), ("velocity", vel), ("acceleration", acc)):
         if value is not None and not _finite(*value):
-            return Rejected(f"non-finite {name}")
+            return Rejected(f"non-finite {name}", _FIELD_FAULT[name])
         if value is not None and max(abs(v) for v in value) > _LIMITS[name]:
-            return Rejected(f"{name} beyond {_LIMITS[name]:g}")
+            return Rejected(f"{name} beyond {_LIMITS[name]:g}", _FIELD_FAULT[name])
     if yaw is not None and not math.isfinite(yaw):
-        return Rejected("non-finite yaw")
+        return Rejected("non-finite yaw", SetpointFault.YAW)
     if yaw_rate is not None and not math.isfinite(yaw_rate):
-        return Rejected("non-finite yaw rate")
+        return Rejected("non-finite yaw rate", SetpointFault.YAW_RATE)
     if yaw_rate is not None and abs(yaw_rate) > MAX_BODY_RATE_RAD_S:
-        return Rejected(f"yaw rate beyond {MAX_BODY_RATE_RAD_S} rad/s")
+        return Rejected(f"yaw rate beyond {MAX_BODY_RATE_RAD_S} rad/s", SetpointFault.YAW_RATE)
     if frame == _A.MAV_FRAME_BODY_NED:
         if attitude_wxyz is None:
-            return Rejected("BODY_NED setpoint but no attitude estimate")
+            return Rejected("BODY_NED setpoint but no attitude estimate", SetpointFault.NO_ATTITUDE)
         pos = None
         if vel is not None:
             psi = yaw_of(attitude_wxyz)
@@ -210,7 +237,7 @@ def decode_position_target(msg: Any, attitude_wxyz: Quat | None = None) -> Posit
         if yaw is not None:
             yaw = yaw + yaw_of(attitude_wxyz)
     if pos is None and vel is None and acc is None:
-        return Rejected("no position, velocity or acceleration set")
+        return Rejected("no position, velocity or acceleration set", SetpointFault.NOTHING_SET)
     return PositionTarget(
         position_ned_m=pos, velocity_ned_m_s=vel, acceleration_ned_m_s2=acc, yaw_rad=yaw, yaw_rate_rad_s=yaw_rate
     )
@@ -228,6 +255,7 @@ def targets_us(msg: Any, own: Address) -> bool:
 
 __all__ = [
     "Rejected",
+    "SetpointFault",
     "decode_attitude_target",
     "decode_position_target",
     "encode_attitude_target",

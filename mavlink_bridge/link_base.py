@@ -12,6 +12,7 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import hmac
+import select
 import struct
 import time
 from collections import deque
@@ -20,25 +21,41 @@ from dataclasses import dataclass, field
 from enum import Enum
 from typing import Any, Protocol
 
-from mavlink_bridge.mavlink import BAD_DATA_TYPE, MAVLinkMessage, new_codec
+from mavlink_bridge.link_reasons import RxReason, TxReason, classify_bad_data, tx_reason
+from mavlink_bridge.mavlink import BAD_DATA_TYPE, MAVLinkMessage, mavlink2, new_codec
 
 MAX_DATAGRAM = 65535
 # Bytes per batched datagram: under a 1500-byte Ethernet MTU with IP/UDP headers.
 MAX_BATCH_BYTES = 1400
+# Raw texts of the latest drops kept for debugging (the counters are by category).
+RECENT_BAD_KEPT = 8
+_MAGIC = (0xFD, 0xFE)  # MAVLink 2 / MAVLink 1 start-of-frame
 # Seconds between 1970 and the MAVLink signing epoch (2015-01-01 00:00:00 UTC).
 _SIGNING_EPOCH_S = 1420070400
 
 
 @dataclass(slots=True)
 class LinkStats:
-    """Counters of what a link moved and dropped."""
+    """Counters of what a link moved and dropped; every dict is keyed by a closed Enum (bounded).
+
+    ``rx_budget_cutoffs`` counts reads stopped by an ingress budget while more was waiting
+    (:mod:`mavlink_bridge.ingress`); ``rx_kernel_drops`` is the kernel's count of datagrams
+    dropped for a full socket buffer (Linux ``SO_RXQ_OVFL``; stays 0 where unavailable);
+    ``rx_filtered`` datagrams a transport's sender filter refused before parsing.
+    """
 
     rx_messages: int = 0
     rx_bytes: int = 0
     rx_bad: int = 0
+    rx_datagrams: int = 0
+    rx_budget_cutoffs: int = 0
+    rx_kernel_drops: int = 0
+    rx_filtered: int = 0
     tx_messages: int = 0
     tx_errors: int = 0
-    bad_reasons: dict[str, int] = field(default_factory=dict)
+    bad_reasons: dict[RxReason, int] = field(default_factory=dict)
+    tx_reasons: dict[TxReason, int] = field(default_factory=dict)
+    recent_bad: deque[str] = field(default_factory=lambda: deque(maxlen=RECENT_BAD_KEPT))
 
 
 class Link(Protocol):
@@ -54,6 +71,12 @@ class Link(Protocol):
 
     def recv_all(self) -> list[MAVLinkMessage]:
         """Every valid message available now, without waiting."""
+
+    def recv_some(self, max_reads: int, max_bytes: int) -> tuple[list[MAVLinkMessage], int, int, bool]:
+        """Valid messages from at most max_reads reads / about max_bytes bytes, without waiting.
+
+        Returns (messages, reads done, bytes read, whether more input is waiting).
+        """
 
     def batched(self) -> contextlib.AbstractContextManager[None]:
         """Queue sends inside the block and send them as few datagrams."""
@@ -89,6 +112,12 @@ class PeerPolicy(Enum):
 class CodecLink:
     """Shared framing, parsing, statistics and signing of all links."""
 
+    # True where one read is one datagram holding whole frames (UDP): the parser restarts at each.
+    datagrams = False
+    # Reads are budgeted per tick (mavlink_bridge.ingress); False only for in-process queues that the
+    # reading thread fills itself, which cannot outrun their reader.
+    rx_budgeted = True
+
     def __init__(self, system_id: int, component_id: int) -> None:
         self.codec: Any = new_codec(system_id, component_id)
         self.stats = LinkStats()
@@ -100,11 +129,17 @@ class CodecLink:
         raise NotImplementedError
 
     def _read(self, timeout_s: float) -> bytes | None:
+        """One read: bytes, ``b""`` for a read with nothing to parse, None when nothing is there."""
         raise NotImplementedError
 
     def fileno(self) -> int:
         """Selectable descriptor of the transport."""
         return -1
+
+    def _readable(self) -> bool:
+        """More input is waiting now (used to tell a budget cut-off from an empty queue)."""
+        fd = self.fileno()
+        return fd >= 0 and bool(select.select([fd], [], [], 0.0)[0])
 
     # Public API ------------------------------------------------------------------------------
     def send(self, msg: MAVLinkMessage) -> None:
@@ -118,10 +153,7 @@ class CodecLink:
                     self.flush()
                 self._batch.extend(data)
         except (OSError, ValueError, TypeError, OverflowError, struct.error) as exc:  # struct: field out of range
-            self.stats.tx_errors += 1
-            self.stats.bad_reasons[f"tx:{type(exc).__name__}"] = (
-                self.stats.bad_reasons.get(f"tx:{type(exc).__name__}", 0) + 1
-            )
+            self._tx_failed(exc)
             return
         self.stats.tx_messages += 1
 
@@ -151,16 +183,19 @@ class CodecLink:
             try:
                 self._write(data)
             except OSError as exc:
-                self.stats.tx_errors += 1
-                key = f"tx:{type(exc).__name__}"
-                self.stats.bad_reasons[key] = self.stats.bad_reasons.get(key, 0) + 1
+                self._tx_failed(exc)
 
     def send_bytes(self, data: bytes) -> None:
         """Send raw bytes (fuzz tests and forwarding)."""
         try:
             self._write(data)
-        except OSError:
-            self.stats.tx_errors += 1
+        except OSError as exc:
+            self._tx_failed(exc)
+
+    def _tx_failed(self, exc: BaseException) -> None:
+        reason = tx_reason(exc)
+        self.stats.tx_errors += 1
+        self.stats.tx_reasons[reason] = self.stats.tx_reasons.get(reason, 0) + 1
 
     def recv(self, timeout_s: float = 0.0) -> MAVLinkMessage | None:
         """Next valid message within timeout_s (0: only what is already here)."""
@@ -181,39 +216,82 @@ class CodecLink:
                 return None
 
     def recv_all(self) -> list[MAVLinkMessage]:
-        """Every valid message available now, without waiting."""
+        """Every valid message available now, without waiting (no budget: see :meth:`recv_some`)."""
         out = list(self._rx)
         self._rx.clear()
         while True:
             data = self._read(0.0)
-            if not data:
+            if data is None:
                 break
-            self._ingest(data)
-            out.extend(self._rx)
-            self._rx.clear()
+            if data:  # b"": a read that brought nothing to parse (a filtered sender)
+                self._ingest(data)
+                out.extend(self._rx)
+                self._rx.clear()
         return out
 
-    def _ingest(self, data: bytes) -> None:
-        self.stats.rx_bytes += len(data)
-        try:
-            msgs = self.codec.parse_buffer(data)
-        except Exception as exc:  # pymavlink raises many types on garbage; never let one escape
-            self._bad(type(exc).__name__)
-            return
-        for msg in msgs or ():
-            if msg.get_type() == BAD_DATA_TYPE:
-                self._bad(str(getattr(msg, "reason", "bad data"))[:40])
-                continue
-            if msg.get_type().startswith("UNKNOWN_"):
-                # pymavlink cannot check the CRC of an id outside the dialect: a corrupted id lands here.
-                self._bad("unknown message id")
-                continue
-            self.stats.rx_messages += 1
-            self._rx.append(msg)
+    def recv_some(self, max_reads: int, max_bytes: int) -> tuple[list[MAVLinkMessage], int, int, bool]:
+        """Valid messages from at most ``max_reads`` reads and about ``max_bytes`` bytes, without waiting.
 
-    def _bad(self, reason: str) -> None:
-        self.stats.rx_bad += 1
-        self.stats.bad_reasons[reason] = self.stats.bad_reasons.get(reason, 0) + 1
+        The read that crosses ``max_bytes`` is still parsed (a datagram is never split). Returns
+        (messages, reads done, bytes read, whether input was left waiting). What is left stays in
+        the kernel's queue for the next call; what overflows that queue is the kernel's drop
+        (``rx_kernel_drops`` where the OS tells). Budgets per tick: :mod:`mavlink_bridge.ingress`.
+        """
+        out = list(self._rx)
+        self._rx.clear()
+        reads = size = 0
+        while reads < max_reads and size < max_bytes:
+            data = self._read(0.0)
+            if data is None:
+                return out, reads, size, False
+            reads += 1
+            size += len(data)
+            if data:
+                self._ingest(data)
+                out.extend(self._rx)
+                self._rx.clear()
+        return out, reads, size, self._readable()
+
+    def _ingest(self, data: bytes) -> None:
+        stats = self.stats
+        stats.rx_bytes += len(data)
+        if self.datagrams:
+            stats.rx_datagrams += 1
+            if not data or data[0] not in _MAGIC:
+                # A UDP datagram starts with a frame; anything else is rejected before the parser.
+                self._bad(RxReason.BAD_PREFIX, "datagram without a MAVLink start byte")
+                return
+        codec = self.codec
+        try:
+            msgs = codec.parse_buffer(data)
+        except Exception as exc:  # pymavlink raises many types on garbage; never let one escape
+            self._bad(RxReason.PARSER_ERROR, type(exc).__name__)
+            msgs = None
+            if self.datagrams:
+                _reset_parser(codec)
+        for msg in msgs or ():
+            kind = msg.get_type()
+            if kind == BAD_DATA_TYPE:
+                text = str(getattr(msg, "reason", "bad data"))
+                self._bad(classify_bad_data(text), text)
+                continue
+            if kind.startswith("UNKNOWN_"):
+                # pymavlink cannot check the CRC of an id outside the dialect: a corrupted id lands here.
+                self._bad(RxReason.UNKNOWN_ID, kind)
+                continue
+            stats.rx_messages += 1
+            self._rx.append(msg)
+        if self.datagrams and codec.buf_len() > 0:
+            # The datagram ended inside a frame: on UDP the rest never comes, so the parser must not
+            # wait for it (issue 12: a 3-byte "FD FF 00" would swallow the next 264 bytes of real frames).
+            self._bad(RxReason.TRUNCATED, f"{codec.buf_len()} bytes of an incomplete frame")
+            _reset_parser(codec)
+
+    def _bad(self, reason: RxReason, detail: str = "") -> None:
+        stats = self.stats
+        stats.rx_bad += 1
+        stats.bad_reasons[reason] = stats.bad_reasons.get(reason, 0) + 1
+        stats.recent_bad.append(detail[:80] if detail else reason.value)
 
     # Signing ---------------------------------------------------------------------------------
     def enable_signing(
@@ -257,6 +335,14 @@ class CodecLink:
         self.close()
 
 
+def _reset_parser(codec: Any) -> None:
+    """Drop pymavlink's partial frame: the state a fresh codec starts with."""
+    codec.buf = bytearray()
+    codec.buf_index = 0
+    codec.expected_length = mavlink2.HEADER_LEN_V1 + 2
+    codec.have_prefix_error = False
+
+
 def _signature_first(codec: Any) -> Callable[[bytearray, int, int], bool]:
     """MAVLink 2 signature check that verifies the signature before touching stream state.
 
@@ -285,4 +371,7 @@ def _signature_first(codec: Any) -> Callable[[bytearray, int, int], bool]:
     return check
 
 
-__all__ = ["MAX_BATCH_BYTES", "MAX_DATAGRAM", "CodecLink", "Link", "LinkStats", "PeerPolicy"]
+__all__ = [
+    "MAX_BATCH_BYTES", "MAX_DATAGRAM", "RECENT_BAD_KEPT", "CodecLink", "Link", "LinkStats", "PeerPolicy", "RxReason",
+    "TxReason",
+]

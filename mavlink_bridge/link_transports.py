@@ -11,6 +11,8 @@ import contextlib
 import os
 import select
 import socket
+import struct
+import sys
 import termios
 import time
 from collections import deque
@@ -19,15 +21,26 @@ from mavlink_bridge.errors import LinkError
 from mavlink_bridge.link_base import MAX_DATAGRAM, CodecLink, PeerPolicy
 from mavlink_bridge.url import Endpoint, Scheme
 
+# Linux SO_RXQ_OVFL (asm-generic/socket.h; Python's socket module does not name it): with it set,
+# every recvmsg carries the socket's cumulative count of datagrams dropped for a full buffer.
+_SO_RXQ_OVFL = 40
+_OVFL_CMSG_SPACE = socket.CMSG_SPACE(4)
+
 
 class UdpLink(CodecLink):
     """MAVLink over one UDP socket.
+
+    A datagram holds whole frames (``datagrams = True``: the parser restarts at each one). On
+    Linux the kernel's drop counter (``SO_RXQ_OVFL``) arrives with each datagram and is kept in
+    ``stats.rx_kernel_drops``. :meth:`_accept_sender` is the one place where a sender filter goes.
 
     Args:
         bind: Local (host, port) to bind, or None for an ephemeral port.
         remote: Initial peer, or None to wait for the first datagram.
         peer_policy: Whom to send to once datagrams arrive.
     """
+
+    datagrams = True
 
     def __init__(
         self,
@@ -52,6 +65,13 @@ class UdpLink(CodecLink):
         self._policy = peer_policy
         self._locked = remote is not None and peer_policy is PeerPolicy.FIXED
         self._heard = False
+        self._ovfl = False
+        if sys.platform.startswith("linux"):
+            try:
+                self._sock.setsockopt(socket.SOL_SOCKET, _SO_RXQ_OVFL, 1)
+                self._ovfl = True
+            except OSError:
+                self._ovfl = False
 
     @property
     def local_port(self) -> int:
@@ -69,7 +89,7 @@ class UdpLink(CodecLink):
 
     def _read(self, timeout_s: float) -> bytes | None:
         try:
-            data, addr = self._sock.recvfrom(MAX_DATAGRAM)
+            data, addr = self._receive()
         except BlockingIOError:
             if timeout_s <= 0.0:
                 return None
@@ -77,15 +97,36 @@ class UdpLink(CodecLink):
             if not ready:
                 return None
             try:
-                data, addr = self._sock.recvfrom(MAX_DATAGRAM)
-            except (BlockingIOError, ConnectionRefusedError):
+                data, addr = self._receive()
+            except (BlockingIOError, ConnectionRefusedError, InterruptedError):
                 return None
-        except ConnectionRefusedError:
+        except (ConnectionRefusedError, InterruptedError):
             return None
+        if not self._accept_sender(addr):
+            self.stats.rx_filtered += 1
+            return b""  # one read spent (budgets count it), nothing parsed, the peer not learnt
         if self._policy is PeerPolicy.LAST_SENDER or (self._policy is PeerPolicy.FIRST_SENDER and not self._heard):
             self.remote = (addr[0], addr[1])
         self._heard = True
         return data
+
+    def _receive(self) -> tuple[bytes, tuple[str, int]]:
+        """One datagram and its sender; the kernel's drop count comes with it where it can."""
+        if not self._ovfl:
+            data, addr = self._sock.recvfrom(MAX_DATAGRAM)
+            return data, addr
+        data, ancdata, _flags, addr = self._sock.recvmsg(MAX_DATAGRAM, _OVFL_CMSG_SPACE)
+        for level, kind, payload in ancdata:
+            if level == socket.SOL_SOCKET and kind == _SO_RXQ_OVFL and len(payload) >= 4:
+                self.stats.rx_kernel_drops = struct.unpack("=I", payload[:4])[0]
+        return data, addr
+
+    def _accept_sender(self, addr: tuple[str, int]) -> bool:
+        """Whether a datagram from addr is parsed and may become the peer (the sender-filter hook).
+
+        Every sender is accepted here; a refused one is counted in ``stats.rx_filtered``.
+        """
+        return True
 
     def close(self) -> None:
         """Close the socket."""
@@ -212,7 +253,13 @@ class SerialLink(CodecLink):
 
 
 class MemoryLink(CodecLink):
-    """One end of an in-process link pair; bytes still go through pack/parse."""
+    """One end of an in-process link pair; bytes still go through pack/parse.
+
+    Not budgeted by :mod:`mavlink_bridge.ingress` (``rx_budgeted = False``): its writer runs in the
+    reader's thread, so it holds only what the program itself queued between two polls.
+    """
+
+    rx_budgeted = False
 
     def __init__(self, system_id: int, component_id: int) -> None:
         super().__init__(system_id, component_id)
@@ -232,6 +279,9 @@ class MemoryLink(CodecLink):
 
     def _read(self, timeout_s: float) -> bytes | None:
         return self._inbox.popleft() if self._inbox else None
+
+    def _readable(self) -> bool:
+        return bool(self._inbox)
 
 
 __all__ = ["MemoryLink", "SerialLink", "TcpLink", "UdpLink"]

@@ -8,6 +8,10 @@ re-sending its step request every ``REQUEST_RESEND_S`` so a companion can find i
 advances only as far as each grant allows. If grants stop for ``grant_timeout_s`` of wall time
 (the companion died), it free-runs at ``speed_factor`` so the offboard-loss failsafe still
 happens, and re-engages when grants resume.
+
+Ingress never stalls the clock (issue 12): ``poll`` reads at most a per-link budget per 4 ms tick
+(:mod:`mavlink_bridge.ingress`), and the waits only wake for links that still have budget, so
+under a flood the loop still reaches ``advance_to`` on schedule and the flood gets what is left.
 """
 
 from __future__ import annotations
@@ -18,7 +22,7 @@ import time
 from dataclasses import dataclass
 from typing import Protocol
 
-from mavlink_bridge.link import AdaptiveSpin, Link, wait_any
+from mavlink_bridge.link import AdaptiveSpin, Link
 
 log = logging.getLogger(__name__)
 
@@ -40,7 +44,10 @@ class SteppableVehicle(Protocol):
         """Simulated time."""
 
     def poll(self) -> None:
-        """Drain and handle every link."""
+        """Read and handle what each link's ingress budget allows now."""
+
+    def wait_input(self, timeout_s: float, spin: AdaptiveSpin | None = None) -> None:
+        """Sleep until a link with budget left is readable, or timeout_s (never past the next budget tick)."""
 
     def advance_to(self, time_s: float) -> None:
         """Integrate to time_s, handling control and telemetry on the way."""
@@ -123,7 +130,7 @@ def run(vehicle: SteppableVehicle, config: RunConfig, stop: threading.Event | No
             if config.lockstep:
                 vehicle.send_step_request()
         else:
-            wait_any(vehicle.links, min(FREE_RUN_CHUNK_S, (vehicle.time_s - target) / config.speed_factor + 1e-4))
+            vehicle.wait_input(min(FREE_RUN_CHUNK_S, (vehicle.time_s - target) / config.speed_factor + 1e-4))
     vehicle.flush_log()
 
 
@@ -153,10 +160,7 @@ def _wait_for_grant(
         elif now >= deadline:
             return None
         timeout = min(0.05, max(1e-4, (resend_at if waiting_for_first else deadline) - now))
-        if waiting_for_first:
-            wait_any(vehicle.links, timeout)
-        else:
-            spin.wait(vehicle.links, timeout)
+        vehicle.wait_input(timeout, None if waiting_for_first else spin)
     return None
 
 

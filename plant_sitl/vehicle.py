@@ -22,7 +22,8 @@ from mavlink_bridge import lockstep
 from mavlink_bridge.codec import Rejected, decode_attitude_target, decode_position_target, targets_us
 from mavlink_bridge.flight_log import FlightLog
 from mavlink_bridge.frames import yaw_of
-from mavlink_bridge.link import Link
+from mavlink_bridge.ingress import IngressScheduler
+from mavlink_bridge.link import AdaptiveSpin, Link
 from mavlink_bridge.mavlink import mavlink2
 from mavlink_bridge.types import Address, AttitudeSetpoint, FlightMode, GeoPoint, LandedState, Setpoint
 from plant_sitl.airframe import Airframe, load_airframe
@@ -44,6 +45,7 @@ from plant_sitl.sim_config import ENVIRONMENT_PARAMS, environment_config
 from plant_sitl.streams import Profile, StreamScheduler
 from plant_sitl.telemetry_messages import VehicleSnapshot, build
 from plant_sitl.vehicle_commands import VehicleCommands
+from plant_sitl.vehicle_counters import VehicleCounters, VehicleFault
 
 log = logging.getLogger(__name__)
 M = mavlink2
@@ -79,22 +81,6 @@ class VehicleConfig:
             )
 
 
-@dataclass(slots=True)
-class VehicleCounters:
-    """What the vehicle dropped, refused or did."""
-
-    setpoints_accepted: int = 0
-    setpoints_rejected: int = 0
-    setpoints_ignored_not_offboard: int = 0
-    foreign_target: int = 0
-    lockstep_grants: int = 0
-    rejection_reasons: dict[str, int] = field(default_factory=dict)
-
-    def count(self, reason: str) -> None:
-        """Count one dropped input or fault by reason."""
-        self.rejection_reasons[reason] = self.rejection_reasons.get(reason, 0) + 1
-
-
 class SitlVehicle(VehicleCommands):
     """A simulated PX4 multicopter on one or more MAVLink links."""
 
@@ -106,6 +92,7 @@ class SitlVehicle(VehicleCommands):
         self.airframe = airframe or load_airframe(config.airframe)
         self.links: list[Link] = [link for link, _ in links]
         self._schedulers = [StreamScheduler(profile) for _, profile in links]
+        self.ingress = IngressScheduler(self.links)  # bounded, round-robin reads (issue 12)
         self.counters = VehicleCounters()
         self.params = ParameterTable.px4_default()
         self._init_params()
@@ -340,7 +327,7 @@ class SitlVehicle(VehicleCommands):
                 try:
                     msg = build(name, snap)
                 except (ValueError, OverflowError):  # a non-finite estimate must not stop telemetry
-                    self.counters.count("telemetry_build")
+                    self.counters.count(VehicleFault.TELEMETRY_BUILD)
                     continue
                 if msg is not None:
                     link.send(msg)
@@ -373,6 +360,7 @@ class SitlVehicle(VehicleCommands):
             self.flight_log.write("/vehicle/event", self.time_s, {"severity": severity, "text": text})
 
     def _announce_limited(self, key: str, text: str) -> None:
+        """STATUSTEXT at most once per simulated second per key; key by a closed category (an Enum)."""
         last = self._last_text.get(key, -math.inf)
         if self.time_s - last >= 1.0:
             self._last_text[key] = self.time_s
@@ -439,13 +427,19 @@ class SitlVehicle(VehicleCommands):
             self._poll()
 
     def _poll(self) -> None:
-        for index, link in enumerate(self.links):
-            for msg in link.recv_all():
+        # Each link reads at most its budget per tick, links taking turns (mavlink_bridge.ingress):
+        # a flood on one port leaves physics, telemetry and the other port their time.
+        for index, link, msgs in self.ingress.poll():
+            for msg in msgs:
                 try:
                     self._handle(msg, index, link)
                 except Exception:  # a handler bug must never take the vehicle down
                     log.exception("error handling %s", msg.get_type())
-                    self.counters.count("handler_error")
+                    self.counters.count(VehicleFault.HANDLER_ERROR)
+
+    def wait_input(self, timeout_s: float, spin: AdaptiveSpin | None = None) -> None:
+        """Wait until a link that may still read this tick is readable, or timeout_s (the runner's idle)."""
+        self.ingress.wait(timeout_s, spin)
 
     def _handle(self, msg: Any, index: int, link: Link) -> None:
         kind = msg.get_type()
@@ -482,8 +476,9 @@ class SitlVehicle(VehicleCommands):
         if isinstance(result, Rejected):
             c = self.counters
             c.setpoints_rejected += 1
-            c.count(result.reason)
-            self._announce_limited(result.reason, f"Offboard setpoint rejected: {result.reason}")
+            c.count(result.fault)
+            # Rate-limited by category: the text carries the first offending value of each second.
+            self._announce_limited(result.fault, f"Offboard setpoint rejected: {result.reason}")
             return
         self.counters.setpoints_accepted += 1
         self.commander.offboard_setpoint(self.time_s)

@@ -264,9 +264,9 @@ def test_invalid_setpoints_are_rejected_and_are_not_proof_of_life(rig: SimRig, m
     rig.run(0.5, raw(msg))
     c = rig.vehicle.counters
     assert c.setpoints_rejected >= 24 and c.setpoints_accepted == 0
-    assert any(reason in k for k in c.rejection_reasons), c.rejection_reasons
+    assert len(c.rejection_reasons) == 1 and sum(c.rejection_reasons.values()) == c.setpoints_rejected
     texts = [t for t in rig.statustexts() if "setpoint rejected" in t]
-    assert len(texts) == 1  # announced, rate-limited to 1 per second per reason
+    assert len(texts) == 1 and reason in texts[0]  # announced with its detail, 1 per second per category
     assert rig.set_mode(FlightMode.OFFBOARD, raw(msg)).result == TEMP_REJECTED
 
 
