@@ -13,6 +13,8 @@ Usage::
     python -m companion.bench_flood [--port api|gcs|both] [--seconds S] [--rate R] [--flooders N]
         [--payload heartbeat|junk|fd-ff-00] [--fly]
     python -m companion.bench_flood flooder --port P --seconds S [--rate R] [--payload NAME]
+    python -m companion.bench_flood cost          # us per datagram to receive and reject, per payload
+    python -m companion.bench_flood rss [FRAMES]   # RSS growth over FRAMES distinct bad frames, in process
 
 A ``--rate`` of 0 sends as fast as the flooder can. Goal (issue 12): at 50 000 datagrams/s, physics at
 real time, ATTITUDE >= 45 Hz on the other link and >= 40 Hz on the flooded one.
@@ -21,13 +23,15 @@ real time, ATTITUDE >= 45 Hz on the other link and >= 40 Hz on the flooded one.
 from __future__ import annotations
 
 import argparse
+import itertools
 import math
+import resource
 import socket
 import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -104,6 +108,7 @@ class LinkRate:
     boot_ms: list[int] = field(default_factory=list)
 
     def mean_hz(self, t0: float, t1: float) -> float:
+        """ATTITUDE per second over [t0, t1)."""
         return sum(1 for t in self.arrivals_s if t0 <= t < t1) / max(1e-9, t1 - t0)
 
     def worst_window_hz(self, t0: float, t1: float) -> float:
@@ -114,10 +119,12 @@ class LinkRate:
         return float(min(sum(1 for t in self.arrivals_s if t0 + k <= t < t0 + k + 1) for k in range(windows)))
 
     def max_gap_s(self, t0: float, t1: float) -> float:
+        """Longest time without an ATTITUDE in [t0, t1)."""
         inside = [t0, *(t for t in self.arrivals_s if t0 <= t < t1), t1]
-        return max(b - a for a, b in zip(inside, inside[1:], strict=False))
+        return max(b - a for a, b in itertools.pairwise(inside))
 
     def real_time_factor(self, t0: float, t1: float) -> float:
+        """Simulated time (ATTITUDE time_boot_ms) over wall time in [t0, t1)."""
         pairs = [(t, b) for t, b in zip(self.arrivals_s, self.boot_ms, strict=True) if t0 <= t < t1]
         if len(pairs) < 2:
             return 0.0
@@ -137,11 +144,13 @@ class FloodResult:
     fly_exit: int | None = None
 
     def line(self) -> str:
+        """The result as one printed line."""
         parts = [f"flood {self.port} port {self.payload} at {self.flood_rate_hz:,.0f} datagrams/s:"]
         for name, r in self.rates.items():
+            t0, t1 = self.t0, self.t1
             parts.append(
-                f"{name} ATTITUDE mean {r.mean_hz(self.t0, self.t1):.1f} Hz, worst 1 s {r.worst_window_hz(self.t0, self.t1):.0f} Hz, "
-                f"max gap {r.max_gap_s(self.t0, self.t1) * 1e3:.0f} ms, RTF {r.real_time_factor(self.t0, self.t1):.3f};"
+                f"{name} ATTITUDE mean {r.mean_hz(t0, t1):.1f} Hz, worst 1 s {r.worst_window_hz(t0, t1):.0f} Hz, "
+                f"max gap {r.max_gap_s(t0, t1) * 1e3:.0f} ms, RTF {r.real_time_factor(t0, t1):.3f};"
             )
         if self.fly_exit is not None:
             parts.append(f"companion fly exit {self.fly_exit}")
@@ -252,6 +261,55 @@ def _read_until(links: dict[str, UdpLink], rates: dict[str, LinkRate], end: floa
         time.sleep(min(0.002, max(0.0, end - now)))
 
 
+def distinct_bad_frames(n: int) -> Iterator[bytes]:
+    """Yield n MAVLink 2 frames that each give pymavlink a different error text (message id and CRC vary)."""
+    ids = sorted(M.mavlink_map)
+    for i in range(n):
+        msg_id = ids[i % len(ids)]
+        crc = (i // len(ids)) & 0xFFFF
+        header = bytes([0xFD, 0, 0, 0, 0, 1, 191]) + msg_id.to_bytes(3, "little")  # empty payload
+        yield header + crc.to_bytes(2, "little")
+
+
+def rss_kb() -> int:
+    """Resident memory of this process (Linux /proc/self/statm), KiB."""
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * resource.getpagesize() // 1024
+
+
+def rss_growth(frames: int) -> tuple[int, int]:
+    """(RSS growth KiB, number of bad-reason keys) after `frames` distinct bad frames into one UDP link's ingest."""
+    link = UdpLink(system_id=1, component_id=1, bind=("127.0.0.1", 0))
+    try:
+        for data in distinct_bad_frames(20_000):  # warm up allocator pools
+            link._ingest(data)
+        before = rss_kb()
+        for data in distinct_bad_frames(frames):
+            link._ingest(data)
+        return rss_kb() - before, len(link.stats.bad_reasons)
+    finally:
+        link.close()
+
+
+def ingest_cost_us(payload: str, n: int = 20_000) -> float:
+    """Microseconds per datagram to receive (recvmsg) and accept or reject `payload` on a UdpLink."""
+    data = flood_payload(payload)
+    link = UdpLink(system_id=1, component_id=1, bind=("127.0.0.1", 0))
+    out = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        total_s = 0.0
+        for _ in range(n // 500):
+            for _ in range(500):  # fits the socket buffer
+                out.sendto(data, ("127.0.0.1", link.local_port))
+            t = time.perf_counter()
+            link.recv_some(500, 1 << 30)
+            total_s += time.perf_counter() - t
+        return total_s / (n // 500 * 500) * 1e6
+    finally:
+        out.close()
+        link.close()
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m companion.bench_flood``: print the measurement (or run one flooder)."""
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -264,6 +322,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         a = p.parse_args(argv[1:])
         sent, elapsed = flood(a.port, a.seconds, a.rate, flood_payload(a.payload))
         print(f"flooder: sent={sent} elapsed={elapsed:.3f} rate={sent / max(1e-9, elapsed):.0f}", flush=True)
+        return 0
+    if argv[:1] == ["cost"]:
+        for name in ("junk", "fd-ff-00", "heartbeat"):
+            print(f"ingest cost {name}: {ingest_cost_us(name):.1f} us/datagram")
+        return 0
+    if argv[:1] == ["rss"]:
+        frames = int(argv[1]) if len(argv) > 1 else 1_000_000
+        t = time.perf_counter()
+        growth_kb, keys = rss_growth(frames)
+        print(f"RSS growth over {frames:,} distinct bad frames: {growth_kb / 1024:.2f} MiB, {keys} counter keys, "
+              f"{(time.perf_counter() - t) / frames * 1e6:.1f} us/frame")
         return 0
     p = argparse.ArgumentParser(prog="bench_flood", description=__doc__.split("\n\n")[0])
     p.add_argument("--port", choices=("api", "gcs", "both"), default="gcs")

@@ -1,0 +1,216 @@
+"""The receive path under hostile input, through real UDP on 127.0.0.1 (issue 12, holes 2-4).
+
+* budgets: one poll reads at most a link's per-tick budget, links take turns, a flooded link never
+  starves a quiet one, and a cut-off is counted once per tick; the next tick reads on;
+* the kernel's own drop counter (SO_RXQ_OVFL) reaches LinkStats;
+* a UDP datagram is parsed on its own: a 3-byte ``FD FF 00`` cannot swallow the next datagram's frames;
+  a datagram without a start byte is rejected before the parser;
+* every drop counter is keyed by a closed Enum: 100 000 distinct bad frames leave the dicts bounded.
+
+The tick clock is injected (a list the test moves), so nothing here depends on how fast it runs.
+"""
+
+from __future__ import annotations
+
+import socket
+import sys
+from collections.abc import Iterator
+from typing import Any
+
+import pytest
+
+from companion.bench_flood import distinct_bad_frames, rss_kb
+from mavlink_bridge.ingress import IngressBudget, IngressScheduler
+from mavlink_bridge.link import MemoryLink, PeerPolicy, UdpLink, wait_any
+from mavlink_bridge.link_base import RECENT_BAD_KEPT, RxReason, TxReason
+from mavlink_bridge.mavlink import mavlink2 as M
+from mavlink_bridge.mavlink import new_codec
+
+WAIT_S = 2.0
+SENDER = new_codec(1, 191)
+
+
+def frame(seq: int = 0) -> bytes:
+    """A valid PING frame from the companion."""
+    return bytes(M.MAVLink_ping_message(seq, seq & 0xFFFFFFFF, 0, 0).pack(SENDER))
+
+
+@pytest.fixture
+def sockets() -> Iterator[list[Any]]:
+    opened: list[Any] = []
+    yield opened
+    for s in opened:
+        s.close()
+
+
+def receiver(opened: list[Any]) -> UdpLink:
+    link = UdpLink(system_id=1, component_id=1, bind=("127.0.0.1", 0), peer_policy=PeerPolicy.FIRST_SENDER)
+    opened.append(link)
+    return link
+
+
+def sender(opened: list[Any]) -> socket.socket:
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    opened.append(s)
+    return s
+
+
+def send(s: socket.socket, link: UdpLink, datagrams: list[bytes]) -> None:
+    for d in datagrams:
+        s.sendto(d, ("127.0.0.1", link.local_port))
+    wait_any([link], WAIT_S)
+
+
+def drain(scheduler: IngressScheduler) -> dict[int, int]:
+    got: dict[int, int] = {}
+    for index, _link, msgs in scheduler.poll():
+        got[index] = got.get(index, 0) + len(msgs)
+    return got
+
+
+# Budgets and fairness ----------------------------------------------------------------------------
+def test_a_flooded_link_gets_its_budget_and_the_quiet_one_everything(sockets: list[Any]) -> None:
+    flooded, quiet = receiver(sockets), receiver(sockets)
+    flooder, genuine = sender(sockets), sender(sockets)
+    send(flooder, flooded, [frame(i) for i in range(400)])
+    send(genuine, quiet, [frame(i) for i in range(5)])
+    clock = [0.0]
+    budget = IngressBudget(reads_per_tick=32, bytes_per_tick=1 << 20, tick_s=0.004, quantum=4)
+    scheduler = IngressScheduler([flooded, quiet], budget, clock=lambda: clock[0])
+
+    assert drain(scheduler) == {0: 32, 1: 5}
+    assert flooded.stats.rx_budget_cutoffs == 1 and quiet.stats.rx_budget_cutoffs == 0
+    assert drain(scheduler) == {}  # same tick: the flooded link is spent, nothing more is read
+    assert flooded.stats.rx_budget_cutoffs == 1  # one cut-off per tick, not per poll
+    assert scheduler.waitable() == [quiet]  # the spent link's fd must not end the runner's wait
+
+    clock[0] += budget.tick_s  # next tick: the flood is read on, 32 at a time
+    assert drain(scheduler) == {0: 32}
+    assert flooded.stats.rx_budget_cutoffs == 2
+    send(genuine, quiet, [frame(99)])
+    assert drain(scheduler) == {1: 1}  # the quiet link is served even while the flooded one is spent
+
+
+def test_links_take_turns_in_quanta_starting_from_a_different_link(sockets: list[Any]) -> None:
+    a, b = receiver(sockets), receiver(sockets)
+    s = sender(sockets)
+    send(s, a, [frame(i) for i in range(20)])
+    send(s, b, [frame(i) for i in range(20)])
+    clock = [0.0]
+    scheduler = IngressScheduler([a, b], IngressBudget(reads_per_tick=8, quantum=2), clock=lambda: clock[0])
+    order = [index for index, _link, msgs in scheduler.poll() for _ in msgs]
+    assert order == [0, 0, 1, 1] * 4  # round-robin in quanta of 2 until both budgets (8) are spent
+    clock[0] += 1.0
+    order = [index for index, _link, msgs in scheduler.poll() for _ in msgs]
+    assert order[:2] == [1, 1]  # the next poll starts with the other link
+
+
+def test_the_byte_budget_stops_a_link_of_big_datagrams(sockets: list[Any]) -> None:
+    link = receiver(sockets)
+    batch = b"".join(frame(i) for i in range(20))  # one datagram of 20 frames
+    send(sender(sockets), link, [batch] * 10)
+    scheduler = IngressScheduler([link], IngressBudget(reads_per_tick=100, bytes_per_tick=2 * len(batch)),
+                                 clock=lambda: 0.0)
+    assert drain(scheduler) == {0: 40}  # two datagrams, whole (a datagram is never split)
+    assert link.stats.rx_budget_cutoffs == 1
+
+
+def test_memory_links_are_read_in_full() -> None:
+    a, b = MemoryLink.pair((1, 1), (1, 191))
+    for i in range(500):
+        b.send(M.MAVLink_ping_message(i, i, 0, 0))
+    scheduler = IngressScheduler([a], IngressBudget(reads_per_tick=4), clock=lambda: 0.0)
+    assert drain(scheduler) == {0: 500}
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="SO_RXQ_OVFL is Linux's")
+def test_the_kernels_drop_count_reaches_the_stats(sockets: list[Any]) -> None:
+    link = receiver(sockets)
+    link._sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)  # a buffer that holds a few datagrams
+    s = sender(sockets)
+    send(s, link, [frame(i) for i in range(2000)])
+    queued = len(link.recv_all())
+    assert 0 < queued < 1000
+    # Each datagram carries the count as it was when it was queued: the next one tells of the drops.
+    send(s, link, [frame(2000)])
+    assert len(link.recv_all()) == 1
+    assert link.stats.rx_kernel_drops == 2000 - queued  # what the kernel could not queue, counted by it
+
+
+# One datagram, whole frames ----------------------------------------------------------------------
+def test_fd_ff_00_does_not_swallow_the_next_datagram(sockets: list[Any]) -> None:
+    link = receiver(sockets)
+    s = sender(sockets)
+    got = []
+    for i in range(50):
+        send(s, link, [b"\xfd\xff\x00", frame(i)])
+        got += [m for m in link.recv_all() if m.get_type() == "PING"]
+    assert [int(m.seq) for m in got] == list(range(50))
+    assert link.stats.bad_reasons == {RxReason.TRUNCATED: 50}
+
+
+def test_a_datagram_without_a_start_byte_is_rejected_before_the_parser(sockets: list[Any]) -> None:
+    link = receiver(sockets)
+    send(sender(sockets), link, [b"\x00junk" * 4, frame(1)[1:], b"\x55" + frame(2)])
+    assert link.recv_all() == []
+    assert link.stats.bad_reasons == {RxReason.BAD_PREFIX: 3} and link.stats.rx_datagrams == 3
+
+
+def test_a_stream_link_still_joins_frames_across_reads() -> None:
+    a, b = MemoryLink.pair((1, 1), (1, 191))
+    data = frame(7)
+    b.send_bytes(data[:5])
+    b.send_bytes(data[5:])
+    msgs = a.recv_all()
+    assert [m.get_type() for m in msgs] == ["PING"] and a.stats.rx_bad == 0
+
+
+# Bounded counters --------------------------------------------------------------------------------
+
+
+def test_100k_distinct_bad_frames_leave_the_counters_bounded() -> None:
+    link = UdpLink(system_id=1, component_id=1, bind=("127.0.0.1", 0))
+    try:
+        texts: set[str] = set()
+        frames = distinct_bad_frames(100_000)
+        for data in frames:  # the bytes of 100 000 datagrams, straight into the ingest path
+            link._ingest(data)
+            if len(texts) < 50:
+                texts.add(link.stats.recent_bad[-1])
+        stats = link.stats
+        # An empty payload can be valid in MAVLink 2: a few of the guessed CRCs are right by chance.
+        assert stats.rx_bad + stats.rx_messages == 100_000 and stats.rx_messages < 10
+        assert len(texts) == 50  # pymavlink's texts really are distinct...
+        assert set(stats.bad_reasons) <= set(RxReason) and sum(stats.bad_reasons.values()) == stats.rx_bad
+        assert len(stats.recent_bad) == RECENT_BAD_KEPT  # ...but only a few are kept
+    finally:
+        link.close()
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc/self/statm")
+def test_rss_stays_flat_over_200k_distinct_bad_frames() -> None:
+    link = UdpLink(system_id=1, component_id=1, bind=("127.0.0.1", 0))
+    try:
+        for data in distinct_bad_frames(20_000):  # warm up allocator pools and caches
+            link._ingest(data)
+        before = rss_kb()
+        for data in distinct_bad_frames(200_000):
+            link._ingest(data)
+        growth_kb = rss_kb() - before
+        print(f"\nRSS growth over 200 000 distinct bad frames: {growth_kb} KiB")
+        assert growth_kb < 4096  # text-keyed counters grew ~24 MB here (122 B per frame)
+    finally:
+        link.close()
+
+
+def test_send_failures_are_counted_by_category() -> None:
+    link = UdpLink(system_id=1, component_id=1, bind=("127.0.0.1", 0), remote=("127.0.0.1", 9),
+                   peer_policy=PeerPolicy.FIXED)
+    try:
+        link.send(M.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3))
+        link.send(M.MAVLink_heartbeat_message(999, 8, 0, 0, 0, 3))  # type out of uint8 range
+        link.send_bytes(b"\x00" * 70_000)  # larger than a UDP datagram can be
+        assert link.stats.tx_reasons == {TxReason.ENCODE_ERROR: 1, TxReason.OS_ERROR: 1}
+        assert link.stats.tx_errors == 2
+    finally:
+        link.close()
