@@ -227,9 +227,11 @@ def _measure(
                                      "--connect", sitl.companion_url, "--vehicle-timeout", "20"],
                                     stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     _read_until(links, rates, time.monotonic() + warmup_s)
-    targets = {"gcs": [sitl.gcs_port], "api": [sitl.api_port], "both": [sitl.api_port, sitl.gcs_port]}[port]
-    procs = [p for target in targets if target is not None
-             for p in _start_flooders(target, seconds, rate_hz / len(targets), payload, flooders)]
+    by_name: dict[str, list[int]] = {"gcs": [sitl.gcs_port or 0], "api": [sitl.api_port],
+                                     "both": [sitl.api_port, sitl.gcs_port or 0]}
+    targets = by_name[port]
+    share_hz = rate_hz / len(targets)
+    procs = [p for target in targets for p in _start_flooders(target, seconds, share_hz, payload, flooders)]
     t0 = time.monotonic() + 0.2  # the flooders' start-up
     t1 = t0 + seconds - 0.2
     _read_until(links, rates, t1)
