@@ -11,7 +11,7 @@ gap) and the physics real-time factor (``time_boot_ms`` advance over wall time).
 Usage::
 
     python -m companion.bench_flood [--port api|gcs|both] [--seconds S] [--rate R] [--flooders N]
-        [--payload heartbeat|junk|fd-ff-00] [--fly]
+        [--payload heartbeat|junk|fd-ff-00] [--fly [--lockstep]]
     python -m companion.bench_flood flooder --port P --seconds S [--rate R] [--payload NAME]
     python -m companion.bench_flood cost          # us per datagram to receive and reject, per payload
     python -m companion.bench_flood rss [FRAMES]   # RSS growth over FRAMES distinct bad frames, in process
@@ -196,11 +196,17 @@ def _flooder_rate(procs: list[subprocess.Popen[str]], timeout_s: float) -> float
 
 def run_flood(
     port: str = "gcs", *, seconds: float = 3.0, rate_hz: float = 50_000.0, flooders: int = 1,
-    payload: str = "heartbeat", warmup_s: float = 1.5, fly: bool = False,
+    payload: str = "heartbeat", warmup_s: float = 1.5, fly: bool = False, lockstep: bool = False,
 ) -> FloodResult:
-    """Start plant-sitl, listen on both links, flood one port, and measure (see the module docstring)."""
+    """Start plant-sitl, listen on both links, flood one port, and measure (see the module docstring).
+
+    ``lockstep`` (with ``fly``): the vehicle and the companion run in lockstep, so the real-time
+    factor is the lockstep pace, not 1.
+    """
     flood_payload(payload)  # a bad name fails before anything starts
-    with start_sitl(lockstep=False, gcs=True, params={"SIM_SEED": 1}) as sitl:
+    if lockstep and not fly:
+        raise ValueError("a lockstep vehicle only runs with a companion: use fly=True")
+    with start_sitl(lockstep=lockstep, gcs=True, params={"SIM_SEED": 1}) as sitl:
         assert sitl.gcs_port is not None and sitl.gcs_remote_port is not None
         api_remote = int(sitl.companion_url.rsplit(":", 1)[1])
         links = {"gcs": _listener(sitl.gcs_remote_port, sitl.gcs_port)}
@@ -208,7 +214,7 @@ def run_flood(
             links["api"] = _listener(api_remote, sitl.api_port)
         rates = {name: LinkRate(name) for name in links}
         try:
-            return _measure(sitl, links, rates, port, seconds, rate_hz, flooders, payload, warmup_s, fly)
+            return _measure(sitl, links, rates, port, seconds, rate_hz, flooders, payload, warmup_s, fly, lockstep)
         finally:
             for link in links.values():
                 link.close()
@@ -216,7 +222,7 @@ def run_flood(
 
 def _measure(
     sitl: SitlProcess, links: dict[str, UdpLink], rates: dict[str, LinkRate], port: str, seconds: float,
-    rate_hz: float, flooders: int, payload: str, warmup_s: float, fly: bool,
+    rate_hz: float, flooders: int, payload: str, warmup_s: float, fly: bool, lockstep: bool,
 ) -> FloodResult:
     fly_proc = None
     mission_dir = tempfile.TemporaryDirectory(prefix="bench-flood-")
@@ -224,7 +230,8 @@ def _measure(
         mission = Path(mission_dir.name) / "flood_short.toml"
         mission.write_text(SHORT_MISSION)
         fly_proc = subprocess.Popen([sys.executable, "-m", "companion", "fly", "--mission", str(mission),
-                                     "--connect", sitl.companion_url, "--vehicle-timeout", "20"],
+                                     "--connect", sitl.companion_url, "--vehicle-timeout", "20",
+                                     *(["--lockstep"] if lockstep else [])],
                                     stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     _read_until(links, rates, time.monotonic() + warmup_s)
     by_name: dict[str, list[int]] = {"gcs": [sitl.gcs_port or 0], "api": [sitl.api_port],
@@ -343,8 +350,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--flooders", type=int, default=1, help="flooder processes per flooded port")
     p.add_argument("--payload", default="heartbeat", choices=("heartbeat", "junk", "fd-ff-00"))
     p.add_argument("--fly", action="store_true", help="fly a short mission over the API link during the flood")
+    p.add_argument("--lockstep", action="store_true", help="with --fly: vehicle and companion in lockstep")
     a = p.parse_args(argv)
-    result = run_flood(a.port, seconds=a.seconds, rate_hz=a.rate, flooders=a.flooders, payload=a.payload, fly=a.fly)
+    result = run_flood(a.port, seconds=a.seconds, rate_hz=a.rate, flooders=a.flooders, payload=a.payload, fly=a.fly,
+                       lockstep=a.lockstep)
     print(result.line())
     return 0 if math.isfinite(result.flood_rate_hz) else 1
 
