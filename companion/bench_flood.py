@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 import itertools
 import math
+import os
 import resource
 import socket
 import subprocess
@@ -142,6 +143,7 @@ class FloodResult:
     t0: float
     t1: float
     fly_exit: int | None = None
+    vehicle_cpu: float = math.nan  # CPU seconds of the vehicle process per wall second in the window
 
     def line(self) -> str:
         """The result as one printed line."""
@@ -152,6 +154,7 @@ class FloodResult:
                 f"{name} ATTITUDE mean {r.mean_hz(t0, t1):.1f} Hz, worst 1 s {r.worst_window_hz(t0, t1):.0f} Hz, "
                 f"max gap {r.max_gap_s(t0, t1) * 1e3:.0f} ms, RTF {r.real_time_factor(t0, t1):.3f};"
             )
+        parts.append(f"vehicle CPU {self.vehicle_cpu * 100:.0f} %;")
         if self.fly_exit is not None:
             parts.append(f"companion fly exit {self.fly_exit}")
         return " ".join(parts)
@@ -241,7 +244,10 @@ def _measure(
     procs = [p for target in targets for p in _start_flooders(target, seconds, share_hz, payload, flooders)]
     t0 = time.monotonic() + 0.2  # the flooders' start-up
     t1 = t0 + seconds - 0.2
+    _read_until(links, rates, t0)
+    cpu0 = _cpu_s(sitl.process.pid)
     _read_until(links, rates, t1)
+    vehicle_cpu = (_cpu_s(sitl.process.pid) - cpu0) / max(1e-9, t1 - t0)
     achieved = _flooder_rate(procs, seconds + 10.0)
     fly_exit = None
     if fly_proc is not None:
@@ -255,7 +261,16 @@ def _measure(
         if fly_exit != 0:
             print(f"companion fly: {err.strip()[-500:]}", file=sys.stderr)
     mission_dir.cleanup()
-    return FloodResult(port, payload, achieved, rates, t0, t1, fly_exit)
+    return FloodResult(port, payload, achieved, rates, t0, t1, fly_exit, vehicle_cpu)
+
+
+def _cpu_s(pid: int) -> float:
+    """User + system CPU seconds of a process (Linux /proc), NaN where unknown."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError):
+        return math.nan
 
 
 def _read_until(links: dict[str, UdpLink], rates: dict[str, LinkRate], end: float) -> None:
