@@ -18,6 +18,8 @@ from collections.abc import Iterator
 from typing import Any
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from companion.bench_flood import distinct_bad_frames, rss_kb
 from mavlink_bridge.ingress import IngressBudget, IngressScheduler
@@ -147,6 +149,19 @@ def test_fd_ff_00_does_not_swallow_the_next_datagram(sockets: list[Any]) -> None
         got += [m for m in link.recv_all() if m.get_type() == "PING"]
     assert [int(m.seq) for m in got] == list(range(50))
     assert link.stats.bad_reasons == {RxReason.TRUNCATED: 50}
+
+
+@settings(max_examples=300, deadline=None)
+@given(junk=st.binary(min_size=1, max_size=300))
+def test_whatever_one_datagram_holds_the_next_one_parses_on_its_own(junk: bytes) -> None:
+    link = UdpLink(system_id=1, component_id=1, bind=("127.0.0.1", 0))
+    try:
+        link._ingest(junk)  # the bytes of one datagram: never raises, at most a few frames
+        before = link.stats.rx_messages
+        link._ingest(frame(42))
+        assert link.stats.rx_messages == before + 1 and link.codec.buf_len() == 0
+    finally:
+        link.close()
 
 
 def test_a_datagram_without_a_start_byte_is_rejected_before_the_parser(sockets: list[Any]) -> None:
