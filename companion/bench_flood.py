@@ -366,9 +366,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--payload", default="heartbeat", choices=("heartbeat", "junk", "fd-ff-00"))
     p.add_argument("--fly", action="store_true", help="fly a short mission over the API link during the flood")
     p.add_argument("--lockstep", action="store_true", help="with --fly: vehicle and companion in lockstep")
+    p.add_argument("--warmup", type=float, default=1.5, help="seconds before the flood starts")
     a = p.parse_args(argv)
     result = run_flood(a.port, seconds=a.seconds, rate_hz=a.rate, flooders=a.flooders, payload=a.payload, fly=a.fly,
-                       lockstep=a.lockstep)
+                       lockstep=a.lockstep, warmup_s=a.warmup)
     print(result.line())
     return 0 if math.isfinite(result.flood_rate_hz) else 1
 
