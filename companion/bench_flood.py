@@ -5,8 +5,11 @@ ONBOARD and NORMAL profiles). A listener on each link announces itself with a HE
 port answers it, not the flooder), then ``flooders`` processes (``python -m companion.bench_flood
 flooder``) send small datagrams at the vehicle's API or GCS port, each printing the rate it reached.
 Measured over the flood window: ATTITUDE rate on each link (mean, worst one-second window, longest
-gap) and the physics real-time factor (``time_boot_ms`` advance over wall time). Optionally a
-``companion fly`` over the API link runs during a GCS-port flood; its exit code is reported.
+gap), the physics real-time factor (``time_boot_ms`` advance over wall time) and the vehicle's CPU
+share. Optionally a ``companion fly`` over the API link runs during the flood; its exit code is
+reported. Flooding the API port while flying over it needs ``--warmup`` long enough for the
+companion to speak first: the vehicle's ports answer their first sender (PX4's rule), so a flooder
+heard first becomes the API peer (issue 12, hole 7).
 
 Usage::
 

@@ -77,7 +77,7 @@ def test_a_flooded_link_gets_its_budget_and_the_quiet_one_everything(sockets: li
     send(flooder, flooded, [frame(i) for i in range(400)])
     send(genuine, quiet, [frame(i) for i in range(5)])
     clock = [0.0]
-    budget = IngressBudget(reads_per_tick=32, bytes_per_tick=1 << 20, tick_s=0.004, quantum=4)
+    budget = IngressBudget(reads_per_tick=32, bytes_per_tick=1 << 20, tick_s=0.004, quantum=4, spare_share=0.0)
     scheduler = IngressScheduler([flooded, quiet], budget, clock=lambda: clock[0])
 
     assert drain(scheduler) == {0: 32, 1: 5}
@@ -99,7 +99,8 @@ def test_links_take_turns_in_quanta_starting_from_a_different_link(sockets: list
     send(s, a, [frame(i) for i in range(20)])
     send(s, b, [frame(i) for i in range(20)])
     clock = [0.0]
-    scheduler = IngressScheduler([a, b], IngressBudget(reads_per_tick=8, quantum=2), clock=lambda: clock[0])
+    budget = IngressBudget(reads_per_tick=8, quantum=2, spare_share=0.0)
+    scheduler = IngressScheduler([a, b], budget, clock=lambda: clock[0])
     order = [index for index, _link, msgs in scheduler.poll() for _ in msgs]
     assert order == [0, 0, 1, 1] * 4  # round-robin in quanta of 2 until both budgets (8) are spent
     clock[0] += 1.0
@@ -111,10 +112,28 @@ def test_the_byte_budget_stops_a_link_of_big_datagrams(sockets: list[Any]) -> No
     link = receiver(sockets)
     batch = b"".join(frame(i) for i in range(20))  # one datagram of 20 frames
     send(sender(sockets), link, [batch] * 10)
-    scheduler = IngressScheduler([link], IngressBudget(reads_per_tick=100, bytes_per_tick=2 * len(batch)),
-                                 clock=lambda: 0.0)
+    budget = IngressBudget(reads_per_tick=100, bytes_per_tick=2 * len(batch), spare_share=0.0)
+    scheduler = IngressScheduler([link], budget, clock=lambda: 0.0)
     assert drain(scheduler) == {0: 40}  # two datagrams, whole (a datagram is never split)
     assert link.stats.rx_budget_cutoffs == 1
+
+
+def test_spare_time_goes_to_the_links_still_behind(sockets: list[Any]) -> None:
+    flooded, quiet = receiver(sockets), receiver(sockets)
+    send(sender(sockets), flooded, [frame(i) for i in range(400)])
+    clock, timer = [0.0], [0.0]
+
+    def tick_timer() -> float:
+        timer[0] += 2.0**-6  # each reading of the timer: 1/64 s later (binary-exact sums)
+        return timer[0]
+
+    budget = IngressBudget(reads_per_tick=32, tick_s=0.5, quantum=4, spare_share=0.25)  # 1/8 s spare per tick
+    scheduler = IngressScheduler([flooded, quiet], budget, clock=lambda: clock[0], timer=tick_timer)
+    assert drain(scheduler) == {0: 32 + 8 * 4}  # the share, then 8 spare quanta of 1/64 s each
+    assert scheduler.spare_reads == 32 and flooded.stats.rx_budget_cutoffs == 1
+    assert drain(scheduler) == {}  # this tick's spare time is used up
+    clock[0] += budget.tick_s
+    assert drain(scheduler) == {0: 64}
 
 
 def test_memory_links_are_read_in_full() -> None:
