@@ -29,7 +29,9 @@ MAX_DATAGRAM = 65535
 MAX_BATCH_BYTES = 1400
 # Raw texts of the latest drops kept for debugging (the counters are by category).
 RECENT_BAD_KEPT = 8
-_MAGIC = (0xFD, 0xFE)  # MAVLink 2 / MAVLink 1 start-of-frame
+_MAGIC = (0xFD, 0xFE)
+# Reads refused by a sender filter (``b""`` from ``_read``) allowed per budgeted read in recv_some.
+FILTERED_READS_PER_READ = 8  # MAVLink 2 / MAVLink 1 start-of-frame
 # Seconds between 1970 and the MAVLink signing epoch (2015-01-01 00:00:00 UTC).
 _SIGNING_EPOCH_S = 1420070400
 
@@ -232,24 +234,31 @@ class CodecLink:
     def recv_some(self, max_reads: int, max_bytes: int) -> tuple[list[MAVLinkMessage], int, int, bool]:
         """Valid messages from at most ``max_reads`` reads and about ``max_bytes`` bytes, without waiting.
 
-        The read that crosses ``max_bytes`` is still parsed (a datagram is never split). Returns
+        The read that crosses ``max_bytes`` is still parsed (a datagram is never split). Reads a
+        sender filter refused are not counted as reads, up to ``FILTERED_READS_PER_READ`` per read
+        (they cost a syscall, not a parse). Returns
         (messages, reads done, bytes read, whether input was left waiting). What is left stays in
         the kernel's queue for the next call; what overflows that queue is the kernel's drop
         (``rx_kernel_drops`` where the OS tells). Budgets per tick: :mod:`mavlink_bridge.ingress`.
         """
         out = list(self._rx)
         self._rx.clear()
-        reads = size = 0
-        while reads < max_reads and size < max_bytes:
+        reads = size = refused = 0
+        max_refused = FILTERED_READS_PER_READ * max_reads
+        while reads < max_reads and size < max_bytes and refused < max_refused:
             data = self._read(0.0)
             if data is None:
                 return out, reads, size, False
+            if not data:
+                # Refused by the transport's sender filter before parsing: a few microseconds, so it
+                # costs the budget a fraction of a read (bounded all the same).
+                refused += 1
+                continue
             reads += 1
             size += len(data)
-            if data:
-                self._ingest(data)
-                out.extend(self._rx)
-                self._rx.clear()
+            self._ingest(data)
+            out.extend(self._rx)
+            self._rx.clear()
         return out, reads, size, self._readable()
 
     def _ingest(self, data: bytes) -> None:
@@ -372,6 +381,14 @@ def _signature_first(codec: Any) -> Callable[[bytearray, int, int], bool]:
 
 
 __all__ = [
-    "MAX_BATCH_BYTES", "MAX_DATAGRAM", "RECENT_BAD_KEPT", "CodecLink", "Link", "LinkStats", "PeerPolicy", "RxReason",
+    "FILTERED_READS_PER_READ",
+    "MAX_BATCH_BYTES",
+    "MAX_DATAGRAM",
+    "RECENT_BAD_KEPT",
+    "CodecLink",
+    "Link",
+    "LinkStats",
+    "PeerPolicy",
+    "RxReason",
     "TxReason",
 ]

@@ -136,6 +136,35 @@ def test_spare_time_goes_to_the_links_still_behind(sockets: list[Any]) -> None:
     assert drain(scheduler) == {0: 64}
 
 
+class PeerOnlyLink(UdpLink):
+    """A UdpLink with a sender filter in its hook, as a locked peer would have (issue 12, hole 7)."""
+
+    peer: tuple[str, int] = ("", 0)
+
+    def _accept_sender(self, addr: tuple[str, int]) -> bool:
+        return (addr[0], addr[1]) == self.peer
+
+
+@pytest.mark.parametrize("filtered", [True, False])
+def test_refused_senders_cost_the_budget_a_fraction_of_a_read(sockets: list[Any], filtered: bool) -> None:
+    link = PeerOnlyLink(system_id=1, component_id=1, bind=("127.0.0.1", 0))
+    sockets.append(link)
+    flooder, genuine = sender(sockets), sender(sockets)
+    genuine.bind(("127.0.0.1", 0))
+    flooder.bind(("127.0.0.1", 0))
+    link.peer = genuine.getsockname() if filtered else flooder.getsockname()
+    for i in range(10):  # 10 genuine datagrams, each behind 20 of the flood
+        send(flooder, link, [frame(1000 + k) for k in range(20)])
+        send(genuine, link, [frame(i)])
+    budget = IngressBudget(reads_per_tick=32, quantum=4, spare_share=0.0)
+    scheduler = IngressScheduler([link], budget, clock=lambda: 0.0)
+    got = [int(m.seq) for _i, _link, msgs in scheduler.poll() for m in msgs]
+    if filtered:
+        assert got == list(range(10)) and link.stats.rx_filtered == 200  # all of it read in one tick
+    else:  # the filter refuses the genuine sender: the flood is parsed, 32 reads' worth
+        assert len(got) == 32 and link.stats.rx_filtered <= 10
+
+
 def test_memory_links_are_read_in_full() -> None:
     a, b = MemoryLink.pair((1, 1), (1, 191))
     for i in range(500):
