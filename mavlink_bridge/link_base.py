@@ -234,32 +234,32 @@ class CodecLink:
     def recv_some(self, max_reads: int, max_bytes: int) -> tuple[list[MAVLinkMessage], int, int, bool]:
         """Valid messages from at most ``max_reads`` reads and about ``max_bytes`` bytes, without waiting.
 
-        The read that crosses ``max_bytes`` is still parsed (a datagram is never split). Reads a
-        sender filter refused are not counted as reads, up to ``FILTERED_READS_PER_READ`` per read
-        (they cost a syscall, not a parse). Returns
+        The read that crosses ``max_bytes`` is still parsed (a datagram is never split). A read
+        that a sender filter refused costs 1/``FILTERED_READS_PER_READ`` of a read (a syscall, no
+        parse); reads done are reported rounded up, so a call that leaves input waiting reports at
+        least one. Returns
         (messages, reads done, bytes read, whether input was left waiting). What is left stays in
         the kernel's queue for the next call; what overflows that queue is the kernel's drop
         (``rx_kernel_drops`` where the OS tells). Budgets per tick: :mod:`mavlink_bridge.ingress`.
         """
         out = list(self._rx)
         self._rx.clear()
-        reads = size = refused = 0
-        max_refused = FILTERED_READS_PER_READ * max_reads
-        while reads < max_reads and size < max_bytes and refused < max_refused:
+        # Cost in eighths of a read: a read a sender filter refused (b"" from _read, no parse) costs one.
+        cost = size = 0
+        limit = FILTERED_READS_PER_READ * max_reads
+        while cost < limit and size < max_bytes:
             data = self._read(0.0)
             if data is None:
-                return out, reads, size, False
+                return out, -(-cost // FILTERED_READS_PER_READ), size, False
             if not data:
-                # Refused by the transport's sender filter before parsing: a few microseconds, so it
-                # costs the budget a fraction of a read (bounded all the same).
-                refused += 1
+                cost += 1
                 continue
-            reads += 1
+            cost += FILTERED_READS_PER_READ
             size += len(data)
             self._ingest(data)
             out.extend(self._rx)
             self._rx.clear()
-        return out, reads, size, self._readable()
+        return out, -(-cost // FILTERED_READS_PER_READ), size, self._readable()
 
     def _ingest(self, data: bytes) -> None:
         stats = self.stats

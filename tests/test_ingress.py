@@ -159,10 +159,19 @@ def test_refused_senders_cost_the_budget_a_fraction_of_a_read(sockets: list[Any]
     budget = IngressBudget(reads_per_tick=32, quantum=4, spare_share=0.0)
     scheduler = IngressScheduler([link], budget, clock=lambda: 0.0)
     got = [int(m.seq) for _i, _link, msgs in scheduler.poll() for m in msgs]
-    if filtered:
-        assert got == list(range(10)) and link.stats.rx_filtered == 200  # all of it read in one tick
+    if filtered:  # 200 refused = 25 reads' worth, 10 parsed: all of it in one tick's 32
+        assert got == list(range(10)) and link.stats.rx_filtered == 200
     else:  # the filter refuses the genuine sender: the flood is parsed, 32 reads' worth
         assert len(got) == 32 and link.stats.rx_filtered <= 10
+
+
+def test_a_flood_of_refused_senders_alone_still_ends_the_poll(sockets: list[Any]) -> None:
+    link = PeerOnlyLink(system_id=1, component_id=1, bind=("127.0.0.1", 0))
+    sockets.append(link)
+    send(sender(sockets), link, [frame(k) for k in range(1000)])
+    scheduler = IngressScheduler([link], IngressBudget(reads_per_tick=32, spare_share=0.0), clock=lambda: 0.0)
+    assert drain(scheduler) == {}
+    assert link.stats.rx_filtered == 32 * 8 and link.stats.rx_budget_cutoffs == 1
 
 
 def test_memory_links_are_read_in_full() -> None:
