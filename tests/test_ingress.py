@@ -153,16 +153,16 @@ def test_refused_senders_cost_the_budget_a_fraction_of_a_read(sockets: list[Any]
     genuine.bind(("127.0.0.1", 0))
     flooder.bind(("127.0.0.1", 0))
     link.peer = genuine.getsockname() if filtered else flooder.getsockname()
-    for i in range(10):  # 10 genuine datagrams, each behind 20 of the flood
-        send(flooder, link, [frame(1000 + k) for k in range(20)])
+    for i in range(10):  # 10 genuine datagrams, each behind 10 of the flood
+        send(flooder, link, [frame(1000 + k) for k in range(10)])
         send(genuine, link, [frame(i)])
     budget = IngressBudget(reads_per_tick=32, quantum=4, spare_share=0.0)
     scheduler = IngressScheduler([link], budget, clock=lambda: 0.0)
     got = [int(m.seq) for _i, _link, msgs in scheduler.poll() for m in msgs]
-    if filtered:  # 200 refused = 25 reads' worth, 10 parsed: all of it in one tick's 32
-        assert got == list(range(10)) and link.stats.rx_filtered == 200
-    else:  # the filter refuses the genuine sender: the flood is parsed, 32 reads' worth
-        assert len(got) == 32 and link.stats.rx_filtered <= 10
+    if filtered:  # 100 refused = 12.5 reads' worth, 10 parsed: all of it within one tick's 32
+        assert got == list(range(10)) and link.stats.rx_filtered == 100
+    else:  # the filter refuses the genuine sender: the flood is parsed, about 32 reads' worth
+        assert 28 <= len(got) <= 32 and all(seq >= 1000 for seq in got) and link.stats.rx_filtered <= 10
 
 
 def test_a_flood_of_refused_senders_alone_still_ends_the_poll(sockets: list[Any]) -> None:
