@@ -14,6 +14,8 @@ import contextlib
 import os
 import select
 import socket
+import struct
+import sys
 import termios
 import time
 from collections import deque
@@ -22,11 +24,18 @@ from mavlink_bridge.errors import LinkError
 from mavlink_bridge.link_base import MAX_DATAGRAM, CodecLink, PeerPolicy
 from mavlink_bridge.url import Endpoint, Scheme
 
-_FOREIGN_PER_READ = 256  # foreign datagrams skipped per _read before it yields to the caller
+# Linux SO_RXQ_OVFL (asm-generic/socket.h; Python's socket module does not name it): with it set,
+# every recvmsg carries the socket's cumulative count of datagrams dropped for a full buffer.
+_SO_RXQ_OVFL = 40
+_OVFL_CMSG_SPACE = socket.CMSG_SPACE(4)
 
 
 class UdpLink(CodecLink):
     """MAVLink over one UDP socket.
+
+    A datagram holds whole frames (``datagrams = True``: the parser restarts at each one). On
+    Linux the kernel's drop counter (``SO_RXQ_OVFL``) arrives with each datagram and is kept in
+    ``stats.rx_kernel_drops``. :meth:`_accept_sender` is the one place where a sender filter goes.
 
     Args:
         bind: Local (host, port) to bind, or None for an ephemeral port.
@@ -36,6 +45,8 @@ class UdpLink(CodecLink):
     ``last_sender`` is the address of the datagram the latest received messages came from (all
     messages :meth:`recv` returns between two reads come from one datagram).
     """
+
+    datagrams = True
 
     def __init__(
         self,
@@ -63,6 +74,13 @@ class UdpLink(CodecLink):
         self.peer_lock: tuple[str, int] | None = None
         self.last_sender: tuple[str, int] | None = None
         self.foreign_dropped = 0
+        self._ovfl = False
+        if sys.platform.startswith("linux"):
+            try:
+                self._sock.setsockopt(socket.SOL_SOCKET, _SO_RXQ_OVFL, 1)
+                self._ovfl = True
+            except OSError:
+                self._ovfl = False
 
     @property
     def local_port(self) -> int:
@@ -80,7 +98,7 @@ class UdpLink(CodecLink):
 
     def _read(self, timeout_s: float) -> bytes | None:
         try:
-            data, addr = self._sock.recvfrom(MAX_DATAGRAM)
+            data, addr = self._receive()
         except BlockingIOError:
             if timeout_s <= 0.0:
                 return None
@@ -88,42 +106,48 @@ class UdpLink(CodecLink):
             if not ready:
                 return None
             try:
-                data, addr = self._sock.recvfrom(MAX_DATAGRAM)
-            except (BlockingIOError, ConnectionRefusedError):
+                data, addr = self._receive()
+            except (BlockingIOError, ConnectionRefusedError, InterruptedError):
                 return None
-        except ConnectionRefusedError:
+        except (ConnectionRefusedError, InterruptedError):
             return None
-        return self._from_peer(data, addr)
+        if not self._accept_sender(addr):
+            self.stats.rx_filtered += 1
+            return b""  # one read spent (budgets count it), nothing parsed, the peer not learnt
+        sender = (str(addr[0]), int(addr[1]))
+        first = self._policy is PeerPolicy.FIRST_SENDER
+        if self.peer_lock is None and (self._policy is PeerPolicy.LAST_SENDER or (first and not self._heard)):
+            self.remote = sender
+        self._heard = True
+        self.last_sender = sender
+        return data
 
     def lock_peer(self, addr: tuple[str, int]) -> None:
         """Talk to ``addr`` only from now on: send there, drop (and count) datagrams from anyone else."""
         self.peer_lock = self.remote = (addr[0], addr[1])
 
-    def _from_peer(self, data: bytes, addr: tuple[str, ...]) -> bytes:
-        """Sender filter of one received datagram: its data, or b"" if it and the next ones were foreign.
+    def _receive(self) -> tuple[bytes, tuple[str, int]]:
+        """One datagram and its sender; the kernel's drop count comes with it where it can."""
+        if not self._ovfl:
+            data, addr = self._sock.recvfrom(MAX_DATAGRAM)
+            return data, addr
+        data, ancdata, _flags, addr = self._sock.recvmsg(MAX_DATAGRAM, _OVFL_CMSG_SPACE)
+        for level, kind, payload in ancdata:
+            if level == socket.SOL_SOCKET and kind == _SO_RXQ_OVFL and len(payload) >= 4:
+                self.stats.rx_kernel_drops = struct.unpack("=I", payload[:4])[0]
+        return data, addr
 
-        After :meth:`lock_peer` a datagram from another address is dropped and counted, and the next
-        one is read instead (at most _FOREIGN_PER_READ, so a flood cannot hold the caller). Before,
-        the peer policy learns the remote from the sender.
+    def _accept_sender(self, addr: tuple[str, int]) -> bool:
+        """Whether a datagram from addr is parsed and may become the peer (the sender-filter hook).
+
+        Before :meth:`lock_peer` every sender is accepted; after it, only the locked peer. A refused
+        datagram is counted in ``foreign_dropped`` and ``stats.rx_filtered`` and costs the ingress
+        budget a fraction of a read (:data:`~mavlink_bridge.link_base.FILTERED_READS_PER_READ`).
         """
-        skipped = 0
-        while True:
-            sender = (str(addr[0]), int(addr[1]))
-            if self.peer_lock is None or sender == self.peer_lock:
-                first = self._policy is PeerPolicy.FIRST_SENDER
-                if self.peer_lock is None and (self._policy is PeerPolicy.LAST_SENDER or (first and not self._heard)):
-                    self.remote = sender
-                self._heard = True
-                self.last_sender = sender
-                return data
-            self.foreign_dropped += 1
-            skipped += 1
-            if skipped >= _FOREIGN_PER_READ:
-                return b""
-            try:
-                data, addr = self._sock.recvfrom(MAX_DATAGRAM)
-            except (BlockingIOError, ConnectionRefusedError):
-                return b""
+        if self.peer_lock is None or (str(addr[0]), int(addr[1])) == self.peer_lock:
+            return True
+        self.foreign_dropped += 1
+        return False
 
     def close(self) -> None:
         """Close the socket."""
@@ -250,7 +274,13 @@ class SerialLink(CodecLink):
 
 
 class MemoryLink(CodecLink):
-    """One end of an in-process link pair; bytes still go through pack/parse."""
+    """One end of an in-process link pair; bytes still go through pack/parse.
+
+    Not budgeted by :mod:`mavlink_bridge.ingress` (``rx_budgeted = False``): its writer runs in the
+    reader's thread, so it holds only what the program itself queued between two polls.
+    """
+
+    rx_budgeted = False
 
     def __init__(self, system_id: int, component_id: int) -> None:
         super().__init__(system_id, component_id)
@@ -270,6 +300,9 @@ class MemoryLink(CodecLink):
 
     def _read(self, timeout_s: float) -> bytes | None:
         return self._inbox.popleft() if self._inbox else None
+
+    def _readable(self) -> bool:
+        return bool(self._inbox)
 
 
 __all__ = ["MemoryLink", "SerialLink", "TcpLink", "UdpLink"]
