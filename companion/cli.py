@@ -4,10 +4,13 @@ Subcommands::
 
     companion fly --mission FILE --connect URL [--controller NAME] [--lockstep] [--report DIR]
     companion demo [--report DIR]          # what `make demo` runs: SITL + MPC mission over UDP
-    companion run SCRIPT.py --connect URL  # a mission script using companion.script_api
+    companion run SCRIPT.py --connect URL  # a mission script using companion.runtime.script_api
     companion bench [mpc|plant|loop|latency|tube_step|tube_mpc_paper|lbmpc|lbmpc_step|all] [--seeds N] [--report DIR]
     companion bench lbmpc [--scenario ground_effect|step_response|mislearning|ball_catching|all] [--seed N]
     companion identify --connect URL [--lockstep] [--airframe-name NAME] [--out FILE]  # or --sitl --airframe NAME
+
+``--config-dir DIR`` (before the subcommand) or ``$MPC_COMPANION_CONFIG_DIR`` replaces the shipped ``configs/``
+folder (see :mod:`mavlink_bridge.resources`).
 
 Exit codes: 0 success; 1 the flight was aborted (refused command, timeout, link lost —
 the message says which); 2 bad arguments or configuration (named file and key); 3 the link
@@ -23,8 +26,9 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from companion.controllers.base import ControllerConfigError
-from companion.mission_config import MissionError
-from companion.trajectories import TrajectoryConfigError
+from companion.references import TrajectoryConfigError
+from companion.runtime.mission_config import MissionError
+from mavlink_bridge import resources
 from mavlink_bridge.errors import BridgeError, LinkError, UrlError
 
 log = logging.getLogger("companion")
@@ -36,6 +40,10 @@ def build_parser() -> argparse.ArgumentParser:
     """The companion argument parser."""
     p = argparse.ArgumentParser(prog="companion", description="MPC companion computer for PX4 over MAVLink")
     p.add_argument("-v", "--verbose", action="store_true")
+    p.add_argument(
+        "--config-dir", type=Path, default=None,
+        help=f"configs folder to use instead of the shipped one (same layout as configs/; or set ${resources.ENV_VAR})",
+    )  # fmt: skip
     sub = p.add_subparsers(dest="command", required=True)
 
     fly = sub.add_parser("fly", help="fly a mission file against a vehicle")
@@ -59,7 +67,7 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--airframe", default="px4_sih_quad")
     demo.add_argument("--seed", type=int, default=1)
 
-    run = sub.add_parser("run", help="run a mission script (see companion.script_api)")
+    run = sub.add_parser("run", help="run a mission script (see companion.runtime.script_api)")
     run.add_argument("script", type=Path)
     run.add_argument("--connect", default="udpin://0.0.0.0:14540")
     run.add_argument("--lockstep", action="store_true")
@@ -77,7 +85,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     bench.add_argument("--seed", type=int, default=None, help="lbmpc: SIM_SEED of every flight")
 
-    from companion.identify import add_identify_parser
+    from companion.identification.identify import add_identify_parser
 
     add_identify_parser(sub)
     return p
@@ -91,8 +99,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         format="%(asctime)s %(name)s %(levelname)s %(message)s",
     )
     try:
+        if args.config_dir is not None:
+            resources.set_config_dir(args.config_dir)
         if args.command == "fly":
-            from companion.commands_fly import fly
+            from companion.runtime.commands_fly import fly
 
             return fly(args)
         if args.command == "demo":
@@ -100,11 +110,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 
             return demo(args)
         if args.command == "run":
-            from companion.script_api import run_script
+            from companion.runtime.script_api import run_script
 
             return run_script(args.script, args.connect, lockstep=args.lockstep)
         if args.command == "bench":
-            from companion.bench import bench
+            from companion.benches.bench import bench
 
             return bench(
                 args.which,
@@ -115,10 +125,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                 seed=args.seed,
             )
         if args.command == "identify":
-            from companion.identify import identify_command
+            from companion.identification.identify import identify_command
 
             return identify_command(args)
-    except (MissionError, ControllerConfigError, TrajectoryConfigError, UrlError) as exc:
+    except (MissionError, ControllerConfigError, TrajectoryConfigError, UrlError, resources.ConfigDirError) as exc:
         print(f"companion: {exc}", file=sys.stderr)
         return EXIT_CONFIG
     except LinkError as exc:

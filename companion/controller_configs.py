@@ -1,5 +1,8 @@
 """Controller configuration files: ``configs/controllers/<name>.toml`` merged with overrides.
 
+The configs folder is found by :func:`mavlink_bridge.resources.configs_dir` (package data files of the wheel,
+the checkout, or the ``--config-dir`` / ``MPC_COMPANION_CONFIG_DIR`` override).
+
 A file holds one table whose ``controller`` key names the registry entry
 (:data:`companion.controllers.CONTROLLERS`); missions and the CLI override single keys. An
 unknown name or a malformed file raises ControllerConfigError naming the file.
@@ -13,16 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from companion.controllers.base import ControllerConfigError
-
-
-def configs_dir() -> Path:
-    """The repository's configs/ folder."""
-    here = Path(__file__).resolve()
-    for parent in here.parents:
-        candidate = parent / "configs"
-        if (candidate / "controllers").is_dir():
-            return candidate
-    raise ControllerConfigError(f"cannot find configs/controllers above {here}")
+from mavlink_bridge.resources import configs_dir  # the one locator, shared with plant_sitl (re-exported)
 
 
 def controller_config(name_or_path: str, overrides: Mapping[str, Any] | None = None) -> dict[str, Any]:

@@ -12,12 +12,12 @@ from typing import Any
 
 from companion.controllers.attitude_map import AttitudeLimits, MotionLimits, acceleration_to_attitude
 from companion.controllers.base import ControlContext, Controller, ControllerConfigError, ControlOutput
-from companion.controllers.lbmpc import LbmpcController
+from companion.controllers.lbmpc.lbmpc import LbmpcController
 from companion.controllers.lqr import LqrConfig, LqrController
-from companion.controllers.mpc import MpcConfig, MpcController
+from companion.controllers.mpc.mpc import MpcConfig, MpcController
 from companion.controllers.pid import PidConfig, PidController
 from companion.controllers.px4_position import Px4PositionController
-from companion.controllers.tube_mpc import TubeMpcController
+from companion.controllers.tube.tube_mpc import TubeMpcController
 
 CONTROLLERS: dict[str, Callable[[Mapping[str, Any]], Controller]] = {
     "mpc": MpcController.from_config,

@@ -23,7 +23,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from math import acos, cos, isfinite, sin, sqrt
 
-from companion.controllers.model import GRAVITY_M_S2
+from companion.physics import GRAVITY_M_S2
 from mavlink_bridge.types import AttitudeSetpoint, Vec3
 
 DEFAULT_HOVER_THRUST = 0.5  # PX4 MPC_THR_HOVER default, used when the given one is unusable

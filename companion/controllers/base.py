@@ -28,7 +28,7 @@ from companion.controllers.attitude_map import (
     level_hover,
     map_acceleration,
 )
-from companion.trajectories import Trajectory
+from companion.references import Trajectory
 from mavlink_bridge.types import ZERO3, AttitudeSetpoint, PositionTarget, Vec3, VehicleState
 
 SETPOINT_KINDS = ("attitude", "acceleration")

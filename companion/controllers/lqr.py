@@ -34,9 +34,8 @@ from companion.controllers.base import (
     dataclass_from_config,
     hover_output,
 )
-from companion.controllers.model import ModelConfig, TrackingWeights
-from companion.controllers.mpc_qp import dlqr
-from companion.trajectories import evaluate_stack
+from companion.controllers.model import ModelConfig, TrackingWeights, dlqr
+from companion.references import evaluate_stack
 
 _LOG = logging.getLogger(__name__)
 

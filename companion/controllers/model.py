@@ -21,10 +21,9 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
+from companion.physics import GRAVITY_M_S2
 from mavlink_bridge.frames import quat_rotate
 from mavlink_bridge.types import VehicleState
-
-GRAVITY_M_S2 = 9.81
 
 
 class ModelConfigError(ValueError):
@@ -202,6 +201,13 @@ class TrackingWeights:
         return np.diag(self.acceleration_rate)
 
 
+def dlqr(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Infinite-horizon discrete LQR: gain K (u = −K x) and Riccati solution P."""
+    P = scipy.linalg.solve_discrete_are(A, B, Q, R)
+    K = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
+    return K, P
+
+
 def _reference_error_lag(
     model: PredictionModel, xfree: np.ndarray, stack: np.ndarray, w: np.ndarray, e: np.ndarray
 ) -> None:
@@ -299,11 +305,11 @@ def translational_model(
 
 
 __all__ = [
-    "GRAVITY_M_S2",
     "ModelConfig",
     "ModelConfigError",
     "PredictionModel",
     "TrackingWeights",
+    "dlqr",
     "tilt_acceleration",
     "translational_model",
 ]

@@ -28,7 +28,7 @@ from companion.controllers.base import (
     dataclass_from_config,
     hover_output,
 )
-from companion.trajectories import evaluate_stack
+from companion.references import evaluate_stack
 
 _LOG = logging.getLogger(__name__)
 

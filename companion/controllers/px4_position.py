@@ -36,7 +36,7 @@ from companion.controllers.base import (
     FallbackLog,
     dataclass_from_config,
 )
-from companion.trajectories import evaluate_stack
+from companion.references import evaluate_stack
 from mavlink_bridge.types import ZERO3, PositionTarget
 
 _LOG = logging.getLogger(__name__)

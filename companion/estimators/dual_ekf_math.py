@@ -23,7 +23,7 @@ nominal model (1-based, as in the seed; β₇ = (B + H)₁₀,₃ / B₁₀,₃ 
 ==  ========================  ====================================================================
 
 Every template lies inside one axis block (N, E or D), so the learned model stays decoupled like the
-nominal one — which the LBMPC QP exploits (:mod:`companion.controllers.lbmpc_qp`).
+nominal one — which the LBMPC QP exploits (:mod:`companion.controllers.lbmpc.lbmpc_qp`).
 
 K̂ (seed 002: "chosen such that A + F − K̂C is exponentially stable for all possible β") is the
 steady-state predictor Kalman gain of the nominal model, and the claim is *checked*: one Lyapunov
@@ -42,7 +42,7 @@ import scipy.linalg
 import scipy.sparse
 import scipy.sparse.csgraph
 
-from companion.controllers.model import GRAVITY_M_S2
+from companion.physics import GRAVITY_M_S2
 
 PARAMETER_NAMES = (
     "n_tilt_gain",

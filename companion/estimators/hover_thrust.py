@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 
-from companion.controllers.model import GRAVITY_M_S2
+from companion.physics import GRAVITY_M_S2
 from mavlink_bridge.frames import quat_rotate
 from mavlink_bridge.types import AttitudeSetpoint, VehicleState
 

@@ -1,0 +1,154 @@
+"""``companion bench`` / ``make bench``: benchmarks that print tables (never asserted in tests).
+
+* ``mpc``     MPC step vs bare solver calls on the demo mission's QPs (companion.benches.bench_mpc).
+* ``plant``   plant steps/s vs RotorPy, peak RSS (``python -m plant_sitl.bench_plant``, a
+              separate process: the companion never imports the plant).
+* ``loop``    closed loop over UDP in lockstep: the 60 s demo mission, MPC 50 Hz, physics
+              1 kHz; wall time and real-time factor; two runs with one seed must match.
+* ``latency`` real time (speed factor 1): telemetry-to-setpoint latency p50/p99.
+* ``tube_step`` tube MPC step time on its scenario and the offline set computation (companion.benches.bench_tube_step).
+* ``tube_mpc_paper`` seed 003's comparison (companion.experiments.tube_mpc_003.bench_tube): 5 controllers x the
+  scenario's seeds over UDP in lockstep, ~1 min; not part of ``all``.
+* ``lbmpc_step`` one LBMPC tick (dual EKF + QP) p50/p99 (companion.benches.bench_lbmpc_step).
+* ``lbmpc``   seed 002's experiments over UDP in lockstep (companion.experiments.lbmpc_002.bench_lbmpc): ground effect,
+  step response, mis-learning (~1 min), ball catching; ``--scenario`` picks one; not part of ``all``.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+from companion.controller_configs import configs_dir
+from companion.reports.report import flight_metrics
+from companion.runtime.commands_fly import fly_mission
+from companion.runtime.mission_config import load_mission, parse_mission
+from companion.runtime.sitl_process import start_sitl
+
+
+def bench_loop(seed: int = 7) -> dict[str, Any]:
+    """Two lockstep runs of the demo mission with the same seed."""
+    mission = load_mission(configs_dir() / "missions" / "tube_mpc_paper.toml")
+    runs = []
+    for _ in range(2):
+        with start_sitl(lockstep=True, params={"SIM_SEED": seed}, gcs=True) as sitl:
+            flight, stats = fly_mission(sitl.companion_url, mission, lockstep=True, progress=False)
+            rss = sitl.peak_rss_mb()
+        m = flight_metrics(flight, stats)
+        m["vehicle_peak_rss_mb"] = rss
+        runs.append(m)
+    a, b = runs
+    keys = ("rmse_m", "max_error_m", "overshoot_percent", "samples", "fallbacks")
+    identical = all(a[k] == b[k] or (a[k] != a[k] and b[k] != b[k]) for k in keys)
+    return {
+        "mission_s": mission.tracking_duration_s,
+        "sim_time_s": [r["sim_time_s"] for r in runs],
+        "wall_time_s": [r["wall_time_s"] for r in runs],
+        "real_time_factor": [r["real_time_factor"] for r in runs],
+        "rmse_m": [r["rmse_m"] for r in runs],
+        "identical_metrics": identical,
+        "vehicle_peak_rss_mb": [r["vehicle_peak_rss_mb"] for r in runs],
+        "result": [r["result"] for r in runs],
+    }
+
+
+def bench_latency(duration_s: float = 10.0, *, busy_poll: bool = True) -> dict[str, Any]:
+    """Real-time flight: how long from fresh telemetry to the setpoint leaving."""
+    mission = parse_mission(
+        {
+            "mission": {"name": "latency", "takeoff": "px4", "takeoff_altitude_m": 1.5, "hold_s": 0.5},
+            "segment": [{"controller": "mpc", "duration_s": duration_s, "trajectory": {"name": "figure_eight"}}],
+        },
+        "<latency bench>",
+    )
+    with start_sitl(lockstep=False, speed_factor=1.0) as sitl:
+        flight, stats = fly_mission(sitl.companion_url, mission, lockstep=False, progress=False, busy_poll=busy_poll)
+    m = flight_metrics(flight, stats)
+    return {"latency": m["latency"], "deadline_misses": m["deadline_misses"], "result": m["result"],
+            "error": m["error"], "rmse_m": m["rmse_m"]}
+
+
+def _print_table(title: str, rows: list[tuple[str, str]]) -> None:
+    print(f"\n== {title}")
+    width = max(len(k) for k, _ in rows)
+    for k, v in rows:
+        print(f"  {k.ljust(width)}  {v}")
+
+
+def bench(
+    which: str,
+    *,
+    quick: bool = False,
+    seeds: int | None = None,
+    report: Path | None = None,
+    scenario: str = "all",
+    seed: int | None = None,
+) -> int:
+    """Run the selected benchmarks and print their tables."""
+    status = 0
+    if which == "lbmpc":
+        from companion.experiments.lbmpc_002 import bench_lbmpc
+
+        argv = ["--scenario", scenario, "--report", str(report or Path("runs/bench_lbmpc"))]
+        argv += (["--seed", str(seed)] if seed is not None else []) + (["--quick"] if quick else [])
+        return bench_lbmpc.main(argv)
+    if which in ("all", "lbmpc_step"):
+        from companion.benches import bench_lbmpc_step
+
+        print("\n== LBMPC step, dual EKF + QP (companion.benches.bench_lbmpc_step)")
+        status |= bench_lbmpc_step.main(["--steps", "2000" if quick else "4000"])
+    if which == "tube_mpc_paper":
+        from companion.experiments.tube_mpc_003 import bench_tube
+
+        summary = bench_tube.run(seeds=seeds, report=report or Path("runs/bench_tube_mpc_paper"))
+        return 0 if all(not r["errors"] for r in summary["results"].values()) else 1
+    if which in ("all", "tube_step"):
+        from companion.benches import bench_tube_step
+
+        print("\n== tube MPC step (companion.benches.bench_tube_step)")
+        print(bench_tube_step.format_report(bench_tube_step.run(steps=1000 if quick else 3500)))
+    if which in ("all", "plant"):
+        print("\n== plant (python -m plant_sitl.bench_plant)")
+        status |= subprocess.call([sys.executable, "-m", "plant_sitl.bench_plant"])
+    if which in ("all", "mpc"):
+        from companion.benches import bench_mpc
+
+        print("\n== MPC step vs bare solver (companion.benches.bench_mpc)")
+        bench_mpc.main(["--quick"] if quick else [])
+    if which in ("all", "loop"):
+        r = bench_loop()
+        _print_table(
+            "closed loop, lockstep over UDP (60 s tube-MPC paper mission, MPC 50 Hz, physics 1 kHz)",
+            [
+                ("wall time per run", ", ".join(f"{w:.2f} s" for w in r["wall_time_s"])),
+                ("simulated time", ", ".join(f"{s:.1f} s" for s in r["sim_time_s"])),
+                ("real-time factor", ", ".join(f"{x:.1f}x" for x in r["real_time_factor"])),
+                ("RMSE", ", ".join(f"{x:.4f} m" for x in r["rmse_m"])),
+                ("same seed -> identical metrics", str(r["identical_metrics"])),
+                ("vehicle process peak RSS", ", ".join(f"{x:.0f} MB" for x in r["vehicle_peak_rss_mb"])),
+            ],
+        )
+        print(json.dumps(r))
+    if which in ("all", "latency"):
+        for busy_poll in (True, False):
+            r = bench_latency(5.0 if quick else 10.0, busy_poll=busy_poll)
+            lat = r["latency"]
+            how = "busy poll (default)" if busy_poll else "sleeping in select (--no-busy-poll)"
+            _print_table(
+                f"real time (speed factor 1): telemetry -> setpoint latency, {how}",
+                [
+                    ("p50", f"{lat['p50_us'] / 1000:.3f} ms"),
+                    ("p99", f"{lat['p99_us'] / 1000:.3f} ms"),
+                    ("max", f"{lat['max_us'] / 1000:.3f} ms"),
+                    ("ticks measured", str(lat["count"])),
+                    ("deadline misses", str(r["deadline_misses"])),
+                    ("result", f"{r['result']} {r['error'] or ''}"),
+                ],
+            )
+    return status
+
+
+__all__ = ["bench", "bench_latency", "bench_loop"]

@@ -1,0 +1,84 @@
+"""Configuration of the tube MPC outer loop (``configs/controllers/tube_mpc.toml``; seed 003 §3.2).
+
+:class:`TubeConfig` is the ``[tube]`` table: the disturbance bound W (per-axis acceleration, the
+estimator's residual plus model mismatch), the ancillary LQR weights that give K, Raković's ε for
+the mRPI outer approximation and the nominal-state policy. :class:`TubeMpcConfig` is the whole
+file: the linear MPC's keys plus ``[tube]``. The controller is :mod:`companion.controllers.tube.tube_mpc`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from companion.controllers.attitude_map import DEFAULT_HOVER_THRUST, AttitudeLimits, MotionLimits
+from companion.controllers.base import SETPOINT_KINDS, ControllerConfigError
+from companion.controllers.model import ModelConfig, TrackingWeights
+from companion.controllers.qp_solvers import SOLVERS
+from mavlink_bridge.types import Vec3
+
+
+@dataclass(frozen=True, slots=True)
+class TubeConfig:
+    """Config table ``[tube]``: the disturbance bound, the ancillary gain and the tube policy."""
+
+    disturbance_accel_m_s2: Vec3 = (0.5, 0.5, 0.5)
+    model_mismatch_accel_m_s2: Vec3 = (0.5, 0.5, 0.5)
+    gain_position: Vec3 = (50.0, 50.0, 50.0)
+    gain_velocity: Vec3 = (5.0, 5.0, 5.0)
+    gain_input: Vec3 = (1.0, 1.0, 1.0)
+    epsilon: float = 1e-3
+    reinit_scale: float = 1.0
+    use_disturbance_estimate: bool = True
+    design_hover_thrust: float = DEFAULT_HOVER_THRUST
+
+    def __post_init__(self) -> None:
+        for name in ("disturbance_accel_m_s2", "model_mismatch_accel_m_s2", "gain_position", "gain_velocity"):
+            if any(not (math.isfinite(v) and v >= 0.0) for v in getattr(self, name)):
+                raise ValueError(f"tube.{name} must be finite and >= 0")
+        if any(not (math.isfinite(v) and v > 0.0) for v in self.gain_input):
+            raise ValueError("tube.gain_input must be > 0")
+        if any(a + b <= 0.0 for a, b in zip(self.disturbance_accel_m_s2, self.model_mismatch_accel_m_s2, strict=True)):
+            raise ValueError("tube: the total disturbance bound must be > 0 on every axis")
+        if not (math.isfinite(self.epsilon) and self.epsilon > 0.0):
+            raise ValueError(f"tube.epsilon must be > 0, got {self.epsilon}")
+        if not 0.05 < self.design_hover_thrust < 0.95:
+            raise ValueError(f"tube.design_hover_thrust must be in (0.05, 0.95), got {self.design_hover_thrust}")
+        if not self.reinit_scale >= 1.0:
+            raise ValueError(f"tube.reinit_scale must be >= 1 (inf: never re-initialise), got {self.reinit_scale}")
+
+
+@dataclass(frozen=True)
+class TubeMpcConfig:
+    """``configs/controllers/tube_mpc.toml`` (the MPC's keys plus ``[tube]``)."""
+
+    horizon_steps: int = 20
+    dt_s: float = 0.02
+    solver: str = "daqp"
+    solver_settings: Mapping[str, Any] = field(default_factory=dict)
+    setpoint: str = "attitude"
+    max_plan_shift_steps: int = 10
+    slack_linear_weight: float = 1e4
+    slack_quadratic_weight: float = 1e2
+    model: ModelConfig = field(default_factory=ModelConfig)
+    weights: TrackingWeights = field(default_factory=TrackingWeights)
+    limits: MotionLimits = field(default_factory=MotionLimits)
+    attitude: AttitudeLimits = field(default_factory=AttitudeLimits)
+    tube: TubeConfig = field(default_factory=TubeConfig)
+
+    def __post_init__(self) -> None:
+        if self.horizon_steps < 1:
+            raise ControllerConfigError(f"tube_mpc.horizon_steps must be >= 1, got {self.horizon_steps}")
+        if not (math.isfinite(self.dt_s) and self.dt_s > 0.0):
+            raise ControllerConfigError(f"tube_mpc.dt_s must be > 0, got {self.dt_s}")
+        if self.solver not in SOLVERS:
+            raise ControllerConfigError(f"tube_mpc.solver: unknown QP solver {self.solver!r}; known: {sorted(SOLVERS)}")
+        if self.setpoint not in SETPOINT_KINDS:
+            raise ControllerConfigError(f"tube_mpc.setpoint must be one of {SETPOINT_KINDS}, got {self.setpoint!r}")
+        if self.model.attitude_lag:
+            raise ControllerConfigError("tube_mpc.model.attitude_lag must be false: the tube is per [p, v] axis")
+
+
+__all__ = ["TubeConfig", "TubeMpcConfig"]

@@ -1,0 +1,236 @@
+"""``companion bench lbmpc``: seed 002's LBMPC experiments (§VI-A–D), flown over MAVLink in lockstep.
+
+Scenarios (``configs/scenarios/lbmpc_*.toml``, :mod:`companion.experiments.lbmpc_002.bench_lbmpc_scenario`):
+
+* ``ground_effect`` (Fig. 2): hover, 3 cm clearance, climb; the learned thrust ratio against the plant's gain.
+* ``step_response`` (Fig. 3): x = −1 m ↔ +1 m every 3.5 s; overshoot per step, LBMPC vs linear MPC.
+* ``mislearning`` (Fig. 4): Υ × 10⁴, estimates at their bounds, reference below the floor; feasibility, altitude.
+* ``ball_catching`` (Fig. 5): :func:`companion.experiments.lbmpc_002.ball_catch.run_ball_catching` (its own
+  scenario and report).
+
+Every (scenario, controller) is one flight over UDP in lockstep against ``plant-sitl`` on the Pelican
+airframe with the ground effect on (:mod:`companion.experiments.lbmpc_002.bench_lbmpc_flight`); flights run
+``jobs`` at a time in worker processes (each flight is two processes taking turns, so two keep a 2-core machine busy).
+Metrics: :mod:`companion.experiments.lbmpc_002.bench_lbmpc_metrics`; tables, JSON and PNGs:
+:mod:`companion.experiments.lbmpc_002.bench_lbmpc_report`.
+
+Run: ``companion bench lbmpc [--scenario NAME|all] [--report DIR] [--seed N]`` or
+``python -m companion.experiments.lbmpc_002.bench_lbmpc --help``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import multiprocessing
+import queue
+import sys
+import time
+from collections.abc import Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from pathlib import Path
+from typing import Any
+
+from companion.controller_configs import configs_dir
+from companion.experiments.lbmpc_002.bench_lbmpc_flight import LbmpcRun, fly_run
+from companion.experiments.lbmpc_002.bench_lbmpc_metrics import analyse
+from companion.experiments.lbmpc_002.bench_lbmpc_report import format_ball_table, format_table, write_report
+from companion.experiments.lbmpc_002.bench_lbmpc_scenario import LbmpcScenario, load_lbmpc_scenario
+
+SCENARIOS = {
+    "ground_effect": "lbmpc_ground_effect",
+    "step_response": "lbmpc_step_response",
+    "mislearning": "lbmpc_mislearning",
+}
+BALL_SCENARIO = "lbmpc_ball_catching"
+CHOICES = (*SCENARIOS, "ball_catching", "all")
+DEFAULT_JOBS = 2
+
+_QUEUE: Any = None
+
+
+def _init_worker(progress_queue: Any) -> None:
+    global _QUEUE
+    _QUEUE = progress_queue
+
+
+def _work(source: str, label: str, seed: int, index: int) -> LbmpcRun:
+    lb = load_lbmpc_scenario(source)
+    last = [0.0]
+
+    def report(fraction: float) -> None:
+        now = time.monotonic()
+        if _QUEUE is not None and now - last[0] > 0.2:
+            last[0] = now
+            _QUEUE.put((index, fraction))
+
+    return fly_run(lb, label, seed, report)
+
+
+class _Bar:
+    """Overall progress of all flights on one stderr line (a terminal only, unless forced)."""
+
+    def __init__(self, names: list[str], enabled: bool | None) -> None:
+        self.names, self.fractions, self.done = names, [0.0] * len(names), 0
+        self.enabled = sys.stderr.isatty() if enabled is None else enabled
+
+    def draw(self, note: str = "") -> None:
+        if not self.enabled:
+            return
+        frac = sum(self.fractions) / max(len(self.names), 1)
+        bar = "#" * int(30 * frac) + "." * (30 - int(30 * frac))
+        sys.stderr.write(f"\r[{bar}] {100 * frac:5.1f}%  {self.done}/{len(self.names)} flights  {note:<36.36}")
+        sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.enabled:
+            sys.stderr.write("\n")
+            sys.stderr.flush()
+
+
+def fly_all(tasks: list[tuple[LbmpcScenario, str, int]], jobs: int, progress: bool | None) -> list[LbmpcRun]:
+    """Fly every (scenario, label, seed), ``jobs`` at a time; results in task order."""
+    bar = _Bar([f"{lb.kind}/{label}" for lb, label, _ in tasks], progress)
+    out: dict[int, LbmpcRun] = {}
+    try:
+        if jobs <= 1:
+            for i, (lb, label, seed) in enumerate(tasks):
+
+                def tick(fraction: float, i: int = i) -> None:
+                    bar.fractions[i] = fraction
+                    bar.draw(bar.names[i])
+
+                out[i] = fly_run(lb, label, seed, tick)
+                bar.fractions[i], bar.done = 1.0, bar.done + 1
+            return [out[i] for i in range(len(tasks))]
+        ctx = multiprocessing.get_context("fork")
+        progress_queue = ctx.Queue()
+        with ProcessPoolExecutor(jobs, mp_context=ctx, initializer=_init_worker, initargs=(progress_queue,)) as pool:
+            pending: dict[Future[LbmpcRun], int] = {
+                pool.submit(_work, lb.source, label, seed, i): i for i, (lb, label, seed) in enumerate(tasks)
+            }
+            while pending:
+                finished, _ = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
+                note = ""
+                for future in finished:
+                    i = pending.pop(future)
+                    out[i] = future.result()
+                    bar.fractions[i], bar.done = 1.0, bar.done + 1
+                    note = f"{bar.names[i]} done"
+                while True:
+                    try:
+                        i, fraction = progress_queue.get_nowait()
+                    except queue.Empty:
+                        break
+                    bar.fractions[i] = max(bar.fractions[i], fraction)
+                bar.draw(note)
+    finally:
+        bar.close()
+    return [out[i] for i in range(len(tasks))]
+
+
+def run(
+    which: str | Sequence[str] = "all",
+    *,
+    report: Path | None = None,
+    seed: int | None = None,
+    jobs: int = DEFAULT_JOBS,
+    throws: int | None = None,
+    progress: bool | None = None,
+) -> dict[str, Any]:
+    """Fly the selected scenarios, print their tables, write the report folder; returns the summaries.
+
+    ``which`` is a name of :data:`CHOICES` or several; the report folder gets one subfolder per scenario.
+    """
+    chosen = {which} if isinstance(which, str) else set(which)
+    unknown = sorted(chosen - set(CHOICES))
+    if unknown:
+        raise ValueError(f"unknown LBMPC scenario {unknown[0]!r}; choose from {', '.join(CHOICES)}")
+    if "all" in chosen:
+        chosen = set(CHOICES)
+    names = [w for w in SCENARIOS if w in chosen]
+    scenarios = [load_lbmpc_scenario(SCENARIOS[n]) for n in names]
+    tasks = [(lb, label, lb.scenario.first_seed if seed is None else seed) for lb in scenarios for label in lb.labels]
+    wall0 = time.perf_counter()
+    runs = fly_all(tasks, jobs, progress) if tasks else []
+    summaries: dict[str, Any] = {}
+    for name, lb in zip(names, scenarios, strict=True):
+        mine = {r.label: r for r in runs if r.scenario == lb.name}
+        summary = analyse(lb, mine)
+        print(format_table(summary))
+        if report is not None:
+            files = write_report(report / name, summary, mine)
+            print(f"report: {report / name} ({', '.join(p.name for p in files)})")
+        summaries[name] = summary
+    if tasks:
+        wall = time.perf_counter() - wall0
+        print(f"\nwall time {wall:.1f} s for {len(tasks)} flights ({jobs} at a time)")
+    if "ball_catching" in chosen:
+        summaries["ball_catching"] = _ball_catching(report, throws)
+    return summaries
+
+
+def _ball_catching(report: Path | None, throws: int | None) -> dict[str, Any]:
+    """Seed 002 §VI-D through the ball-catching runner (imported only now: it brings zenoh)."""
+    try:
+        from companion.experiments.lbmpc_002.ball_catch import run_ball_catching
+    except ImportError as exc:
+        print(f"\n== ball catching: not available ({exc})")
+        return {"error": f"not available: {exc}"}
+    path = configs_dir() / "scenarios" / f"{BALL_SCENARIO}.toml"
+    folder = report / "ball_catching" if report is not None else None
+    wall0 = time.perf_counter()
+    result = run_ball_catching(path, throws=throws, report_dir=folder)
+    result["wall_time_s_total"] = time.perf_counter() - wall0
+    print(format_ball_table(result))
+    if folder is not None:
+        print(f"report: {folder}")
+    return result
+
+
+def _scenarios(text: str) -> list[str]:
+    names = [x.strip() for x in text.split(",") if x.strip()]
+    bad = [x for x in names if x not in CHOICES]
+    if bad or not names:
+        name = bad[0] if bad else text
+        raise argparse.ArgumentTypeError(f"unknown scenario {name!r} (choose from {', '.join(CHOICES)})")
+    return names
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the seed 002 bench.
+
+    ``python -m companion.experiments.lbmpc_002.bench_lbmpc [--scenario S] [--report DIR] [--seed N] [--jobs J]
+    [--throws N]``.
+    """
+    p = argparse.ArgumentParser(prog="companion bench lbmpc", description=__doc__.splitlines()[0])
+    p.add_argument(
+        "--scenario",
+        default="all",
+        type=_scenarios,
+        help=f"one of {', '.join(CHOICES)}, or several separated by commas (default: all)",
+    )
+    p.add_argument("--report", type=Path, default=Path("runs/bench_lbmpc"), help="output folder")
+    p.add_argument("--seed", type=int, default=None, help="SIM_SEED of every flight (default: the scenario's)")
+    p.add_argument("--jobs", type=int, default=DEFAULT_JOBS, help="flights at a time")
+    p.add_argument("--throws", type=int, default=None, help="ball catching: throws (default: the scenario's)")
+    p.add_argument("--quick", action="store_true", help="ball catching: 10 throws")
+    p.add_argument("--no-progress", action="store_true")
+    args = p.parse_args(list(argv) if argv is not None else None)
+    throws = args.throws if args.throws is not None else (10 if args.quick else None)
+    summaries = run(
+        args.scenario,
+        report=args.report,
+        seed=args.seed,
+        jobs=args.jobs,
+        throws=throws,
+        progress=False if args.no_progress else None,
+    )
+    errors = [s for s in summaries.values() if s.get("errors") or s.get("error")]
+    return 1 if errors else 0
+
+
+__all__ = ["CHOICES", "SCENARIOS", "fly_all", "main", "run"]
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

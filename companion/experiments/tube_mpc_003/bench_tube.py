@@ -1,0 +1,360 @@
+"""``companion bench tube_mpc_paper``: seed 003's controller comparison, flown over MAVLink in lockstep.
+
+For every disturbance seed and every controller of the scenario (``configs/scenarios/tube_mpc_paper.toml``,
+:mod:`companion.experiments.scenario_config`) one flight: ``plant-sitl`` started as its own process on loopback
+(:func:`~companion.runtime.sitl_process.start_sitl`, lockstep, the scenario's airframe and parameters plus
+``SIM_SEED``), the companion's :class:`~companion.runtime.flight.Flight` on a UDP
+:class:`~mavlink_bridge.vehicle_link.VehicleLink`, the mission run by
+:func:`~companion.runtime.loop.run_lockstep` — the path ``companion fly --lockstep`` takes, plus a tick hook
+that keeps each tick's ``ControlOutput.log`` entries the record does not (u0 and the tube's x̄).
+Flights run ``jobs`` at a time in worker processes (each flight is two processes taking turns, so
+two flights keep a 2-core machine busy); the numbers do not depend on it, the timings do a little.
+
+Prints one table next to the paper's numbers (:mod:`companion.experiments.tube_mpc_003.bench_tube_report`; metric
+definitions in :mod:`companion.experiments.tube_mpc_003.bench_tube_metrics`) and writes ``results.json``,
+``results.md`` and PNGs (3-D paths, error over time, the tube around x̄) to the report folder.
+``python -m companion.experiments.tube_mpc_003.bench_tube --help`` has more options than the ``companion bench`` entry.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import multiprocessing
+import queue
+import sys
+import time
+from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from pathlib import Path
+from typing import Any, cast
+
+import numpy as np
+
+from companion.controller_configs import controller_config
+from companion.controllers import make_controller
+from companion.controllers.base import ControllerConfigError
+from companion.experiments.scenario_config import Scenario, load_scenario
+from companion.experiments.tube_mpc_003.bench_tube_metrics import RunData, controller_box, run_metrics
+from companion.experiments.tube_mpc_003.bench_tube_report import format_table, summarise, write_report
+from companion.reports.report import flight_metrics
+from companion.runtime.flight import Flight, TickInfo
+from companion.runtime.loop import run_lockstep
+from companion.runtime.mission_config import MissionError
+from companion.runtime.sitl_process import start_sitl
+from mavlink_bridge.errors import BridgeError
+from mavlink_bridge.vehicle_link import VehicleLink
+
+DEFAULT_SCENARIO = "tube_mpc_paper"
+DEFAULT_JOBS = 2
+# Wall seconds either side of the lockstep waits for the other before giving up (the vehicle free-runs, the
+# companion aborts): the loop's 0.5 s detects a dead vehicle fast, but a bench on a busy 2-core machine can
+# starve a process that long, and a free-running vehicle makes the flight depend on the machine's load.
+LOCKSTEP_TIMEOUT_S = 10.0
+_U0 = ("u0_n", "u0_e", "u0_d")
+_XBAR = ("xbar_n", "xbar_e", "xbar_d", "xbar_vn", "xbar_ve", "xbar_vd")
+_BOX = ("u_box_n", "u_box_e")
+_LOGGED = (*_U0, *_XBAR, "in_tube", *_BOX)
+
+Progress = Callable[[float], None]
+
+
+def fly_run(
+    scenario: Scenario,
+    label: str,
+    seed: int,
+    progress: Progress | None = None,
+    *,
+    vehicle_timeout_s: float = 30.0,
+    vehicle_params: Mapping[str, float] | None = None,
+) -> RunData:
+    """One flight of ``label`` with disturbance seed ``seed``; a vehicle that never answers is a failed run.
+
+    ``vehicle_params`` replace the scenario's plant parameters (``--set``: e.g. ``SIM_DIST_SIG=0`` flies the
+    paper's disturbance without its noise term).
+    """
+    entry = scenario.controller(label)
+    logs: list[tuple[float, ...]] = []
+    missing = (math.nan,) * len(_LOGGED)
+
+    def on_tick(flight: Flight, now_s: float, info: TickInfo) -> None:
+        if len(flight.record) > len(logs):  # this tick added a tracking row: keep its log beside it
+            log = info.output.log if info.output is not None else {}
+            logs.append(tuple(log.get(k, math.nan) for k in _LOGGED) if log else missing)
+
+    def on_progress(flight: Flight, t: float) -> None:
+        if progress is not None:
+            tracked = flight.tracking_time_s
+            progress(0.0 if math.isnan(tracked) else min(1.0, tracked / scenario.mission.tracking_duration_s))
+
+    wall0 = time.perf_counter()
+    params = {**scenario.vehicle_params_for(label, seed), **(vehicle_params or {})}
+    # Flight hands the estimator spec to make_estimator, which takes a name or a table
+    estimator = cast(str, dict(scenario.estimator))
+    grant_timeout = ["--grant-timeout", str(LOCKSTEP_TIMEOUT_S)]
+    with start_sitl(lockstep=True, airframe=scenario.airframe, params=params, extra_args=grant_timeout) as sitl:
+        try:
+            vehicle = VehicleLink.connect(sitl.companion_url, lockstep=True)
+            try:
+                flight = Flight(
+                    vehicle,
+                    scenario.mission,
+                    controller_override=str(entry.config_path),
+                    controller_config_overrides=entry.overrides,
+                    estimator=estimator,
+                    on_tick=on_tick,
+                )
+                vehicle.wait_for_vehicle(vehicle_timeout_s)
+                stats = run_lockstep(vehicle, flight, progress=on_progress, link_timeout_s=LOCKSTEP_TIMEOUT_S)
+            finally:
+                vehicle.close()
+        except BridgeError as exc:
+            stderr = sitl.stderr_text().strip()[-500:]
+            error = f"{type(exc).__name__}: {exc}" + (f"; plant-sitl: {stderr}" if stderr else "")
+            return _failed(label, seed, error, time.perf_counter() - wall0)
+    a = flight.record.arrays()
+    extra = np.array(logs[: len(a["time_s"])], dtype=float).reshape(-1, len(_LOGGED))
+    tube = getattr(flight.controllers[0], "tube", None)
+    half_widths = None if tube is None else np.concatenate([tube.position_margin, tube.velocity_margin])
+    metrics = flight_metrics(flight, stats)
+    return RunData(
+        label=label,
+        seed=seed,
+        time_s=a["time_s"],
+        position_ned_m=a["position_ned_m"],
+        reference_ned_m=a["reference_ned_m"],
+        velocity_ned_m_s=a["velocity_ned_m_s"],
+        euler_rad=a["euler_rad"],
+        thrust_setpoint=a["thrust_setpoint"],
+        solve_time_s=a["solve_time_s"],
+        step_time_s=a["step_time_s"],
+        u0_ned_m_s2=extra[:, :3],
+        nominal_state=extra[:, 3:9] if half_widths is not None else None,
+        in_tube=extra[:, 9],
+        u_box_ne_m_s2=extra[:, 10:12],
+        tube_half_widths=half_widths,
+        hover_thrust=flight.hover_thrust,
+        flight={k: metrics[k] for k in ("overshoot_percent", "settling_time_s", "fallbacks")},
+        result=metrics["result"],
+        error=flight.error,
+        wall_time_s=time.perf_counter() - wall0,
+    )
+
+
+def _failed(label: str, seed: int, error: str, wall_s: float) -> RunData:
+    e3, e1 = np.zeros((0, 3)), np.zeros(0)
+    return RunData(label, seed, e1, e3, e3, e3, e3, e1, e1, e1, e3, None, e1, None, 0.5, {}, "error", error, wall_s)
+
+
+def measure(scenario: Scenario, run: RunData) -> dict[str, float]:
+    """:func:`~companion.experiments.tube_mpc_003.bench_tube_metrics.run_metrics` with the controller's boxes."""
+    entry = scenario.controller(run.label)
+    box = controller_box(controller_config(str(entry.config_path), entry.overrides), entry.label)
+    m = scenario.mission
+    return run_metrics(run, box, scenario.rmse_window, scenario.turn_window, m.wind_window)
+
+
+_QUEUE: Any = None
+
+
+def _init_worker(progress_queue: Any) -> None:
+    global _QUEUE
+    _QUEUE = progress_queue
+
+
+def _work(
+    source: str, label: str, seed: int, index: int, params: Mapping[str, float]
+) -> tuple[RunData, dict[str, float]]:
+    scenario = load_scenario(source)
+    last = [0.0]
+
+    def report(fraction: float) -> None:
+        now = time.monotonic()
+        if _QUEUE is not None and now - last[0] > 0.2:
+            last[0] = now
+            _QUEUE.put((index, fraction))
+
+    run = fly_run(scenario, label, seed, report, vehicle_params=params)
+    return run, measure(scenario, run)
+
+
+class _Bar:
+    """Overall progress of all flights on one stderr line (a terminal only, unless forced)."""
+
+    def __init__(self, total: int, enabled: bool | None) -> None:
+        self.total, self.fractions, self.done = total, [0.0] * total, 0
+        self.enabled = sys.stderr.isatty() if enabled is None else enabled
+        self.note = ""
+
+    def draw(self) -> None:
+        if not self.enabled:
+            return
+        frac = sum(self.fractions) / max(self.total, 1)
+        bar = "#" * int(30 * frac) + "." * (30 - int(30 * frac))
+        sys.stderr.write(f"\r[{bar}] {100 * frac:5.1f}%  {self.done}/{self.total} flights  {self.note:<28}")
+        sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.enabled:
+            sys.stderr.write("\n")
+            sys.stderr.flush()
+
+
+def run(
+    scenario_name: str = DEFAULT_SCENARIO,
+    *,
+    seeds: int | None = None,
+    report: Path | None = None,
+    jobs: int = DEFAULT_JOBS,
+    controllers: Sequence[str] | None = None,
+    progress: bool | None = None,
+    vehicle_params: Mapping[str, float] | None = None,
+) -> dict[str, Any]:
+    """Fly every (controller, seed), print the table, write the report folder; returns the summary."""
+    params = dict(vehicle_params or {})
+    scenario = load_scenario(scenario_name)
+    labels = list(controllers) if controllers else [c.label for c in scenario.controllers]
+    for label in labels:  # an unknown label (KeyError) or a bad controller table fails before anything flies
+        entry = scenario.controller(label)
+        try:
+            make_controller(controller_config(str(entry.config_path), entry.overrides))
+        except (ControllerConfigError, ValueError) as exc:
+            raise ControllerConfigError(f"{scenario_name}: controller {label!r}: {exc}") from exc
+    tasks = [(label, seed) for seed in scenario.seed_values(seeds) for label in labels]
+    bar = _Bar(len(tasks), progress)
+    results: list[tuple[RunData, dict[str, float]]] = []
+    wall0 = time.perf_counter()
+    try:
+        if jobs <= 1:
+            for i, (label, seed) in enumerate(tasks):
+                bar.note = f"{label} seed {seed}"
+
+                def tick(fraction: float, i: int = i) -> None:
+                    bar.fractions[i] = fraction
+                    bar.draw()
+
+                run_data = fly_run(scenario, label, seed, tick, vehicle_params=params)
+                results.append((run_data, measure(scenario, run_data)))
+                bar.fractions[i], bar.done = 1.0, bar.done + 1
+        else:
+            results = _parallel(scenario.source, tasks, jobs, bar, params)
+    finally:
+        bar.close()
+    order = {(label, seed): i for i, (label, seed) in enumerate(tasks)}
+    results.sort(key=lambda r: order[(r[0].label, r[0].seed)])
+    summary = summarise(scenario, results, time.perf_counter() - wall0, jobs)
+    print(format_table(summary))
+    if report is not None:
+        files = write_report(report, summary, [r for r, _ in results])
+        print(f"report: {report} ({', '.join(p.name for p in files)})")
+    print(f"wall time {summary['wall_time_s']:.1f} s for {len(tasks)} flights ({jobs} at a time)")
+    return summary
+
+
+def _parallel(
+    source: str, tasks: list[tuple[str, int]], jobs: int, bar: _Bar, params: Mapping[str, float]
+) -> list[tuple[RunData, dict[str, float]]]:
+    ctx = multiprocessing.get_context("fork")
+    progress_queue = ctx.Queue()
+    out: list[tuple[RunData, dict[str, float]]] = []
+    with ProcessPoolExecutor(jobs, mp_context=ctx, initializer=_init_worker, initargs=(progress_queue,)) as pool:
+        pending: dict[Future[tuple[RunData, dict[str, float]]], int] = {
+            pool.submit(_work, source, label, seed, i, params): i for i, (label, seed) in enumerate(tasks)
+        }
+        while pending:
+            done, _ = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
+            for future in done:
+                i = pending.pop(future)
+                out.append(future.result())
+                bar.fractions[i], bar.done = 1.0, bar.done + 1
+                bar.note = f"{tasks[i][0]} seed {tasks[i][1]} done"
+            while True:
+                try:
+                    i, fraction = progress_queue.get_nowait()
+                except queue.Empty:
+                    break
+                bar.fractions[i] = max(bar.fractions[i], fraction)
+            bar.draw()
+    return out
+
+
+def parse_param_assignments(items: Sequence[str]) -> dict[str, float]:
+    """``["SIM_DIST_SIG=0.0", "SIM_NOISE_EN=0"]`` -> ``{"SIM_DIST_SIG": 0.0, "SIM_NOISE_EN": 0}``.
+
+    An integer literal stays an int (plant-sitl refuses ``0.0`` for an INT32 parameter such as
+    SIM_NOISE_EN; a FLOAT parameter takes the int); a malformed item is a ValueError naming it.
+    """
+    out: dict[str, float] = {}
+    for item in items:
+        name, sep, text = item.partition("=")
+        name = name.strip()
+        value = _finite_number(text.strip())
+        if not sep or not name or value is None:
+            raise ValueError(f"--set {item!r}: expected PARAM=VALUE with a finite number")
+        out[name] = value
+    return out
+
+
+def _finite_number(text: str) -> float | None:
+    """An int for an integer literal, else a finite float, else None."""
+    try:
+        return int(text)
+    except ValueError:
+        pass
+    try:
+        value = float(text)
+    except ValueError:
+        return None
+    return value if math.isfinite(value) else None
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the seed 003 bench.
+
+    ``python -m companion.experiments.tube_mpc_003.bench_tube [SCENARIO] [--seeds N] [--report DIR] [--jobs J]
+    [--controllers a,b]``.
+    """
+    p = argparse.ArgumentParser(
+        prog="companion.experiments.tube_mpc_003.bench_tube", description=__doc__.splitlines()[0]
+    )
+    p.add_argument("scenario", nargs="?", default=DEFAULT_SCENARIO, help="name in configs/scenarios or a path")
+    p.add_argument("--seeds", type=int, default=None, help="disturbance seeds (default: the scenario's)")
+    p.add_argument("--report", type=Path, default=Path(f"runs/bench_{DEFAULT_SCENARIO}"), help="output folder")
+    p.add_argument("--jobs", type=int, default=DEFAULT_JOBS, help="flights at a time")
+    p.add_argument("--controllers", default=None, help="comma-separated labels (default: all of the scenario)")
+    p.add_argument("--no-progress", action="store_true")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="PARAM=VALUE",
+        help="plant parameter for every flight, over the scenario's (e.g. SIM_DIST_SIG=0: no noise term)",
+    )
+    args = p.parse_args(list(argv) if argv is not None else None)
+    labels = [x for x in args.controllers.split(",") if x] if args.controllers else None
+    try:
+        params = parse_param_assignments(args.set)
+    except ValueError as exc:
+        p.error(str(exc))
+    try:
+        summary = run(
+            args.scenario,
+            seeds=args.seeds,
+            report=args.report,
+            jobs=args.jobs,
+            controllers=labels,
+            progress=False if args.no_progress else None,
+            vehicle_params=params,
+        )
+    except (MissionError, ControllerConfigError, KeyError) as exc:
+        message = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
+        print(f"companion.experiments.tube_mpc_003.bench_tube: error: {message}", file=sys.stderr)
+        return 2
+    return 0 if all(r["errors"] == [] for r in summary["results"].values()) else 1
+
+
+__all__ = ["DEFAULT_SCENARIO", "fly_run", "main", "measure", "parse_param_assignments", "run"]
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,288 @@
+"""The output of ``companion bench tube_mpc_paper``: one table next to the paper's, JSON, Markdown, PNGs.
+
+The summary (:func:`summarise`) holds, per controller, the per-seed figures of
+:mod:`companion.experiments.tube_mpc_003.bench_tube_metrics`, their mean/std/min/max over the seeds, the paper's
+numbers and the scenario's goals checked against the means (violation goals against the totals over all seeds).
+:func:`format_table` prints it with one row per controller and "ours | paper" column pairs; paper
+values from another of its experiments than the simulation table are marked ``†``.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from companion.controller_configs import controller_config
+from companion.controllers.attitude_map import acceleration_bounds
+from companion.experiments.scenario_config import Scenario
+from companion.experiments.tube_mpc_003.bench_tube_metrics import RunData, aggregate, controller_box
+from companion.experiments.tube_mpc_003.bench_tube_wind_bound import scenario_wind_bounds
+from companion.reports.plots import plot_errors, plot_paths_3d, plot_tube
+
+# (metric, header, unit, digits): the paired "ours | paper" columns
+COLUMNS = (
+    ("rmse_m", "RMSE", "m", 3),
+    ("overshoot_percent", "max overshoot", "%", 1),
+    ("settling_time_s", "settling", "s", 2),
+    ("turn_overshoot_percent", "turn overshoot", "%", 1),
+    ("max_wind_error_m", "max wind error", "m", 3),
+)
+
+
+def summarise(
+    scenario: Scenario, runs: Sequence[tuple[RunData, Mapping[str, float]]], wall_time_s: float, jobs: int
+) -> dict[str, Any]:
+    """Per-controller results over the seeds, the paper's numbers and the goals (JSON-ready)."""
+    results: dict[str, Any] = {}
+    for c in scenario.controllers:
+        mine = [(run, m) for run, m in runs if run.label == c.label]
+        if not mine:
+            continue
+        per_seed = [dict(m, seed=float(run.seed)) for run, m in mine]
+        paper = scenario.paper.get(c.label)
+        results[c.label] = {
+            "controller": c.controller,
+            "config": str(c.config_path),
+            "per_seed": per_seed,
+            **aggregate([m for _, m in mine]),
+            "errors": [run.error for run, _ in mine if run.error],
+            "paper": dict(paper.values) if paper else {},
+            "paper_experiment": dict(paper.experiment) if paper else {},
+        }
+    return {
+        "scenario": scenario.name,
+        "source": scenario.source,
+        "paper_source": scenario.paper_source,
+        "seeds": sorted({run.seed for run, _ in runs}),
+        "controllers": list(results),
+        "rmse_window_s": _window(scenario.rmse_window),
+        "wind_window_s": _window(scenario.mission.wind_window),
+        "turn_window_s": _window(scenario.turn_window),
+        "results": results,
+        "goals": check_goals(scenario, results),
+        "goal_controller": scenario.goals.controller,
+        "wind_bound": wind_bound(scenario, runs),
+        "wall_time_s": wall_time_s,
+        "jobs": jobs,
+    }
+
+
+def wind_bound(scenario: Scenario, runs: Sequence[tuple[RunData, Mapping[str, float]]]) -> dict[str, float] | None:
+    """The wind error's lower bounds for the goal controller's box U (None without wind or goal controller).
+
+    :func:`~companion.experiments.tube_mpc_003.bench_tube_wind_bound.scenario_wind_bounds` at the flights' hover thrust.
+    """
+    label = scenario.goals.controller
+    if not label:
+        return None
+    entry = scenario.controller(label)
+    box = controller_box(controller_config(str(entry.config_path), entry.overrides), label)
+    hover = next((run.hover_thrust for run, _ in runs if run.label == label and run.time_s.size), None)
+    if hover is None:
+        return None
+    events = [(ev.param, ev.value) for ev in scenario.mission.events]
+    periodic_n = float(scenario.vehicle_params.get("SIM_DIST_AMP", 0.0))
+
+    def box_along_wind(axis: int, push_m_s2: float) -> float:  # U's half-width along the wind at a steady push
+        need = [0.0, 0.0, 0.0]
+        need[axis] = push_m_s2
+        return acceleration_bounds(hover, box.attitude, box.limits, need)[1][axis]
+
+    return scenario_wind_bounds(scenario.airframe, events, box.attitude.max_tilt_deg, box_along_wind, periodic_n)
+
+
+def _window(window: Any) -> list[float] | None:
+    return None if window is None else [window.start_s, window.end_s]
+
+
+def check_goals(scenario: Scenario, results: Mapping[str, Any]) -> list[dict[str, Any]]:
+    """Each goal of ``[scenario.goals]`` with the measured value and whether it is met."""
+    goals, out = scenario.goals, []
+    row = results.get(goals.controller or "")
+    for key, bound in goals.bounds.items():
+        if row is None:
+            break
+        total = "violations" in key
+        value = row["total"].get(key, math.nan) if total else row["mean"].get(key, math.nan)
+        what = "total over seeds" if total else "mean over seeds"
+        goal = f"{goals.controller} {key} <= {bound:g} ({what})"
+        out.append({"goal": goal, "value": value, "met": bool(value <= bound)})
+    present = [label for label in goals.ordering if label in results]
+    if len(present) >= 2:
+        rmse = [results[label]["mean"].get("rmse_m", math.nan) for label in present]
+        met = all(a < b for a, b in itertools.pairwise(rmse))
+        out.append({"goal": "RMSE ordering " + " < ".join(present), "value": rmse, "met": bool(met)})
+    return out
+
+
+def _num(value: float, digits: int) -> str:
+    return "n/a" if value is None or not math.isfinite(value) else f"{value:.{digits}f}"
+
+
+def _ours(row: Mapping[str, Any], key: str, digits: int) -> str:
+    mean, std = row["mean"].get(key, math.nan), row["std"].get(key, math.nan)
+    if not math.isfinite(mean):
+        return "n/a"
+    return _num(mean, digits) if len(row["per_seed"]) < 2 else f"{_num(mean, digits)}±{_num(std, digits)}"
+
+
+def _paper(row: Mapping[str, Any], key: str, digits: int) -> str:
+    value = row["paper"].get(key)
+    if value is None:
+        return "-"
+    mark = "" if row["paper_experiment"].get(key) == "simulation" else "†"
+    return f"{value:.{digits}f}{mark}"
+
+
+def _cells(row: Mapping[str, Any]) -> list[str]:
+    cells = []
+    for key, _, _, digits in COLUMNS:
+        cells += [_ours(row, key, digits), _paper(row, key, digits)]
+    tot = row["total"]
+    for a, b in (
+        ("state_violations", "input_violations"),
+        ("state_violations_before_wind", "input_violations_before_wind"),
+    ):
+        cells.append(f"{_num(tot.get(a, math.nan), 0)}/{_num(tot.get(b, math.nan), 0)}")
+    mean = row["mean"]
+    cells.append(f"{_num(mean.get('solve_p50_us', math.nan), 0)}/{_num(mean.get('solve_p99_us', math.nan), 0)}")
+    cells.append(_num(mean.get("step_p99_us", math.nan), 0))
+    cells.append(f"{sum(m.get('ok', 0.0) for m in row['per_seed']):.0f}/{len(row['per_seed'])}")
+    return cells
+
+
+def _headers() -> tuple[list[str], list[str]]:
+    top, sub = [], []
+    for _, name, unit, _ in COLUMNS:
+        top += [f"{name} [{unit}]", ""]
+        sub += ["ours", "paper"]
+    top += ["violations", "before wind", "solve p50/p99", "step p99", "runs"]
+    sub += ["state/input", "state/input", "[us]", "[us]", "ok"]
+    return top, sub
+
+
+def format_table(summary: Mapping[str, Any]) -> str:
+    """The fixed-width table (controllers as rows), a legend and the goals."""
+    top, sub = _headers()
+    rows = [[label, *_cells(summary["results"][label])] for label in summary["controllers"]]
+    grid = [["controller", *top], ["", *sub], *rows]
+    widths = [max(len(r[i]) for r in grid) for i in range(len(grid[0]))]
+    lines = [
+        "  ".join(c.rjust(w) if i else c.ljust(w) for i, (c, w) in enumerate(zip(r, widths, strict=True))) for r in grid
+    ]
+    lines.insert(2, "-" * len(lines[0]))
+    seeds = summary["seeds"]
+    lines.append(_legend(summary, len(seeds)))
+    bound = _bound_line(summary)
+    if bound:
+        lines.append(bound)
+    for g in summary["goals"]:
+        value = g["value"]
+        shown = ", ".join(_num(v, 3) for v in value) if isinstance(value, list) else _num(value, 3)
+        lines.append(f"goal {'met    ' if g['met'] else 'NOT met'}  {g['goal']}: {shown}")
+    return "\n".join(lines)
+
+
+def _bound_line(summary: Mapping[str, Any]) -> str:
+    b = summary.get("wind_bound")
+    if not b:
+        return ""
+    return (
+        f"wind error lower bound (any controller, the wind known at its onset; bench_tube_wind_bound): "
+        f"{b['physics_m']:.3f} m with full thrust at any tilt, {b['tilt_m']:.3f} m within the tilt limit, "
+        f"{b['box_m']:.3f} m within {summary['goal_controller']}'s box U, "
+        f"{b.get('level_m', math.nan):.3f} m within U holding altitude "
+        f"({b['wind_m_s']:g} m/s wind; torque {b['max_torque_n_m']:.2f} N m -> tilt rate <= "
+        f"{b['max_tilt_rate_rad_s']:.2f} rad/s)" + _hold_clause(b)
+    )
+
+
+def _hold_clause(b: Mapping[str, Any]) -> str:
+    hold, box = b.get("hold_accel_m_s2"), b.get("box_accel_m_s2")
+    if hold is None or box is None or hold <= box:
+        return ""
+    return (
+        f"; holding station takes {hold:.1f} m/s^2 when the periodic force term pushes with the wind, "
+        f"more than U's {box:.1f} per axis: the box saturates and the error grows again"
+    )
+
+
+def _legend(summary: Mapping[str, Any], n_seeds: int) -> str:
+    rmse = summary["rmse_window_s"]
+    window = f"{rmse[0]:g}-{rmse[1]:g} s" if rmse else "whole flight"
+    return (
+        f"ours: mean±std over {n_seeds} seed(s) {summary['seeds']}; RMSE over {window}; violations: ticks summed over "
+        f"the seeds (bench_tube_metrics defines them); † paper value from its real-flight table. "
+        f"Paper: {summary['paper_source']}"
+    )
+
+
+def format_markdown(summary: Mapping[str, Any]) -> str:
+    """The same table in Markdown."""
+    top, sub = _headers()
+    names = [t or top[i - 1] for i, t in enumerate(top)]  # a paper column carries its metric's name
+    head = ["controller"] + [
+        f"{n} ({s})" if s in ("ours", "paper") else f"{n} {s}" for n, s in zip(names, sub, strict=True)
+    ]
+    lines = [
+        f"# {summary['scenario']}: ours vs the paper",
+        "",
+        "| " + " | ".join(head) + " |",
+        "|" + "---|" * len(head),
+    ]
+    for label in summary["controllers"]:
+        lines.append("| " + " | ".join([label, *_cells(summary["results"][label])]) + " |")
+    lines += ["", _legend(summary, len(summary["seeds"])), ""]
+    bound = _bound_line(summary)
+    if bound:
+        lines += [bound, ""]
+    for g in summary["goals"]:
+        value = g["value"]
+        shown = ", ".join(_num(v, 3) for v in value) if isinstance(value, list) else _num(value, 3)
+        lines.append(f"- {'met' if g['met'] else '**not met**'}: {g['goal']}: {shown}")
+    return "\n".join(lines) + "\n"
+
+
+def _json_safe(value: Any) -> Any:
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, Mapping):
+        return {str(k): _json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_safe(v) for v in value]
+    return value
+
+
+def write_report(folder: Path, summary: Mapping[str, Any], runs: Sequence[RunData]) -> list[Path]:
+    """results.json, results.md and the PNGs of the first seed's flights; returns the files written."""
+    folder.mkdir(parents=True, exist_ok=True)
+    written = [folder / "results.json", folder / "results.md"]
+    written[0].write_text(json.dumps(_json_safe(summary), indent=2))
+    written[1].write_text(format_markdown(summary))
+    first = min((r.seed for r in runs), default=None)
+    shown = [r for r in runs if r.seed == first and r.time_s.size]
+    if not shown:
+        return written
+    title = f"{summary['scenario']} (seed {first})"
+    paths = {r.label: r.position_ned_m for r in shown}
+    written.append(plot_paths_3d(paths, shown[0].reference_ned_m, folder / "paths_3d.png", f"{title}: paths"))
+    errors = {r.label: r.position_ned_m - r.reference_ned_m for r in shown}
+    written.append(plot_errors({r.label: r.time_s for r in shown}, errors, folder / "error.png"))
+    for r in shown:
+        if r.nominal_state is not None and r.tube_half_widths is not None:
+            state = np.hstack([r.position_ned_m, r.velocity_ned_m_s])
+            path = folder / f"tube_{r.label}.png"
+            label = f"{title}: {r.label}, x and x̄ ⊕ S"
+            written.append(
+                plot_tube(r.time_s, state, r.nominal_state, r.reference_ned_m, r.tube_half_widths, path, label)
+            )
+    return written
+
+
+__all__ = ["COLUMNS", "check_goals", "format_markdown", "format_table", "summarise", "write_report"]

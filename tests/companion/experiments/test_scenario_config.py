@@ -1,0 +1,124 @@
+"""Scenario TOML files (companion/experiments/scenario_config.py): the shipped ones parse into what the bench needs, and
+every mistake is refused with a ScenarioError naming the file and the key, before anything flies."""
+
+from __future__ import annotations
+
+import copy
+import tomllib
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from companion.controller_configs import configs_dir
+from companion.experiments.scenario_config import Scenario, ScenarioError, load_scenario, parse_scenario, scenario_path
+from companion.runtime.mission_config import MissionError
+
+PAPER = configs_dir() / "scenarios" / "tube_mpc_paper.toml"
+
+
+def paper_data() -> dict[str, Any]:
+    with open(PAPER, "rb") as f:
+        return tomllib.load(f)
+
+
+def test_the_paper_scenario_parses_with_its_controllers_numbers_and_goals() -> None:
+    s = load_scenario("tube_mpc_paper")
+    assert isinstance(s, Scenario) and s.source == str(PAPER)
+    assert [c.label for c in s.controllers] == ["tube_mpc", "mpc", "lqr", "lqr_ff", "pid", "px4"]
+    # the paper's LQR is the regulator; lqr_ff the same controller with the MPC's feed-forward
+    assert s.controller("lqr").overrides["feedforward"] == "none"
+    assert s.controller("lqr_ff").controller == "lqr" and s.controller("lqr_ff").overrides["feedforward"] == "full"
+    assert s.airframe == "tube_mpc_sim" and s.seeds >= 1
+    tube = s.controller("tube_mpc")
+    assert tube.config_path.name == "tube_mpc.toml" and tube.overrides["tube"]["design_hover_thrust"] == 0.40
+    assert s.controller("px4").controller == "px4"
+    # seed 003's tables: simulation values first, the real-flight table where the simulation has none
+    assert s.paper["tube_mpc"].values["rmse_m"] == pytest.approx(0.072)
+    assert s.paper["pid"].values["rmse_m"] == pytest.approx(0.693)
+    assert s.paper["px4"].experiment["rmse_m"] == "flight"
+    assert s.paper["mpc"].experiment == {
+        **s.paper["mpc"].experiment,
+        "rmse_m": "simulation",
+        "max_wind_error_m": "flight",
+    }
+    assert s.goals.controller == "tube_mpc" and s.goals.bounds["rmse_m"] == pytest.approx(0.05)
+    assert s.goals.ordering == ("tube_mpc", "mpc", "lqr", "pid")
+    # the mission part: >= 70 s of tracking, the wind from 60 to 70 s
+    assert s.mission.tracking_duration_s >= 70.0
+    assert s.mission.wind_window is not None and (s.mission.wind_window.start_s, s.mission.wind_window.end_s) == (
+        60,
+        70,
+    )
+    first = s.mission.events[0]
+    assert (first.time_s, first.param, first.value) == (60.0, "SIM_WIND_N", 3.5)
+
+
+def test_vehicle_parameters_merge_per_controller_and_keep_integers() -> None:
+    s = load_scenario(PAPER)
+    tube, px4 = s.vehicle_params_for("tube_mpc", 7), s.vehicle_params_for("px4", 7)
+    assert tube["SIM_SEED"] == 7 and isinstance(tube["SIM_SEED"], int)
+    assert tube["SIM_INNER_LOOP"] == 1 and isinstance(tube["SIM_INNER_LOOP"], int)  # INT32: "1.0" is refused
+    assert px4["SIM_INNER_LOOP"] == 0 and px4["SIM_DIST_AMP"] == pytest.approx(0.5)
+    assert s.seed_values(3) == [s.first_seed, s.first_seed + 1, s.first_seed + 2]
+
+
+def _expect(data: dict[str, Any], match: str) -> None:
+    with pytest.raises(ScenarioError, match=match):
+        parse_scenario(data, "bad.toml")
+
+
+def _with(path: tuple[str, ...], value: Any) -> dict[str, Any]:
+    data = copy.deepcopy(paper_data())
+    node = data
+    for key in path[:-1]:
+        node = node[key]
+    node[path[-1]] = value
+    return data
+
+
+@pytest.mark.parametrize(
+    ("path", "value", "match"),
+    [
+        (("scenario", "colour"), "red", r"bad.toml: unknown key scenario.colour"),
+        (("scenario", "controllers"), [], r"bad.toml: scenario.controllers must be a non-empty list"),
+        (("scenario", "controllers"), ["mpc", "mpc"], r"lists a controller twice"),
+        (("scenario", "seeds"), 0, r"bad.toml: scenario.seeds must be an integer >= 1"),
+        (("scenario", "rmse_window_s"), [60.0, 10.0], r"scenario.rmse_window_s end must be after start"),
+        (("scenario", "estimator"), {"estimator": "magic"}, r"scenario.estimator must be"),
+        (("scenario", "vehicle_params", "SIM_DIST_AMP"), "much", r"scenario.vehicle_params.SIM_DIST_AMP must be"),
+        (
+            ("scenario", "controller", "tube_mpc", "config"),
+            "no_such_file",
+            r"controller.tube_mpc.config: no controller",
+        ),
+        (("scenario", "controller", "mpc", "controller"), "warp", r"scenario.controller.mpc.controller: unknown"),
+        (("scenario", "controller", "mpc", "gains"), {}, r"unknown key scenario.controller.mpc.gains"),
+        (("scenario", "paper", "simulation", "mpc", "rmse"), 0.1, r"unknown key scenario.paper.simulation.mpc.rmse"),
+        (("scenario", "paper", "simulation", "ghost"), {"rmse_m": 1.0}, r"unknown key scenario.paper.simulation.ghost"),
+        (("scenario", "goals", "controller"), "ghost", r"scenario.goals.controller 'ghost' is not in"),
+        (("scenario", "goals", "ordering"), ["tube_mpc", "ghost"], r"scenario.goals.ordering must list"),
+        (("mission", "takeoff"), "jump", r"bad.toml: mission.takeoff must be"),
+    ],
+)
+def test_bad_values_name_the_file_and_the_key(path: tuple[str, ...], value: Any, match: str) -> None:
+    _expect(_with(path, value), match)
+
+
+def test_mission_errors_are_scenario_errors_and_the_cli_catches_them_as_mission_errors() -> None:
+    data = paper_data()
+    del data["segment"]
+    with pytest.raises(ScenarioError, match=r"bad.toml: a mission needs at least one \[\[segment\]\]") as info:
+        parse_scenario(data, "bad.toml")
+    assert isinstance(info.value, MissionError)
+    _expect({"mission": {}}, r"bad.toml: a scenario needs a \[scenario\] table")
+
+
+def test_file_errors_name_the_file(tmp_path: Path) -> None:
+    with pytest.raises(ScenarioError, match=r"nowhere.toml: scenario file not found \(known: .*tube_mpc_paper"):
+        load_scenario(tmp_path / "nowhere.toml")
+    broken = tmp_path / "broken.toml"
+    broken.write_text("[scenario\nname = 1\n")
+    with pytest.raises(ScenarioError, match=r"broken.toml: not valid TOML"):
+        load_scenario(broken)
+    assert scenario_path("tube_mpc_paper") == PAPER and scenario_path(broken) == broken
