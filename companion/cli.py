@@ -102,7 +102,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.config_dir is not None:
             resources.set_config_dir(args.config_dir)
         if args.command == "fly":
-            from companion.runtime.commands_fly import fly
+            from companion.commands_fly import fly
 
             return fly(args)
         if args.command == "demo":

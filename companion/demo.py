@@ -12,9 +12,9 @@ import argparse
 import sys
 from pathlib import Path
 
+from companion.commands_fly import fly_mission
 from companion.controller_configs import configs_dir
 from companion.reports.report import flight_metrics, results_table, write_run_folder
-from companion.runtime.commands_fly import fly_mission
 from companion.runtime.mission_config import load_mission
 from companion.runtime.sitl_process import start_sitl
 from mavlink_bridge.errors import LinkError

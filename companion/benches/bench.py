@@ -22,9 +22,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from companion.commands_fly import fly_mission
 from companion.controller_configs import configs_dir
 from companion.reports.report import flight_metrics
-from companion.runtime.commands_fly import fly_mission
 from companion.runtime.mission_config import load_mission, parse_mission
 from companion.runtime.sitl_process import start_sitl
 

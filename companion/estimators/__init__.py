@@ -15,39 +15,12 @@ and not the other is compensated twice or not at all.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any
 
-from mavlink_bridge.types import ZERO3, Vec3, VehicleState
-
-
-class EstimatorConfigError(ValueError):
-    """Unknown estimator name or key, or a bad value."""
-
-
-@dataclass(frozen=True, slots=True)
-class EstimatorOutput:
-    """What the controller gets: the state to use and the disturbance acceleration (NED)."""
-
-    state: VehicleState
-    disturbance_accel_ned_m_s2: Vec3 = ZERO3
-
-
-class Estimator(Protocol):
-    """Measured state + applied acceleration in, estimate out; never raises in flight."""
-
-    def reset(self) -> None:
-        """Forget the estimate."""
-        ...
-
-    def update(self, t_s: float, measured: VehicleState, applied_accel_ned_m_s2: Vec3 | None) -> EstimatorOutput:
-        """Fuse one measurement; ``applied_accel_ned_m_s2`` is the last command (None at start)."""
-        ...
-
-
-from companion.estimators.hover_thrust import HoverThrustEstimator  # noqa: E402
-from companion.estimators.kalman import KalmanDisturbanceEstimator  # noqa: E402
-from companion.estimators.passthrough import PassthroughEstimator  # noqa: E402
+from companion.estimators.base import Estimator, EstimatorConfigError, EstimatorOutput
+from companion.estimators.hover_thrust import HoverThrustEstimator
+from companion.estimators.kalman import KalmanDisturbanceEstimator
+from companion.estimators.passthrough import PassthroughEstimator
 
 ESTIMATORS: dict[str, Callable[[Mapping[str, Any]], Estimator]] = {
     "passthrough": PassthroughEstimator.from_config,

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from companion.estimators import EstimatorConfigError
+from companion.estimators.base import EstimatorConfigError
 from companion.estimators.dual_ekf_math import (
     PARAMETER_NAMES,
     THRUST_GAIN_INDEX,

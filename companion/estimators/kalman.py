@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 from filterpy.kalman import KalmanFilter
 
-from companion.estimators import EstimatorConfigError, EstimatorOutput
+from companion.estimators.base import EstimatorConfigError, EstimatorOutput
 from mavlink_bridge.types import ZERO3, Vec3, VehicleState
 
 _LOG = logging.getLogger(__name__)

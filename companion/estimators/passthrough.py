@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from companion.estimators import EstimatorConfigError, EstimatorOutput
+from companion.estimators.base import EstimatorConfigError, EstimatorOutput
 from mavlink_bridge.types import Vec3, VehicleState
 
 

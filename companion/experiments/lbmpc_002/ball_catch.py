@@ -40,14 +40,13 @@ import logging
 import math
 import socket
 import tempfile
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, cast
 
 from companion.estimators.ball_observer import BallModel, BallObserver, ObserverConfig
 from companion.experiments.lbmpc_002.ball_catch_report import write_report
 from companion.experiments.lbmpc_002.ball_scenario import BallCatchScenario, load_scenario
-from companion.experiments.lbmpc_002.ball_scoring import CUP_HEIGHT_M, read_tracks, score_throw
+from companion.experiments.lbmpc_002.ball_scoring import CUP_HEIGHT_M, ThrowTrack, read_tracks, score_throw
 from companion.references.ball_intercept import BallInterceptor, InterceptConfig, InterceptTarget
 from companion.references.ball_reference import InterceptReference, ReferenceLimits
 from companion.reports.report import flight_metrics
@@ -69,20 +68,6 @@ FEED_WAIT_S = 0.2  # well inside the vehicle link's 1 s liveness timeout (nothin
 LOCKSTEP_TIMEOUT_S = 5.0
 AFTER_CROSSING_S = 0.3
 GIVE_UP_S = 3.0
-
-
-@dataclass(slots=True)
-class ThrowTrack:
-    """What the companion saw and decided during one throw."""
-
-    index: int
-    release_time_s: float
-    measurements: list[tuple[float, Vec3]] = field(default_factory=list)
-    estimates: list[tuple[float, Vec3]] = field(default_factory=list)
-    targets: list[InterceptTarget] = field(default_factory=list)
-    wait_timeouts: int = 0
-    late_samples: int = 0
-    done: bool = False
 
 
 class BallCatcher:

@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
@@ -21,13 +21,11 @@ from companion.experiments.lbmpc_002.ball_scoring import (
     CUP_RADIUS_M,
     PlantTracks,
     ThrowScore,
+    ThrowTrack,
     cup_pose,
     score_throw,
 )
 from companion.reports.plots import plot_ball_catch
-
-if TYPE_CHECKING:
-    from companion.experiments.lbmpc_002.ball_catch import ThrowTrack
 
 ARM_LENGTH_M = 0.21  # AscTec Pelican arm (configs/airframes/asctec_pelican.toml)
 

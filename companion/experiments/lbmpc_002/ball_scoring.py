@@ -14,13 +14,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from companion.references.ball_intercept import InterceptTarget
 from mavlink_bridge.flight_log import read_log
+from mavlink_bridge.types import Vec3
 
 CUP_RADIUS_M = 0.065
 CUP_HEIGHT_M = 0.10
@@ -159,11 +161,26 @@ def plane_crossing(tracks: PlantTracks, index: int, plane_down_m: float) -> tupl
     return float(t[k] + frac * (t[k + 1] - t[k])), d[k] + frac * (d[k + 1] - d[k])
 
 
+@dataclass(slots=True)
+class ThrowTrack:
+    """What the companion saw and decided during one throw."""
+
+    index: int
+    release_time_s: float
+    measurements: list[tuple[float, Vec3]] = field(default_factory=list)
+    estimates: list[tuple[float, Vec3]] = field(default_factory=list)
+    targets: list[InterceptTarget] = field(default_factory=list)
+    wait_timeouts: int = 0
+    late_samples: int = 0
+    done: bool = False
+
+
 __all__ = [
     "CUP_HEIGHT_M",
     "CUP_RADIUS_M",
     "PlantTracks",
     "ThrowScore",
+    "ThrowTrack",
     "cup_pose",
     "plane_crossing",
     "read_tracks",

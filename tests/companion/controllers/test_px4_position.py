@@ -9,13 +9,13 @@ import math
 import numpy as np
 import pytest
 
+from companion.commands_fly import fly_mission
 from companion.controller_configs import controller_config
 from companion.controllers import CONTROLLERS, make_controller
 from companion.controllers.base import ControlContext, ControllerConfigError
 from companion.controllers.px4_position import Px4PositionConfig, Px4PositionController
 from companion.references import Circle, TrajectoryPoint
 from companion.reports.report import flight_metrics
-from companion.runtime.commands_fly import fly_mission
 from companion.runtime.mission_config import parse_mission
 from companion.runtime.sitl_process import start_sitl
 from mavlink_bridge.types import PositionTarget, VehicleState

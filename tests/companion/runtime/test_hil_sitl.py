@@ -25,9 +25,9 @@ import numpy as np
 import pytest
 from conftest import GCS_CLIENT, udp_vehicle_link
 
+from companion.commands_fly import fly_mission
 from companion.controllers import MpcController
 from companion.reports.report import flight_metrics
-from companion.runtime.commands_fly import fly_mission
 from companion.runtime.flight import Flight, Phase
 from companion.runtime.loop import LOCKSTEP_LINK_TIMEOUT_S, run_lockstep
 from companion.runtime.mission_config import Mission, load_mission
