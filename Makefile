@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 BENCH_STAMP := $(VENV)/.installed-bench
 
-.PHONY: all venv test demo bench lint typecheck clean
+.PHONY: all venv test demo bench lint typecheck clean packaging-check
 
 all: test
 
@@ -25,6 +25,10 @@ test: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/mypy companion plant_sitl mavlink_bridge
 	$(PY) -m pytest -q
+
+# pip install . (not editable) into a fresh venv, then `companion demo` from outside the checkout (.ci/run runs it)
+packaging-check:
+	PYTHON=$(PYTHON) bash .ci/packaging_check.sh
 
 demo: $(STAMP)
 	$(VENV)/bin/companion demo --report runs/demo

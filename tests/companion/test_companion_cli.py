@@ -20,7 +20,7 @@ from conftest import GCS_CLIENT, udp_vehicle_link
 from companion.cli import EXIT_ABORTED, EXIT_CONFIG, EXIT_LINK, EXIT_OK, build_parser, main
 from companion.controller_configs import configs_dir
 from companion.runtime.sitl_process import free_udp_port, start_sitl
-from mavlink_bridge import commands
+from mavlink_bridge import commands, resources
 from mavlink_bridge.types import Address, FlightMode
 
 COMPANION = str(Path(sys.executable).with_name("companion"))
@@ -116,6 +116,28 @@ def test_unknown_controller_exit_2(short_mission: Path, capsys: pytest.CaptureFi
     err = capsys.readouterr().err
     known = ", ".join(sorted(p.stem for p in (configs_dir() / "controllers").glob("*.toml")))
     assert "warp_drive" in err and str(short_mission) in err and f"known: {known}" in err
+
+
+def test_config_dir_replaces_the_shipped_configs(
+    short_mission: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    own = tmp_path / "my_configs"
+    (own / "controllers").mkdir(parents=True)
+    (own / "controllers" / "mpc.toml").write_bytes((configs_dir() / "controllers" / "mpc.toml").read_bytes())
+    url = f"udpin://127.0.0.1:{free_udp_port()}"
+    try:
+        code = main(["--config-dir", str(own), "fly", "--mission", str(short_mission), "--connect", url,
+                     "--controller", "lqr"])  # fmt: skip
+    finally:
+        resources.set_config_dir(None)
+    assert code == EXIT_CONFIG
+    err = capsys.readouterr().err
+    assert str(own / "controllers" / "lqr.toml") in err and "known: mpc)" in err
+
+
+def test_a_missing_config_dir_exit_2_names_it(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["--config-dir", str(tmp_path / "nope"), "demo", "--report", str(tmp_path / "r")]) == EXIT_CONFIG
+    assert f"--config-dir {tmp_path / 'nope'}: no such folder" in capsys.readouterr().err
 
 
 # Link errors: exit 3 -------------------------------------------------------------------------------
