@@ -10,11 +10,7 @@ trajectory segments → hold → NAV_LAND → landed and disarmed.
 timeout or a lost link ends in ``Phase.ABORT`` with a message — never an exception, so the
 loop can stop streaming and let the vehicle's failsafe act.
 
-The estimator's "applied input" is the controller's commanded acceleration by default. With
-``applied_input = "attitude"`` in the estimator table it is the acceleration the vehicle realises
-with the commanded collective thrust along its *measured* body -z axis (seed 003 eq. Pi_1:
-``a = g e_z - (T / m) R e_z``, ``T / m = g thrust / MPC_THR_HOVER``), so a slow attitude loop
-does not leave the tilt lag inside the disturbance estimate.
+Phases, ticks and the estimator's ``applied_input`` choices: :mod:`companion.runtime.flight_types`.
 """
 
 from __future__ import annotations
@@ -24,78 +20,31 @@ import logging
 import math
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
-from enum import Enum, auto
 from typing import Any
 
 from companion.controller_configs import controller_config
 from companion.controllers import make_controller
-from companion.controllers.base import ControlContext, Controller, ControllerConfigError, ControlOutput
+from companion.controllers.base import ControlContext, Controller, ControllerConfigError
 from companion.estimators import EstimatorConfigError, make_estimator
-from companion.physics import GRAVITY_M_S2
-from companion.references import Hover, Trajectory, from_config
-from companion.runtime.mission_config import Mission, Segment
+from companion.references import Hover, Trajectory
+from companion.runtime.flight_types import (
+    APPLIED_INPUTS,
+    PHASE_TIMEOUT_S,
+    Phase,
+    TickInfo,
+    place_trajectory,
+    realised_acceleration_ned,
+)
+from companion.runtime.mission_config import Mission
 from companion.runtime.run_record import RunRecord
 from mavlink_bridge.commands import PendingCommand
-from mavlink_bridge.frames import quat_rotate, yaw_of
+from mavlink_bridge.frames import yaw_of
 from mavlink_bridge.mavlink import message_id
 from mavlink_bridge.params_client import PendingParam
-from mavlink_bridge.types import AttitudeSetpoint, FlightMode, LandedState, Quat, Setpoint, Vec3, VehicleState
+from mavlink_bridge.types import AttitudeSetpoint, FlightMode, LandedState, Vec3, VehicleState
 from mavlink_bridge.vehicle_link import VehicleLink
 
 log = logging.getLogger(__name__)
-
-
-class Phase(Enum):
-    """Where the mission is."""
-
-    WAIT_VEHICLE = auto()
-    SET_PARAMS = auto()
-    ARM = auto()
-    TAKEOFF = auto()
-    PRIME = auto()
-    ENTER_OFFBOARD = auto()
-    TRACK = auto()
-    HOLD = auto()
-    LAND = auto()
-    DONE = auto()
-    ABORT = auto()
-
-
-PHASE_TIMEOUT_S = {
-    Phase.WAIT_VEHICLE: 15.0,
-    Phase.SET_PARAMS: 10.0,
-    Phase.ARM: 5.0,
-    Phase.TAKEOFF: 30.0,
-    Phase.ENTER_OFFBOARD: 5.0,
-    Phase.LAND: 60.0,
-}
-
-
-APPLIED_INPUTS = ("commanded", "attitude")
-"""Estimator ``applied_input`` choices (see the module docstring)."""
-
-
-def realised_acceleration_ned(thrust_normalized: float, hover_thrust_normalized: float, attitude_wxyz: Quat) -> Vec3:
-    """NED acceleration of ``thrust_normalized`` along the body -z of ``attitude_wxyz``, plus gravity.
-
-    The same quantity as ``ControlOutput.acceleration_ned_m_s2`` (zero at hover; drag not included).
-
-    Thrust is linear in the normalized command (PX4 ``THR_MDL_FAC = 0``), so ``T / m = g thrust / hover``.
-    """
-    specific_n = GRAVITY_M_S2 * thrust_normalized / hover_thrust_normalized
-    fx, fy, fz = quat_rotate(attitude_wxyz, (0.0, 0.0, -specific_n))
-    return (fx, fy, fz + GRAVITY_M_S2)
-
-
-@dataclass(frozen=True, slots=True)
-class TickInfo:
-    """What one tick did (for logs and the progress bar)."""
-
-    phase: Phase
-    setpoint: Setpoint | None
-    output: ControlOutput | None
-    reference_ned_m: Vec3 | None
 
 
 class Flight:
@@ -404,7 +353,7 @@ class Flight:
     def _begin_segment(self, now_s: float, state: VehicleState) -> None:
         seg = self.mission.segments[self._segment_index]
         self._segment_start_s = now_s
-        self._reference = _place(seg, state.position_ned_m)
+        self._reference = place_trajectory(seg, state.position_ned_m)
         i = self._segment_index
         if i == 0 or self._controllers[i] is not self._controllers[i - 1]:
             self._controllers[i].reset()
@@ -494,16 +443,6 @@ class Flight:
     def controller_fallbacks(self) -> int:
         """Fallbacks counted by all controllers (a controller shared by segments once)."""
         return sum(c.fallback_count for c in {id(c): c for c in self._controllers}.values())
-
-
-def _place(seg: Segment, start_ned_m: Vec3) -> Trajectory:
-    """Build the segment's trajectory; origin 'start' puts its first point where the vehicle is."""
-    cfg = dict(seg.trajectory)
-    if seg.origin == "home" or "origin_ned_m" in cfg:
-        return from_config(cfg)
-    first = from_config({**cfg, "origin_ned_m": [0.0, 0.0, 0.0]}).sample(0.0).position_ned_m
-    origin = [start_ned_m[i] - first[i] for i in range(3)]
-    return from_config({**cfg, "origin_ned_m": origin})
 
 
 __all__ = ["PHASE_TIMEOUT_S", "Flight", "Phase", "TickInfo"]
