@@ -8,7 +8,9 @@ and says which in ``output.fallback``.
 
 Shared helpers: config tables → frozen dataclasses with errors that name the key
 (:func:`dataclass_from_config`), the acceleration → setpoint step used by every controller
-(:func:`acceleration_setpoint`) and a rate-limited fault logger (:class:`FallbackLog`).
+(:func:`acceleration_setpoint`), a rate-limited fault logger (:class:`FallbackLog`), and
+:class:`ControllerBase`, the base class of every controller (``from_config``, fallback counting,
+``fail_next_solve`` and the output stage).
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ import types
 import typing
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Protocol, TypeVar
+from typing import Any, ClassVar, Generic, Protocol, Self, TypeVar
 
 from companion.controllers.attitude_map import (
     AttitudeLimits,
@@ -154,6 +156,78 @@ class FallbackLog:
 
 
 T = TypeVar("T")
+C = TypeVar("C")
+
+
+class ControllerBase(Generic[C]):
+    """What every controller shares: ``from_config``, fallback counting, forced solver failures, the output stage.
+
+    A controller names its registry key and config file (``NAME``, ``configs/controllers/<NAME>.toml``) and its
+    frozen config dataclass (``CONFIG``), calls ``super().__init__(config)`` first, and implements ``reset`` and
+    ``step``. Every step ends in :meth:`_emit` (acceleration -> setpoint of the configured kind, with the shared
+    log keys) or, when nothing finite is left, :meth:`_hover` (counted, logged, level hover).
+    """
+
+    NAME: ClassVar[str]
+    CONFIG: ClassVar[type[Any]]
+
+    def __init__(self, config: C | None = None) -> None:
+        self.config: C = config if config is not None else self.CONFIG()
+        self._faults = FallbackLog(logging.getLogger(type(self).__module__))
+        self._fail_next = 0
+
+    @classmethod
+    def from_config(cls, config: Mapping[str, Any]) -> Self:
+        """Build from a config table (the ``controller`` key, if present, must be this controller's NAME)."""
+        table = dict(config)
+        name = table.pop("controller", cls.NAME)
+        if name != cls.NAME:
+            raise ControllerConfigError(f"config is for controller {name!r}, not {cls.NAME!r}")
+        return cls(dataclass_from_config(cls.CONFIG, table, cls.NAME))
+
+    @property
+    def fallback_count(self) -> int:
+        """Ticks on which a fallback was used."""
+        return self._faults.count
+
+    @property
+    def fallback_counts(self) -> dict[str, int]:
+        """Fallback ticks by reason."""
+        return dict(self._faults.by_kind)
+
+    def fail_next_solve(self, count: int = 1) -> None:
+        """Treat the next ``count`` solves as failed (to exercise the fallback path)."""
+        self._fail_next += count
+
+    def _emit(
+        self,
+        u: Any,
+        yaw_rad: float,
+        hover_thrust_normalized: float,
+        limits: AttitudeLimits,
+        kind: str,
+        box_hi: Any,
+        *,
+        label: str | None = None,
+        code: float | None = None,
+    ) -> ControlOutput:
+        """The shared output stage: acceleration u (3,) -> setpoint of ``kind`` + the acceleration it realises.
+
+        The log holds the input, the tilt and the horizontal half-box (``box_hi[0:2]``), after ``fallback``
+        (``code``) on a fallback tick.
+        """
+        un, ue, ud = (float(c) for c in u)
+        setpoint, achieved, tilt = acceleration_setpoint((un, ue, ud), yaw_rad, hover_thrust_normalized, limits, kind)
+        log = {} if code is None else {"fallback": code}
+        log.update(u0_n=un, u0_e=ue, u0_d=ud, tilt_rad=tilt, u_box_n=float(box_hi[0]), u_box_e=float(box_hi[1]))
+        return ControlOutput(setpoint, achieved, label, log)
+
+    def _hover(
+        self, label: str, time_s: float, yaw_rad: float, hover_thrust_normalized: float, kind: str
+    ) -> ControlOutput:
+        """Count and log the fallback ``label`` and return the level-hover setpoint (cannot fail)."""
+        self._faults.record(label, time_s)
+        return hover_output(yaw_rad, hover_thrust_normalized, kind, label)
 
 
 def _coerce(where: str, key: str, annotation: Any, value: Any) -> Any:
@@ -222,6 +296,7 @@ __all__ = [
     "ControlContext",
     "ControlOutput",
     "Controller",
+    "ControllerBase",
     "ControllerConfigError",
     "FallbackLog",
     "acceleration_setpoint",

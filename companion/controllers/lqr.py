@@ -17,9 +17,7 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
@@ -27,12 +25,9 @@ from companion.controllers.attitude_map import AttitudeLimits, MotionLimits, acc
 from companion.controllers.base import (
     SETPOINT_KINDS,
     ControlContext,
+    ControllerBase,
     ControllerConfigError,
     ControlOutput,
-    FallbackLog,
-    acceleration_setpoint,
-    dataclass_from_config,
-    hover_output,
 )
 from companion.controllers.model import ModelConfig, TrackingWeights, dlqr
 from companion.references import evaluate_stack
@@ -63,36 +58,24 @@ class LqrConfig:
             raise ControllerConfigError(f"lqr.setpoint must be one of {SETPOINT_KINDS}, got {self.setpoint!r}")
 
 
-class LqrController:
+class LqrController(ControllerBase[LqrConfig]):
     """Saturated LQR tracking controller."""
 
+    NAME = "lqr"
+    CONFIG = LqrConfig
+
     def __init__(self, config: LqrConfig | None = None) -> None:
-        cfg = config if config is not None else LqrConfig()
-        self.config = cfg
+        super().__init__(config)
+        cfg = self.config
         self.model = cfg.model.build(cfg.dt_s)
         w = cfg.weights
         self.gain, _ = dlqr(self.model.A, self.model.B, w.state_weight(self.model), w.input_weight())
         self._x0 = np.zeros(self.model.nx)
-        self._faults = FallbackLog(_LOG)
         self._last_yaw = 0.0
-
-    @classmethod
-    def from_config(cls, config: Mapping[str, Any]) -> LqrController:
-        """Build from a config table (the ``controller`` key, if present, must be "lqr")."""
-        table = dict(config)
-        name = table.pop("controller", "lqr")
-        if name != "lqr":
-            raise ControllerConfigError(f"config is for controller {name!r}, not 'lqr'")
-        return cls(dataclass_from_config(LqrConfig, table, "lqr"))
 
     def reset(self) -> None:
         """Nothing to forget but the last yaw."""
         self._last_yaw = 0.0
-
-    @property
-    def fallback_count(self) -> int:
-        """Ticks on which the hover fallback was used."""
-        return self._faults.count
 
     def step(self, ctx: ControlContext) -> ControlOutput:
         """One LQR tick; never raises."""
@@ -111,14 +94,11 @@ class LqrController:
             u = np.clip(u_ff - self.gain @ (x - x_ref), lo, hi)
             if not np.isfinite(u).all():
                 raise FloatingPointError("non-finite LQR input")
-            un, ue, ud = u.tolist()
-            setpoint, achieved, tilt = acceleration_setpoint((un, ue, ud), yaw, hover, cfg.attitude, cfg.setpoint)
+            out = self._emit(u.tolist(), yaw, hover, cfg.attitude, cfg.setpoint, hi)
         except Exception:
-            self._faults.record("non_finite:hover", ctx.time_s)
-            return hover_output(yaw, hover, cfg.setpoint, "non_finite:hover")
+            return self._hover("non_finite:hover", ctx.time_s, yaw, hover, cfg.setpoint)
         self._last_yaw = yaw
-        log = {"u0_n": un, "u0_e": ue, "u0_d": ud, "tilt_rad": tilt, "u_box_n": hi[0], "u_box_e": hi[1]}
-        return ControlOutput(setpoint, achieved, None, log)
+        return out
 
 
 __all__ = ["FEEDFORWARD_KINDS", "LqrConfig", "LqrController"]

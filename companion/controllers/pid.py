@@ -11,9 +11,7 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
@@ -21,12 +19,9 @@ from companion.controllers.attitude_map import AttitudeLimits, MotionLimits, acc
 from companion.controllers.base import (
     SETPOINT_KINDS,
     ControlContext,
+    ControllerBase,
     ControllerConfigError,
     ControlOutput,
-    FallbackLog,
-    acceleration_setpoint,
-    dataclass_from_config,
-    hover_output,
 )
 from companion.references import evaluate_stack
 
@@ -58,28 +53,21 @@ class PidConfig:
                 raise ControllerConfigError(f"pid.{name} must be finite and >= 0")
 
 
-class PidController:
+class PidController(ControllerBase[PidConfig]):
     """PX4-like cascaded position/velocity controller."""
 
+    NAME = "pid"
+    CONFIG = PidConfig
+
     def __init__(self, config: PidConfig | None = None) -> None:
-        cfg = config if config is not None else PidConfig()
-        self.config = cfg
+        super().__init__(config)
+        cfg = self.config
         self._kp = np.array(cfg.position_p)
         self._kvp = np.array(cfg.velocity_p)
         self._kvi = np.array(cfg.velocity_i)
         self._kvd = np.array(cfg.velocity_d)
         self._i_lim = np.array(cfg.integral_limit_m_s2)
-        self._faults = FallbackLog(_LOG)
         self.reset()
-
-    @classmethod
-    def from_config(cls, config: Mapping[str, Any]) -> PidController:
-        """Build from a config table (the ``controller`` key, if present, must be "pid")."""
-        table = dict(config)
-        name = table.pop("controller", "pid")
-        if name != "pid":
-            raise ControllerConfigError(f"config is for controller {name!r}, not 'pid'")
-        return cls(dataclass_from_config(PidConfig, table, "pid"))
 
     def reset(self) -> None:
         """Zero the integrator and the derivative filter."""
@@ -88,11 +76,6 @@ class PidController:
         self._v_dot = np.zeros(3)
         self._t_prev = math.nan
         self._last_yaw = 0.0
-
-    @property
-    def fallback_count(self) -> int:
-        """Ticks on which the hover fallback was used."""
-        return self._faults.count
 
     @property
     def integral_m_s2(self) -> np.ndarray:
@@ -135,16 +118,13 @@ class PidController:
             self._integral = np.clip(
                 self._integral + np.where(pushing, 0.0, self._kvi * e_v * dt), -self._i_lim, self._i_lim
             )
-            un, ue, ud = a_sp.tolist()
-            setpoint, achieved, tilt = acceleration_setpoint((un, ue, ud), yaw, hover, cfg.attitude, cfg.setpoint)
+            out = self._emit(a_sp.tolist(), yaw, hover, cfg.attitude, cfg.setpoint, hi)
         except Exception:
-            self._faults.record("non_finite:hover", ctx.time_s)
-            return hover_output(yaw, hover, cfg.setpoint, "non_finite:hover")
+            return self._hover("non_finite:hover", ctx.time_s, yaw, hover, cfg.setpoint)
         self._v_prev = v
         self._t_prev = ctx.time_s
         self._last_yaw = yaw
-        log = {"u0_n": un, "u0_e": ue, "u0_d": ud, "tilt_rad": tilt, "u_box_n": hi[0], "u_box_e": hi[1]}
-        return ControlOutput(setpoint, achieved, None, log)
+        return out
 
 
 __all__ = ["PidConfig", "PidController"]

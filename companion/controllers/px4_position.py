@@ -22,19 +22,15 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
 from companion.controllers.attitude_map import AttitudeLimits, MotionLimits
 from companion.controllers.base import (
     ControlContext,
-    ControllerConfigError,
+    ControllerBase,
     ControlOutput,
-    FallbackLog,
-    dataclass_from_config,
 )
 from companion.references import evaluate_stack
 from mavlink_bridge.types import ZERO3, PositionTarget
@@ -53,32 +49,20 @@ class Px4PositionConfig:
     attitude: AttitudeLimits = field(default_factory=lambda: AttitudeLimits(max_tilt_deg=45.0))
 
 
-class Px4PositionController:
+class Px4PositionController(ControllerBase[Px4PositionConfig]):
     """Reference → PositionTarget (position + velocity + acceleration feed-forward + yaw)."""
 
+    NAME = "px4"
+    CONFIG = Px4PositionConfig
+
     def __init__(self, config: Px4PositionConfig | None = None) -> None:
-        self.config = config if config is not None else Px4PositionConfig()
-        self._faults = FallbackLog(_LOG)
+        super().__init__(config)
         self._times = np.zeros(1)
         self.reset()
-
-    @classmethod
-    def from_config(cls, config: Mapping[str, Any]) -> Px4PositionController:
-        """Build from a config table (the ``controller`` key, if present, must be "px4")."""
-        table = dict(config)
-        name = table.pop("controller", "px4")
-        if name != "px4":
-            raise ControllerConfigError(f"config is for controller {name!r}, not 'px4'")
-        return cls(dataclass_from_config(Px4PositionConfig, table, "px4"))
 
     def reset(self) -> None:
         """Forget the last valid target."""
         self._last: PositionTarget | None = None
-
-    @property
-    def fallback_count(self) -> int:
-        """Ticks on which the reference was not usable and the last target was held."""
-        return self._faults.count
 
     def step(self, ctx: ControlContext) -> ControlOutput:
         """The position target of this tick; never raises."""

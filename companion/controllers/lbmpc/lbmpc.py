@@ -30,17 +30,14 @@ from __future__ import annotations
 import logging
 import math
 import time
-from collections.abc import Mapping
-from typing import Any
 
 import numpy as np
 
 from companion.controllers.base import (
     ControlContext,
+    ControllerBase,
     ControllerConfigError,
     ControlOutput,
-    FallbackLog,
-    dataclass_from_config,
     hover_output,
 )
 from companion.controllers.lbmpc.lbmpc_config import LbmpcConfig, LbmpcSetup, build_axis_problems
@@ -55,7 +52,7 @@ _LOG = logging.getLogger(__name__)
 _BETA_KEYS = tuple(f"beta_{i + 1}" for i in range(len(PARAMETER_NAMES)))
 
 
-class LbmpcController:
+class LbmpcController(ControllerBase[LbmpcConfig]):
     """LBMPC with a dual-EKF oracle (see the module docstring).
 
     Args:
@@ -69,6 +66,9 @@ class LbmpcController:
         TerminalSetError: ω cannot be built.
     """
 
+    NAME = "lbmpc"
+    CONFIG = LbmpcConfig
+
     def __init__(
         self,
         config: LbmpcConfig | None = None,
@@ -76,8 +76,8 @@ class LbmpcController:
         solvers: tuple[QpSolver, QpSolver, QpSolver] | None = None,
         model: LbmpcModel | None = None,
     ) -> None:
-        cfg = config if config is not None else LbmpcConfig()
-        self.config = cfg
+        super().__init__(config)
+        cfg = self.config
         self.model = model if model is not None else build_model(load_model_params(cfg.model), cfg.dt_s)
         m = self.model
         self.oracle = seed_parametrization(m.A, m.B, m.dt_s)
@@ -96,8 +96,6 @@ class LbmpcController:
         self._prediction = LearnedPrediction(m.nx, m.nu, cfg.horizon_steps)
         self._u_lo = np.array([p.u_lo for p in self.setup.axes])
         self._u_hi = np.array([p.u_hi for p in self.setup.axes])
-        self._faults = FallbackLog(_LOG)
-        self._fail_next = 0
         self.ekf_restarts = 0
         self._frame = HeadingFrame()
         self._x_s = np.zeros(m.nx)
@@ -119,15 +117,6 @@ class LbmpcController:
             qp.solve()
             qp.reset()
 
-    @classmethod
-    def from_config(cls, config: Mapping[str, Any]) -> LbmpcController:
-        """Build from a config table (the ``controller`` key, if present, must be "lbmpc")."""
-        table = dict(config)
-        name = table.pop("controller", "lbmpc")
-        if name != "lbmpc":
-            raise ControllerConfigError(f"config is for controller {name!r}, not 'lbmpc'")
-        return cls(dataclass_from_config(LbmpcConfig, table, "lbmpc"))
-
     def reset(self) -> None:
         """Drop plans and the estimate (the next step restarts the EKF from the measurement)."""
         self.ekf.initialized = False
@@ -143,16 +132,6 @@ class LbmpcController:
             reset_quietly(qp.solver)
 
     # Introspection ------------------------------------------------------------------------------
-    @property
-    def fallback_count(self) -> int:
-        """Ticks on which a fallback was used."""
-        return self._faults.count
-
-    @property
-    def fallback_counts(self) -> dict[str, int]:
-        """Fallback ticks by reason."""
-        return dict(self._faults.by_kind)
-
     @property
     def beta(self) -> np.ndarray:
         """β̂ (copy)."""
@@ -190,10 +169,6 @@ class LbmpcController:
         self._targets(np.asarray(target_position, dtype=float))
         self._last_beta[:] = np.nan
         return self._solve()
-
-    def fail_next_solve(self, count: int = 1) -> None:
-        """Treat the next ``count`` solves as failed (to exercise the fallback path)."""
-        self._fail_next += count
 
     # Tick ---------------------------------------------------------------------------------------
     def step(self, ctx: ControlContext) -> ControlOutput:

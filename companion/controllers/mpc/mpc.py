@@ -35,15 +35,13 @@ from companion.controllers.attitude_map import (
 from companion.controllers.base import (
     SETPOINT_KINDS,
     ControlContext,
+    ControllerBase,
     ControllerConfigError,
     ControlOutput,
-    FallbackLog,
     acceleration_setpoint,
-    dataclass_from_config,
-    hover_output,
 )
 from companion.controllers.model import ModelConfig, PredictionModel, TrackingWeights, dlqr
-from companion.controllers.mpc.mpc_qp import MpcPlan, MpcQp
+from companion.controllers.mpc.mpc_qp import MpcPlan, MpcQp, PlannedFromResult
 from companion.controllers.qp_solvers import SOLVERS, QpResult, QpSolver, make_solver, reset_quietly
 from companion.references import PreviewGrid, PreviewPiece, evaluate_preview
 
@@ -81,7 +79,7 @@ class MpcConfig:
             raise ControllerConfigError(f"mpc.setpoint must be one of {SETPOINT_KINDS}, got {self.setpoint!r}")
 
 
-class MpcController:
+class MpcController(PlannedFromResult, ControllerBase[MpcConfig]):
     """Linear MPC on a :class:`PredictionModel` with attitude-setpoint output.
 
     Args:
@@ -89,9 +87,12 @@ class MpcController:
         solver: Optional QP backend instance (tests inject failing ones); default from config.
     """
 
+    NAME = "mpc"
+    CONFIG = MpcConfig
+
     def __init__(self, config: MpcConfig | None = None, *, solver: QpSolver | None = None) -> None:
-        cfg = config if config is not None else MpcConfig()
-        self.config = cfg
+        super().__init__(config)
+        cfg = self.config
         self.model: PredictionModel = cfg.model.build(cfg.dt_s)
         w = cfg.weights
         Q, R, S = w.state_weight(self.model), w.input_weight(), w.rate_weight()
@@ -131,21 +132,10 @@ class MpcController:
         self._x0_fresh = False
         self._u_min = np.zeros(3)
         self._u_max = np.zeros(3)
-        self._faults = FallbackLog(_LOG)
-        self._fail_next = 0
         # set the solver up now (a hover QP), not on the first flight tick
         self._bounds(DEFAULT_HOVER_THRUST)
         self.qp.update(np.zeros((N, self.model.nx)), np.zeros((N, 3)), np.zeros(3), x0=np.zeros(self.model.nx))
         self.reset()
-
-    @classmethod
-    def from_config(cls, config: Mapping[str, Any]) -> MpcController:
-        """Build from a config table (the ``controller`` key, if present, must be "mpc")."""
-        table = dict(config)
-        name = table.pop("controller", "mpc")
-        if name != "mpc":
-            raise ControllerConfigError(f"config is for controller {name!r}, not 'mpc'")
-        return cls(dataclass_from_config(MpcConfig, table, "mpc"))
 
     def reset(self) -> None:
         """Drop the plan and the previous input; cold-start the solver."""
@@ -156,26 +146,6 @@ class MpcController:
         self._last_yaw = 0.0
         reset_quietly(self.qp.solver)
 
-    @property
-    def fallback_count(self) -> int:
-        """Ticks on which a fallback was used."""
-        return self._faults.count
-
-    @property
-    def fallback_counts(self) -> dict[str, int]:
-        """Fallback ticks by reason."""
-        return dict(self._faults.by_kind)
-
-    @property
-    def last_plan(self) -> MpcPlan | None:
-        """The last successful plan."""
-        if self._plan is None and self._result is not None:
-            self._plan = self.qp.plan_from(self._result)
-        return self._plan
-
-    def fail_next_solve(self, count: int = 1) -> None:
-        """Treat the next ``count`` solves as failed (to exercise the fallback path)."""
-        self._fail_next += count
 
     def _bounds(self, hover: float, w: Sequence[float] | None = None) -> None:
         """U at this hover thrust (and, with ``horizontal_box = "disturbance"``, this disturbance estimate)."""
@@ -298,17 +268,12 @@ class MpcController:
                 raise FloatingPointError("no finite fallback input")
             label = f"{reason}:{kind}"
             self._faults.record(label, ctx.time_s)
-            un, ue, ud = (float(c) for c in u)
-            setpoint, achieved, tilt = acceleration_setpoint((un, ue, ud), yaw, hover, cfg.attitude, cfg.setpoint)
-            self._u_applied = achieved
-            log = {"fallback": code, "u0_n": un, "u0_e": ue, "u0_d": ud, "tilt_rad": tilt}
-            log["u_box_n"], log["u_box_e"] = self._u_max.item(0), self._u_max.item(1)
-            return ControlOutput(setpoint, achieved, label, log)
+            out = self._emit(u, yaw, hover, cfg.attitude, cfg.setpoint, self._u_max, label=label, code=code)
+            self._u_applied = out.acceleration_ned_m_s2
+            return out
         except Exception:
-            label = f"{reason}:hover"
-            self._faults.record(label, ctx.time_s)
             self._u_applied = (0.0, 0.0, 0.0)
-            return hover_output(yaw, hover, cfg.setpoint, label)
+            return self._hover(f"{reason}:hover", ctx.time_s, yaw, hover, cfg.setpoint)
 
 
 __all__ = ["DEFAULT_SOLVER", "MpcConfig", "MpcController"]

@@ -14,6 +14,7 @@ import numpy as np
 
 from companion.controllers.mpc.mpc_maps import JunctionMap, SegmentMap, junction_map, segment_map
 from companion.controllers.mpc.mpc_qp_core import PIECE_SLOTS, MpcPlan, MpcQpCore
+from companion.controllers.qp_solvers import QpResult
 from companion.references import PreviewPiece
 
 
@@ -121,4 +122,25 @@ class MpcQp(MpcQpCore):
         return states
 
 
-__all__ = ["MpcPlan", "MpcQp"]
+
+class PlannedFromResult:
+    """``last_plan`` of a controller that keeps its QP's last good result and builds the plan only when asked.
+
+    The MPC and tube-MPC controllers store ``(_result, _plan = None)`` after a good solve (making the plan every
+    tick costs more than the tick's other bookkeeping) and read the plan back here, for their shifted-plan
+    fallback and for logs.
+    """
+
+    qp: MpcQp
+    _plan: MpcPlan | None
+    _result: QpResult | None
+
+    @property
+    def last_plan(self) -> MpcPlan | None:
+        """The last successful plan (made from the solver's result when asked for)."""
+        if self._plan is None and self._result is not None:
+            self._plan = self.qp.plan_from(self._result)
+        return self._plan
+
+
+__all__ = ["MpcPlan", "MpcQp", "PlannedFromResult"]

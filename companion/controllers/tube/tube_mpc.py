@@ -37,8 +37,7 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Callable, Mapping
-from typing import Any
+from collections.abc import Callable
 
 import numpy as np
 
@@ -49,15 +48,12 @@ from companion.controllers.attitude_map import (
 )
 from companion.controllers.base import (
     ControlContext,
-    ControllerConfigError,
+    ControllerBase,
     ControlOutput,
-    FallbackLog,
     acceleration_setpoint,
-    dataclass_from_config,
-    hover_output,
 )
 from companion.controllers.model import dlqr
-from companion.controllers.mpc.mpc_qp import MpcPlan, MpcQp
+from companion.controllers.mpc.mpc_qp import MpcPlan, MpcQp, PlannedFromResult
 from companion.controllers.qp_solvers import QpResult, QpSolver, make_solver, reset_quietly
 from companion.controllers.tube.invariant_sets import TranslationalTube, tighten, translational_tube
 from companion.controllers.tube.tube_mpc_config import TubeConfig, TubeMpcConfig
@@ -68,7 +64,7 @@ _LOG = logging.getLogger(__name__)
 AXES = ("n", "e", "d")
 
 
-class TubeMpcController:
+class TubeMpcController(PlannedFromResult, ControllerBase[TubeMpcConfig]):
     """Tube MPC with attitude-setpoint output (see the module docstring).
 
     Args:
@@ -79,9 +75,12 @@ class TubeMpcController:
         TubeSetError: The disturbance bound leaves no room inside a constraint (names axis, row).
     """
 
+    NAME = "tube_mpc"
+    CONFIG = TubeMpcConfig
+
     def __init__(self, config: TubeMpcConfig | None = None, *, solver: QpSolver | None = None) -> None:
-        cfg = config if config is not None else TubeMpcConfig()
-        self.config = cfg
+        super().__init__(config)
+        cfg = self.config
         self.model = model = cfg.model.build(cfg.dt_s)
         w, tc, N = cfg.weights, cfg.tube, cfg.horizon_steps
         Q, R, S = w.state_weight(model), w.input_weight(), w.rate_weight()
@@ -121,8 +120,6 @@ class TubeMpcController:
         for j, axis in enumerate(AXES):  # X ⊖ S: fixed
             self._bounds_log[f"tube_v_lo_{axis}"] = float(self.velocity_bounds[0][j])
             self._bounds_log[f"tube_v_hi_{axis}"] = float(self.velocity_bounds[1][j])
-        self._faults = FallbackLog(_LOG)
-        self._fail_next = 0
         self._times = cfg.dt_s * np.arange(N + 1, dtype=float)
         self._grid = PreviewGrid(self._times, self.qp.coords_buffer)  # the pieces land in the QP's slots
         self._qp_vectors = (self.qp.f, self.qp.lower, self.qp.upper)  # live buffers
@@ -145,15 +142,6 @@ class TubeMpcController:
         self.qp.update(np.zeros((N, 6)), np.zeros((N, 3)), zeros, x0=np.zeros(6), disturbance_ned_m_s2=zeros)
         self.reset()
 
-    @classmethod
-    def from_config(cls, config: Mapping[str, Any]) -> TubeMpcController:
-        """Build from a config table (the ``controller`` key, if present, must be "tube_mpc")."""
-        table = dict(config)
-        name = table.pop("controller", "tube_mpc")
-        if name != "tube_mpc":
-            raise ControllerConfigError(f"config is for controller {name!r}, not 'tube_mpc'")
-        return cls(dataclass_from_config(TubeMpcConfig, table, "tube_mpc"))
-
     def reset(self) -> None:
         """Drop the plan and the nominal state (re-initialised at the next step); cold-start."""
         self._plan: MpcPlan | None = None
@@ -167,31 +155,11 @@ class TubeMpcController:
         self._last_yaw = 0.0
         reset_quietly(self.qp.solver)
 
-    @property
-    def fallback_count(self) -> int:
-        """Ticks on which a fallback was used."""
-        return self._faults.count
-
-    @property
-    def fallback_counts(self) -> dict[str, int]:
-        """Fallback ticks by reason."""
-        return dict(self._faults.by_kind)
-
-    @property
-    def last_plan(self) -> MpcPlan | None:
-        """The last successful nominal plan (made from the solver's result when asked for)."""
-        if self._plan is None and self._result is not None:
-            self._plan = self.qp.plan_from(self._result)
-        return self._plan
 
     @property
     def nominal_state(self) -> np.ndarray | None:
         """x̄ (6,) [p, v] NED, or None before the first step / after a reset."""
         return self._xbar.copy() if self._xbar_valid else None
-
-    def fail_next_solve(self, count: int = 1) -> None:
-        """Treat the next ``count`` solves as failed (to exercise the fallback path)."""
-        self._fail_next += count
 
     def in_tube(self, error: np.ndarray, scale: float = 1.0) -> bool:
         """Whether e = x − x̄ (6,) lies in scale · S (S = S_n × S_e × S_d)."""
@@ -412,17 +380,11 @@ class TubeMpcController:
                 raise FloatingPointError("no finite fallback input")
             label = f"{reason}:{kind}"
             self._faults.record(label, ctx.time_s)
-            un, ue, ud = (float(c) for c in u)
-            setpoint, achieved, tilt = acceleration_setpoint((un, ue, ud), yaw, hover, cfg.attitude, cfg.setpoint)
-            log = {"fallback": code, "u0_n": un, "u0_e": ue, "u0_d": ud, "tilt_rad": tilt}
-            log["u_box_n"], log["u_box_e"] = self._u_hi.item(0), self._u_hi.item(1)
-            return ControlOutput(setpoint, achieved, label, log)
+            return self._emit(u, yaw, hover, cfg.attitude, cfg.setpoint, self._u_hi, label=label, code=code)
         except Exception:
-            label = f"{reason}:hover"
-            self._faults.record(label, ctx.time_s)
             self._invalidate("fallback")
             self._ubar[:] = 0.0
-            return hover_output(yaw, hover, cfg.setpoint, label)
+            return self._hover(f"{reason}:hover", ctx.time_s, yaw, hover, cfg.setpoint)
 
 
 def _axis_coefficients(A: np.ndarray, B: np.ndarray) -> tuple[list[float], ...] | None:
