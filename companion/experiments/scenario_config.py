@@ -42,7 +42,6 @@ naming the file and the key.
 
 from __future__ import annotations
 
-import math
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -51,6 +50,7 @@ from typing import Any
 
 from companion.controller_configs import configs_dir
 from companion.estimators import ESTIMATORS
+from companion.experiments.validate import ScenarioError, as_int, as_number, as_string, check_keys
 from companion.runtime.mission_config import Mission, MissionError, StepWindow, parse_mission
 
 PAPER_METRICS = ("rmse_m", "overshoot_percent", "settling_time_s", "max_wind_error_m", "turn_overshoot_percent")
@@ -69,10 +69,6 @@ _SCENARIO_KEYS = {
 _CONTROLLER_KEYS = {"controller", "config", "overrides", "vehicle_params"}
 _PAPER_KEYS = {"source", "simulation", "flight"}
 _PAPER_TABLES = ("simulation", "flight")
-
-
-class ScenarioError(MissionError):
-    """A scenario file is invalid; the message names the file and the key."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -171,21 +167,21 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<scenario>") -> Scena
     if not isinstance(data, Mapping) or not isinstance(data.get("scenario"), Mapping):
         raise ScenarioError(f"{source}: a scenario needs a [scenario] table")
     s = data["scenario"]
-    _keys(source, "scenario", s, _SCENARIO_KEYS)
+    check_keys(source, "scenario", s, _SCENARIO_KEYS)
     try:
         mission = parse_mission({k: v for k, v in data.items() if k != "scenario"}, source)
     except ScenarioError:
         raise
     except MissionError as exc:
         raise ScenarioError(str(exc)) from exc
-    name = _string(source, "scenario.name", s.get("name", Path(source).stem))
+    name = as_string(source, "scenario.name", s.get("name", Path(source).stem))
     labels = s.get("controllers")
     if not isinstance(labels, list) or not labels or not all(isinstance(x, str) and x for x in labels):
         raise ScenarioError(f"{source}: scenario.controllers must be a non-empty list of controller labels")
     if len(set(labels)) != len(labels):
         raise ScenarioError(f"{source}: scenario.controllers lists a controller twice: {labels}")
     tables = s.get("controller", {})
-    _keys(source, "scenario.controller", tables, set(labels))
+    check_keys(source, "scenario.controller", tables, set(labels))
     controllers = tuple(_controller(source, label, tables.get(label, {})) for label in labels)
     paper, paper_source = _paper(source, s.get("paper", {}), set(labels))
     estimator = s.get("estimator", {"estimator": "kalman"})
@@ -198,10 +194,10 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<scenario>") -> Scena
     return Scenario(
         name=name,
         mission=mission,
-        airframe=_string(source, "scenario.airframe", s.get("airframe", "px4_sih_quad")),
+        airframe=as_string(source, "scenario.airframe", s.get("airframe", "px4_sih_quad")),
         controllers=controllers,
-        seeds=_int(source, "scenario.seeds", s.get("seeds", 1), minimum=1),
-        first_seed=_int(source, "scenario.first_seed", s.get("first_seed", 1), minimum=0),
+        seeds=as_int(source, "scenario.seeds", s.get("seeds", 1), minimum=1),
+        first_seed=as_int(source, "scenario.first_seed", s.get("first_seed", 1), minimum=0),
         rmse_window=_window(source, "scenario.rmse_window_s", s.get("rmse_window_s")),
         turn_window=_window(source, "scenario.turn_window_s", s.get("turn_window_s")),
         estimator=dict(estimator),
@@ -209,35 +205,17 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<scenario>") -> Scena
         paper=paper,
         paper_source=paper_source,
         goals=_goals(source, s.get("goals", {}), set(labels)),
-        description=_string(source, "scenario.description", s.get("description", ""), empty=True),
+        description=as_string(source, "scenario.description", s.get("description", ""), empty=True),
         source=source,
     )
 
 
-def _keys(source: str, where: str, table: Any, allowed: set[str]) -> None:
-    if not isinstance(table, Mapping):
-        raise ScenarioError(f"{source}: {where} must be a table")
-    unknown = sorted(set(table) - allowed)
-    if unknown:
-        raise ScenarioError(f"{source}: unknown key {where}.{unknown[0]} (allowed: {', '.join(sorted(allowed))})")
 
 
-def _string(source: str, key: str, value: Any, *, empty: bool = False) -> str:
-    if not isinstance(value, str) or (not value and not empty):
-        raise ScenarioError(f"{source}: {key} must be a{'' if empty else ' non-empty'} string, got {value!r}")
-    return value
 
 
-def _number(source: str, key: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise ScenarioError(f"{source}: {key} must be a finite number, got {value!r}")
-    return float(value)
 
 
-def _int(source: str, key: str, value: Any, *, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        raise ScenarioError(f"{source}: {key} must be an integer >= {minimum}, got {value!r}")
-    return value
 
 
 def _window(source: str, key: str, value: Any) -> StepWindow | None:
@@ -245,7 +223,7 @@ def _window(source: str, key: str, value: Any) -> StepWindow | None:
         return None
     if not isinstance(value, list) or len(value) != 2:
         raise ScenarioError(f"{source}: {key} must be [start_s, end_s], got {value!r}")
-    a, b = _number(source, key, value[0]), _number(source, key, value[1])
+    a, b = as_number(source, key, value[0]), as_number(source, key, value[1])
     if b <= a:
         raise ScenarioError(f"{source}: {key} end must be after start, got {value!r}")
     return StepWindow(a, b)
@@ -259,20 +237,20 @@ def _params(source: str, where: str, table: Any) -> dict[str, float | int]:
     for name, value in table.items():
         if not 0 < len(name) <= 16:
             raise ScenarioError(f"{source}: {where}.{name} is not a PX4 parameter name (1-16 characters)")
-        number = _number(source, f"{where}.{name}", value)
+        number = as_number(source, f"{where}.{name}", value)
         out[name] = value if isinstance(value, int) else number
     return out
 
 
 def _controller(source: str, label: str, table: Any) -> ScenarioController:
     where = f"scenario.controller.{label}"
-    _keys(source, where, table, _CONTROLLER_KEYS)
+    check_keys(source, where, table, _CONTROLLER_KEYS)
     from companion.controllers import CONTROLLERS  # the registry imports every controller: only here
 
-    name = _string(source, f"{where}.controller", table.get("controller", label))
+    name = as_string(source, f"{where}.controller", table.get("controller", label))
     if name not in CONTROLLERS:
         raise ScenarioError(f"{source}: {where}.controller: unknown controller {name!r}; known: {sorted(CONTROLLERS)}")
-    config = _string(source, f"{where}.config", table.get("config", name))
+    config = as_string(source, f"{where}.config", table.get("config", name))
     path = Path(config) if config.endswith(".toml") else configs_dir() / "controllers" / f"{config}.toml"
     if not path.is_file():
         raise ScenarioError(f"{source}: {where}.config: no controller config {path}")
@@ -285,30 +263,30 @@ def _controller(source: str, label: str, table: Any) -> ScenarioController:
 
 def _paper(source: str, table: Any, labels: set[str]) -> tuple[dict[str, PaperNumbers], str]:
     """Per controller, each metric from the first experiment table that gives it (simulation first)."""
-    _keys(source, "scenario.paper", table, _PAPER_KEYS)
+    check_keys(source, "scenario.paper", table, _PAPER_KEYS)
     values: dict[str, dict[str, float]] = {}
     origin: dict[str, dict[str, str]] = {}
     for experiment in _PAPER_TABLES:
         rows = table.get(experiment, {})
-        _keys(source, f"scenario.paper.{experiment}", rows, labels)
+        check_keys(source, f"scenario.paper.{experiment}", rows, labels)
         for label, row in rows.items():
             where = f"scenario.paper.{experiment}.{label}"
-            _keys(source, where, row, set(PAPER_METRICS))
+            check_keys(source, where, row, set(PAPER_METRICS))
             for key, value in row.items():
-                number = _number(source, f"{where}.{key}", value)
+                number = as_number(source, f"{where}.{key}", value)
                 if key not in values.setdefault(label, {}):
                     values[label][key] = number
                     origin.setdefault(label, {})[key] = experiment
     papers = {label: PaperNumbers(values[label], origin[label]) for label in values if values[label]}
-    return papers, _string(source, "scenario.paper.source", table.get("source", ""), empty=True)
+    return papers, as_string(source, "scenario.paper.source", table.get("source", ""), empty=True)
 
 
 def _goals(source: str, table: Any, labels: set[str]) -> Goals:
-    _keys(source, "scenario.goals", table, {"controller", "ordering", *GOAL_KEYS})
+    check_keys(source, "scenario.goals", table, {"controller", "ordering", *GOAL_KEYS})
     controller = table.get("controller")
     if controller is not None and controller not in labels:
         raise ScenarioError(f"{source}: scenario.goals.controller {controller!r} is not in scenario.controllers")
-    bounds = {k: _number(source, f"scenario.goals.{k}", table[k]) for k in GOAL_KEYS if k in table}
+    bounds = {k: as_number(source, f"scenario.goals.{k}", table[k]) for k in GOAL_KEYS if k in table}
     if bounds and controller is None:
         raise ScenarioError(f"{source}: scenario.goals needs a controller for its bounds")
     ordering = table.get("ordering", [])

@@ -21,13 +21,13 @@ Mistakes raise :class:`~companion.experiments.scenario_config.ScenarioError` nam
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from companion.experiments.scenario_config import Scenario, ScenarioError, parse_scenario, read_scenario_toml
+from companion.experiments.scenario_config import Scenario, parse_scenario, read_scenario_toml
+from companion.experiments.validate import ScenarioError, as_number, check_keys
 
 KINDS = ("ground_effect", "step_response", "mislearning")
 
@@ -106,7 +106,7 @@ def parse_lbmpc_scenario(data: Mapping[str, Any], source: str = "<scenario>") ->
     table = data.get("lbmpc")
     if not isinstance(table, Mapping):
         raise ScenarioError(f"{source}: an LBMPC bench scenario needs an [lbmpc] table")
-    _keys(source, "lbmpc", table, _LBMPC_KEYS | set().union(*(set(s) for s in SETTINGS.values())))
+    check_keys(source, "lbmpc", table, _LBMPC_KEYS | set().union(*(set(s) for s in SETTINGS.values())))
     kind = table.get("kind")
     if kind not in KINDS:
         raise ScenarioError(f"{source}: lbmpc.kind must be one of {', '.join(KINDS)}, got {kind!r}")
@@ -143,10 +143,10 @@ def parse_lbmpc_scenario(data: Mapping[str, Any], source: str = "<scenario>") ->
                     f"{source}: lbmpc.{key} = {value} but the mission has {len(scenario.mission.segments)} segments"
                 )
         else:
-            value = _number(source, f"lbmpc.{key}", value, positive=True)
+            value = as_number(source, f"lbmpc.{key}", value, positive=True)
         settings[key] = value
     rates = table.get("rates", {})
-    _keys(source, "lbmpc.rates", rates, labels)
+    check_keys(source, "lbmpc.rates", rates, labels)
     paper = table.get("paper", {})
     if not isinstance(paper, Mapping):
         raise ScenarioError(f"{source}: lbmpc.paper must be a table")
@@ -154,34 +154,22 @@ def parse_lbmpc_scenario(data: Mapping[str, Any], source: str = "<scenario>") ->
     if not isinstance(paper_source, str):
         raise ScenarioError(f"{source}: lbmpc.paper.source must be a string")
     goals = table.get("goals", {})
-    _keys(source, "lbmpc.goals", goals, set(GOALS[kind]))
+    check_keys(source, "lbmpc.goals", goals, set(GOALS[kind]))
     return LbmpcScenario(
         kind=kind,
         scenario=scenario,
-        rate_hz=_number(source, "lbmpc.rate_hz", table.get("rate_hz", 40.0), positive=True),
-        rates={k: _number(source, f"lbmpc.rates.{k}", v, positive=True) for k, v in rates.items()},
+        rate_hz=as_number(source, "lbmpc.rate_hz", table.get("rate_hz", 40.0), positive=True),
+        rates={k: as_number(source, f"lbmpc.rates.{k}", v, positive=True) for k, v in rates.items()},
         settings=settings,
-        paper={k: _number(source, f"lbmpc.paper.{k}", v) for k, v in paper.items() if k != "source"},
+        paper={k: as_number(source, f"lbmpc.paper.{k}", v) for k, v in paper.items() if k != "source"},
         paper_source=paper_source,
-        goals={k: _number(source, f"lbmpc.goals.{k}", v) for k, v in goals.items()},
+        goals={k: as_number(source, f"lbmpc.goals.{k}", v) for k, v in goals.items()},
         source=source,
     )
 
 
-def _keys(source: str, where: str, table: Any, allowed: set[str]) -> None:
-    if not isinstance(table, Mapping):
-        raise ScenarioError(f"{source}: {where} must be a table")
-    unknown = sorted(set(table) - allowed)
-    if unknown:
-        raise ScenarioError(f"{source}: unknown key {where}.{unknown[0]} (allowed: {', '.join(sorted(allowed))})")
 
 
-def _number(source: str, key: str, value: Any, *, positive: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise ScenarioError(f"{source}: {key} must be a finite number, got {value!r}")
-    if positive and value <= 0:
-        raise ScenarioError(f"{source}: {key} must be > 0, got {value!r}")
-    return float(value)
 
 
 __all__ = ["GOALS", "KINDS", "SETTINGS", "LbmpcScenario", "load_lbmpc_scenario", "parse_lbmpc_scenario"]
