@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 
 from companion.controllers.attitude_map import MotionLimits
-from companion.controllers.base import ControlContext
+from companion.controllers.base import ControlContext, Controller
 from companion.controllers.mpc.mpc import MpcConfig, MpcController
 from companion.controllers.qp_solvers import QpProblem, QpResult, QpSolver, QpSolverError, make_solver
 from companion.references import TubeMpcPaperTrajectory
@@ -133,7 +133,7 @@ def _percentiles_us(ns: np.ndarray) -> dict[str, float]:
     return {"p50": float(np.percentile(a, 50)), "p99": float(np.percentile(a, 99)), "max": float(a.max())}
 
 
-def _time_steps(ctrl: MpcController, contexts: Sequence[ControlContext], repeats: int) -> tuple[np.ndarray, float]:
+def replay_step_times(ctrl: Controller, contexts: Sequence[ControlContext], repeats: int) -> tuple[np.ndarray, float]:
     """Per-tick ns, the minimum over ``repeats`` identical replays (each from reset); raw p99 in us."""
     raw: list[float] = []
     best = np.full(len(contexts), np.iinfo(np.int64).max, dtype=np.int64)
@@ -182,7 +182,7 @@ def _bench_solver(name: str, config: MpcConfig, rec: _Recorded, warmup: int, rep
     ctrl = MpcController(replace(config, solver=name))
     for ctx in rec.contexts[:warmup]:
         ctrl.step(ctx)
-    step_ns, step_raw_p99 = _time_steps(ctrl, rec.contexts, repeats)
+    step_ns, step_raw_p99 = replay_step_times(ctrl, rec.contexts, repeats)
     solver = make_solver(name)
     solver.setup(rec.problem)
     bare_ns, bare_raw_p99, results = _time_bare(solver, rec, repeats)
@@ -307,7 +307,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 0
 
 
-__all__ = ["ACCURACY_BAR", "bench_config", "format_report", "main", "run", "single_threaded_blas"]
+__all__ = ["ACCURACY_BAR", "bench_config", "format_report", "main", "replay_step_times", "run", "single_threaded_blas"]
 
 
 if __name__ == "__main__":

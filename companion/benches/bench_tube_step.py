@@ -16,7 +16,6 @@ Offline: the mRPI sets and the controller's set-up, cold (the set cache emptied)
 
 from __future__ import annotations
 
-import gc
 import math
 import time
 from collections.abc import Sequence
@@ -24,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from companion.benches.bench_mpc import single_threaded_blas
+from companion.benches.bench_mpc import replay_step_times, single_threaded_blas
 from companion.controller_configs import controller_config
 from companion.controllers import make_controller
 from companion.controllers.base import ControlContext, Controller
@@ -83,28 +82,13 @@ def record(
 
 def time_steps(ctrl: Controller, contexts: Sequence[ControlContext], repeats: int) -> dict[str, float]:
     """p50/p99/max (µs) of the per-tick minimum over ``repeats`` replays, and the median raw p99."""
-    best = np.full(len(contexts), np.iinfo(np.int64).max, dtype=np.int64)
-    raw_p99: list[float] = []
-    clock = time.perf_counter_ns
-    for _ in range(max(1, repeats)):
-        ctrl.reset()
-        ns = np.empty(len(contexts), dtype=np.int64)
-        gc.disable()
-        try:
-            for i, ctx in enumerate(contexts):
-                t0 = clock()
-                ctrl.step(ctx)
-                ns[i] = clock() - t0
-        finally:
-            gc.enable()
-        np.minimum(best, ns, out=best)
-        raw_p99.append(float(np.percentile(ns, 99)) / 1e3)
+    best, raw_p99 = replay_step_times(ctrl, contexts, max(1, repeats))
     us = best / 1e3
     return {
         "p50_us": float(np.percentile(us, 50)),
         "p99_us": float(np.percentile(us, 99)),
         "max_us": float(us.max()),
-        "raw_p99_us": float(np.median(raw_p99)),
+        "raw_p99_us": raw_p99,
         "steps": float(len(contexts)),
     }
 

@@ -29,7 +29,6 @@ from companion.controllers.attitude_map import (
     AttitudeLimits,
     MotionLimits,
     acceleration_bounds,
-    map_acceleration,
     usable_hover_thrust,
 )
 from companion.controllers.base import (
@@ -117,8 +116,6 @@ class MpcController(PlannedFromResult, ControllerBase[MpcConfig]):
         # [p, v] state: x0 and w are written in one assignment from the state's tuples
         self._plain_state = not self.model.attitude_lag and self.model.nx == 6
         self._x0_w = self.qp.x0_disturbance
-        self._attitude_out = cfg.setpoint == "attitude"
-        self._attitude_limits = cfg.attitude
         self._log_full_cost = cfg.log_full_cost
         self._qp_vectors = (self.qp.f, self.qp.lower, self.qp.upper)  # live buffers
         self._slack_index = N * self.model.nu if self.qp.soft else -1
@@ -210,13 +207,7 @@ class MpcController(PlannedFromResult, ControllerBase[MpcConfig]):
                 reason = "solver_failed"
                 raise RuntimeError(f"QP status {result[5]}")
             slack = x.item(self._slack_index) if self._slack_index >= 0 and len(x) > self._slack_index else 0.0
-            mapped = None
-            if self._attitude_out:
-                mapped, achieved, tilt, _ = map_acceleration((un, ue, ud), yaw, hover, self._attitude_limits)
-            if mapped is None:
-                setpoint, achieved, tilt = acceleration_setpoint((un, ue, ud), yaw, hover, cfg.attitude, cfg.setpoint)
-            else:
-                setpoint = mapped
+            setpoint, achieved, tilt = acceleration_setpoint((un, ue, ud), yaw, hover, cfg.attitude, cfg.setpoint)
         except Exception as exc:
             if reason == "exception":
                 _LOG.debug("MPC step raised", exc_info=exc)

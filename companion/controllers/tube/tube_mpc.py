@@ -43,7 +43,6 @@ import numpy as np
 
 from companion.controllers.attitude_map import (
     acceleration_bounds,
-    map_acceleration,
     usable_hover_thrust,
 )
 from companion.controllers.base import (
@@ -125,7 +124,6 @@ class TubeMpcController(PlannedFromResult, ControllerBase[TubeMpcConfig]):
         self._qp_vectors = (self.qp.f, self.qp.lower, self.qp.upper)  # live buffers
         self._slack_index = N * model.nu if self.qp.soft else -1
         self._use_estimate = tc.use_disturbance_estimate
-        self._attitude_out = cfg.setpoint == "attitude"
         self._reference: object = None
         self._reference_pieces: Callable[[float, PreviewGrid], tuple[PreviewPiece, ...] | None] | None = None
         self._x = np.zeros(6)
@@ -281,13 +279,7 @@ class TubeMpcController(PlannedFromResult, ControllerBase[TubeMpcConfig]):
             un = un_bar - wh[0] + kp[0] * e[0] + kv[0] * e[3]
             ue = ue_bar - wh[1] + kp[1] * e[1] + kv[1] * e[4]
             ud = ud_bar - wh[2] + kp[2] * e[2] + kv[2] * e[5]
-            mapped = None
-            if self._attitude_out:
-                mapped, achieved, tilt, _ = map_acceleration((un, ue, ud), yaw, hover, cfg.attitude)
-            if mapped is None:
-                setpoint, achieved, tilt = acceleration_setpoint((un, ue, ud), yaw, hover, cfg.attitude, cfg.setpoint)
-            else:
-                setpoint = mapped
+            setpoint, achieved, tilt = acceleration_setpoint((un, ue, ud), yaw, hover, cfg.attitude, cfg.setpoint)
         except Exception as exc:
             if reason == "exception":
                 _LOG.debug("tube MPC step raised", exc_info=exc)

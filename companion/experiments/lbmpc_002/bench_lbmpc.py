@@ -21,12 +21,8 @@ Run: ``companion bench lbmpc [--scenario NAME|all] [--report DIR] [--seed N]`` o
 from __future__ import annotations
 
 import argparse
-import multiprocessing
-import queue
-import sys
 import time
-from collections.abc import Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -35,6 +31,7 @@ from companion.experiments.lbmpc_002.bench_lbmpc_flight import LbmpcRun, fly_run
 from companion.experiments.lbmpc_002.bench_lbmpc_metrics import analyse
 from companion.experiments.lbmpc_002.bench_lbmpc_report import format_ball_table, format_table, write_report
 from companion.experiments.lbmpc_002.bench_lbmpc_scenario import LbmpcScenario, load_lbmpc_scenario
+from companion.experiments.runner import run_flights
 
 SCENARIOS = {
     "ground_effect": "lbmpc_ground_effect",
@@ -45,87 +42,16 @@ BALL_SCENARIO = "lbmpc_ball_catching"
 CHOICES = (*SCENARIOS, "ball_catching", "all")
 DEFAULT_JOBS = 2
 
-_QUEUE: Any = None
-
-
-def _init_worker(progress_queue: Any) -> None:
-    global _QUEUE
-    _QUEUE = progress_queue
-
-
-def _work(source: str, label: str, seed: int, index: int) -> LbmpcRun:
-    lb = load_lbmpc_scenario(source)
-    last = [0.0]
-
-    def report(fraction: float) -> None:
-        now = time.monotonic()
-        if _QUEUE is not None and now - last[0] > 0.2:
-            last[0] = now
-            _QUEUE.put((index, fraction))
-
-    return fly_run(lb, label, seed, report)
-
-
-class _Bar:
-    """Overall progress of all flights on one stderr line (a terminal only, unless forced)."""
-
-    def __init__(self, names: list[str], enabled: bool | None) -> None:
-        self.names, self.fractions, self.done = names, [0.0] * len(names), 0
-        self.enabled = sys.stderr.isatty() if enabled is None else enabled
-
-    def draw(self, note: str = "") -> None:
-        if not self.enabled:
-            return
-        frac = sum(self.fractions) / max(len(self.names), 1)
-        bar = "#" * int(30 * frac) + "." * (30 - int(30 * frac))
-        sys.stderr.write(f"\r[{bar}] {100 * frac:5.1f}%  {self.done}/{len(self.names)} flights  {note:<36.36}")
-        sys.stderr.flush()
-
-    def close(self) -> None:
-        if self.enabled:
-            sys.stderr.write("\n")
-            sys.stderr.flush()
+def _flight(source: str, label: str, seed: int, report: Callable[[float], None]) -> LbmpcRun:
+    return fly_run(load_lbmpc_scenario(source), label, seed, report)
 
 
 def fly_all(tasks: list[tuple[LbmpcScenario, str, int]], jobs: int, progress: bool | None) -> list[LbmpcRun]:
-    """Fly every (scenario, label, seed), ``jobs`` at a time; results in task order."""
-    bar = _Bar([f"{lb.kind}/{label}" for lb, label, _ in tasks], progress)
-    out: dict[int, LbmpcRun] = {}
-    try:
-        if jobs <= 1:
-            for i, (lb, label, seed) in enumerate(tasks):
-
-                def tick(fraction: float, i: int = i) -> None:
-                    bar.fractions[i] = fraction
-                    bar.draw(bar.names[i])
-
-                out[i] = fly_run(lb, label, seed, tick)
-                bar.fractions[i], bar.done = 1.0, bar.done + 1
-            return [out[i] for i in range(len(tasks))]
-        ctx = multiprocessing.get_context("fork")
-        progress_queue = ctx.Queue()
-        with ProcessPoolExecutor(jobs, mp_context=ctx, initializer=_init_worker, initargs=(progress_queue,)) as pool:
-            pending: dict[Future[LbmpcRun], int] = {
-                pool.submit(_work, lb.source, label, seed, i): i for i, (lb, label, seed) in enumerate(tasks)
-            }
-            while pending:
-                finished, _ = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
-                note = ""
-                for future in finished:
-                    i = pending.pop(future)
-                    out[i] = future.result()
-                    bar.fractions[i], bar.done = 1.0, bar.done + 1
-                    note = f"{bar.names[i]} done"
-                while True:
-                    try:
-                        i, fraction = progress_queue.get_nowait()
-                    except queue.Empty:
-                        break
-                    bar.fractions[i] = max(bar.fractions[i], fraction)
-                bar.draw(note)
-    finally:
-        bar.close()
-    return [out[i] for i in range(len(tasks))]
+    """Fly every (scenario, label, seed), ``jobs`` at a time (:func:`companion.experiments.runner.run_flights`)."""
+    names = [f"{lb.kind}/{label}" for lb, label, _ in tasks]
+    return run_flights(
+        _flight, [(lb.source, label, seed) for lb, label, seed in tasks], names, jobs=jobs, progress=progress
+    )
 
 
 def run(

@@ -20,12 +20,9 @@ from __future__ import annotations
 
 import argparse
 import math
-import multiprocessing
-import queue
 import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from pathlib import Path
 from typing import Any, cast
 
@@ -34,6 +31,7 @@ import numpy as np
 from companion.controller_configs import controller_config
 from companion.controllers import make_controller
 from companion.controllers.base import ControllerConfigError
+from companion.experiments.runner import run_flights
 from companion.experiments.scenario_config import Scenario, load_scenario
 from companion.experiments.tube_mpc_003.bench_tube_metrics import RunData, controller_box, run_metrics
 from companion.experiments.tube_mpc_003.bench_tube_report import format_table, summarise, write_report
@@ -154,50 +152,12 @@ def measure(scenario: Scenario, run: RunData) -> dict[str, float]:
     return run_metrics(run, box, scenario.rmse_window, scenario.turn_window, m.wind_window)
 
 
-_QUEUE: Any = None
-
-
-def _init_worker(progress_queue: Any) -> None:
-    global _QUEUE
-    _QUEUE = progress_queue
-
-
-def _work(
-    source: str, label: str, seed: int, index: int, params: Mapping[str, float]
+def _flight(
+    source: str, label: str, seed: int, params: Mapping[str, float], report: Callable[[float], None]
 ) -> tuple[RunData, dict[str, float]]:
     scenario = load_scenario(source)
-    last = [0.0]
-
-    def report(fraction: float) -> None:
-        now = time.monotonic()
-        if _QUEUE is not None and now - last[0] > 0.2:
-            last[0] = now
-            _QUEUE.put((index, fraction))
-
     run = fly_run(scenario, label, seed, report, vehicle_params=params)
     return run, measure(scenario, run)
-
-
-class _Bar:
-    """Overall progress of all flights on one stderr line (a terminal only, unless forced)."""
-
-    def __init__(self, total: int, enabled: bool | None) -> None:
-        self.total, self.fractions, self.done = total, [0.0] * total, 0
-        self.enabled = sys.stderr.isatty() if enabled is None else enabled
-        self.note = ""
-
-    def draw(self) -> None:
-        if not self.enabled:
-            return
-        frac = sum(self.fractions) / max(self.total, 1)
-        bar = "#" * int(30 * frac) + "." * (30 - int(30 * frac))
-        sys.stderr.write(f"\r[{bar}] {100 * frac:5.1f}%  {self.done}/{self.total} flights  {self.note:<28}")
-        sys.stderr.flush()
-
-    def close(self) -> None:
-        if self.enabled:
-            sys.stderr.write("\n")
-            sys.stderr.flush()
 
 
 def run(
@@ -221,27 +181,14 @@ def run(
         except (ControllerConfigError, ValueError) as exc:
             raise ControllerConfigError(f"{scenario_name}: controller {label!r}: {exc}") from exc
     tasks = [(label, seed) for seed in scenario.seed_values(seeds) for label in labels]
-    bar = _Bar(len(tasks), progress)
-    results: list[tuple[RunData, dict[str, float]]] = []
     wall0 = time.perf_counter()
-    try:
-        if jobs <= 1:
-            for i, (label, seed) in enumerate(tasks):
-                bar.note = f"{label} seed {seed}"
-
-                def tick(fraction: float, i: int = i) -> None:
-                    bar.fractions[i] = fraction
-                    bar.draw()
-
-                run_data = fly_run(scenario, label, seed, tick, vehicle_params=params)
-                results.append((run_data, measure(scenario, run_data)))
-                bar.fractions[i], bar.done = 1.0, bar.done + 1
-        else:
-            results = _parallel(scenario.source, tasks, jobs, bar, params)
-    finally:
-        bar.close()
-    order = {(label, seed): i for i, (label, seed) in enumerate(tasks)}
-    results.sort(key=lambda r: order[(r[0].label, r[0].seed)])
+    results = run_flights(
+        _flight,
+        [(scenario.source, label, seed, params) for label, seed in tasks],
+        [f"{label} seed {seed}" for label, seed in tasks],
+        jobs=jobs,
+        progress=progress,
+    )
     summary = summarise(scenario, results, time.perf_counter() - wall0, jobs)
     print(format_table(summary))
     if report is not None:
@@ -249,33 +196,6 @@ def run(
         print(f"report: {report} ({', '.join(p.name for p in files)})")
     print(f"wall time {summary['wall_time_s']:.1f} s for {len(tasks)} flights ({jobs} at a time)")
     return summary
-
-
-def _parallel(
-    source: str, tasks: list[tuple[str, int]], jobs: int, bar: _Bar, params: Mapping[str, float]
-) -> list[tuple[RunData, dict[str, float]]]:
-    ctx = multiprocessing.get_context("fork")
-    progress_queue = ctx.Queue()
-    out: list[tuple[RunData, dict[str, float]]] = []
-    with ProcessPoolExecutor(jobs, mp_context=ctx, initializer=_init_worker, initargs=(progress_queue,)) as pool:
-        pending: dict[Future[tuple[RunData, dict[str, float]]], int] = {
-            pool.submit(_work, source, label, seed, i, params): i for i, (label, seed) in enumerate(tasks)
-        }
-        while pending:
-            done, _ = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
-            for future in done:
-                i = pending.pop(future)
-                out.append(future.result())
-                bar.fractions[i], bar.done = 1.0, bar.done + 1
-                bar.note = f"{tasks[i][0]} seed {tasks[i][1]} done"
-            while True:
-                try:
-                    i, fraction = progress_queue.get_nowait()
-                except queue.Empty:
-                    break
-                bar.fractions[i] = max(bar.fractions[i], fraction)
-            bar.draw()
-    return out
 
 
 def parse_param_assignments(items: Sequence[str]) -> dict[str, float]:
