@@ -1,0 +1,1 @@
+"""Performance benches (``companion bench``, ``make bench``): printed tables, never asserted in tests."""

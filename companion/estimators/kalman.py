@@ -20,7 +20,7 @@ Two implementations of the same filter (config ``implementation``):
   instead of filterpy's ~60, which made the estimator the largest cost of a companion tick
   (measured: 3 filterpy predict+update pairs ≈ 150 µs of a 340 µs tick). The equations are
   filterpy's, Joseph-form covariance update included, and the two agree to 1e-12
-  (tests/test_estimators.py).
+  (tests/companion/estimators/test_estimators.py).
 * ``"filterpy"``: three filterpy ``KalmanFilter`` objects, the reference (this is the only
   module importing filterpy).
 """

@@ -14,7 +14,7 @@ of |a| ≤ ``disturbance_accel_m_s2 + model_mismatch_accel_m_s2``). Each tick:
    from the linear MPC's fast path: the reference preview as linear pieces and one cached
    product per trajectory segment (:meth:`MpcQp.update_from_pieces`, :mod:`mpc_maps`), the
    sampled stack (:meth:`MpcQp.update_from_preview`) for references without pieces — the
-   same QP to rounding (tests/test_tube_mpc.py checks 1e-9). U is checked (and first set) at
+   same QP to rounding (tests/companion/controllers/tube/test_tube_mpc.py checks 1e-9). U is checked (and first set) at
    ``tube.design_hover_thrust`` (the vehicle's MPC_THR_HOVER); in flight it follows the
    context's hover thrust.
 3. u = ū + K (x − x̄) − ŵ: K the ancillary discrete LQR gain (A_K = A + B K), ŵ the

@@ -1,6 +1,6 @@
 """The identification maneuvers (companion/identification/identify_flight.py): schedule, open-loop commands, windows.
 
-No vehicle here: the flight itself is tested against plant-sitl in tests/test_identify.py.
+No vehicle here: the flight itself is tested against plant-sitl in tests/companion/identification/test_identify.py.
 """
 
 from __future__ import annotations

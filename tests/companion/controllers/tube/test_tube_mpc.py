@@ -1,7 +1,7 @@
 """Tube MPC (companion/controllers/tube/tube_mpc.py): the error x − x̄ stays in S for every disturbance in
 W, the closed loop on the linear model tracks the seed-003 trajectory without violating a constraint
 and with a smaller maximum error than the plain MPC, fallbacks like the MPC's, nominal-state policy,
-config. ``python tests/test_tube_mpc.py`` prints the step-time benchmark (not asserted)."""
+config. ``python tests/companion/controllers/tube/test_tube_mpc.py`` prints the step-time benchmark (not asserted)."""
 
 from __future__ import annotations
 
