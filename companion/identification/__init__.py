@@ -1,1 +1,1 @@
-"""System identification (``companion identify``): step-test flights in OFFBOARD and the G(s), K_T fits (seed 002 §III-A)."""
+"""System identification (``companion identify``): OFFBOARD step tests and the G(s), K_T fits (seed 002)."""

@@ -1,1 +1,1 @@
-"""The flight runtime: the mission state machine, the loop, missions, the script API, run records, logs and the SITL process."""
+"""The flight runtime: mission state machine, loop, missions, script API, run records, logs, SITL process."""

@@ -1,1 +1,1 @@
-"""Seed 002 (Bouffard, Aswani, Tomlin, LBMPC on a quadrotor): ground effect, step response, mis-learning, ball catching."""
+"""Seed 002 (LBMPC on a quadrotor): ground effect, step response, mis-learning, ball catching."""
