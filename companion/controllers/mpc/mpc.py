@@ -238,14 +238,9 @@ class MpcController(PlannedFromResult, ControllerBase[MpcConfig]):
         cfg = self.config
         reset_quietly(self.qp.solver)
         try:
-            u: np.ndarray | None = None
             code = 1.0
-            plan = self.last_plan
-            if plan is not None:
-                k = int(round((ctx.time_s - self._plan_time_s) / cfg.dt_s))
-                if 1 <= k <= min(cfg.horizon_steps - 1, cfg.max_plan_shift_steps):
-                    u = plan.inputs[k]
-                    kind = "shifted_plan"
+            u = self._shifted_plan_input(ctx.time_s, cfg.dt_s, cfg.horizon_steps, cfg.max_plan_shift_steps)
+            kind = "shifted_plan"
             x0 = self.qp.x0
             w = self.qp.disturbance
             finite = self._x0_fresh and np.isfinite(x0).all() and np.isfinite(w).all()

@@ -127,13 +127,14 @@ class PlannedFromResult:
     """``last_plan`` of a controller that keeps its QP's last good result and builds the plan only when asked.
 
     The MPC and tube-MPC controllers store ``(_result, _plan = None)`` after a good solve (making the plan every
-    tick costs more than the tick's other bookkeeping) and read the plan back here, for their shifted-plan
-    fallback and for logs.
+    tick costs more than the tick's other bookkeeping) and read the plan back here, for logs and for their
+    shifted-plan fallback (:meth:`_shifted_plan_input`).
     """
 
     qp: MpcQp
     _plan: MpcPlan | None
     _result: QpResult | None
+    _plan_time_s: float
 
     @property
     def last_plan(self) -> MpcPlan | None:
@@ -141,6 +142,16 @@ class PlannedFromResult:
         if self._plan is None and self._result is not None:
             self._plan = self.qp.plan_from(self._result)
         return self._plan
+
+    def _shifted_plan_input(
+        self, time_s: float, dt_s: float, horizon_steps: int, max_shift_steps: int
+    ) -> np.ndarray | None:
+        """The last plan's input for ``time_s`` (k = 1 .. min(N - 1, max shift) steps on), else None."""
+        plan = self.last_plan
+        if plan is None:
+            return None
+        k = round((time_s - self._plan_time_s) / dt_s)
+        return plan.inputs[k] if 1 <= k <= min(horizon_steps - 1, max_shift_steps) else None
 
 
 __all__ = ["MpcPlan", "MpcQp", "PlannedFromResult"]

@@ -350,15 +350,12 @@ class TubeMpcController(PlannedFromResult, ControllerBase[TubeMpcConfig]):
         try:
             u: np.ndarray | None = None
             code = 1.0
-            plan = self.last_plan
-            if plan is not None:
-                k = round((ctx.time_s - self._plan_time_s) / cfg.dt_s)
-                if 1 <= k <= min(cfg.horizon_steps - 1, cfg.max_plan_shift_steps):
-                    ubar = plan.inputs[k]
-                    feedback = self.tube_gain @ error if error is not None and np.isfinite(error).all() else 0.0
-                    u = ubar - self._w_hat + feedback
-                    self._ubar[:] = ubar  # the nominal follows its own plan
-                    kind = "shifted_plan"
+            ubar = self._shifted_plan_input(ctx.time_s, cfg.dt_s, cfg.horizon_steps, cfg.max_plan_shift_steps)
+            if ubar is not None:
+                feedback = self.tube_gain @ error if error is not None and np.isfinite(error).all() else 0.0
+                u = ubar - self._w_hat + feedback
+                self._ubar[:] = ubar  # the nominal follows its own plan
+                kind = "shifted_plan"
             x = self._x
             fresh = error is not None and np.isfinite(x).all() and np.isfinite(self._w_hat).all()
             if u is None and stack is not None and fresh and np.isfinite(stack[:2]).all():

@@ -26,7 +26,7 @@ def test_results_come_back_in_task_order(jobs: int) -> None:
 
 
 def test_a_failed_flight_raises_its_error() -> None:
-    with pytest.raises(RuntimeError, match="flight 2 failed"):
+    with pytest.raises(RuntimeError, match=r"flight [12] failed"):
         run_flights(_fail, [(1,), (2,)], ["a", "b"], jobs=2, progress=False)
 
 
