@@ -8,9 +8,11 @@ The shared layer:
   helpers (:mod:`~companion.experiments.validate`), so every mistake names the file and the key.
 * :mod:`~companion.experiments.statistics` — mean ± 95 % confidence interval over seeds and the paired test that
   decides whether an ordering may be stated.
-* The runner (plant-sitl in lockstep over UDP, :func:`companion.runtime.sitl_process.start_sitl` +
-  :func:`companion.runtime.loop.run_lockstep`), the metrics (:mod:`companion.reports.metrics` plus each paper's
-  own) and the report writers live with each bench today (``bench_tube*.py``, ``bench_lbmpc*.py``).
+* :mod:`~companion.experiments.runner` — many independent flights (plant-sitl in lockstep over UDP, each bench's
+  ``fly_run``), ``jobs`` at a time in worker processes, one progress line, results in task order.
+* :mod:`~companion.experiments.report` — ``results.json`` (strict JSON) and the table of every bench's run folder.
+* Metrics: :mod:`companion.reports.metrics` (tracking RMSE, overshoot, settling) plus each paper's own
+  (``bench_tube_metrics.py``, ``bench_lbmpc_metrics.py``).
 
 One subfolder per seed paper: :mod:`~companion.experiments.lbmpc_002` (Bouffard, Aswani, Tomlin, LBMPC on a
 quadrotor: ground effect, step response, mis-learning, ball catching) and :mod:`~companion.experiments.tube_mpc_003`

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -111,7 +111,7 @@ def write_run_folder(
     folder.mkdir(parents=True, exist_ok=True)
     written = []
     metrics_path = folder / "metrics.json"
-    metrics_path.write_text(json.dumps(_json_safe(metrics), indent=2))
+    metrics_path.write_text(json.dumps(json_safe(metrics), indent=2))
     written.append(metrics_path)
     arrays = {name: f.record.arrays() for name, f in flights.items() if len(f.record)}
     if not arrays:
@@ -146,14 +146,22 @@ def write_run_folder(
     return written
 
 
-def _json_safe(value: Any) -> Any:
+def json_safe(value: Any) -> Any:
+    """``value`` with only JSON types inside (NaN and ±inf as None)."""
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, bool) or value is None or isinstance(value, (int, str)):
+        return value
     if isinstance(value, float):
         return value if math.isfinite(value) else None
     if isinstance(value, Mapping):
-        return {str(k): _json_safe(v) for k, v in value.items()}
-    if isinstance(value, Sequence) and not isinstance(value, str):
-        return [_json_safe(v) for v in value]
-    return value
+        return {str(k): json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_safe(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return json_safe(value.tolist())
+    return str(value)
 
 
-__all__ = ["flight_metrics", "results_table", "write_run_folder"]
+
+__all__ = ["flight_metrics", "json_safe", "results_table", "write_run_folder"]

@@ -9,7 +9,6 @@ its own report.
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -19,6 +18,7 @@ import numpy as np
 
 from companion.experiments.lbmpc_002.bench_lbmpc_flight import LbmpcRun
 from companion.experiments.lbmpc_002.bench_lbmpc_metrics import GroundEffect
+from companion.experiments.report import write_results
 from companion.reports.plots import plot_panels
 
 
@@ -210,11 +210,8 @@ def _series(run: LbmpcRun) -> dict[str, Any]:
 
 def write_report(folder: Path, summary: Mapping[str, Any], runs: Mapping[str, LbmpcRun]) -> list[Path]:
     """``results.json``, ``results.txt`` and the scenario's PNGs; returns the files written."""
-    folder.mkdir(parents=True, exist_ok=True)
     data = {"summary": summary, "runs": {lab: _series(r) for lab, r in runs.items() if r.time_s.size}}
-    files = [folder / "results.json", folder / "results.txt"]
-    files[0].write_text(json.dumps(data, indent=1, default=str))
-    files[1].write_text(format_table(summary) + "\n")
+    files = write_results(folder, data, format_table(summary) + "\n", table_name="results.txt", indent=1)
     ok = {lab: r for lab, r in runs.items() if r.time_s.size}
     if ok:
         files += {"ground_effect": _plot_ground_effect, "step_response": _plot_steps, "mislearning": _plot_mislearning}[

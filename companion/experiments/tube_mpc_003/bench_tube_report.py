@@ -10,7 +10,6 @@ values from another of its experiments than the simulation table are marked ``â€
 from __future__ import annotations
 
 import itertools
-import json
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -20,6 +19,7 @@ import numpy as np
 
 from companion.controller_configs import controller_config
 from companion.controllers.attitude_map import acceleration_bounds
+from companion.experiments.report import write_results
 from companion.experiments.scenario_config import Scenario
 from companion.experiments.tube_mpc_003.bench_tube_metrics import RunData, aggregate, controller_box
 from companion.experiments.tube_mpc_003.bench_tube_wind_bound import scenario_wind_bounds
@@ -249,22 +249,9 @@ def format_markdown(summary: Mapping[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _json_safe(value: Any) -> Any:
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, Mapping):
-        return {str(k): _json_safe(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_json_safe(v) for v in value]
-    return value
-
-
 def write_report(folder: Path, summary: Mapping[str, Any], runs: Sequence[RunData]) -> list[Path]:
     """results.json, results.md and the PNGs of the first seed's flights; returns the files written."""
-    folder.mkdir(parents=True, exist_ok=True)
-    written = [folder / "results.json", folder / "results.md"]
-    written[0].write_text(json.dumps(_json_safe(summary), indent=2))
-    written[1].write_text(format_markdown(summary))
+    written = write_results(folder, summary, format_markdown(summary))
     first = min((r.seed for r in runs), default=None)
     shown = [r for r in runs if r.seed == first and r.time_s.size]
     if not shown:
