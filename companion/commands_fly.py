@@ -8,12 +8,12 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from companion.flight import Flight
-from companion.flight_logging import CompanionLog
-from companion.loop import LoopStats, ProgressBar, run_lockstep, run_realtime
-from companion.mission_config import Mission, load_mission
-from companion.report import flight_metrics, results_table, write_run_folder
-from companion.signing_cli import require_signed_vehicle, signing_from_args
+from companion.reports.report import flight_metrics, results_table, write_run_folder
+from companion.runtime.flight import Flight
+from companion.runtime.flight_logging import CompanionLog
+from companion.runtime.loop import LoopStats, ProgressBar, run_lockstep, run_realtime
+from companion.runtime.mission_config import Mission, load_mission
+from companion.runtime.signing import require_signed_vehicle, signing_from_args
 from mavlink_bridge.signing import SigningState
 from mavlink_bridge.vehicle_link import VehicleLink
 
@@ -35,8 +35,8 @@ def fly_mission(
     """Connect, fly, close; raises LinkError if the vehicle never appears.
 
     ``busy_poll`` (real time only): poll the link instead of sleeping, one core's worth of CPU
-    for the lowest telemetry-to-setpoint latency (see :func:`companion.loop.run_realtime`).
-    ``signing``: sign all traffic and require a signing vehicle (:mod:`companion.signing_cli`).
+    for the lowest telemetry-to-setpoint latency (see :func:`companion.runtime.loop.run_realtime`).
+    ``signing``: sign all traffic and require a signing vehicle (:mod:`companion.runtime.signing`).
     """
     vehicle = VehicleLink.connect(url, lockstep=lockstep, signing=signing)
     flight_log: CompanionLog | None = None

@@ -21,7 +21,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from companion.bench_flood import distinct_bad_frames, rss_kb
+from companion.benches.flood import distinct_bad_frames, rss_kb
 from mavlink_bridge.ingress import IngressBudget, IngressScheduler
 from mavlink_bridge.link import MemoryLink, PeerPolicy, UdpLink, wait_any
 from mavlink_bridge.link_base import RECENT_BAD_KEPT, RxReason, TxReason

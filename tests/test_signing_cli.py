@@ -10,7 +10,7 @@ import pytest
 from conftest import free_udp_port, run_plant_sitl
 
 from companion.cli import EXIT_CONFIG, build_parser, main
-from companion.signing_cli import signing_from_args
+from companion.runtime.signing import signing_from_args
 from mavlink_bridge.signing import read_key_file, write_key_file
 
 KEY = bytes(range(32))

@@ -23,8 +23,8 @@ import pytest
 from conftest import start_sitl
 
 from companion.cli import EXIT_ABORTED, EXIT_LINK, EXIT_OK, main
-from companion.script_api import run_script
-from companion.sitl_process import start_sitl as start_companion_sitl
+from companion.runtime.script_api import run_script
+from companion.runtime.sitl_process import start_sitl as start_companion_sitl
 from mavlink_bridge import commands
 from mavlink_bridge.errors import CommandTimeout
 from mavlink_bridge.mavlink import mavlink2 as M

@@ -8,7 +8,7 @@
   stream holds OFFBOARD (the parser used to carry the junk's 255-byte length into the next datagram).
 
 Rates are behaviour checks with generous margins (PX4's ONBOARD profile sends ATTITUDE at 100 Hz,
-NORMAL at 50 Hz); every wait is bounded. The measurement is ``companion.bench_flood``.
+NORMAL at 50 Hz); every wait is bounded. The measurement is ``companion.benches.flood``.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from typing import Any
 import pytest
 from conftest import free_udp_port, start_sitl
 
-from companion.bench_flood import run_flood
+from companion.benches.flood import run_flood
 from mavlink_bridge import commands
 from mavlink_bridge.codec import SetpointFault
 from mavlink_bridge.ingress import IngressBudget, IngressScheduler

@@ -22,6 +22,8 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 
+from mavlink_bridge import resources
+
 GRAVITY_M_S2 = 9.81
 """g as the chapter's Qball-X4 literature uses it."""
 
@@ -87,13 +89,11 @@ _DRAG = {"linear_n_s_m", "rotational_n_m_s_rad"}
 
 
 def qball_airframe_path() -> Path:
-    """configs/airframes/qball_x4.toml, found upwards from this package."""
-    here = Path(__file__).resolve()
-    for base in here.parents:
-        candidate = base / "configs" / "airframes" / "qball_x4.toml"
-        if candidate.is_file():
-            return candidate
-    raise QballModelError(f"no configs/airframes/qball_x4.toml above {here}")
+    """configs/airframes/qball_x4.toml, from the shared configs locator (:mod:`mavlink_bridge.resources`)."""
+    candidate = resources.config_folder("airframes") / "qball_x4.toml"
+    if not candidate.is_file():
+        raise QballModelError(f"no qball_x4.toml in {candidate.parent}")
+    return candidate
 
 
 def _positive(table: dict[str, Any], key: str, where: str) -> float:
