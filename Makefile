@@ -9,7 +9,7 @@ BENCH_STAMP := $(VENV)/.installed-bench
 
 all: test
 
-$(STAMP): pyproject.toml plant_sitl/_kernel.c
+$(STAMP): pyproject.toml plant_sitl/physics/_kernel.c
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[test]'

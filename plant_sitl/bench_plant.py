@@ -16,16 +16,16 @@ import sys
 import time
 from typing import Any
 
-from plant_sitl.airframe import load_airframe
-from plant_sitl.kernel import InnerLoopCommand, Quadrotor
+from plant_sitl.physics.airframe import load_airframe
+from plant_sitl.physics.kernel import InnerLoopCommand, Quadrotor
 
 DT_S = 0.001
 
 _RSS_SCRIPT = """
 import resource
 import mavlink_bridge.mavlink
-from plant_sitl.airframe import load_airframe
-from plant_sitl.kernel import InnerLoopCommand, Quadrotor
+from plant_sitl.physics.airframe import load_airframe
+from plant_sitl.physics.kernel import InnerLoopCommand, Quadrotor
 a = load_airframe("px4_sih_quad")
 q = Quadrotor(a)
 q.reset((0.0, 0.0, -10.0), rotor_speeds_rad_s=a.hover_rotor_speed_rad_s)

@@ -21,11 +21,11 @@ from pathlib import Path
 from mavlink_bridge.errors import LinkError
 from mavlink_bridge.link import Link, PeerPolicy, UdpLink
 from mavlink_bridge.types import GeoPoint
-from plant_sitl.airframe import AirframeError, available_airframes, load_airframe
-from plant_sitl.params import ParamError
-from plant_sitl.runner import LOCKSTEP_SPIN_S, RunConfig, run
-from plant_sitl.streams import Profile
-from plant_sitl.vehicle import DEFAULT_HOME, SitlVehicle, VehicleConfig
+from plant_sitl.parameters.params import ParamError
+from plant_sitl.physics.airframe import AirframeError, available_airframes, load_airframe
+from plant_sitl.server.runner import LOCKSTEP_SPIN_S, RunConfig, run
+from plant_sitl.server.streams import Profile
+from plant_sitl.server.vehicle import DEFAULT_HOME, SitlVehicle, VehicleConfig
 
 log = logging.getLogger("plant_sitl")
 

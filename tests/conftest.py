@@ -43,8 +43,8 @@ from mavlink_bridge.link import MemoryLink, PeerPolicy, UdpLink
 from mavlink_bridge.mavlink import MAVLinkMessage
 from mavlink_bridge.types import Address, FlightMode, Setpoint
 from mavlink_bridge.vehicle_link import VehicleLink
-from plant_sitl.streams import Profile
-from plant_sitl.vehicle import SitlVehicle, VehicleConfig
+from plant_sitl.server.streams import Profile
+from plant_sitl.server.vehicle import SitlVehicle, VehicleConfig
 
 REPO = Path(__file__).resolve().parents[1]
 PLANT_SITL = str(Path(sys.executable).with_name("plant-sitl"))

@@ -1,7 +1,7 @@
 """Step tests on the in-process plant kernel → the LBMPC model file ``configs/models/<airframe>.toml``.
 
 The companion must not import plant_sitl, so the first ``configs/models/asctec_pelican.toml`` is fitted
-here (tests may import both): seed 002 §III-A's procedure on ``plant_sitl.kernel.Quadrotor``, from a trimmed
+here (tests may import both): seed 002 §III-A's procedure on ``plant_sitl.physics.kernel.Quadrotor``, from a trimmed
 hover far above the ground (no ground effect):
 
 * attitude: a 5° commanded pitch (roll) step held 1.5 s, the angle sampled at 1 kHz, and
@@ -25,8 +25,8 @@ import numpy as np
 import scipy.linalg
 import scipy.optimize
 
-from plant_sitl.airframe import Airframe, load_airframe
-from plant_sitl.kernel import InnerLoopCommand, Quadrotor
+from plant_sitl.physics.airframe import Airframe, load_airframe
+from plant_sitl.physics.kernel import InnerLoopCommand, Quadrotor
 
 STEP_RAD = math.radians(5.0)
 STEP_S = 1.5

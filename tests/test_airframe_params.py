@@ -1,14 +1,14 @@
-"""SIH_* / SIM_* airframe parameters reach the physics (plant_sitl/airframe_params.py)."""
+"""SIH_* / SIM_* airframe parameters reach the physics (plant_sitl/parameters/airframe_params.py)."""
 
 from __future__ import annotations
 
 import pytest
 
 from mavlink_bridge.link import MemoryLink
-from plant_sitl.airframe import load_airframe
-from plant_sitl.airframe_params import airframe_defaults, effective_airframe
-from plant_sitl.streams import Profile
-from plant_sitl.vehicle import SitlVehicle, VehicleConfig
+from plant_sitl.parameters.airframe_params import airframe_defaults, effective_airframe
+from plant_sitl.physics.airframe import load_airframe
+from plant_sitl.server.streams import Profile
+from plant_sitl.server.vehicle import SitlVehicle, VehicleConfig
 
 
 def _vehicle(**params: float) -> SitlVehicle:
@@ -44,7 +44,7 @@ def test_parameters_change_the_plant_in_flight() -> None:
 
 
 def test_heavier_vehicle_sinks_at_the_nominal_hover_thrust() -> None:
-    from plant_sitl.kernel import InnerLoopCommand, SetpointKind
+    from plant_sitl.physics.kernel import InnerLoopCommand, SetpointKind
 
     v = _vehicle(SIM_MASS_SCALE=1.2)
     a = v.plant.airframe

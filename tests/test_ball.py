@@ -1,4 +1,4 @@
-"""plant_sitl.ball: the thrown ball's physics, the throw distribution, and its hook in the vehicle."""
+"""plant_sitl.physics.ball: the thrown ball's physics, the throw distribution, and its hook in the vehicle."""
 
 from __future__ import annotations
 
@@ -12,7 +12,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mavlink_bridge.zenoh_bridge import MocapSubscriber, ZenohEndpoints, position_key
-from plant_sitl.ball import (
+from plant_sitl.parameters.params import ParameterTable
+from plant_sitl.physics.ball import (
     GRAVITY_M_S2,
     SUBSTEPS,
     BallProperties,
@@ -22,7 +23,6 @@ from plant_sitl.ball import (
     make_throw,
     rk4_step,
 )
-from plant_sitl.params import ParameterTable
 
 G = GRAVITY_M_S2
 H = 1.0 / (120 * SUBSTEPS)

@@ -10,7 +10,7 @@ import pytest
 
 from companion.ball_intercept import predict_crossing
 from companion.ball_observer import BallModel, BallObserver, ObserverConfig, predict_step
-from plant_sitl.ball import GRAVITY_M_S2, SUBSTEPS, BallProperties, ThrowDistribution, make_throw, rk4_step
+from plant_sitl.physics.ball import GRAVITY_M_S2, SUBSTEPS, BallProperties, ThrowDistribution, make_throw, rk4_step
 
 RATE_HZ = 120.0
 NOISE_M = 0.001

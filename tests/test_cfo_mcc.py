@@ -7,10 +7,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from plant_sitl.airframe import Airframe, load_airframe
-from plant_sitl.cfo_mcc_params import CfoMccGains
-from plant_sitl.inner_loop_params import InnerLoopGains
-from plant_sitl.kernel import (
+from plant_sitl.parameters.cfo_mcc_params import CfoMccGains
+from plant_sitl.parameters.inner_loop_params import InnerLoopGains
+from plant_sitl.physics.airframe import Airframe, load_airframe
+from plant_sitl.physics.kernel import (
     EnvironmentInputs,
     InnerLoop,
     InnerLoopCommand,

@@ -15,8 +15,8 @@ from hypothesis import strategies as st
 from mavlink_bridge.mavlink import MAV_CMD_REQUEST_PROTOCOL_VERSION, new_codec
 from mavlink_bridge.mavlink import mavlink2 as M
 from mavlink_bridge.types import Address, FlightMode
-from plant_sitl.command_handler import FORCE_MAGIC, RETRANSMIT_WINDOW_S, CommandHandler
-from plant_sitl.commander import ACCEPTED, DENIED, TEMPORARILY_REJECTED, UNSUPPORTED, Decision
+from plant_sitl.onboard.commander import ACCEPTED, DENIED, TEMPORARILY_REJECTED, UNSUPPORTED, Decision
+from plant_sitl.server.command_handler import FORCE_MAGIC, RETRANSMIT_WINDOW_S, CommandHandler
 
 NAN = math.nan
 OWN = Address(1, 1)

@@ -9,7 +9,7 @@ from __future__ import annotations
 import pytest
 
 from mavlink_bridge.types import FlightMode
-from plant_sitl.commander import (
+from plant_sitl.onboard.commander import (
     ACCEPTED,
     DENIED,
     TEMPORARILY_REJECTED,

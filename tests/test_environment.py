@@ -8,8 +8,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from plant_sitl.airframe import load_airframe
-from plant_sitl.environment import (
+from plant_sitl.physics.airframe import load_airframe
+from plant_sitl.physics.environment import (
     AxisDisturbance,
     Battery,
     DisturbanceConfig,
@@ -24,7 +24,7 @@ from plant_sitl.environment import (
     WindModel,
     dryden_scales,
 )
-from plant_sitl.kernel import CALM, PlantState
+from plant_sitl.physics.kernel import CALM, PlantState
 
 AIRFRAME = load_airframe("px4_sih_quad")
 TURBULENT = WindConfig(

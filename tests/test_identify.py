@@ -20,8 +20,8 @@ from companion.identify import identify
 from companion.identify_flight import IdentifyPlan
 from companion.identify_model import load_model_toml
 from companion.sitl_process import free_udp_port, start_sitl
-from plant_sitl.airframe import load_airframe
-from plant_sitl.kernel import mixer_torque_per_unit
+from plant_sitl.physics.airframe import load_airframe
+from plant_sitl.physics.kernel import mixer_torque_per_unit
 
 
 def cascade_natural_frequency_rad_s(airframe: str) -> float:

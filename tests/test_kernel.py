@@ -5,8 +5,8 @@ import math
 
 import pytest
 
-from plant_sitl.airframe import Airframe, load_airframe
-from plant_sitl.kernel import EnvironmentInputs, InnerLoopCommand, Quadrotor, SetpointKind
+from plant_sitl.physics.airframe import Airframe, load_airframe
+from plant_sitl.physics.kernel import EnvironmentInputs, InnerLoopCommand, Quadrotor, SetpointKind
 
 SHIPPED = ("asctec_pelican", "parrot_minidrone", "px4_sih_quad", "tcmpc_handmade", "tube_mpc_sim")
 G = 9.80665

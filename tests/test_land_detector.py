@@ -10,9 +10,9 @@ from hypothesis import strategies as st
 
 from mavlink_bridge.frames import quat_rotate
 from mavlink_bridge.types import LandedState
-from plant_sitl.land_detector import LandDetector, LandDetectorParams
-from plant_sitl.navigator import Land
-from plant_sitl.position_control import GRAVITY_M_S2, NavState, PositionController
+from plant_sitl.onboard.land_detector import LandDetector, LandDetectorParams
+from plant_sitl.onboard.navigator import Land
+from plant_sitl.onboard.position_control import GRAVITY_M_S2, NavState, PositionController
 
 DT = 0.02
 REST = (0.0, 0.0, 0.0)

@@ -43,7 +43,7 @@ LIBRARY_OWNERS: dict[str, frozenset[str]] = {
 
 @dataclass(frozen=True)
 class Import:
-    module: str  # path from the repo root, e.g. "plant_sitl/commander.py"
+    module: str  # path from the repo root, e.g. "plant_sitl/onboard/commander.py"
     line: int
     name: str  # fully qualified imported name, e.g. "scipy.spatial.transform.Rotation"
 
@@ -108,7 +108,7 @@ def imports() -> list[Import]:
 
 def test_the_scan_sees_the_project(imports: list[Import]) -> None:
     modules = project_modules()
-    assert "mavlink_bridge/mavlink.py" in modules and "plant_sitl/commander.py" in modules
+    assert "mavlink_bridge/mavlink.py" in modules and "plant_sitl/onboard/commander.py" in modules
     assert any(i.module == "mavlink_bridge/mavlink.py" and _matches(i.name, "pymavlink") for i in imports)
     assert any(i.module == "mavlink_bridge/frames.py" and _matches(i.name, "scipy.spatial.transform") for i in imports)
 

@@ -1,7 +1,7 @@
 """The companion's loops (companion/loop.py).
 
 run_lockstep is driven against an in-process SitlVehicle in lockstep: the companion's end of a
-MemoryLink pair "pumps" the vehicle whenever it runs dry, doing what plant_sitl.runner does (take the
+MemoryLink pair "pumps" the vehicle whenever it runs dry, doing what plant_sitl.server.runner does (take the
 grant, integrate to it, send telemetry and the next step request). Everything is in simulated time,
 so a dead vehicle is simply one that stops being pumped.
 """
@@ -21,8 +21,8 @@ from companion.mission_config import Mission, parse_mission
 from mavlink_bridge.link import MemoryLink
 from mavlink_bridge.types import Address
 from mavlink_bridge.vehicle_link import VehicleLink
-from plant_sitl.streams import Profile
-from plant_sitl.vehicle import SitlVehicle, VehicleConfig
+from plant_sitl.server.streams import Profile
+from plant_sitl.server.vehicle import SitlVehicle, VehicleConfig
 
 TRACK_S = 2.0
 

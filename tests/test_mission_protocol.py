@@ -10,8 +10,8 @@ from hypothesis import strategies as st
 from mavlink_bridge.link import MemoryLink
 from mavlink_bridge.mavlink import mavlink2 as M
 from mavlink_bridge.types import Address
-from plant_sitl.mission_protocol import ALL, FENCE, MISSION, RALLY, MissionItem, MissionServer
-from plant_sitl.params import to_float32
+from plant_sitl.parameters.params import to_float32
+from plant_sitl.server.mission_protocol import ALL, FENCE, MISSION, RALLY, MissionItem, MissionServer
 
 VEHICLE = Address(1, 1)
 GCS = (255, 190)

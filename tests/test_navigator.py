@@ -13,9 +13,9 @@ from hypothesis import strategies as st
 
 from mavlink_bridge.frames import quat_rotate, yaw_of
 from mavlink_bridge.types import LandedState, Vec3
-from plant_sitl.land_detector import LandDetector
-from plant_sitl.nav_trajectory import _Line
-from plant_sitl.navigator import (
+from plant_sitl.onboard.land_detector import LandDetector
+from plant_sitl.onboard.nav_trajectory import _Line
+from plant_sitl.onboard.navigator import (
     Hold,
     Land,
     MissionEventKind,
@@ -28,7 +28,7 @@ from plant_sitl.navigator import (
     RtlPhase,
     Takeoff,
 )
-from plant_sitl.position_control import GRAVITY_M_S2, NavState, PositionController
+from plant_sitl.onboard.position_control import GRAVITY_M_S2, NavState, PositionController
 
 DT = 0.02
 NAN = math.nan

@@ -10,7 +10,8 @@ from hypothesis import strategies as st
 from mavlink_bridge.link import MemoryLink
 from mavlink_bridge.mavlink import mavlink2
 from mavlink_bridge.types import Address
-from plant_sitl.param_protocol import (
+from plant_sitl.parameters.params import ParameterTable, ParamSpec, ParamType
+from plant_sitl.server.param_protocol import (
     HASH_CHECK_INDEX,
     HASH_CHECK_NAME,
     ParamServer,
@@ -18,7 +19,6 @@ from plant_sitl.param_protocol import (
     decode_param_value,
     encode_param_value,
 )
-from plant_sitl.params import ParameterTable, ParamSpec, ParamType
 
 VEHICLE = Address(1, 1)
 

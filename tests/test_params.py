@@ -12,10 +12,10 @@ from hypothesis import strategies as st
 
 import plant_sitl
 from mavlink_bridge.mavlink import mavlink2
-from plant_sitl.land_detector import _LD_PARAMS
-from plant_sitl.nav_params import _NAV_PARAMS
-from plant_sitl.param_defaults import default_px4_parameters
-from plant_sitl.params import (
+from plant_sitl.onboard.land_detector import _LD_PARAMS
+from plant_sitl.parameters.nav_params import _NAV_PARAMS
+from plant_sitl.parameters.param_defaults import default_px4_parameters
+from plant_sitl.parameters.params import (
     SNAN_INT32_RANGES,
     ParamError,
     ParameterTable,
@@ -23,7 +23,7 @@ from plant_sitl.params import (
     ParamType,
     to_float32,
 )
-from plant_sitl.position_control_params import _GAIN_PARAMS
+from plant_sitl.parameters.position_control_params import _GAIN_PARAMS
 
 
 def _table() -> ParameterTable:
@@ -260,7 +260,7 @@ def test_every_parameter_named_in_plant_sitl_code_is_in_the_default_table() -> N
     table = ParameterTable.px4_default()
     uses = {
         (path.name, name)
-        for path in Path(plant_sitl.__file__).parent.glob("*.py")
+        for path in Path(plant_sitl.__file__).parent.rglob("*.py")
         for name in _BY_NAME.findall(path.read_text(encoding="utf-8"))
     }
     assert {"commander.py", "flight_control.py", "vehicle.py", "sim_config.py"} <= {module for module, _ in uses}

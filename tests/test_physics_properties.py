@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from plant_sitl.airframe import Airframe, load_airframe
-from plant_sitl.kernel import EnvironmentInputs, InnerLoopCommand, Quadrotor, SetpointKind
+from plant_sitl.physics.airframe import Airframe, load_airframe
+from plant_sitl.physics.kernel import EnvironmentInputs, InnerLoopCommand, Quadrotor, SetpointKind
 
 G = 9.80665
 DISARMED = InnerLoopCommand(armed=False)

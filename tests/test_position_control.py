@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from mavlink_bridge.frames import euler_to_quat, quat_rotate, yaw_of
 from mavlink_bridge.types import PositionTarget
-from plant_sitl.position_control import (
+from plant_sitl.onboard.position_control import (
     GRAVITY_M_S2,
     NAN3,
     NavState,

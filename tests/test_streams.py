@@ -9,7 +9,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from mavlink_bridge.mavlink import mavlink2 as M
-from plant_sitl.streams import (
+from plant_sitl.server.streams import (
     NORMAL_RATES_HZ,
     ONBOARD_RATES_HZ,
     REQUESTABLE,
@@ -19,7 +19,7 @@ from plant_sitl.streams import (
     message_id,
     message_name_of,
 )
-from plant_sitl.telemetry_messages import VehicleSnapshot, build
+from plant_sitl.server.telemetry_messages import VehicleSnapshot, build
 
 STEP_S = 0.004  # the SIH step (250 Hz)
 

@@ -16,8 +16,8 @@ from mavlink_bridge.mavlink import MAV_SYS_STATUS_PREARM_CHECK, new_codec
 from mavlink_bridge.mavlink import mavlink2 as M
 from mavlink_bridge.px4_mode import base_mode_of, custom_mode_of
 from mavlink_bridge.types import FlightMode, GeoPoint, LandedState
-from plant_sitl.streams import STREAMABLE
-from plant_sitl.telemetry_messages import CAPABILITIES, VehicleSnapshot, autopilot_version, build
+from plant_sitl.server.streams import STREAMABLE
+from plant_sitl.server.telemetry_messages import CAPABILITIES, VehicleSnapshot, autopilot_version, build
 
 BUILT = sorted((STREAMABLE - {"TIMESYNC"}) | {"AUTOPILOT_VERSION"})
 HOME = GeoPoint(47.397742, 8.545594, 488.0)

@@ -1,7 +1,7 @@
 """SitlVehicle on MAVLink, in simulated time: HEARTBEAT, streams, REQUEST_MESSAGE, PING, TIMESYNC.
 
 Expected values come from px4_mavlink_facts.md (§1 HEARTBEAT, §2 stream rates, §5 command path,
-§8 TIMESYNC/PING), written out here rather than read from plant_sitl.streams, so the test checks
+§8 TIMESYNC/PING), written out here rather than read from plant_sitl.server.streams, so the test checks
 the vehicle against PX4 and not against itself.
 """
 

@@ -35,15 +35,15 @@ from mavlink_bridge.link import PeerPolicy, UdpLink
 from mavlink_bridge.mavlink import MAV_CMD_REQUEST_PROTOCOL_VERSION, new_codec
 from mavlink_bridge.mavlink import mavlink2 as M
 from mavlink_bridge.types import AttitudeSetpoint, FlightMode, PositionTarget
-from plant_sitl.streams import Profile
-from plant_sitl.vehicle import SitlVehicle, VehicleConfig
+from plant_sitl.server.streams import Profile
+from plant_sitl.server.vehicle import SitlVehicle, VehicleConfig
 
 SEED = 20260315
 STEP_S = 0.004  # one control period
 INPUTS_PER_STEP = 250
 CLIENT = new_codec(1, 191)
 
-# Message types the vehicle acts on (plant_sitl.vehicle._handle), plus HEARTBEAT.
+# Message types the vehicle acts on (plant_sitl.server.vehicle._handle), plus HEARTBEAT.
 HANDLED = [
     M.MAVLink_set_attitude_target_message, M.MAVLink_set_position_target_local_ned_message,
     M.MAVLink_command_long_message, M.MAVLink_command_int_message, M.MAVLink_timesync_message,

@@ -18,7 +18,7 @@ from mavlink_bridge import commands
 from mavlink_bridge.frames import euler_to_quat, quat_to_euler
 from mavlink_bridge.mavlink import mavlink2 as M
 from mavlink_bridge.types import AttitudeSetpoint, FlightMode, PositionTarget
-from plant_sitl.telemetry_messages import build
+from plant_sitl.server.telemetry_messages import build
 
 NAN = math.nan
 LEVEL = (1.0, 0.0, 0.0, 0.0)

@@ -16,7 +16,7 @@ import numpy as np
 import scipy.linalg
 
 from mavlink_bridge.types import Vec3
-from plant_sitl.config_tables import ZERO3, checked_table, number_at, vec3_at
+from plant_sitl.parameters.config_tables import ZERO3, checked_table, number_at, vec3_at
 
 _FT = 0.3048
 

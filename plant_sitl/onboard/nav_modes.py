@@ -1,9 +1,9 @@
 """The single-goal AUTO modes: Takeoff, Hold, Land and Return (PX4 navigator + FlightTaskAuto).
 
 Each mode turns the current :class:`NavState` and a time into a :class:`TrajectorySetpoint` for
-:class:`plant_sitl.position_control.PositionController`, never raising (a failing step counts a fault and
-commands zero velocity). Behaviour as summarised in :mod:`plant_sitl.navigator`; motion is built from the
-primitives of :mod:`plant_sitl.nav_trajectory`. Heights are above home (NED z = home z - altitude).
+:class:`plant_sitl.onboard.position_control.PositionController`, never raising (a failing step counts a fault and
+commands zero velocity). Behaviour as summarised in :mod:`plant_sitl.onboard.navigator`; motion is built from the
+primitives of :mod:`plant_sitl.onboard.nav_trajectory`. Heights are above home (NED z = home z - altitude).
 """
 
 from __future__ import annotations
@@ -11,9 +11,9 @@ from __future__ import annotations
 from enum import Enum
 
 from mavlink_bridge.types import LandedState, Vec3
-from plant_sitl.nav_params import NavigatorParams
-from plant_sitl.nav_trajectory import NAN, _braking_point, _fill, _fin, _Goto, _heading_to, _Yaw
-from plant_sitl.position_control import NAN3, NavState, TrajectorySetpoint
+from plant_sitl.onboard.nav_trajectory import NAN, _braking_point, _fill, _fin, _Goto, _heading_to, _Yaw
+from plant_sitl.onboard.position_control import NAN3, NavState, TrajectorySetpoint
+from plant_sitl.parameters.nav_params import NavigatorParams
 
 
 def _valid(sp: TrajectorySetpoint) -> TrajectorySetpoint:

@@ -1,11 +1,11 @@
 """SitlVehicle: a PX4-like multicopter on MAVLink links, around the C plant.
 
-One object owns the physics (:mod:`plant_sitl.kernel`), the environment, PX4's parameters,
+One object owns the physics (:mod:`plant_sitl.physics.kernel`), the environment, PX4's parameters,
 commander, onboard control, and the MAVLink side: streams per link at PX4's rates, commands
 with one ACK each, parameter and mission protocols, TIMESYNC/PING answers, setpoint
 validation (bad setpoints are counted, announced and never acted on), optional MAVLink 2
 signing, and the lockstep grant check (:mod:`mavlink_bridge.lockstep`). Simulated time only
-moves in :meth:`advance_to`; the runner decides when (:mod:`plant_sitl.runner`).
+moves in :meth:`advance_to`; the runner decides when (:mod:`plant_sitl.server.runner`).
 """
 
 from __future__ import annotations
@@ -25,25 +25,25 @@ from mavlink_bridge.frames import yaw_of
 from mavlink_bridge.link import Link
 from mavlink_bridge.mavlink import mavlink2
 from mavlink_bridge.types import Address, AttitudeSetpoint, FlightMode, GeoPoint, LandedState, Setpoint
-from plant_sitl.airframe import Airframe, load_airframe
-from plant_sitl.airframe_params import AIRFRAME_PARAMS, airframe_defaults, effective_airframe
-from plant_sitl.ball import BallSim
-from plant_sitl.cfo_mcc_params import CfoMccGains
-from plant_sitl.command_handler import CommandHandler
-from plant_sitl.commander import Commander
-from plant_sitl.environment import Environment
-from plant_sitl.flight_control import ControlOutput, FlightControl
-from plant_sitl.inner_loop_params import InnerLoopGains
-from plant_sitl.kernel import InnerLoop, PlantState, Quadrotor
-from plant_sitl.mission_protocol import MissionServer
-from plant_sitl.navigator import MissionEventKind
-from plant_sitl.param_protocol import ParamServer
-from plant_sitl.params import ParameterTable
-from plant_sitl.position_control import NavState
-from plant_sitl.sim_config import ENVIRONMENT_PARAMS, environment_config
-from plant_sitl.streams import Profile, StreamScheduler
-from plant_sitl.telemetry_messages import VehicleSnapshot, build
-from plant_sitl.vehicle_commands import VehicleCommands
+from plant_sitl.onboard.commander import Commander
+from plant_sitl.onboard.flight_control import ControlOutput, FlightControl
+from plant_sitl.onboard.navigator import MissionEventKind
+from plant_sitl.onboard.position_control import NavState
+from plant_sitl.parameters.airframe_params import AIRFRAME_PARAMS, airframe_defaults, effective_airframe
+from plant_sitl.parameters.cfo_mcc_params import CfoMccGains
+from plant_sitl.parameters.inner_loop_params import InnerLoopGains
+from plant_sitl.parameters.params import ParameterTable
+from plant_sitl.physics.airframe import Airframe, load_airframe
+from plant_sitl.physics.ball import BallSim
+from plant_sitl.physics.environment import Environment
+from plant_sitl.physics.kernel import InnerLoop, PlantState, Quadrotor
+from plant_sitl.physics.sim_config import ENVIRONMENT_PARAMS, environment_config
+from plant_sitl.server.command_handler import CommandHandler
+from plant_sitl.server.mission_protocol import MissionServer
+from plant_sitl.server.param_protocol import ParamServer
+from plant_sitl.server.streams import Profile, StreamScheduler
+from plant_sitl.server.telemetry_messages import VehicleSnapshot, build
+from plant_sitl.server.vehicle_commands import VehicleCommands
 
 log = logging.getLogger(__name__)
 M = mavlink2

@@ -44,7 +44,7 @@ import math
 from dataclasses import dataclass, fields, replace
 from typing import Any
 
-from plant_sitl.inner_loop_params import field_values
+from plant_sitl.parameters.inner_loop_params import field_values
 
 Vec3 = tuple[float, float, float]
 MAX_ALPHA_RAD_S = 1000.0

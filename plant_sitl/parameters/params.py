@@ -9,10 +9,10 @@ order (``param_hash_check``). This module copies that model:
   reads over MAVLink. Ranges are compared in float32 as well.
 * INT32 ranges must not contain values whose bytes form a *signaling* NaN as a float32. CPython < 3.14
   quiets those NaNs when converting to float, so they cannot cross the bytewise-encoded PARAM_VALUE
-  field intact (see :mod:`plant_sitl.param_protocol`).
+  field intact (see :mod:`plant_sitl.server.param_protocol`).
 
 The PX4 parameters the SITL honours, with their defaults and ranges, are listed in
-:mod:`plant_sitl.param_defaults`; :meth:`ParameterTable.px4_default` builds a table of them.
+:mod:`plant_sitl.parameters.param_defaults`; :meth:`ParameterTable.px4_default` builds a table of them.
 """
 
 from __future__ import annotations
@@ -193,9 +193,9 @@ class ParameterTable:
 
     @classmethod
     def px4_default(cls) -> ParameterTable:
-        """A table of :func:`plant_sitl.param_defaults.default_px4_parameters`."""
+        """A table of :func:`plant_sitl.parameters.param_defaults.default_px4_parameters`."""
         # Imported on use: param_defaults builds ParamSpecs, so it imports this module.
-        from plant_sitl.param_defaults import default_px4_parameters
+        from plant_sitl.parameters.param_defaults import default_px4_parameters
 
         return cls(default_px4_parameters())
 

@@ -13,8 +13,8 @@ from __future__ import annotations
 import math
 
 from mavlink_bridge.types import Vec3
-from plant_sitl.nav_params import NavigatorParams
-from plant_sitl.position_control import NAN3, NavState, TrajectorySetpoint
+from plant_sitl.onboard.position_control import NAN3, NavState, TrajectorySetpoint
+from plant_sitl.parameters.nav_params import NavigatorParams
 
 NAN = math.nan
 

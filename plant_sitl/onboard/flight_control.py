@@ -14,9 +14,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from mavlink_bridge.types import AttitudeSetpoint, FlightMode, LandedState, PositionTarget, Quat, Setpoint, Vec3
-from plant_sitl.kernel import InnerLoopCommand, SetpointKind
-from plant_sitl.land_detector import LandDetector, LandDetectorParams
-from plant_sitl.navigator import (
+from plant_sitl.onboard.land_detector import LandDetector, LandDetectorParams
+from plant_sitl.onboard.navigator import (
     Hold,
     Land,
     MissionEvent,
@@ -27,7 +26,8 @@ from plant_sitl.navigator import (
     ReturnToLaunch,
     Takeoff,
 )
-from plant_sitl.position_control import NavState, PositionControlGains, PositionController, TrajectorySetpoint
+from plant_sitl.onboard.position_control import NavState, PositionControlGains, PositionController, TrajectorySetpoint
+from plant_sitl.physics.kernel import InnerLoopCommand, SetpointKind
 
 NAN = math.nan
 NAN3: Vec3 = (NAN, NAN, NAN)

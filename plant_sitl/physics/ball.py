@@ -47,7 +47,7 @@ from mavlink_bridge.zenoh_bridge import (
     open_publisher_or_none,
     position_key,
 )
-from plant_sitl.params import ParameterTable
+from plant_sitl.parameters.params import ParameterTable
 
 log = logging.getLogger(__name__)
 

@@ -14,7 +14,7 @@ It follows PX4 ``src/modules/mc_pos_control``:
 * ``_accelerationControl``: body z = normalize(-a_x, -a_y, g) (``MPC_ACC_DECOUPLE``), tilt limited to
   ``MPC_TILTMAX_AIR``, thrust ``T_z = a_z h/g - h`` projected on body z and at least ``MPC_THR_MIN``.
 * ``ControlMath::bodyzToAttitude``: the quaternion from body z and the yaw setpoint (these ControlMath helpers
-  are in :mod:`plant_sitl.control_math`).
+  are in :mod:`plant_sitl.onboard.control_math`).
 * ``MulticopterPositionControl::Run``: the takeoff state machine (``TakeoffHandling``: spool-up, ramp of the
   upward velocity limit from ``-g / MPC_Z_VEL_P_ACC`` over ``MPC_TKO_RAMP_T``), ground idle while landed or
   with ground contact, the 200 ms fallback to the last valid setpoint and ``generateFailsafeSetpoint``.
@@ -32,8 +32,14 @@ from enum import IntEnum
 
 from mavlink_bridge.frames import yaw_of
 from mavlink_bridge.types import AttitudeSetpoint, PositionTarget, Vec3, VehicleState
-from plant_sitl.control_math import _add_if_not_nan, _constrain_xy, _limit_tilt, _px4_constrain, body_z_to_attitude
-from plant_sitl.position_control_params import PositionControlGains
+from plant_sitl.onboard.control_math import (
+    _add_if_not_nan,
+    _constrain_xy,
+    _limit_tilt,
+    _px4_constrain,
+    body_z_to_attitude,
+)
+from plant_sitl.parameters.position_control_params import PositionControlGains
 
 NAN = math.nan
 NAN3: Vec3 = (NAN, NAN, NAN)

@@ -1,6 +1,6 @@
 """Gains and limits of the onboard position controller, read from PX4 ``mc_pos_control`` parameters.
 
-:class:`PositionControlGains` holds what :class:`plant_sitl.position_control.PositionController` uses, each
+:class:`PositionControlGains` holds what :class:`plant_sitl.onboard.position_control.PositionController` uses, each
 field named after its PX4 parameter in ``_GAIN_PARAMS`` (PX4 ``main`` defaults, angles converted to radians).
 """
 

@@ -1,7 +1,7 @@
 """AUTO flight modes of the SITL vehicle: Takeoff, Hold, Land, Return and Mission (PX4 navigator + FlightTaskAuto).
 
 Each mode turns the current :class:`NavState` and a time into a :class:`TrajectorySetpoint` for
-:class:`plant_sitl.position_control.PositionController`. Motion between points is a straight line with a
+:class:`plant_sitl.onboard.position_control.PositionController`. Motion between points is a straight line with a
 trapezoidal speed profile (position + velocity + acceleration feed-forward), speed- and acceleration-limited
 per direction (``MPC_XY_CRUISE`` / ``MPC_Z_V_AUTO_UP/DN``, ``MPC_ACC_HOR`` / ``MPC_ACC_UP_MAX`` / ``_DOWN_MAX``),
 so the position loop never sees a step. PX4 uses a jerk-limited generator instead; the speeds, limits and
@@ -21,17 +21,18 @@ the behaviour it produces are the same:
 
 Heights are above ``home_ned_m`` (NED z = home z - altitude).
 
-This module is the navigator's public face; the code is in :mod:`plant_sitl.nav_params` (NavigatorParams),
-:mod:`plant_sitl.nav_trajectory` (line, yaw and stopping-point primitives), :mod:`plant_sitl.nav_modes` (Takeoff,
-Hold, Land, Return) and :mod:`plant_sitl.nav_mission` (MissionExecutor and its items and events).
+This module is the navigator's public face; the code is in :mod:`plant_sitl.parameters.nav_params` (NavigatorParams),
+:mod:`plant_sitl.onboard.nav_trajectory` (line, yaw and stopping-point primitives),
+:mod:`plant_sitl.onboard.nav_modes` (Takeoff,
+Hold, Land, Return) and :mod:`plant_sitl.onboard.nav_mission` (MissionExecutor and its items and events).
 """
 
 from __future__ import annotations
 
-from plant_sitl.nav_mission import MissionEvent, MissionEventKind, MissionExecutor, MissionItem, NavCommand
-from plant_sitl.nav_modes import Hold, Land, NavMode, ReturnToLaunch, RtlPhase, Takeoff
-from plant_sitl.nav_params import NavigatorParams
-from plant_sitl.position_control import NavState
+from plant_sitl.onboard.nav_mission import MissionEvent, MissionEventKind, MissionExecutor, MissionItem, NavCommand
+from plant_sitl.onboard.nav_modes import Hold, Land, NavMode, ReturnToLaunch, RtlPhase, Takeoff
+from plant_sitl.onboard.position_control import NavState
+from plant_sitl.parameters.nav_params import NavigatorParams
 
 __all__ = [
     "Hold",

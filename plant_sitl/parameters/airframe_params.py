@@ -14,7 +14,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable
 
-from plant_sitl.airframe import Airframe
+from plant_sitl.physics.airframe import Airframe
 
 AIRFRAME_PARAMS = frozenset(
     {"SIH_MASS", "SIH_IXX", "SIH_IYY", "SIH_IZZ", "SIH_T_MAX", "SIH_Q_MAX", "SIH_KDV", "SIH_KDW", "SIH_T_TAU",

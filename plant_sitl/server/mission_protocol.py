@@ -14,7 +14,8 @@
   gets INVALID_SEQUENCE and aborts the upload.
 * Targets as PX4 ``CHECK_SYSID_COMPID_MISSION``: target_system ours, target_component ours, 0 or MISSIONPLANNER 190.
 
-Stored items (:mod:`plant_sitl.mission_items`) use the MISSION_ITEM_INT encoding. Nothing here raises on input: bad
+Stored items (:mod:`plant_sitl.server.mission_items`) use the MISSION_ITEM_INT encoding.
+Nothing here raises on input: bad
 messages are refused or ignored and counted.
 """
 
@@ -27,7 +28,7 @@ from enum import Enum
 
 from mavlink_bridge.mavlink import MAVLinkMessage, mavlink2
 from mavlink_bridge.types import Address
-from plant_sitl.mission_items import (
+from plant_sitl.server.mission_items import (
     ALL,
     FENCE,
     MISSION,

@@ -2,14 +2,14 @@
 
 :func:`default_px4_parameters` lists every PX4 parameter this SITL reads (PX4 ``main`` defaults, with
 ``rc.mc_defaults`` overrides) and the simulator's own ``SIM_*`` parameters (wind, disturbance, faults).
-:meth:`plant_sitl.params.ParameterTable.px4_default` builds a table from it.
+:meth:`plant_sitl.parameters.params.ParameterTable.px4_default` builds a table from it.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
 
-from plant_sitl.params import ParamSpec, ParamType
+from plant_sitl.parameters.params import ParamSpec, ParamType
 
 
 def _f(name: str, default: float, lo: float, hi: float, unit: str, description: str) -> ParamSpec:

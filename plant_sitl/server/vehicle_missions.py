@@ -13,7 +13,8 @@ from collections.abc import Sequence
 from mavlink_bridge.geo import geo_to_ned
 from mavlink_bridge.mavlink import mavlink2
 from mavlink_bridge.types import GeoPoint
-from plant_sitl import mission_protocol, navigator
+from plant_sitl.onboard import navigator
+from plant_sitl.server import mission_protocol
 
 M = mavlink2
 _GLOBAL_AMSL = {M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_INT}

@@ -17,7 +17,7 @@ from typing import Any, Protocol
 from mavlink_bridge.mavlink import MAV_CMD_REQUEST_PROTOCOL_VERSION, mavlink2
 from mavlink_bridge.px4_mode import mode_from_main_sub
 from mavlink_bridge.types import Address, FlightMode
-from plant_sitl.commander import ACCEPTED, DENIED, TEMPORARILY_REJECTED, UNSUPPORTED, Decision
+from plant_sitl.onboard.commander import ACCEPTED, DENIED, TEMPORARILY_REJECTED, UNSUPPORTED, Decision
 
 M = mavlink2
 FORCE_MAGIC = 21196

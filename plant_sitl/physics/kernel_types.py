@@ -1,4 +1,4 @@
-"""Values that cross the kernel boundary (frozen dataclasses; :mod:`plant_sitl.kernel` fills them).
+"""Values that cross the kernel boundary (frozen dataclasses; :mod:`plant_sitl.physics.kernel` fills them).
 
 Inner-loop selection and command, environment inputs, ground truth and inner-loop status.
 """

@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
-from plant_sitl.environment import (
+from plant_sitl.physics.environment import (
     AxisDisturbance,
     DisturbanceConfig,
     EnvironmentConfig,

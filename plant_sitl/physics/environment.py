@@ -1,13 +1,13 @@
 """Deterministic environment of the SITL plant: wind, disturbances, sensor noise and battery.
 
-* :class:`WindModel` (:mod:`plant_sitl.wind`): constant NED wind + ``1 - cos`` gusts + Dryden turbulence
+* :class:`WindModel` (:mod:`plant_sitl.physics.wind`): constant NED wind + ``1 - cos`` gusts + Dryden turbulence
   (MIL-F-8785C low-altitude scales and intensities; shaping filters discretised exactly at the update period, seeded).
 * :class:`DisturbanceModel`: the bounded random force/torque of seed 003 section 4.1, per axis
   ``a sin(w t + phi) + N(0, sigma^2)`` clipped to a bound (``sigma_1 = 0.5 sin(0.1 t) + N(0, 0.1)``).
   Forces are NED (seed 003's ``D`` enters ``m dV/dt`` in the inertial frame), torques FRD.
 * :class:`SensorNoise`: Gaussian noise on what the vehicle *reports*, never on the truth.
-* :class:`Battery` (:mod:`plant_sitl.battery`): LiPo voltage from consumed charge; current from rotor aerodynamic
-  power ``sum k_m w^3``.
+* :class:`Battery` (:mod:`plant_sitl.physics.battery`): LiPo voltage from consumed charge; current from rotor
+  aerodynamic power ``sum k_m w^3``.
 
 Everything random draws from its own stream of ``numpy.random.SeedSequence(seed)``, so one seed gives the
 same sequence whatever else is sampled. Time-driven models advance on a fixed grid ``k * update_period_s``
@@ -22,11 +22,11 @@ from typing import Any
 
 import numpy as np
 
-from plant_sitl.airframe import Airframe
-from plant_sitl.battery import Battery, BatteryStatus
-from plant_sitl.config_tables import checked_table, number_at
-from plant_sitl.kernel import CALM, EnvironmentInputs, PlantState
-from plant_sitl.wind import Gust, TurbulenceConfig, WindConfig, WindModel, WindSample, dryden_scales
+from plant_sitl.parameters.config_tables import checked_table, number_at
+from plant_sitl.physics.airframe import Airframe
+from plant_sitl.physics.battery import Battery, BatteryStatus
+from plant_sitl.physics.kernel import CALM, EnvironmentInputs, PlantState
+from plant_sitl.physics.wind import Gust, TurbulenceConfig, WindConfig, WindModel, WindSample, dryden_scales
 
 Vec3 = tuple[float, float, float]
 

@@ -1,6 +1,6 @@
 """The vehicle's answers to MAVLink commands (the VehicleActions of command_handler).
 
-A mixin of :class:`plant_sitl.vehicle.SitlVehicle`, kept apart so each module holds one
+A mixin of :class:`plant_sitl.server.vehicle.SitlVehicle`, kept apart so each module holds one
 concept: PX4 ``Commander::handle_command`` and navigator semantics for arm/disarm, modes,
 takeoff (NaN altitude -> MIS_TAKEOFF_ALT), land, RTL, reposition, mission start, termination,
 failure injection behind SYS_FAILURE_EN, and the message-interval / request-message services.
@@ -16,22 +16,22 @@ from mavlink_bridge.frames import yaw_of
 from mavlink_bridge.geo import geo_to_ned
 from mavlink_bridge.mavlink import mavlink2
 from mavlink_bridge.types import FlightMode, GeoPoint
-from plant_sitl.commander import ACCEPTED, DENIED, TEMPORARILY_REJECTED, Decision
-from plant_sitl.position_control import NavState
-from plant_sitl.streams import message_name_of
-from plant_sitl.telemetry_messages import autopilot_version, build
-from plant_sitl.vehicle_missions import local_mission
+from plant_sitl.onboard.commander import ACCEPTED, DENIED, TEMPORARILY_REJECTED, Decision
+from plant_sitl.onboard.position_control import NavState
+from plant_sitl.server.streams import message_name_of
+from plant_sitl.server.telemetry_messages import autopilot_version, build
+from plant_sitl.server.vehicle_missions import local_mission
 
 if TYPE_CHECKING:
     from mavlink_bridge.link import Link
-    from plant_sitl.commander import Commander
-    from plant_sitl.flight_control import FlightControl
-    from plant_sitl.kernel import PlantState
-    from plant_sitl.mission_protocol import MissionServer
-    from plant_sitl.params import ParameterTable
-    from plant_sitl.streams import StreamScheduler
-    from plant_sitl.telemetry_messages import VehicleSnapshot
-    from plant_sitl.vehicle import VehicleConfig
+    from plant_sitl.onboard.commander import Commander
+    from plant_sitl.onboard.flight_control import FlightControl
+    from plant_sitl.parameters.params import ParameterTable
+    from plant_sitl.physics.kernel import PlantState
+    from plant_sitl.server.mission_protocol import MissionServer
+    from plant_sitl.server.streams import StreamScheduler
+    from plant_sitl.server.telemetry_messages import VehicleSnapshot
+    from plant_sitl.server.vehicle import VehicleConfig
 
 M = mavlink2
 

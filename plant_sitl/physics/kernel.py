@@ -1,4 +1,4 @@
-"""Python face of the C physics + inner-loop kernel (``plant_sitl/_kernel.c``), loaded with ctypes.
+"""Python face of the C physics + inner-loop kernel (``plant_sitl/physics/_kernel.c``), loaded with ctypes.
 
 :class:`Quadrotor` advances the simulated vehicle by ``n`` fixed steps (default 1 ms) in one C call:
 the PX4-like inner loop (attitude P -> rate PID -> sequential-desaturation mixer, PX4 facts section 6)
@@ -6,13 +6,14 @@ every ``inner_loop_divider`` steps, then first-order rotor dynamics with per-mot
 effectiveness (seed 004 eq 7, 65), rotor forces and gyroscopic torque (seed 000 eq 1-3, seed 004 eq 1, 8-9),
 air-relative drag, ground effect (seed 002), RK4 and the ground plane. :meth:`Quadrotor.set_inner_loop` selects
 the attitude law instead: :attr:`InnerLoop.PX4` (above) or :attr:`InnerLoop.CFO_MCC`, seed 003 section 3.3's
-compensation-function-observer model compensation control (gains :class:`plant_sitl.cfo_mcc_params.CfoMccGains`),
+compensation-function-observer model compensation control
+(gains :class:`plant_sitl.parameters.cfo_mcc_params.CfoMccGains`),
 whose torques go through the same mixer; body-rate setpoints always use the PX4 rate loop. Inputs are the
 :class:`InnerLoopCommand` (what arrives in SET_ATTITUDE_TARGET) and :class:`EnvironmentInputs` (wind and
-disturbances, see :mod:`plant_sitl.environment`); :meth:`Quadrotor.snapshot` returns the truth.
+disturbances, see :mod:`plant_sitl.physics.environment`); :meth:`Quadrotor.snapshot` returns the truth.
 
-The C structs and the library load live in :mod:`plant_sitl.kernel_abi` (sizes checked at load time),
-the values in :mod:`plant_sitl.kernel_types` (re-exported here).
+The C structs and the library load live in :mod:`plant_sitl.physics.kernel_abi` (sizes checked at load time),
+the values in :mod:`plant_sitl.physics.kernel_types` (re-exported here).
 """
 
 from __future__ import annotations
@@ -20,12 +21,12 @@ from __future__ import annotations
 import ctypes
 import math
 
-from plant_sitl.airframe import ROTOR_SPIN, Airframe
-from plant_sitl.cfo_mcc_params import CfoMccGains
-from plant_sitl.inner_loop_params import InnerLoopGains, kernel_gain_values
-from plant_sitl.kernel_abi import LIB as _LIB
-from plant_sitl.kernel_abi import KernelError, _CfoGains, _Gains, _Inputs, _PlantParams, _State
-from plant_sitl.kernel_types import (
+from plant_sitl.parameters.cfo_mcc_params import CfoMccGains
+from plant_sitl.parameters.inner_loop_params import InnerLoopGains, kernel_gain_values
+from plant_sitl.physics.airframe import ROTOR_SPIN, Airframe
+from plant_sitl.physics.kernel_abi import LIB as _LIB
+from plant_sitl.physics.kernel_abi import KernelError, _CfoGains, _Gains, _Inputs, _PlantParams, _State
+from plant_sitl.physics.kernel_types import (
     CALM,
     CfoMccStatus,
     EnvironmentInputs,

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 
 from mavlink_bridge.mavlink import MAVLinkMessage, mavlink2
 from mavlink_bridge.types import Address
-from plant_sitl.params import ParamError, ParameterTable, ParamType, ParamValue, value_bytes
+from plant_sitl.parameters.params import ParamError, ParameterTable, ParamType, ParamValue, value_bytes
 
 HASH_CHECK_NAME = "_HASH_CHECK"
 HASH_CHECK_INDEX = 65535

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from plant_sitl.airframe import Airframe, BatteryParams
+from plant_sitl.physics.airframe import Airframe, BatteryParams
 
 
 @dataclass(frozen=True, slots=True)

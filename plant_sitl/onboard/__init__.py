@@ -1,0 +1,1 @@
+"""What PX4 would run on the vehicle: commander, navigator, position control, land detector, inner loops."""
