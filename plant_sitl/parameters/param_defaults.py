@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
-from plant_sitl.parameters.params import ParamSpec, ParamType
+from plant_sitl.parameters.param_spec import ParamSpec, ParamType
 
 
 def _f(name: str, default: float, lo: float, hi: float, unit: str, description: str) -> ParamSpec:

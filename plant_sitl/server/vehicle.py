@@ -14,8 +14,6 @@ import contextlib
 import logging
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 from mavlink_bridge import lockstep
@@ -24,78 +22,34 @@ from mavlink_bridge.flight_log import FlightLog
 from mavlink_bridge.frames import yaw_of
 from mavlink_bridge.link import Link
 from mavlink_bridge.mavlink import mavlink2
-from mavlink_bridge.types import Address, AttitudeSetpoint, FlightMode, GeoPoint, LandedState, Setpoint
+from mavlink_bridge.types import Address, AttitudeSetpoint, FlightMode, LandedState, Setpoint
 from plant_sitl.onboard.commander import Commander
 from plant_sitl.onboard.flight_control import ControlOutput, FlightControl
 from plant_sitl.onboard.navigator import MissionEventKind
 from plant_sitl.onboard.position_control import NavState
-from plant_sitl.parameters.airframe_params import AIRFRAME_PARAMS, airframe_defaults, effective_airframe
-from plant_sitl.parameters.cfo_mcc_params import CfoMccGains
-from plant_sitl.parameters.inner_loop_params import InnerLoopGains
 from plant_sitl.parameters.params import ParameterTable
 from plant_sitl.physics.airframe import Airframe, load_airframe
 from plant_sitl.physics.ball import BallSim
 from plant_sitl.physics.environment import Environment
-from plant_sitl.physics.kernel import InnerLoop, PlantState, Quadrotor
-from plant_sitl.physics.sim_config import ENVIRONMENT_PARAMS, environment_config
+from plant_sitl.physics.kernel import PlantState, Quadrotor
+from plant_sitl.physics.sim_config import environment_config
 from plant_sitl.server.command_handler import CommandHandler
 from plant_sitl.server.mission_protocol import MissionServer
 from plant_sitl.server.param_protocol import ParamServer
 from plant_sitl.server.streams import Profile, StreamScheduler
 from plant_sitl.server.telemetry_messages import VehicleSnapshot, build
 from plant_sitl.server.vehicle_commands import VehicleCommands
+from plant_sitl.server.vehicle_config import DEFAULT_HOME, VehicleConfig, VehicleCounters
+from plant_sitl.server.vehicle_params import VehicleParams
 
 log = logging.getLogger(__name__)
 M = mavlink2
 
-DEFAULT_HOME = GeoPoint(47.397742, 8.545594, 488.0)
 _UNSIGNED_OK = frozenset({M.MAVLINK_MSG_ID_HEARTBEAT, M.MAVLINK_MSG_ID_RADIO_STATUS})
 _STATUSTEXT_LEN = 50
 
 
-@dataclass(frozen=True, slots=True)
-class VehicleConfig:
-    """How to build a vehicle (the CLI fills it)."""
-
-    airframe: str = "px4_sih_quad"
-    system_id: int = 1
-    component_id: int = 1
-    physics_dt_s: float = 0.001
-    control_period_s: float = 0.004
-    home: GeoPoint = DEFAULT_HOME
-    params: dict[str, Any] = field(default_factory=dict)
-    params_source: str = "--param"
-    signing_key: bytes | None = None
-    log_path: Path | None = None
-    log_rate_hz: float = 100.0
-    instance: int = 0
-
-    def __post_init__(self) -> None:
-        ratio = self.control_period_s / self.physics_dt_s
-        if not (self.physics_dt_s > 0 and ratio >= 1 and abs(ratio - round(ratio)) < 1e-9):
-            raise ValueError(
-                f"control period {self.control_period_s} s must be a whole multiple of the physics step "
-                f"{self.physics_dt_s} s"
-            )
-
-
-@dataclass(slots=True)
-class VehicleCounters:
-    """What the vehicle dropped, refused or did."""
-
-    setpoints_accepted: int = 0
-    setpoints_rejected: int = 0
-    setpoints_ignored_not_offboard: int = 0
-    foreign_target: int = 0
-    lockstep_grants: int = 0
-    rejection_reasons: dict[str, int] = field(default_factory=dict)
-
-    def count(self, reason: str) -> None:
-        """Count one dropped input or fault by reason."""
-        self.rejection_reasons[reason] = self.rejection_reasons.get(reason, 0) + 1
-
-
-class SitlVehicle(VehicleCommands):
+class SitlVehicle(VehicleParams, VehicleCommands):
     """A simulated PX4 multicopter on one or more MAVLink links."""
 
     def __init__(
@@ -142,57 +96,6 @@ class SitlVehicle(VehicleCommands):
             for link in self.links:
                 link.enable_signing(config.signing_key, allow_unsigned=lambda msg_id: msg_id in _UNSIGNED_OK)
         self._log_params()
-
-    # Parameters --------------------------------------------------------------------------------
-    def _init_params(self) -> None:
-        t = self.params
-        t.set_default("MAV_SYS_ID", self.config.system_id)
-        for name, value in (self.airframe.inner_loop.as_px4_dict() | airframe_defaults(self.airframe)).items():
-            if name in t:
-                t.set_default(name, value)
-        t.apply_overrides(self.config.params, self.config.params_source)
-        self.physics_airframe = effective_airframe(self.airframe, self._param)
-        t.set_default("MPC_THR_HOVER", round(self.physics_airframe.hover_thrust_normalized, 4))
-        for name in t.names():
-            t.on_change(name, self._param_changed)
-
-    def _apply_plant_params(self) -> None:
-        """Push the table's inner-loop gains and motor effectiveness into the plant (start-up)."""
-        names = InnerLoopGains.px4_names()
-        values = {n: float(self.params.get(n)) for n in names if n in self.params}
-        self.plant.set_gains(InnerLoopGains.from_dict(values, "parameters"))
-        cfo = {n: float(self.params.get(n)) for n in CfoMccGains.px4_names()}
-        self.plant.set_cfo_gains(CfoMccGains.from_dict(cfo, "parameters"))
-        self.plant.set_inner_loop(InnerLoop(int(self.params.get("SIM_INNER_LOOP"))))
-        for i in range(4):
-            self.plant.set_motor_effectiveness(i, float(self.params.get(f"SIM_MOT{i}_EFF")))
-
-    def _param(self, name: str) -> float:
-        return float(self.params.get(name))
-
-    def _param_changed(self, name: str, value: object) -> None:
-        if name in ENVIRONMENT_PARAMS:
-            self._env_dirty = True
-        elif name.startswith(("MC_", "IMU_")):
-            gains = self.plant.gains.with_param(name, float(value))  # type: ignore[arg-type]
-            self.plant.set_gains(gains)
-        elif name in AIRFRAME_PARAMS:
-            self.physics_airframe = effective_airframe(self.airframe, self._param)
-            self.plant.set_airframe(self.physics_airframe)
-        elif name.startswith("CFO_"):
-            self.plant.set_cfo_gains(self.plant.cfo_gains.with_param(name, float(value)))  # type: ignore[arg-type]
-        elif name == "SIM_INNER_LOOP":
-            self.plant.set_inner_loop(InnerLoop(int(value)))  # type: ignore[call-overload]
-        elif name.startswith("SIM_MOT") and name.endswith("_EFF") and name[7:8].isdigit():
-            self.plant.set_motor_effectiveness(int(name[7]), float(value))  # type: ignore[arg-type]
-        else:
-            self._control_dirty = True
-        if self.flight_log is not None:
-            self.flight_log.write("/vehicle/param", self.time_s, {"name": name, "value": value})
-
-    def _log_params(self) -> None:
-        if self.flight_log is not None:
-            self.flight_log.write("/vehicle/params", 0.0, dict(self.params.items()))
 
     # Time ----------------------------------------------------------------------------------------
     @property
@@ -347,8 +250,9 @@ class SitlVehicle(VehicleCommands):
         if self.commander.mode != self._mode_logged:
             self._mode_logged = self.commander.mode
             if self.flight_log is not None:
-                self.flight_log.write("/vehicle/mode", now, {"mode": self.commander.mode.value,
-                                                             "armed": self.commander.armed})
+                self.flight_log.write(
+                    "/vehicle/mode", now, {"mode": self.commander.mode.value, "armed": self.commander.armed}
+                )
 
     def send_heartbeat(self) -> None:
         """HEARTBEAT on every link now."""
@@ -406,17 +310,25 @@ class SitlVehicle(VehicleCommands):
         self.flight_log.write(
             "/vehicle/estimate",
             truth.time_s,
-            {"position_ned_m": est.position_ned_m, "velocity_ned_m_s": est.velocity_ned_m_s,
-             "attitude_wxyz": est.attitude_wxyz},
+            {
+                "position_ned_m": est.position_ned_m,
+                "velocity_ned_m_s": est.velocity_ned_m_s,
+                "attitude_wxyz": est.attitude_wxyz,
+            },
         )
         if out is not None:
             self.flight_log.write(
                 "/vehicle/inner_loop_command",
                 truth.time_s,
-                {"kind": int(out.command.kind), "attitude_wxyz": out.command.attitude_wxyz,
-                 "body_rates_frd_rad_s": out.command.body_rates_frd_rad_s,
-                 "thrust_normalized": out.command.thrust_normalized, "armed": out.command.armed,
-                 "mode": self.commander.mode.value, "landed_state": int(out.landed_state)},
+                {
+                    "kind": int(out.command.kind),
+                    "attitude_wxyz": out.command.attitude_wxyz,
+                    "body_rates_frd_rad_s": out.command.body_rates_frd_rad_s,
+                    "thrust_normalized": out.command.thrust_normalized,
+                    "armed": out.command.armed,
+                    "mode": self.commander.mode.value,
+                    "landed_state": int(out.landed_state),
+                },
             )
 
     def flush_log(self) -> None:

@@ -31,7 +31,7 @@ if TYPE_CHECKING:
     from plant_sitl.server.mission_protocol import MissionServer
     from plant_sitl.server.streams import StreamScheduler
     from plant_sitl.server.telemetry_messages import VehicleSnapshot
-    from plant_sitl.server.vehicle import VehicleConfig
+    from plant_sitl.server.vehicle_config import VehicleConfig
 
 M = mavlink2
 

@@ -1,0 +1,96 @@
+"""The vehicle's parameter side: airframe defaults into the table, and every PARAM_SET routed to its module.
+
+A mixin of :class:`plant_sitl.server.vehicle.SitlVehicle` (like :mod:`plant_sitl.server.vehicle_commands`): the
+airframe file gives the defaults of its PX4 inner-loop gains and SIH_* values, ``--param`` / scenario overrides
+win, and a change in flight reaches the plant at once (inner-loop gains, airframe, motor effectiveness, inner-loop
+choice) or marks the environment or the onboard controllers for a rebuild at the next chunk (PX4 modules re-read
+their parameters on ``parameter_update``).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from plant_sitl.parameters.airframe_params import AIRFRAME_PARAMS, airframe_defaults, effective_airframe
+from plant_sitl.parameters.cfo_mcc_params import CfoMccGains
+from plant_sitl.parameters.inner_loop_params import InnerLoopGains
+from plant_sitl.physics.kernel import InnerLoop
+from plant_sitl.physics.sim_config import ENVIRONMENT_PARAMS
+
+if TYPE_CHECKING:
+    from mavlink_bridge.flight_log import FlightLog
+    from plant_sitl.parameters.params import ParameterTable
+    from plant_sitl.physics.airframe import Airframe
+    from plant_sitl.physics.kernel import Quadrotor
+    from plant_sitl.server.vehicle_config import VehicleConfig
+
+
+class VehicleParams:
+    """Parameter handling; mixed into SitlVehicle, which provides these members."""
+
+    config: VehicleConfig
+    params: ParameterTable
+    airframe: Airframe
+    physics_airframe: Airframe
+    plant: Quadrotor
+    flight_log: FlightLog | None
+    _env_dirty: bool
+    _control_dirty: bool
+
+    @property
+    def time_s(self) -> float:
+        """Simulated time (SitlVehicle)."""
+        raise NotImplementedError
+
+    def _init_params(self) -> None:
+        t = self.params
+        t.set_default("MAV_SYS_ID", self.config.system_id)
+        for name, value in (self.airframe.inner_loop.as_px4_dict() | airframe_defaults(self.airframe)).items():
+            if name in t:
+                t.set_default(name, value)
+        t.apply_overrides(self.config.params, self.config.params_source)
+        self.physics_airframe = effective_airframe(self.airframe, self._param)
+        t.set_default("MPC_THR_HOVER", round(self.physics_airframe.hover_thrust_normalized, 4))
+        for name in t.names():
+            t.on_change(name, self._param_changed)
+
+    def _apply_plant_params(self) -> None:
+        """Push the table's inner-loop gains and motor effectiveness into the plant (start-up)."""
+        names = InnerLoopGains.px4_names()
+        values = {n: float(self.params.get(n)) for n in names if n in self.params}
+        self.plant.set_gains(InnerLoopGains.from_dict(values, "parameters"))
+        cfo = {n: float(self.params.get(n)) for n in CfoMccGains.px4_names()}
+        self.plant.set_cfo_gains(CfoMccGains.from_dict(cfo, "parameters"))
+        self.plant.set_inner_loop(InnerLoop(int(self.params.get("SIM_INNER_LOOP"))))
+        for i in range(4):
+            self.plant.set_motor_effectiveness(i, float(self.params.get(f"SIM_MOT{i}_EFF")))
+
+    def _param(self, name: str) -> float:
+        return float(self.params.get(name))
+
+    def _param_changed(self, name: str, value: object) -> None:
+        if name in ENVIRONMENT_PARAMS:
+            self._env_dirty = True
+        elif name.startswith(("MC_", "IMU_")):
+            gains = self.plant.gains.with_param(name, float(value))  # type: ignore[arg-type]
+            self.plant.set_gains(gains)
+        elif name in AIRFRAME_PARAMS:
+            self.physics_airframe = effective_airframe(self.airframe, self._param)
+            self.plant.set_airframe(self.physics_airframe)
+        elif name.startswith("CFO_"):
+            self.plant.set_cfo_gains(self.plant.cfo_gains.with_param(name, float(value)))  # type: ignore[arg-type]
+        elif name == "SIM_INNER_LOOP":
+            self.plant.set_inner_loop(InnerLoop(int(value)))  # type: ignore[call-overload]
+        elif name.startswith("SIM_MOT") and name.endswith("_EFF") and name[7:8].isdigit():
+            self.plant.set_motor_effectiveness(int(name[7]), float(value))  # type: ignore[arg-type]
+        else:
+            self._control_dirty = True
+        if self.flight_log is not None:
+            self.flight_log.write("/vehicle/param", self.time_s, {"name": name, "value": value})
+
+    def _log_params(self) -> None:
+        if self.flight_log is not None:
+            self.flight_log.write("/vehicle/params", 0.0, dict(self.params.items()))
+
+
+__all__ = ["VehicleParams"]
