@@ -9,7 +9,9 @@ BENCH_STAMP := $(VENV)/.installed-bench
 
 all: test
 
-$(STAMP): pyproject.toml plant_sitl/physics/_kernel.c
+KERNEL_SOURCES := $(wildcard plant_sitl/physics/csrc/*.[ch] plant_sitl/onboard/csrc/*.[ch] plant_sitl/onboard/inner_loops/*.c)
+
+$(STAMP): pyproject.toml $(KERNEL_SOURCES)
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[test]'

@@ -1,6 +1,7 @@
 """PX4 multicopter attitude/rate-loop parameters of the simulated vehicle's onboard inner loop.
 
-:class:`InnerLoopGains` holds the PX4 parameters that shape the inner loop in ``_kernel.c``, under their
+:class:`InnerLoopGains` holds the PX4 parameters that shape the inner loop in ``onboard/csrc/px4_control.c``,
+under their
 PX4 names (``MC_ROLL_P``, ``MC_ROLLRATE_P`` ...; PX4 mc_att_control_params.c, mc_rate_control_params.c,
 sensors/vehicle_angular_velocity/imu_gyro_parameters.c). The vehicle serves them over the MAVLink
 parameter protocol and may change them in flight (:meth:`InnerLoopGains.with_param`).

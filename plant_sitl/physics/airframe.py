@@ -1,6 +1,6 @@
 """Quadrotor airframe description loaded from ``configs/airframes/<name>.toml``.
 
-An :class:`Airframe` is everything the physics kernel (``_kernel.c``) and the onboard inner loop need:
+An :class:`Airframe` is everything the physics kernel (``physics/csrc``) and the onboard inner loop need:
 mass and inertia, an X-quad rotor layout with PX4 numbering, rotor thrust/torque coefficients
 (``T_i = k_f w_i^2``, ``Q_i = k_m w_i^2``; seed 000 eq 3, seed 001 eq 11), rotor inertia for the
 gyroscopic torque (seed 000 eq 1, seed 004 eq 1), first-order motor lag on rotor speed (seed 004 eq 7),

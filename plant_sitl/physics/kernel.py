@@ -1,4 +1,4 @@
-"""Python face of the C physics + inner-loop kernel (``plant_sitl/physics/_kernel.c``), loaded with ctypes.
+"""Python face of the C physics + inner-loop kernel (``physics/csrc``, ``onboard/csrc``), loaded with ctypes.
 
 :class:`Quadrotor` advances the simulated vehicle by ``n`` fixed steps (default 1 ms) in one C call:
 the PX4-like inner loop (attitude P -> rate PID -> sequential-desaturation mixer, PX4 facts section 6)

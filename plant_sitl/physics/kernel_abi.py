@@ -1,6 +1,7 @@
 """The C kernel's binary interface: ctypes mirrors of its structs and the loaded library.
 
-``plant_sitl/physics/_kernel.c`` is C99 without the CPython API, built in place as ``_kernel*.so``
+``plant_sitl/physics/csrc`` + ``plant_sitl/onboard/csrc`` are C99 without the CPython API, built in
+place as ``_kernel*.so``
 (setuptools ext-modules) and loaded with ctypes. The ``Structure`` classes mirror the C structs
 field by field; ``kernel_abi()`` reports the C sizes and the ABI version, which are checked at
 load time, so a stale build fails with a clear :class:`KernelError` instead of corrupting memory.
