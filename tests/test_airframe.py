@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from plant_sitl.parameters.inner_loop_params import InnerLoopGains, alpha_filter_gain, butterworth2_coefficients
+from plant_sitl.onboard.inner_loops.px4_cascade import InnerLoopGains, alpha_filter_gain, butterworth2_coefficients
 from plant_sitl.physics.airframe import AirframeError, airframes_dir, available_airframes, load_airframe
 
 SHIPPED = ("asctec_pelican", "parrot_minidrone", "px4_sih_quad", "tcmpc_handmade", "tube_mpc_sim")

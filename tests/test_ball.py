@@ -12,6 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mavlink_bridge.zenoh_bridge import MocapSubscriber, ZenohEndpoints, position_key
+from plant_sitl.parameters.param_defaults import default_table
 from plant_sitl.parameters.params import ParameterTable
 from plant_sitl.physics.ball import (
     GRAVITY_M_S2,
@@ -149,7 +150,7 @@ def free_tcp_port() -> int:
 
 
 def ball_sim(port: int, **params: float) -> tuple[BallSim, ParameterTable, RecordingLog]:
-    table = ParameterTable.px4_default()
+    table = default_table()
     table.apply_overrides({"SIM_BALL_EN": 1, "SIM_BALL_ZPORT": port, **params}, "test")
     log = RecordingLog()
     return BallSim(table, log), table, log  # type: ignore[arg-type]
@@ -212,7 +213,7 @@ def test_the_ball_flies_on_without_zenoh() -> None:
 
 
 def test_disabled_ball_does_nothing() -> None:
-    table = ParameterTable.px4_default()
+    table = default_table()
     log = RecordingLog()
     sim = BallSim(table, log)  # type: ignore[arg-type]
     table.set("SIM_BALL_THROW", 0)

@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from plant_sitl.parameters.cfo_mcc_params import CfoMccGains
-from plant_sitl.parameters.inner_loop_params import InnerLoopGains
+from plant_sitl.onboard.inner_loops.cfo_mcc import CfoMccGains
+from plant_sitl.onboard.inner_loops.px4_cascade import InnerLoopGains
 from plant_sitl.physics.airframe import Airframe, load_airframe
 from plant_sitl.physics.kernel import (
     EnvironmentInputs,
@@ -145,7 +145,8 @@ def test_roll_step_is_tracked_on_the_sih_quad() -> None:
 
 
 def test_ramped_setpoint_overshoot_is_bounded() -> None:
-    # the HOD's derivative estimates peak at the ramp's end and the MCC feeds them forward (see cfo_mcc_params)
+    # the HOD's derivative estimates peak at the ramp's end and the MCC feeds them forward
+    # (see onboard/inner_loops/cfo_mcc.py)
     a = load_airframe("px4_sih_quad")
     for loop in (InnerLoop.CFO_MCC, InnerLoop.PX4):
         quad, cmd = _hovering(a, loop)

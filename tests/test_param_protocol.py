@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 from mavlink_bridge.link import MemoryLink
 from mavlink_bridge.mavlink import mavlink2
 from mavlink_bridge.types import Address
+from plant_sitl.parameters.param_defaults import default_table
 from plant_sitl.parameters.params import ParameterTable, ParamSpec, ParamType
 from plant_sitl.server.param_protocol import (
     HASH_CHECK_INDEX,
@@ -27,7 +28,7 @@ class Rig:
     """A ParamServer behind the vehicle end of a MemoryLink, and a GCS at the other end."""
 
     def __init__(self, table: ParameterTable | None = None) -> None:
-        self.table = table if table is not None else ParameterTable.px4_default()
+        self.table = table if table is not None else default_table()
         self.server = ParamServer(self.table, VEHICLE)
         self.vehicle, self.gcs = MemoryLink.pair((1, 1), (255, 190))
 
@@ -194,7 +195,7 @@ def test_vehicle_veto_is_a_refused_set() -> None:
     assert rig.server.last_refusal is not None and "not while flying" in rig.server.last_refusal
 
 
-_DEFAULTS = ParameterTable.px4_default()
+_DEFAULTS = default_table()
 _REAL32 = [n for n in _DEFAULTS.names() if _DEFAULTS.spec(n).type is ParamType.REAL32]
 
 
@@ -268,7 +269,7 @@ _FIELDS = ["target_system", "target_component", "param_id", "param_value", "para
     st.one_of(st.integers(), st.none(), st.floats(), st.text()),
 )
 def test_garbage_never_raises(msg_id: int, fields: dict[str, Any], own_target: int, budget: Any) -> None:
-    server = ParamServer(ParameterTable.px4_default(), VEHICLE)
+    server = ParamServer(default_table(), VEHICLE)
     if own_target:
         fields.setdefault("target_system", 1)
         fields.setdefault("target_component", 1)

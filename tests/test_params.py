@@ -3,7 +3,6 @@ from __future__ import annotations
 import math
 import re
 import struct
-from collections.abc import Mapping
 from pathlib import Path
 
 import pytest
@@ -12,9 +11,10 @@ from hypothesis import strategies as st
 
 import plant_sitl
 from mavlink_bridge.mavlink import mavlink2
-from plant_sitl.onboard.land_detector import _LD_PARAMS
-from plant_sitl.parameters.nav_params import _NAV_PARAMS
-from plant_sitl.parameters.param_defaults import default_px4_parameters
+from plant_sitl.onboard.inner_loops.cfo_mcc import CfoMccGains
+from plant_sitl.onboard.inner_loops.px4_cascade import InnerLoopGains
+from plant_sitl.parameters.group import ParamGroup
+from plant_sitl.parameters.param_defaults import default_px4_parameters, default_table
 from plant_sitl.parameters.params import (
     SNAN_INT32_RANGES,
     ParamError,
@@ -23,7 +23,7 @@ from plant_sitl.parameters.params import (
     ParamType,
     to_float32,
 )
-from plant_sitl.parameters.position_control_params import _GAIN_PARAMS
+from plant_sitl.parameters.px4_groups import PX4_GROUPS
 
 
 def _table() -> ParameterTable:
@@ -235,29 +235,28 @@ def test_default_px4_parameters_have_px4_defaults() -> None:
     assert table.spec("NAV_RCL_ACT").label(2) == "Return"
 
 
-# The onboard readers' own tables: field -> (PX4 name, PX4 default in the parameter's unit, scale to SI).
-_READERS: dict[str, Mapping[str, tuple[str, float, float]]] = {
-    "position control": _GAIN_PARAMS,
-    "navigator": _NAV_PARAMS,
-    "land detector": _LD_PARAMS,
-}
+# Every parameter group: its declarations are the table's (one source), field defaults included.
+_GROUPS: dict[str, type[ParamGroup]] = {g.group_name: g for g in (*PX4_GROUPS, InnerLoopGains, CfoMccGains)}
 
 
-@pytest.mark.parametrize("reader", sorted(_READERS))
-def test_every_parameter_a_from_params_reader_uses_is_in_the_default_table(reader: str) -> None:
-    table = ParameterTable.px4_default()
-    for field_name, (name, default, _scale) in _READERS[reader].items():
-        assert name in table, f"{reader} reads {name} ({field_name}), which default_px4_parameters() lacks"
+@pytest.mark.parametrize("reader", sorted(_GROUPS))
+def test_every_parameter_a_group_reads_is_in_the_default_table(reader: str) -> None:
+    table = default_table()
+    group = _GROUPS[reader]
+    fields_default = group()
+    for name, default in group.px4_defaults().items():
+        assert name in table, f"{reader} reads {name}, which default_px4_parameters() lacks"
         spec = table.spec(name)
         stored = to_float32(default) if spec.type is ParamType.REAL32 else int(default)
         assert table.get(name) == stored, f"{name}: table default {table.get(name)} != {reader} default {default}"
+        assert math.isclose(fields_default.as_px4_dict()[name], default, rel_tol=1e-12)
 
 
 _BY_NAME = re.compile(r'\b(?:_param|get|set|set_default)\("([A-Z][A-Z0-9_]{1,15})"')
 
 
 def test_every_parameter_named_in_plant_sitl_code_is_in_the_default_table() -> None:
-    table = ParameterTable.px4_default()
+    table = default_table()
     uses = {
         (path.name, name)
         for path in Path(plant_sitl.__file__).parent.rglob("*.py")

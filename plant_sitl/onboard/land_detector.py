@@ -21,62 +21,11 @@ in PX4, so a vehicle pushing hover thrust on the ground is not "landed". Free fa
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass, fields
 
 from mavlink_bridge.types import LandedState, Vec3
+from plant_sitl.parameters.px4_groups import LandDetectorParams
 
 _NO_VZ_MAYBE_LANDED_S = 8.0
-
-# field name -> (PX4 parameter, PX4 default in the parameter's unit, unit scale to SI)
-_LD_PARAMS: Mapping[str, tuple[str, float, float]] = {
-    "z_vel_max_m_s": ("LNDMC_Z_VEL_MAX", 0.5, 1.0),
-    "xy_vel_max_m_s": ("LNDMC_XY_VEL_MAX", 1.5, 1.0),
-    "rot_max_rad_s": ("LNDMC_ROT_MAX", 20.0, math.pi / 180.0),
-    "trigger_time_s": ("LNDMC_TRIG_TIME", 1.0, 1.0),
-    "thrust_min": ("MPC_THR_MIN", 0.12, 1.0),
-    "hover_thrust": ("MPC_THR_HOVER", 0.5, 1.0),
-    "manual_thrust_min": ("MPC_MANTHR_MIN", 0.08, 1.0),
-}
-
-
-@dataclass(frozen=True, slots=True)
-class LandDetectorParams:
-    """Land detector thresholds, named after their PX4 parameters (see ``_LD_PARAMS``)."""
-
-    z_vel_max_m_s: float = 0.5
-    xy_vel_max_m_s: float = 1.5
-    rot_max_rad_s: float = math.radians(20.0)
-    trigger_time_s: float = 1.0
-    thrust_min: float = 0.12
-    hover_thrust: float = 0.5
-    manual_thrust_min: float = 0.08
-
-    def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if not (math.isfinite(value) and value >= 0.0):
-                raise ValueError(f"{_LD_PARAMS[f.name][0]} ({f.name}) = {value} must be finite and >= 0")
-        if not self.thrust_min < self.hover_thrust <= 1.0:
-            raise ValueError(f"MPC_THR_HOVER {self.hover_thrust} must be above MPC_THR_MIN {self.thrust_min}")
-
-    @classmethod
-    def from_params(cls, get: Callable[[str], float]) -> LandDetectorParams:
-        """Read from a parameter table by PX4 name; unknown names (LookupError/ValueError) keep PX4 defaults."""
-        values: dict[str, float] = {}
-        for name, (param, default, scale) in _LD_PARAMS.items():
-            try:
-                raw = float(get(param))
-            except (LookupError, ValueError):
-                raw = default
-            values[name] = raw * scale
-        return cls(**values)
-
-    @staticmethod
-    def px4_defaults() -> Mapping[str, float]:
-        """PX4 parameter name -> default for every parameter read here."""
-        return {param: default for param, default, _ in _LD_PARAMS.values()}
-
 
 class _Hysteresis:
     """systemlib::Hysteresis with a delay only for false -> true."""

@@ -17,7 +17,7 @@ from mavlink_bridge.types import LandedState, Vec3
 from plant_sitl.onboard.nav_modes import Hold, Land, NavMode, ReturnToLaunch, Takeoff
 from plant_sitl.onboard.nav_trajectory import NAN, _fill, _fin, _Goto, _wrap_pi
 from plant_sitl.onboard.position_control import NAN3, NavState, TrajectorySetpoint
-from plant_sitl.parameters.nav_params import _D2R, NavigatorParams
+from plant_sitl.parameters.px4_groups import _D2R, NavigatorParams
 
 
 class NavCommand(IntEnum):

@@ -13,7 +13,7 @@ from enum import Enum
 from mavlink_bridge.types import LandedState, Vec3
 from plant_sitl.onboard.nav_trajectory import NAN, _braking_point, _fill, _fin, _Goto, _heading_to, _Yaw
 from plant_sitl.onboard.position_control import NAN3, NavState, TrajectorySetpoint
-from plant_sitl.parameters.nav_params import NavigatorParams
+from plant_sitl.parameters.px4_groups import NavigatorParams
 
 
 def _valid(sp: TrajectorySetpoint) -> TrajectorySetpoint:

@@ -14,7 +14,7 @@ import math
 
 from mavlink_bridge.types import Vec3
 from plant_sitl.onboard.position_control import NAN3, NavState, TrajectorySetpoint
-from plant_sitl.parameters.nav_params import NavigatorParams
+from plant_sitl.parameters.px4_groups import NavigatorParams
 
 NAN = math.nan
 

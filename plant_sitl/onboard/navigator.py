@@ -21,7 +21,7 @@ the behaviour it produces are the same:
 
 Heights are above ``home_ned_m`` (NED z = home z - altitude).
 
-This module is the navigator's public face; the code is in :mod:`plant_sitl.parameters.nav_params` (NavigatorParams),
+This module is the navigator's public face; the code is in :mod:`plant_sitl.parameters.px4_groups` (NavigatorParams),
 :mod:`plant_sitl.onboard.nav_trajectory` (line, yaw and stopping-point primitives),
 :mod:`plant_sitl.onboard.nav_modes` (Takeoff,
 Hold, Land, Return) and :mod:`plant_sitl.onboard.nav_mission` (MissionExecutor and its items and events).
@@ -32,7 +32,7 @@ from __future__ import annotations
 from plant_sitl.onboard.nav_mission import MissionEvent, MissionEventKind, MissionExecutor, MissionItem, NavCommand
 from plant_sitl.onboard.nav_modes import Hold, Land, NavMode, ReturnToLaunch, RtlPhase, Takeoff
 from plant_sitl.onboard.position_control import NavState
-from plant_sitl.parameters.nav_params import NavigatorParams
+from plant_sitl.parameters.px4_groups import NavigatorParams
 
 __all__ = [
     "Hold",

@@ -39,7 +39,7 @@ from plant_sitl.onboard.control_math import (
     _px4_constrain,
     body_z_to_attitude,
 )
-from plant_sitl.parameters.position_control_params import PositionControlGains
+from plant_sitl.parameters.px4_groups import PositionControlGains
 
 NAN = math.nan
 NAN3: Vec3 = (NAN, NAN, NAN)

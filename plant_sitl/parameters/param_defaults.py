@@ -1,15 +1,23 @@
-"""The PX4 parameters the SITL vehicle honours, with their defaults and ranges.
+"""The PX4 parameters the SITL vehicle honours, with their defaults and ranges, and the table of them.
 
-:func:`default_px4_parameters` lists every PX4 parameter this SITL reads (PX4 ``main`` defaults, with
-``rc.mc_defaults`` overrides) and the simulator's own ``SIM_*`` parameters (wind, disturbance, faults).
-:meth:`plant_sitl.parameters.params.ParameterTable.px4_default` builds a table from it.
+:func:`default_px4_parameters` collects every parameter this SITL reads (PX4 ``main`` defaults, with
+``rc.mc_defaults`` overrides): the groups that modules declare with :mod:`plant_sitl.parameters.group`
+(position control, navigator, land detector, each onboard inner loop), and below the rest, which modules read
+by name (commander, failsafe, the simulator's own ``SIM_*`` wind, disturbance, faults and ball, the airframe's
+SIH_* values). :func:`default_table` builds the vehicle's table from it. This module is the collector, the one
+place in :mod:`plant_sitl.parameters` that imports the modules declaring groups.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
 
+from plant_sitl.onboard.inner_loops.cfo_mcc import CfoMccGains
+from plant_sitl.onboard.inner_loops.px4_cascade import InnerLoopGains
+from plant_sitl.parameters.group import ParamGroup, collect_specs
 from plant_sitl.parameters.param_spec import ParamSpec, ParamType
+from plant_sitl.parameters.params import ParameterTable
+from plant_sitl.parameters.px4_groups import PX4_GROUPS
 
 
 def _f(name: str, default: float, lo: float, hi: float, unit: str, description: str) -> ParamSpec:
@@ -28,7 +36,22 @@ _OFF_ON = {0: "Disabled", 1: "Enabled"}
 
 
 def default_px4_parameters() -> list[ParamSpec]:
-    """Every parameter the SITL honours, with PX4 defaults and ranges.
+    """Every parameter the SITL honours, with PX4 defaults and ranges: the groups' and :func:`_by_name_parameters`.
+
+    Raises:
+        ParamError: two groups declare one parameter differently.
+    """
+    groups: tuple[type[ParamGroup], ...] = (*PX4_GROUPS, InnerLoopGains, CfoMccGains)
+    return collect_specs([*(spec for group in groups for spec in group.specs()), *_by_name_parameters()])
+
+
+def default_table() -> ParameterTable:
+    """A parameter table of :func:`default_px4_parameters`, every value at its default."""
+    return ParameterTable(default_px4_parameters())
+
+
+def _by_name_parameters() -> list[ParamSpec]:
+    """The parameters that modules read by name rather than through a group.
 
     Where PX4 declares no bound, a generous bound is chosen here. ``rc.mc_defaults`` values are used for
     NAV_ACC_RAD (2 m), RTL_RETURN_ALT (30 m) and RTL_DESCEND_ALT (10 m); an indoor airframe may lower them
@@ -69,7 +92,6 @@ def default_px4_parameters() -> list[ParamSpec]:
         _f("COM_DISARM_LAND", 2.0, -1, 60, "s", "Auto-disarm delay after landing (<= 0 disables)"),
         _f("COM_DISARM_PRFLT", 10.0, -1, 60, "s", "Auto-disarm if no takeoff this long after arming (<= 0 disables)"),
         _f("COM_FAIL_ACT_T", 5.0, 0, 25, "s", "Hold this long after a failsafe triggers, then act (0: at once)"),
-        _f("COM_SPOOLUP_TIME", 1.0, 0, 30, "s", "Time from arming until the position controller may take off"),
         _e(
             "COM_RC_IN_MODE",
             1,
@@ -91,80 +113,7 @@ def default_px4_parameters() -> list[ParamSpec]:
         _e("SYS_FAILURE_EN", 0, _OFF_ON, "Allow failure injection with MAV_CMD_INJECT_FAILURE"),
         _i("SYS_AUTOSTART", 10040, 0, 9999999, "", "Airframe id (10040 = sihsim_quadx)"),
         _i("MAV_SYS_ID", 1, 1, 250, "", "MAVLink system id of the vehicle"),
-        # Mission, takeoff and return (navigator).
-        _f("MIS_TAKEOFF_ALT", 2.5, 0, 1000, "m", "Takeoff altitude above home when the command gives none"),
-        _f("NAV_ACC_RAD", 2.0, 0.05, 200, "m", "Mission waypoint acceptance radius (rc.mc_defaults 2 m)"),
-        _f("NAV_MC_ALT_RAD", 0.8, 0.05, 200, "m", "Multicopter altitude acceptance radius (waypoints, takeoff)"),
-        _f("RTL_RETURN_ALT", 30.0, 0, 1000, "m", "Return altitude above home (rc.mc_defaults 30 m)"),
-        _f("RTL_DESCEND_ALT", 10.0, 0, 1000, "m", "Return loiter altitude above home before landing"),
-        _f("RTL_LAND_DELAY", 0.0, -1, 300, "s", "Loiter time at RTL_DESCEND_ALT before landing (-1: never land)"),
-        # Multicopter position control (mc_pos_control).
-        _f("MPC_THR_HOVER", 0.5, 0.1, 0.8, "norm", "Hover thrust (the vehicle sets the airframe's true value)"),
-        _f("MPC_THR_MIN", 0.12, 0.05, 0.5, "norm", "Minimum collective thrust in climb-rate modes"),
-        _f("MPC_THR_MAX", 1.0, 0, 1, "norm", "Maximum collective thrust in climb-rate modes"),
-        _f("MPC_THR_XY_MARG", 0.3, 0, 0.5, "norm", "Horizontal thrust margin kept when vertical thrust saturates"),
-        _f("MPC_MANTHR_MIN", 0.08, 0, 1, "norm", "Minimum collective thrust in Stabilized mode (land detector)"),
-        _f("MPC_TILTMAX_AIR", 45.0, 20, 89, "deg", "Maximum tilt in velocity/acceleration controlled modes"),
-        _f("MPC_TILTMAX_LND", 12.0, 5, 89, "deg", "Maximum tilt during the initial takeoff ramp"),
-        _e("MPC_ACC_DECOUPLE", 1, _OFF_ON, "Decouple tilt from vertical acceleration"),
-        _f("MPC_XY_P", 0.95, 0, 2, "", "Horizontal position gain (m/s per m)"),
-        _f("MPC_Z_P", 1.0, 0.1, 1.5, "", "Vertical position gain (m/s per m)"),
-        _f("MPC_XY_VEL_P_ACC", 1.8, 1.2, 5, "", "Horizontal velocity P gain (m/s^2 per m/s)"),
-        _f("MPC_XY_VEL_I_ACC", 0.4, 0, 60, "", "Horizontal velocity I gain (m/s^2 per m)"),
-        _f("MPC_XY_VEL_D_ACC", 0.2, 0.1, 2, "", "Horizontal velocity D gain (m/s^2 per m/s^2)"),
-        _f("MPC_Z_VEL_P_ACC", 4.0, 2, 15, "", "Vertical velocity P gain (m/s^2 per m/s)"),
-        _f("MPC_Z_VEL_I_ACC", 2.0, 0.2, 3, "", "Vertical velocity I gain (m/s^2 per m)"),
-        _f("MPC_Z_VEL_D_ACC", 0.0, 0, 2, "", "Vertical velocity D gain (m/s^2 per m/s^2)"),
-        _f("MPC_VELD_LP", 5.0, 0, 50, "Hz", "Low-pass cutoff of the velocity derivative (0 disables)"),
-        _f("MPC_XY_VEL_MAX", 12.0, 0, 20, "m/s", "Maximum horizontal velocity, all modes"),
-        _f("MPC_Z_VEL_MAX_UP", 3.0, 0.5, 8, "m/s", "Maximum ascent velocity (offboard and manual)"),
-        _f("MPC_Z_VEL_MAX_DN", 1.5, 0.5, 4, "m/s", "Maximum descent velocity (offboard and manual)"),
-        _f("MPC_XY_CRUISE", 5.0, 3, 20, "m/s", "Horizontal speed in autonomous modes"),
-        _f("MPC_Z_V_AUTO_UP", 3.0, 0.5, 8, "m/s", "Ascent speed in autonomous modes"),
-        _f("MPC_Z_V_AUTO_DN", 1.5, 0.5, 4, "m/s", "Descent speed in autonomous modes"),
-        _f("MPC_LAND_SPEED", 0.7, 0.6, 5, "m/s", "Descent speed below MPC_LAND_ALT2"),
-        _f("MPC_LAND_ALT1", 10.0, 0, 122, "m", "Below this height descent slows towards MPC_LAND_SPEED"),
-        _f("MPC_LAND_ALT2", 5.0, 0, 122, "m", "Below this height descent is MPC_LAND_SPEED"),
-        _f("MPC_ACC_HOR", 3.0, 2, 15, "m/s^2", "Horizontal acceleration in autonomous modes"),
-        _f("MPC_ACC_UP_MAX", 4.0, 2, 15, "m/s^2", "Maximum upward acceleration in climb-rate controlled modes"),
-        _f("MPC_ACC_DOWN_MAX", 3.0, 2, 15, "m/s^2", "Maximum downward acceleration in climb-rate controlled modes"),
-        _f("MPC_TKO_SPEED", 1.5, 1, 5, "m/s", "Takeoff climb rate"),
-        _f("MPC_TKO_RAMP_T", 3.0, 0, 5, "s", "Smooth takeoff ramp time constant (0 disables the ramp)"),
-        _f("MPC_YAWRAUTO_MAX", 60.0, 5, 360, "deg/s", "Maximum yaw rate in autonomous modes"),
-        # Multicopter land detector. LNDMC_Z_VEL_MAX keeps the detector's 0.5 m/s (PX4 main has lowered it to 0.25).
-        _f("LNDMC_Z_VEL_MAX", 0.5, 0, 10, "m/s", "Vertical speed below which the vehicle may be on the ground"),
-        _f("LNDMC_XY_VEL_MAX", 1.5, 0, 20, "m/s", "Horizontal speed below which the vehicle may be on the ground"),
-        _f("LNDMC_ROT_MAX", 20.0, 0, 360, "deg/s", "Roll/pitch rate below which the vehicle may be landed"),
-        _f("LNDMC_TRIG_TIME", 1.0, 0.1, 10, "s", "Time through the three land detector stages"),
-        # Multicopter attitude and rate control (mc_att_control, mc_rate_control), control allocation.
-        _f("MC_ROLL_P", 4.0, 0, 12, "", "Roll attitude gain (rad/s per rad)"),
-        _f("MC_PITCH_P", 4.0, 0, 12, "", "Pitch attitude gain (rad/s per rad)"),
-        _f("MC_YAW_P", 2.8, 0, 5, "", "Yaw attitude gain (rad/s per rad)"),
-        _f("MC_YAW_WEIGHT", 0.4, 0, 1, "", "Yaw priority relative to roll/pitch in the attitude error"),
-        _f("MC_ROLLRATE_MAX", 220.0, 0, 1800, "deg/s", "Roll rate limit of the attitude loop"),
-        _f("MC_PITCHRATE_MAX", 220.0, 0, 1800, "deg/s", "Pitch rate limit of the attitude loop"),
-        _f("MC_YAWRATE_MAX", 200.0, 0, 1800, "deg/s", "Yaw rate limit of the attitude loop"),
-        _f("MC_ROLLRATE_P", 0.15, 0.01, 0.5, "", "Roll rate P gain"),
-        _f("MC_ROLLRATE_I", 0.2, 0, 10, "", "Roll rate I gain"),
-        _f("MC_ROLLRATE_D", 0.003, 0, 0.01, "", "Roll rate D gain"),
-        _f("MC_ROLLRATE_FF", 0.0, 0, 30, "", "Roll rate feed-forward"),
-        _f("MC_ROLLRATE_K", 1.0, 0.01, 5, "", "Roll rate controller gain (scales P, I, D)"),
-        _f("MC_RR_INT_LIM", 0.3, 0, 10, "", "Roll rate integrator limit (normalized torque)"),
-        _f("MC_PITCHRATE_P", 0.15, 0.01, 0.6, "", "Pitch rate P gain"),
-        _f("MC_PITCHRATE_I", 0.2, 0, 10, "", "Pitch rate I gain"),
-        _f("MC_PITCHRATE_D", 0.003, 0, 1, "", "Pitch rate D gain"),
-        _f("MC_PITCHRATE_FF", 0.0, 0, 30, "", "Pitch rate feed-forward"),
-        _f("MC_PITCHRATE_K", 1.0, 0.01, 5, "", "Pitch rate controller gain (scales P, I, D)"),
-        _f("MC_PR_INT_LIM", 0.3, 0, 10, "", "Pitch rate integrator limit (normalized torque)"),
-        _f("MC_YAWRATE_P", 0.2, 0, 0.6, "", "Yaw rate P gain"),
-        _f("MC_YAWRATE_I", 0.1, 0, 10, "", "Yaw rate I gain"),
-        _f("MC_YAWRATE_D", 0.0, 0, 1, "", "Yaw rate D gain"),
-        _f("MC_YAWRATE_FF", 0.0, 0, 30, "", "Yaw rate feed-forward"),
-        _f("MC_YAWRATE_K", 1.0, 0.01, 5, "", "Yaw rate controller gain (scales P, I, D)"),
-        _f("MC_YR_INT_LIM", 0.3, 0, 10, "", "Yaw rate integrator limit (normalized torque)"),
-        _f("MC_YAW_TQ_CUTOFF", 2.0, 0, 10, "Hz", "Low-pass cutoff on the yaw torque setpoint (0 disables)"),
-        _f("IMU_GYRO_CUTOFF", 40.0, 0, 1000, "Hz", "Gyro low-pass cutoff for the rate loop (0 disables)"),
-        _f("IMU_DGYRO_CUTOFF", 20.0, 0, 1000, "Hz", "Cutoff of the gyro derivative used by the rate D term"),
+        # Control allocation (the MC_* attitude and rate gains are the PX4 inner loop's group).
         _f("THR_MDL_FAC", 0.0, 0, 1, "", "Thrust model factor f: rel_thrust = f*s^2 + (1-f)*s"),
         # Simulator: wind, gusts, turbulence.
         _f("SIM_WIND_N", 0.0, -30, 30, "m/s", "Steady wind velocity, north component (air moves north)"),
@@ -213,15 +162,6 @@ def default_px4_parameters() -> list[ParamSpec]:
             {0: "PX4-like cascaded attitude P + rate PID", 1: "CFO-MCC (seed 003 section 3.3)"},
             "Inner-loop controller of the vehicle",
         ),
-        # CFO-MCC inner loop (seed 003 section 3.3): bandwidths of the high-order differentiator (H),
-        # compensation function observer (E) and model-compensation law (M; kp = a^2, kd = 2a).
-        _f("CFO_ALPHA_H", 60.0, 0.1, 1000, "rad/s", "CFO-MCC roll/pitch setpoint differentiator bandwidth"),
-        _f("CFO_ALPHA_E", 100.0, 0.1, 1000, "rad/s", "CFO-MCC roll/pitch observer bandwidth"),
-        _f("CFO_ALPHA_M", 14.0, 0.1, 1000, "rad/s", "CFO-MCC roll/pitch control bandwidth"),
-        _f("CFO_YAW_ALPHA_H", 40.0, 0.1, 1000, "rad/s", "CFO-MCC yaw setpoint differentiator bandwidth"),
-        _f("CFO_YAW_ALPHA_E", 40.0, 0.1, 1000, "rad/s", "CFO-MCC yaw observer bandwidth"),
-        _f("CFO_YAW_ALPHA_M", 8.0, 0.1, 1000, "rad/s", "CFO-MCC yaw control bandwidth"),
-        _f("CFO_ACT_TAU", -1.0, -1, 1, "s", "CFO-MCC observer motor model (-1: airframe, 0: none as in seed 003)"),
         # Thrown ball of seed 002's ball catching and its motion-capture feed over zenoh (plant_sitl/ball.py).
         _e("SIM_BALL_EN", 0, _OFF_ON, "Thrown-ball simulation and its 120 Hz motion-capture feed (zenoh)"),
         _i("SIM_BALL_SEED", 1, 0, 2_000_000_000, "", "Seed of the throws: throw n draws from (seed, n)"),
@@ -239,4 +179,4 @@ def default_px4_parameters() -> list[ParamSpec]:
     ]
 
 
-__all__ = ["default_px4_parameters"]
+__all__ = ["default_px4_parameters", "default_table"]

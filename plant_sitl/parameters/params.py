@@ -12,7 +12,8 @@ order (``param_hash_check``). This module copies that model:
   field intact (see :mod:`plant_sitl.server.param_protocol`).
 
 The PX4 parameters the SITL honours, with their defaults and ranges, are listed in
-:mod:`plant_sitl.parameters.param_defaults`; :meth:`ParameterTable.px4_default` builds a table of them.
+:mod:`plant_sitl.parameters.param_defaults`; its :func:`~plant_sitl.parameters.param_defaults.default_table`
+builds a table of them.
 """
 
 from __future__ import annotations
@@ -21,7 +22,6 @@ import zlib
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import replace
 
-from plant_sitl.parameters.param_defaults import default_px4_parameters
 from plant_sitl.parameters.param_spec import (
     SNAN_INT32_RANGES,
     ParamError,
@@ -60,11 +60,6 @@ class ParameterTable:
             self._index[spec.name] = i
         self._values: list[ParamValue] = [s.default for s in self._specs]
         self._callbacks: dict[str, list[ChangeCallback]] = {}
-
-    @classmethod
-    def px4_default(cls) -> ParameterTable:
-        """A table of :func:`plant_sitl.parameters.param_defaults.default_px4_parameters`."""
-        return cls(default_px4_parameters())
 
     def __len__(self) -> int:
         return len(self._specs)

@@ -26,7 +26,7 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
-from plant_sitl.parameters.inner_loop_params import InnerLoopGains
+from plant_sitl.onboard.inner_loops.px4_cascade import InnerLoopGains
 
 Vec3 = tuple[float, float, float]
 

@@ -7,7 +7,7 @@ effectiveness (seed 004 eq 7, 65), rotor forces and gyroscopic torque (seed 000 
 air-relative drag, ground effect (seed 002), RK4 and the ground plane. :meth:`Quadrotor.set_inner_loop` selects
 the attitude law instead: :attr:`InnerLoop.PX4` (above) or :attr:`InnerLoop.CFO_MCC`, seed 003 section 3.3's
 compensation-function-observer model compensation control
-(gains :class:`plant_sitl.parameters.cfo_mcc_params.CfoMccGains`),
+(gains :class:`plant_sitl.onboard.inner_loops.cfo_mcc.CfoMccGains`),
 whose torques go through the same mixer; body-rate setpoints always use the PX4 rate loop. Inputs are the
 :class:`InnerLoopCommand` (what arrives in SET_ATTITUDE_TARGET) and :class:`EnvironmentInputs` (wind and
 disturbances, see :mod:`plant_sitl.physics.environment`); :meth:`Quadrotor.snapshot` returns the truth.
@@ -21,8 +21,8 @@ from __future__ import annotations
 import ctypes
 import math
 
-from plant_sitl.parameters.cfo_mcc_params import CfoMccGains
-from plant_sitl.parameters.inner_loop_params import InnerLoopGains, kernel_gain_values
+from plant_sitl.onboard.inner_loops.cfo_mcc import CfoMccGains
+from plant_sitl.onboard.inner_loops.px4_cascade import InnerLoopGains, kernel_gain_values
 from plant_sitl.physics.airframe import ROTOR_SPIN, Airframe
 from plant_sitl.physics.kernel_abi import LIB as _LIB
 from plant_sitl.physics.kernel_abi import KernelError, _CfoGains, _Gains, _Inputs, _PlantParams, _State

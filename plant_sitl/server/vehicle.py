@@ -27,7 +27,7 @@ from plant_sitl.onboard.commander import Commander
 from plant_sitl.onboard.flight_control import ControlOutput, FlightControl
 from plant_sitl.onboard.navigator import MissionEventKind
 from plant_sitl.onboard.position_control import NavState
-from plant_sitl.parameters.params import ParameterTable
+from plant_sitl.parameters.param_defaults import default_table
 from plant_sitl.physics.airframe import Airframe, load_airframe
 from plant_sitl.physics.ball import BallSim
 from plant_sitl.physics.environment import Environment
@@ -61,7 +61,7 @@ class SitlVehicle(VehicleParams, VehicleCommands):
         self.links: list[Link] = [link for link, _ in links]
         self._schedulers = [StreamScheduler(profile) for _, profile in links]
         self.counters = VehicleCounters()
-        self.params = ParameterTable.px4_default()
+        self.params = default_table()
         self._init_params()
         self.plant = Quadrotor(self.physics_airframe, dt_s=config.physics_dt_s)
         self.plant.reset((0.0, 0.0, 0.0), 0.0)

@@ -11,9 +11,9 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+from plant_sitl.onboard.inner_loops.cfo_mcc import CfoMccGains
+from plant_sitl.onboard.inner_loops.px4_cascade import InnerLoopGains
 from plant_sitl.parameters.airframe_params import AIRFRAME_PARAMS, airframe_defaults, effective_airframe
-from plant_sitl.parameters.cfo_mcc_params import CfoMccGains
-from plant_sitl.parameters.inner_loop_params import InnerLoopGains
 from plant_sitl.physics.kernel import InnerLoop
 from plant_sitl.physics.sim_config import ENVIRONMENT_PARAMS
 

@@ -40,11 +40,9 @@ limit-cycle by ~2 deg, underestimating it is harmless. The Euler channels are si
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, fields, replace
-from typing import Any
+from dataclasses import dataclass
 
-from plant_sitl.parameters.inner_loop_params import field_values
+from plant_sitl.parameters.group import ParamGroup, check_finite, real
 
 Vec3 = tuple[float, float, float]
 MAX_ALPHA_RAD_S = 1000.0
@@ -55,62 +53,35 @@ _AIRFRAME_TAU = -1.0
 
 
 @dataclass(frozen=True, slots=True)
-class CfoMccGains:
+class CfoMccGains(ParamGroup):
     """CFO-MCC bandwidths in rad/s (field = lower-case parameter name); roll and pitch share ``cfo_alpha_*``."""
 
-    cfo_alpha_h: float = 60.0
-    cfo_alpha_e: float = 100.0
-    cfo_alpha_m: float = 14.0
-    cfo_yaw_alpha_h: float = 40.0
-    cfo_yaw_alpha_e: float = 40.0
-    cfo_yaw_alpha_m: float = 8.0
-    cfo_act_tau: float = _AIRFRAME_TAU
+    group_name = "CFO-MCC"
+
+    cfo_alpha_h: float = real(
+        "CFO_ALPHA_H", 60.0, 0.1, 1000, "rad/s", "CFO-MCC roll/pitch setpoint differentiator bandwidth"
+    )
+    cfo_alpha_e: float = real("CFO_ALPHA_E", 100.0, 0.1, 1000, "rad/s", "CFO-MCC roll/pitch observer bandwidth")
+    cfo_alpha_m: float = real("CFO_ALPHA_M", 14.0, 0.1, 1000, "rad/s", "CFO-MCC roll/pitch control bandwidth")
+    cfo_yaw_alpha_h: float = real(
+        "CFO_YAW_ALPHA_H", 40.0, 0.1, 1000, "rad/s", "CFO-MCC yaw setpoint differentiator bandwidth"
+    )
+    cfo_yaw_alpha_e: float = real("CFO_YAW_ALPHA_E", 40.0, 0.1, 1000, "rad/s", "CFO-MCC yaw observer bandwidth")
+    cfo_yaw_alpha_m: float = real("CFO_YAW_ALPHA_M", 8.0, 0.1, 1000, "rad/s", "CFO-MCC yaw control bandwidth")
+    cfo_act_tau: float = real(
+        "CFO_ACT_TAU", _AIRFRAME_TAU, -1, 1, "s", "CFO-MCC observer motor model (-1: airframe, 0: none as in seed 003)"
+    )
     """Motor-model time constant [s] for the CFO's applied torque; < 0: the airframe's, 0: none (seed 003)."""
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-                raise ValueError(f"{f.name.upper()} must be a finite number, got {value!r}")
-            if f.name == "cfo_act_tau":
+        check_finite(self)
+        for name, meta in self.px4_fields():
+            value = getattr(self, name)
+            if name == "cfo_act_tau":
                 if value > MAX_ACT_TAU_S:
                     raise ValueError(f"CFO_ACT_TAU must be <= {MAX_ACT_TAU_S:g} s, got {value!r}")
             elif not 0.0 < value <= MAX_ALPHA_RAD_S:
-                raise ValueError(f"{f.name.upper()} must be in (0, {MAX_ALPHA_RAD_S:g}] rad/s, got {value!r}")
-            object.__setattr__(self, f.name, float(value))
-
-    @classmethod
-    def px4_names(cls) -> tuple[str, ...]:
-        """All parameter names (``CFO_ALPHA_H`` ...)."""
-        return tuple(f.name.upper() for f in fields(cls))
-
-    @classmethod
-    def from_dict(cls, values: dict[str, Any], source: str) -> CfoMccGains:
-        """Build from parameter-named values; missing names keep the default.
-
-        Raises:
-            ValueError: an unknown name, a non-numeric or out-of-range value; the message names ``source``.
-        """
-        kwargs = field_values(values, cls.px4_names(), source, "CFO-MCC")
-        try:
-            return cls(**kwargs)
-        except ValueError as exc:
-            raise ValueError(f"{source}: {exc}") from exc
-
-    def as_px4_dict(self) -> dict[str, float]:
-        """Parameter-named values, e.g. for PARAM_VALUE."""
-        return {f.name.upper(): getattr(self, f.name) for f in fields(self)}
-
-    def with_param(self, name: str, value: float) -> CfoMccGains:
-        """Return a copy with parameter ``name`` set to ``value`` (PARAM_SET).
-
-        Raises:
-            KeyError: ``name`` is not a CFO-MCC parameter.
-            ValueError: ``value`` is out of range (bandwidths in (0, MAX_ALPHA_RAD_S], CFO_ACT_TAU <= MAX_ACT_TAU_S).
-        """
-        if name.upper() not in self.px4_names():
-            raise KeyError(name)
-        return replace(self, **{name.lower(): float(value)})
+                raise ValueError(f"{meta.spec.name} must be in (0, {MAX_ALPHA_RAD_S:g}] rad/s, got {value!r}")
 
     def actuator_tau_s(self, airframe_motor_time_constant_s: float) -> float:
         """The motor-model time constant to use: CFO_ACT_TAU, or the airframe's when CFO_ACT_TAU < 0."""

@@ -15,95 +15,58 @@ rad/s, second-order Butterworth coefficients for the gyro and gyro-derivative fi
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields, replace
-from typing import Any
+from dataclasses import dataclass
+
+from plant_sitl.parameters.group import ParamGroup, check_finite, real
 
 _ALPHA_BYPASS = 1.0
 
 
-def field_values(values: dict[str, Any], known: tuple[str, ...], source: str, what: str) -> dict[str, float]:
-    """Parameter-named numbers -> dataclass field values (lower case); errors name ``source`` and the key."""
-    kwargs: dict[str, float] = {}
-    for key, value in values.items():
-        if key not in known:
-            raise ValueError(f"{source}: unknown {what} parameter {key!r}")
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise ValueError(f"{source}: {what} parameter {key!r} must be a number, got {value!r}")
-        kwargs[key.lower()] = float(value)
-    return kwargs
-
-
 @dataclass(frozen=True, slots=True)
-class InnerLoopGains:
+class InnerLoopGains(ParamGroup):
     """PX4 inner-loop parameters (defaults: PX4 main, facts section 6). Field = lower-case PX4 name."""
 
-    mc_roll_p: float = 4.0
-    mc_pitch_p: float = 4.0
-    mc_yaw_p: float = 2.8
-    mc_yaw_weight: float = 0.4
-    mc_rollrate_p: float = 0.15
-    mc_rollrate_i: float = 0.2
-    mc_rollrate_d: float = 0.003
-    mc_rollrate_ff: float = 0.0
-    mc_rollrate_k: float = 1.0
-    mc_pitchrate_p: float = 0.15
-    mc_pitchrate_i: float = 0.2
-    mc_pitchrate_d: float = 0.003
-    mc_pitchrate_ff: float = 0.0
-    mc_pitchrate_k: float = 1.0
-    mc_yawrate_p: float = 0.2
-    mc_yawrate_i: float = 0.1
-    mc_yawrate_d: float = 0.0
-    mc_yawrate_ff: float = 0.0
-    mc_yawrate_k: float = 1.0
-    mc_rr_int_lim: float = 0.3
-    mc_pr_int_lim: float = 0.3
-    mc_yr_int_lim: float = 0.3
-    mc_rollrate_max: float = 220.0
-    mc_pitchrate_max: float = 220.0
-    mc_yawrate_max: float = 200.0
-    mc_yaw_tq_cutoff: float = 2.0
-    imu_gyro_cutoff: float = 40.0
-    imu_dgyro_cutoff: float = 20.0
+    group_name = "inner-loop"
+
+    mc_roll_p: float = real("MC_ROLL_P", 4.0, 0, 12, "", "Roll attitude gain (rad/s per rad)")
+    mc_pitch_p: float = real("MC_PITCH_P", 4.0, 0, 12, "", "Pitch attitude gain (rad/s per rad)")
+    mc_yaw_p: float = real("MC_YAW_P", 2.8, 0, 5, "", "Yaw attitude gain (rad/s per rad)")
+    mc_yaw_weight: float = real(
+        "MC_YAW_WEIGHT", 0.4, 0, 1, "", "Yaw priority relative to roll/pitch in the attitude error"
+    )
+    mc_rollrate_p: float = real("MC_ROLLRATE_P", 0.15, 0.01, 0.5, "", "Roll rate P gain")
+    mc_rollrate_i: float = real("MC_ROLLRATE_I", 0.2, 0, 10, "", "Roll rate I gain")
+    mc_rollrate_d: float = real("MC_ROLLRATE_D", 0.003, 0, 0.01, "", "Roll rate D gain")
+    mc_rollrate_ff: float = real("MC_ROLLRATE_FF", 0.0, 0, 30, "", "Roll rate feed-forward")
+    mc_rollrate_k: float = real("MC_ROLLRATE_K", 1.0, 0.01, 5, "", "Roll rate controller gain (scales P, I, D)")
+    mc_pitchrate_p: float = real("MC_PITCHRATE_P", 0.15, 0.01, 0.6, "", "Pitch rate P gain")
+    mc_pitchrate_i: float = real("MC_PITCHRATE_I", 0.2, 0, 10, "", "Pitch rate I gain")
+    mc_pitchrate_d: float = real("MC_PITCHRATE_D", 0.003, 0, 1, "", "Pitch rate D gain")
+    mc_pitchrate_ff: float = real("MC_PITCHRATE_FF", 0.0, 0, 30, "", "Pitch rate feed-forward")
+    mc_pitchrate_k: float = real("MC_PITCHRATE_K", 1.0, 0.01, 5, "", "Pitch rate controller gain (scales P, I, D)")
+    mc_yawrate_p: float = real("MC_YAWRATE_P", 0.2, 0, 0.6, "", "Yaw rate P gain")
+    mc_yawrate_i: float = real("MC_YAWRATE_I", 0.1, 0, 10, "", "Yaw rate I gain")
+    mc_yawrate_d: float = real("MC_YAWRATE_D", 0.0, 0, 1, "", "Yaw rate D gain")
+    mc_yawrate_ff: float = real("MC_YAWRATE_FF", 0.0, 0, 30, "", "Yaw rate feed-forward")
+    mc_yawrate_k: float = real("MC_YAWRATE_K", 1.0, 0.01, 5, "", "Yaw rate controller gain (scales P, I, D)")
+    mc_rr_int_lim: float = real("MC_RR_INT_LIM", 0.3, 0, 10, "", "Roll rate integrator limit (normalized torque)")
+    mc_pr_int_lim: float = real("MC_PR_INT_LIM", 0.3, 0, 10, "", "Pitch rate integrator limit (normalized torque)")
+    mc_yr_int_lim: float = real("MC_YR_INT_LIM", 0.3, 0, 10, "", "Yaw rate integrator limit (normalized torque)")
+    mc_rollrate_max: float = real("MC_ROLLRATE_MAX", 220.0, 0, 1800, "deg/s", "Roll rate limit of the attitude loop")
+    mc_pitchrate_max: float = real("MC_PITCHRATE_MAX", 220.0, 0, 1800, "deg/s", "Pitch rate limit of the attitude loop")
+    mc_yawrate_max: float = real("MC_YAWRATE_MAX", 200.0, 0, 1800, "deg/s", "Yaw rate limit of the attitude loop")
+    mc_yaw_tq_cutoff: float = real(
+        "MC_YAW_TQ_CUTOFF", 2.0, 0, 10, "Hz", "Low-pass cutoff on the yaw torque setpoint (0 disables)"
+    )
+    imu_gyro_cutoff: float = real(
+        "IMU_GYRO_CUTOFF", 40.0, 0, 1000, "Hz", "Gyro low-pass cutoff for the rate loop (0 disables)"
+    )
+    imu_dgyro_cutoff: float = real(
+        "IMU_DGYRO_CUTOFF", 20.0, 0, 1000, "Hz", "Cutoff of the gyro derivative used by the rate D term"
+    )
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-                raise ValueError(f"{f.name.upper()} must be a finite number, got {value!r}")
-            object.__setattr__(self, f.name, float(value))
-
-    @classmethod
-    def px4_names(cls) -> tuple[str, ...]:
-        """All parameter names in PX4 spelling (``MC_ROLL_P`` ...)."""
-        return tuple(f.name.upper() for f in fields(cls))
-
-    @classmethod
-    def from_dict(cls, values: dict[str, Any], source: str) -> InnerLoopGains:
-        """Build from PX4-named values; missing names keep the PX4 default.
-
-        Raises:
-            ValueError: an unknown name or a non-numeric value; the message names ``source`` and the key.
-        """
-        kwargs = field_values(values, cls.px4_names(), source, "inner-loop")
-        try:
-            return cls(**kwargs)
-        except ValueError as exc:
-            raise ValueError(f"{source}: {exc}") from exc
-
-    def as_px4_dict(self) -> dict[str, float]:
-        """PX4-named values, e.g. for PARAM_VALUE."""
-        return {f.name.upper(): getattr(self, f.name) for f in fields(self)}
-
-    def with_param(self, name: str, value: float) -> InnerLoopGains:
-        """Return a copy with PX4 parameter ``name`` set to ``value`` (PARAM_SET).
-
-        Raises:
-            KeyError: ``name`` is not an inner-loop parameter.
-        """
-        if name.upper() not in self.px4_names():
-            raise KeyError(name)
-        return replace(self, **{name.lower(): float(value)})
+        check_finite(self)
 
 
 def butterworth2_coefficients(sample_rate_hz: float, cutoff_hz: float) -> tuple[float, float, float, float, float]:
