@@ -11,8 +11,7 @@ from hypothesis import strategies as st
 
 import plant_sitl
 from mavlink_bridge.mavlink import mavlink2
-from plant_sitl.onboard.inner_loops.cfo_mcc import CfoMccGains
-from plant_sitl.onboard.inner_loops.px4_cascade import InnerLoopGains
+from plant_sitl.onboard.inner_loops.registry import INNER_LOOPS
 from plant_sitl.parameters.group import ParamGroup
 from plant_sitl.parameters.param_defaults import default_px4_parameters, default_table
 from plant_sitl.parameters.params import (
@@ -229,14 +228,14 @@ def test_default_px4_parameters_have_px4_defaults() -> None:
     for name, (param_type, default) in expected.items():
         assert table.spec(name).type is param_type, name
         assert table.get(name) == default, name
-    assert table.spec("SIM_INNER_LOOP").allowed_values == (0, 1)
+    assert table.spec("SIM_INNER_LOOP").allowed_values == (0, 1, 2)
     with pytest.raises(ParamError, match="not one of"):
-        table.set("SIM_INNER_LOOP", 2)
+        table.set("SIM_INNER_LOOP", 3)
     assert table.spec("NAV_RCL_ACT").label(2) == "Return"
 
 
 # Every parameter group: its declarations are the table's (one source), field defaults included.
-_GROUPS: dict[str, type[ParamGroup]] = {g.group_name: g for g in (*PX4_GROUPS, InnerLoopGains, CfoMccGains)}
+_GROUPS: dict[str, type[ParamGroup]] = {g.group_name: g for g in (*PX4_GROUPS, *(p.group for p in INNER_LOOPS))}
 
 
 @pytest.mark.parametrize("reader", sorted(_GROUPS))

@@ -2,18 +2,18 @@
 
 :func:`default_px4_parameters` collects every parameter this SITL reads (PX4 ``main`` defaults, with
 ``rc.mc_defaults`` overrides): the groups that modules declare with :mod:`plant_sitl.parameters.group`
-(position control, navigator, land detector, each onboard inner loop), and below the rest, which modules read
-by name (commander, failsafe, the simulator's own ``SIM_*`` wind, disturbance, faults and ball, the airframe's
-SIH_* values). :func:`default_table` builds the vehicle's table from it. This module is the collector, the one
-place in :mod:`plant_sitl.parameters` that imports the modules declaring groups.
+(position control, navigator, land detector, each onboard inner loop and the SIM_INNER_LOOP choice of them),
+and below the rest, which modules read by name (commander, failsafe, the simulator's own ``SIM_*`` wind,
+disturbance, faults and ball, the airframe's SIH_* values). :func:`default_table` builds the vehicle's table
+from it. This module is the collector, the one place in :mod:`plant_sitl.parameters` that imports the modules
+declaring groups.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
 
-from plant_sitl.onboard.inner_loops.cfo_mcc import CfoMccGains
-from plant_sitl.onboard.inner_loops.px4_cascade import InnerLoopGains
+from plant_sitl.onboard.inner_loops.registry import INNER_LOOPS, sim_inner_loop_spec
 from plant_sitl.parameters.group import ParamGroup, collect_specs
 from plant_sitl.parameters.param_spec import ParamSpec, ParamType
 from plant_sitl.parameters.params import ParameterTable
@@ -41,8 +41,9 @@ def default_px4_parameters() -> list[ParamSpec]:
     Raises:
         ParamError: two groups declare one parameter differently.
     """
-    groups: tuple[type[ParamGroup], ...] = (*PX4_GROUPS, InnerLoopGains, CfoMccGains)
-    return collect_specs([*(spec for group in groups for spec in group.specs()), *_by_name_parameters()])
+    groups: tuple[type[ParamGroup], ...] = (*PX4_GROUPS, *(loop.group for loop in INNER_LOOPS))
+    specs = [*(spec for group in groups for spec in group.specs()), sim_inner_loop_spec(), *_by_name_parameters()]
+    return collect_specs(specs)
 
 
 def default_table() -> ParameterTable:
@@ -155,13 +156,6 @@ def _by_name_parameters() -> list[ParamSpec]:
         _f("SIM_MASS_SCALE", 1.0, 0.5, 2.0, "", "True mass / airframe mass (model uncertainty; 1: nominal)"),
         _e("SIM_NOISE_EN", 1, _OFF_ON, "Sensor noise (SIH-like Gaussian IMU noise)"),
         _i("SIM_SEED", 1234, 0, 2_000_000_000, "", "Seed of every random process in the simulation"),
-        # Later issues add 1 = CFO-MCC, 2 = attitude MPC, 3 = SMC, 4 = backstepping; until then they are refused.
-        _e(
-            "SIM_INNER_LOOP",
-            0,
-            {0: "PX4-like cascaded attitude P + rate PID", 1: "CFO-MCC (seed 003 section 3.3)"},
-            "Inner-loop controller of the vehicle",
-        ),
         # Thrown ball of seed 002's ball catching and its motion-capture feed over zenoh (plant_sitl/ball.py).
         _e("SIM_BALL_EN", 0, _OFF_ON, "Thrown-ball simulation and its 120 Hz motion-capture feed (zenoh)"),
         _i("SIM_BALL_SEED", 1, 0, 2_000_000_000, "", "Seed of the throws: throw n draws from (seed, n)"),

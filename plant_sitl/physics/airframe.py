@@ -1,15 +1,17 @@
 """Quadrotor airframe description loaded from ``configs/airframes/<name>.toml``.
 
 An :class:`Airframe` is everything the physics kernel (``physics/csrc``) and the onboard inner loop need:
-mass and inertia, an X-quad rotor layout with PX4 numbering, rotor thrust/torque coefficients
+mass and inertia, an X or + quad rotor layout with PX4 numbering, rotor thrust/torque coefficients
 (``T_i = k_f w_i^2``, ``Q_i = k_m w_i^2``; seed 000 eq 3, seed 001 eq 11), rotor inertia for the
 gyroscopic torque (seed 000 eq 1, seed 004 eq 1), first-order motor lag on rotor speed (seed 004 eq 7),
 linear and rotational drag (seed 003 K1..K6, seed 004 k_x..k_r), Cheeseman-Bennett ground effect
 (seed 002), a battery, and the default PX4 inner-loop gains tuned for the airframe.
 
-Rotor layout (PX4 quad X, airframe 10040): rotor 0 front-right, 1 rear-left, 2 front-left, 3 rear-right,
-each at ``arm_length_m`` from the centre on the diagonals. Rotors 0 and 1 spin CCW seen from above
-(PX4 ``CA_ROTORi_KM`` > 0: positive yaw reaction moment about FRD z), 2 and 3 CW.
+Rotor layout, ``geometry`` in the file (default ``"x"``): PX4 quad X (airframe 10040): rotor 0 front-right,
+1 rear-left, 2 front-left, 3 rear-right, each at ``arm_length_m`` from the centre on the diagonals; or PX4 quad +
+(``"+"``, seeds 000 and 004): rotor 0 right, 1 left, 2 front, 3 rear, each at ``arm_length_m`` on the body axes.
+Rotors 0 and 1 spin CCW seen from above (PX4 ``CA_ROTORi_KM`` > 0: positive yaw reaction moment about FRD z),
+2 and 3 CW. The onboard mixer follows the geometry (:mod:`plant_sitl.onboard.allocation`).
 
 Thrust model: a motor command ``u_i`` in [0, 1] sets the rotor-speed setpoint
 ``w_sp = w_max * sqrt(u_i)``, so static thrust ``k_f w_max^2 u_i`` is linear in ``u_i``. That is PX4's
@@ -26,6 +28,7 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
+from plant_sitl.onboard.allocation import GEOMETRIES
 from plant_sitl.onboard.inner_loops.px4_cascade import InnerLoopGains
 
 Vec3 = tuple[float, float, float]
@@ -34,7 +37,9 @@ GRAVITY_M_S2 = 9.80665
 ROTOR_SPIN: tuple[float, float, float, float] = (1.0, 1.0, -1.0, -1.0)
 """+1 = CCW seen from above (positive yaw reaction, PX4 KM > 0), -1 = CW; PX4 numbering."""
 _ROTOR_DIAGONAL_SIGNS: tuple[tuple[float, float], ...] = ((1.0, 1.0), (-1.0, -1.0), (1.0, -1.0), (-1.0, 1.0))
-"""(forward, right) signs of rotors 0 FR, 1 RL, 2 FL, 3 RR."""
+"""(forward, right) signs of the X rotors 0 FR, 1 RL, 2 FL, 3 RR."""
+_ROTOR_AXIS_SIGNS: tuple[tuple[float, float], ...] = ((0.0, 1.0), (0.0, -1.0), (1.0, 0.0), (-1.0, 0.0))
+"""(forward, right) of the + rotors 0 right, 1 left, 2 front, 3 rear."""
 
 
 class AirframeError(ValueError):
@@ -101,6 +106,8 @@ class Airframe:
     battery: BatteryParams
     inner_loop: InnerLoopGains
     gravity_m_s2: float = GRAVITY_M_S2
+    geometry: str = "x"
+    """Rotor geometry, "x" or "+" (see the module docstring)."""
 
     @property
     def max_rotor_thrust_n(self) -> float:
@@ -135,12 +142,16 @@ class Airframe:
     @property
     def rotor_positions_frd_m(self) -> tuple[tuple[float, float], ...]:
         """(x forward, y right) of rotors 0..3 in PX4 numbering."""
+        if self.geometry == "+":
+            return tuple((sx * self.arm_length_m, sy * self.arm_length_m) for sx, sy in _ROTOR_AXIS_SIGNS)
         d = self.arm_length_m / math.sqrt(2.0)
         return tuple((sx * d, sy * d) for sx, sy in _ROTOR_DIAGONAL_SIGNS)
 
     @property
     def max_roll_torque_n_m(self) -> float:
-        """Roll torque with both left rotors at full and both right rotors off."""
+        """Roll torque with the left rotors at full and the right rotors off (X: two each side, +: one)."""
+        if self.geometry == "+":
+            return self.max_rotor_thrust_n * self.arm_length_m
         return 2.0 * self.max_rotor_thrust_n * self.arm_length_m / math.sqrt(2.0)
 
     @property
@@ -214,7 +225,7 @@ _NON_NEGATIVE = {
 
 
 def _parse(data: dict[str, Any], source: str) -> Airframe:
-    allowed = set(_TOP_LEVEL) | set(_SECTIONS) | {"inner_loop"}
+    allowed = set(_TOP_LEVEL) | set(_SECTIONS) | {"inner_loop", "geometry"}
     for key in data:
         if key not in allowed:
             raise AirframeError(f"{source}: unknown key {key!r}")
@@ -227,7 +238,11 @@ def _parse(data: dict[str, Any], source: str) -> Airframe:
         gains = InnerLoopGains.from_dict(inner, f"{source} [inner_loop]")
     except ValueError as exc:
         raise AirframeError(str(exc)) from exc
-    airframe = Airframe(inner_loop=gains, **top, **sections)
+    geometry = data.get("geometry", "x")
+    if geometry not in GEOMETRIES:
+        choices = ", ".join(repr(g) for g in GEOMETRIES)
+        raise AirframeError(f"{source}: key 'geometry' must be one of {choices}, got {geometry!r}")
+    airframe = Airframe(inner_loop=gains, geometry=geometry, **top, **sections)
     _check_physical(airframe, source)
     return airframe
 

@@ -21,15 +21,18 @@ from __future__ import annotations
 import ctypes
 import math
 
+from plant_sitl.onboard.allocation import COLUMN_NORMS_SQ, mix_matrix
 from plant_sitl.onboard.inner_loops.cfo_mcc import CfoMccGains
 from plant_sitl.onboard.inner_loops.px4_cascade import InnerLoopGains, kernel_gain_values
 from plant_sitl.physics.airframe import ROTOR_SPIN, Airframe
 from plant_sitl.physics.kernel_abi import LIB as _LIB
-from plant_sitl.physics.kernel_abi import KernelError, _CfoGains, _Gains, _Inputs, _PlantParams, _State
+from plant_sitl.physics.kernel_abi import KernelError, _CfoGains, _Gains, _Inputs, _Mixer, _PlantParams, _State
 from plant_sitl.physics.kernel_types import (
     CALM,
     CfoMccStatus,
     EnvironmentInputs,
+    ExternalInnerLoop,
+    ExternalLoopOutput,
     InnerLoop,
     InnerLoopCommand,
     InnerLoopStatus,
@@ -39,6 +42,12 @@ from plant_sitl.physics.kernel_types import (
     Vec4,
 )
 
+_KIND_TORQUE = 2
+_KIND_MOTORS = 3
+"""Kernel setpoint kinds for a plug-in loop's output (C ``KIND_TORQUE``, ``KIND_MOTORS``)."""
+_UNIT_PER_MAX_ROLL = {"x": math.sqrt(2.0), "+": 2.0}
+"""One unit of mixer roll torque over the airframe's maximum roll torque (see mixer_torque_per_unit)."""
+
 _GROUND_DAMPING_TIME_S = 0.05
 """Time constant of horizontal-velocity and yaw-rate damping while resting on the ground (skid friction)."""
 
@@ -46,11 +55,12 @@ _GROUND_DAMPING_TIME_S = 0.05
 def mixer_torque_per_unit(airframe: Airframe) -> Vec3:
     """Body torque [N m] per unit of the kernel mixer's normalized roll, pitch and yaw torque (linear range).
 
-    The X mix gives each rotor +-sqrt(1/2) per unit roll/pitch at +-(L/sqrt 2) and +-1 per unit yaw, so one
-    unit is ``2 L T_max = sqrt(2) * max_roll_torque_n_m`` about x and y and ``4 Q_max = 2 * max_yaw_torque_n_m``
+    The X mix gives each rotor +-sqrt(1/2) per unit roll/pitch at +-(L/sqrt 2), the + mix +-1 to the two rotors
+    at +-L on the axis, and both +-1 per unit yaw: one unit is ``2 L T_max`` about x and y (X:
+    ``sqrt(2) * max_roll_torque_n_m``, +: ``2 * max_roll_torque_n_m``) and ``4 Q_max = 2 * max_yaw_torque_n_m``
     about z.
     """
-    roll = math.sqrt(2.0) * airframe.max_roll_torque_n_m
+    roll = _UNIT_PER_MAX_ROLL[airframe.geometry] * airframe.max_roll_torque_n_m
     return (roll, roll, 2.0 * airframe.max_yaw_torque_n_m)
 
 
@@ -81,12 +91,18 @@ class Quadrotor:
         self._params = _PlantParams()
         self._gains_c = _Gains()
         self._cfo_c = _CfoGains()
+        self._mixer = _Mixer()
         self._inputs = _Inputs()
         self._state = _State()
         self._p_state = ctypes.byref(self._state)
         self._p_params = ctypes.byref(self._params)
         self._p_gains = ctypes.byref(self._gains_c)
         self._p_cfo = ctypes.byref(self._cfo_c)
+        self._p_mixer = ctypes.byref(self._mixer)
+        self._external: ExternalInnerLoop | None = None
+        self._external_period = 1
+        self._external_phase = 0
+        self._external_dirty = False
         self._p_inputs = ctypes.byref(self._inputs)
         self._last_command: InnerLoopCommand | None = None
         self._last_env: EnvironmentInputs | None = None
@@ -169,6 +185,9 @@ class Quadrotor:
         p.ground_effect_max_gain = a.ground_effect.max_gain
         p.gravity = a.gravity_m_s2
         p.ground_damping_time_s = _GROUND_DAMPING_TIME_S
+        for i, row in enumerate(mix_matrix(a.geometry)):
+            self._mixer.mix[i][:] = row
+        self._mixer.col_norm_sq[:] = COLUMN_NORMS_SQ
 
     def set_airframe(self, airframe: Airframe) -> None:
         """Use new physical parameters from the next step on (SIH_* PARAM_SET); the state is kept."""
@@ -203,6 +222,31 @@ class Quadrotor:
             ValueError: ``loop`` is not an :class:`InnerLoop`.
         """
         self._cfo_c.inner_loop = int(InnerLoop(loop))
+
+    @property
+    def external_loop(self) -> ExternalInnerLoop | None:
+        """The plug-in inner loop flying attitude setpoints, None while a kernel law does."""
+        return self._external
+
+    def set_external_loop(self, loop: ExternalInnerLoop | None) -> None:
+        """Fly armed attitude setpoints with a plug-in loop outside the kernel from the next step on (None: back).
+
+        The loop runs every ``round(1 / (loop.rate_hz dt))`` physics steps (at least one) and its output is held in
+        between; the kernel's rate filters keep running, and a switch back to the kernel's PX4 loop starts its
+        rate integrator from the plug-in's last torque, like a switch from CFO-MCC.
+
+        Raises:
+            ValueError: a rate that is not positive and finite.
+        """
+        if loop is not None:
+            rate = loop.rate_hz
+            if not (math.isfinite(rate) and rate > 0.0):
+                raise ValueError(f"inner-loop rate must be positive, got {rate!r} Hz")
+            self._external_period = max(1, round(1.0 / (rate * self._dt_s)))
+            loop.reset()
+        self._external = loop
+        self._external_phase = 0
+        self._last_command = None
 
     def set_cfo_gains(self, gains: CfoMccGains, inertia_model_kg_m2: Vec3 | None = None) -> None:
         """Use new CFO-MCC bandwidths from the next update on (PARAM_SET in flight); observer state is kept.
@@ -272,9 +316,24 @@ class Quadrotor:
         s.contact = 1.0 if position_ned_m[2] >= 0.0 else 0.0
         s.specific_force[:] = (0.0, 0.0, -self._airframe.gravity_m_s2) if s.contact else (0.0, 0.0, 0.0)
         _LIB.kernel_reset_controller(self._p_state, self._p_gains)
+        if self._external is not None:
+            self._external.reset()
+            self._external_phase = 0
 
     def advance(self, n_steps: int, command: InnerLoopCommand, env: EnvironmentInputs = CALM) -> None:
-        """Advance ``n_steps`` physics steps holding ``command`` and ``env`` (one C call, no allocation)."""
+        """Advance ``n_steps`` physics steps holding ``command`` and ``env`` (one C call, no allocation).
+
+        With a plug-in loop (:meth:`set_external_loop`) and an armed attitude setpoint, the steps are advanced
+        in pieces between the loop's updates.
+        """
+        if self._external is not None and command.armed and command.kind == SetpointKind.ATTITUDE:
+            self._set_env(env)
+            self._advance_external(n_steps, command, self._external)
+            return
+        if self._external is not None and self._external_dirty and not command.armed:
+            self._external.reset()  # disarmed: the plug-in forgets, as the kernel's loops do
+            self._external_phase = 0
+            self._external_dirty = False
         if command is not self._last_command:
             i = self._inputs
             i.kind = int(command.kind)
@@ -284,16 +343,47 @@ class Quadrotor:
             i.yaw_rate_ff = command.yaw_rate_ff_rad_s
             i.thrust = command.thrust_normalized
             self._last_command = command
+        self._set_env(env)
+        _LIB.kernel_advance(
+            self._p_state, self._p_params, self._p_gains, self._p_cfo, self._p_mixer, self._p_inputs, self._dt_s,
+            self._divider, n_steps,
+        )  # fmt: skip
+
+    def _set_env(self, env: EnvironmentInputs) -> None:
         if env is not self._last_env:
             i = self._inputs
             i.wind_ned[:] = env.wind_ned_m_s
             i.force_dist_ned[:] = env.force_disturbance_ned_n
             i.torque_dist_frd[:] = env.torque_disturbance_frd_n_m
             self._last_env = env
-        _LIB.kernel_advance(
-            self._p_state, self._p_params, self._p_gains, self._p_cfo, self._p_inputs, self._dt_s, self._divider,
-            n_steps,
-        )  # fmt: skip
+
+    def _advance_external(self, n_steps: int, command: InnerLoopCommand, loop: ExternalInnerLoop) -> None:
+        i = self._inputs
+        self._last_command = None  # the inputs now hold the plug-in's output, not ``command``
+        i.armed = 1
+        self._external_dirty = True
+        left = n_steps
+        while left > 0:
+            if self._external_phase == 0:
+                out = loop.update(self.snapshot(), command, self._external_period * self._dt_s)
+                self._write_external(out)
+            k = min(left, self._external_period - self._external_phase)
+            _LIB.kernel_advance(
+                self._p_state, self._p_params, self._p_gains, self._p_cfo, self._p_mixer, self._p_inputs,
+                self._dt_s, self._divider, k,
+            )  # fmt: skip
+            self._external_phase = (self._external_phase + k) % self._external_period
+            left -= k
+
+    def _write_external(self, out: ExternalLoopOutput) -> None:
+        i = self._inputs
+        i.thrust = out.thrust_normalized
+        if out.motor_commands is not None:
+            i.kind = _KIND_MOTORS
+            i.motor_sp[:] = out.motor_commands
+        else:
+            i.kind = _KIND_TORQUE
+            i.torque_sp[:] = out.torque_normalized
 
     def snapshot(self) -> PlantState:
         """The current ground truth."""
@@ -341,6 +431,8 @@ __all__ = [
     "CALM",
     "CfoMccStatus",
     "EnvironmentInputs",
+    "ExternalInnerLoop",
+    "ExternalLoopOutput",
     "InnerLoop",
     "InnerLoopCommand",
     "InnerLoopStatus",

@@ -13,7 +13,7 @@ import ctypes
 import importlib.machinery
 from pathlib import Path
 
-_ABI_VERSION = 2
+_ABI_VERSION = 3
 
 _D3 = ctypes.c_double * 3
 _D4 = ctypes.c_double * 4
@@ -59,8 +59,12 @@ class _Inputs(ctypes.Structure):
         ("kind", ctypes.c_int32), ("armed", ctypes.c_int32),
         ("q_sp", _D4), ("rates_sp", _D3), ("yaw_rate_ff", ctypes.c_double), ("thrust", ctypes.c_double),
         ("wind_ned", _D3), ("force_dist_ned", _D3), ("torque_dist_frd", _D3),
-        ("motor_effectiveness", _D4),
+        ("motor_effectiveness", _D4), ("torque_sp", _D3), ("motor_sp", _D4),
     ]  # fmt: skip
+
+
+class _Mixer(ctypes.Structure):
+    _fields_ = [("mix", _D4 * 4), ("col_norm_sq", _D3), ("reserved", ctypes.c_double)]
 
 
 class _State(ctypes.Structure):
@@ -94,12 +98,13 @@ def _load_library() -> ctypes.CDLL:
     lib.kernel_reset_controller.restype = None
     lib.kernel_advance.argtypes = [
         ctypes.POINTER(_State), ctypes.POINTER(_PlantParams), ctypes.POINTER(_Gains), ctypes.POINTER(_CfoGains),
-        ctypes.POINTER(_Inputs), ctypes.c_double, ctypes.c_int64, ctypes.c_int64,
+        ctypes.POINTER(_Mixer), ctypes.POINTER(_Inputs), ctypes.c_double, ctypes.c_int64, ctypes.c_int64,
     ]  # fmt: skip
     lib.kernel_advance.restype = ctypes.c_int64
-    sizes = (ctypes.c_int64 * 6)()
+    sizes = (ctypes.c_int64 * 7)()
     lib.kernel_abi(sizes)
-    expected = (_ABI_VERSION, *(ctypes.sizeof(s) for s in (_PlantParams, _Gains, _Inputs, _State, _CfoGains)))
+    structs = (_PlantParams, _Gains, _Inputs, _State, _CfoGains, _Mixer)
+    expected = (_ABI_VERSION, *(ctypes.sizeof(s) for s in structs))
     if tuple(sizes) != expected:
         raise KernelError(f"kernel ABI mismatch: C reports {tuple(sizes)}, Python expects {expected}; rebuild")
     return lib

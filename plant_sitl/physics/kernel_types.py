@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from enum import IntEnum
+from typing import Protocol
 
 Vec3 = tuple[float, float, float]
 Vec4 = tuple[float, float, float, float]
@@ -75,6 +76,42 @@ class PlantState:
 
 
 @dataclass(frozen=True, slots=True)
+class ExternalLoopOutput:
+    """What a plug-in inner loop outside the kernel commands until its next update.
+
+    Either ``torque_normalized`` (roll, pitch, yaw in the mixer's normalized units, see
+    :func:`plant_sitl.physics.kernel.mixer_torque_per_unit`) with ``thrust_normalized`` through the kernel's
+    mixer, or ``motor_commands`` (u_i in [0, 1], PX4 numbering) straight to the motors.
+    """
+
+    torque_normalized: Vec3 = (0.0, 0.0, 0.0)
+    thrust_normalized: float = 0.0
+    motor_commands: Vec4 | None = None
+
+
+class ExternalInnerLoop(Protocol):
+    """An onboard inner loop that runs outside the C kernel (a Python plug-in), at its own rate.
+
+    :class:`plant_sitl.physics.kernel.Quadrotor` calls :meth:`update` every ``round(1 / (rate_hz dt))`` physics
+    steps while an armed attitude setpoint is flown, holds the output in between, and calls :meth:`reset` on
+    disarm, reset and selection. Body-rate setpoints keep the kernel's PX4 rate loop.
+    """
+
+    @property
+    def rate_hz(self) -> float:
+        """How often :meth:`update` runs."""
+        ...
+
+    def reset(self) -> None:
+        """Forget the loop's memory (integrators, previous errors)."""
+        ...
+
+    def update(self, truth: PlantState, command: InnerLoopCommand, dt_s: float) -> ExternalLoopOutput:
+        """One update: the attitude/thrust setpoint and the vehicle's state -> the loop's output."""
+        ...
+
+
+@dataclass(frozen=True, slots=True)
 class InnerLoopStatus:
     """What the inner loop produced at its last update (ATTITUDE_TARGET, actuator telemetry)."""
 
@@ -109,6 +146,8 @@ __all__ = [
     "CALM",
     "CfoMccStatus",
     "EnvironmentInputs",
+    "ExternalInnerLoop",
+    "ExternalLoopOutput",
     "InnerLoop",
     "InnerLoopCommand",
     "InnerLoopStatus",

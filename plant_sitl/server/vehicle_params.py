@@ -11,10 +11,8 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from plant_sitl.onboard.inner_loops.cfo_mcc import CfoMccGains
-from plant_sitl.onboard.inner_loops.px4_cascade import InnerLoopGains
+from plant_sitl.onboard.inner_loops.registry import INNER_LOOPS, plugin, plugin_of_param
 from plant_sitl.parameters.airframe_params import AIRFRAME_PARAMS, airframe_defaults, effective_airframe
-from plant_sitl.physics.kernel import InnerLoop
 from plant_sitl.physics.sim_config import ENVIRONMENT_PARAMS
 
 if TYPE_CHECKING:
@@ -55,15 +53,16 @@ class VehicleParams:
             t.on_change(name, self._param_changed)
 
     def _apply_plant_params(self) -> None:
-        """Push the table's inner-loop gains and motor effectiveness into the plant (start-up)."""
-        names = InnerLoopGains.px4_names()
-        values = {n: float(self.params.get(n)) for n in names if n in self.params}
-        self.plant.set_gains(InnerLoopGains.from_dict(values, "parameters"))
-        cfo = {n: float(self.params.get(n)) for n in CfoMccGains.px4_names()}
-        self.plant.set_cfo_gains(CfoMccGains.from_dict(cfo, "parameters"))
-        self.plant.set_inner_loop(InnerLoop(int(self.params.get("SIM_INNER_LOOP"))))
+        """Push every inner loop's group, the SIM_INNER_LOOP choice and motor effectiveness into the plant."""
+        for loop in INNER_LOOPS:
+            loop.configure(self.plant, loop.group.from_params(self._param))
+        self._select_inner_loop(int(self.params.get("SIM_INNER_LOOP")))
         for i in range(4):
             self.plant.set_motor_effectiveness(i, float(self.params.get(f"SIM_MOT{i}_EFF")))
+
+    def _select_inner_loop(self, value: int) -> None:
+        loop = plugin(value)
+        loop.select(self.plant, loop.group.from_params(self._param))
 
     def _param(self, name: str) -> float:
         return float(self.params.get(name))
@@ -71,16 +70,13 @@ class VehicleParams:
     def _param_changed(self, name: str, value: object) -> None:
         if name in ENVIRONMENT_PARAMS:
             self._env_dirty = True
-        elif name.startswith(("MC_", "IMU_")):
-            gains = self.plant.gains.with_param(name, float(value))  # type: ignore[arg-type]
-            self.plant.set_gains(gains)
+        elif (loop := plugin_of_param(name)) is not None:
+            loop.configure(self.plant, loop.group.from_params(self._param))
         elif name in AIRFRAME_PARAMS:
             self.physics_airframe = effective_airframe(self.airframe, self._param)
             self.plant.set_airframe(self.physics_airframe)
-        elif name.startswith("CFO_"):
-            self.plant.set_cfo_gains(self.plant.cfo_gains.with_param(name, float(value)))  # type: ignore[arg-type]
         elif name == "SIM_INNER_LOOP":
-            self.plant.set_inner_loop(InnerLoop(int(value)))  # type: ignore[call-overload]
+            self._select_inner_loop(int(value))  # type: ignore[call-overload]
         elif name.startswith("SIM_MOT") and name.endswith("_EFF") and name[7:8].isdigit():
             self.plant.set_motor_effectiveness(int(name[7]), float(value))  # type: ignore[arg-type]
         else:

@@ -1,19 +1,13 @@
 /*
- * mixer.c -- normalized X-quad allocation with sequential desaturation, airmode off
+ * mixer.c -- normalized quad allocation with sequential desaturation, airmode off
  * (PX4 ControlAllocationSequentialDesaturation::mixAirmodeDisabled / mixYaw) -> motor commands u_i in [0, 1].
+ * The mix matrix is the airframe's (Mixer, filled by plant_sitl/onboard/allocation.py): PX4's normalized
+ * pseudo-inverse of the X or + rotor geometry (CA_ROTORi_PX/PY/KM).
  */
 #include "kernel_math.h"
 
 /* ------------------------------------------------------------------------------------------------------ */
-/* Control allocation: normalized PX4 X-quad mix (facts section 6, "Derived"), sequential desaturation.      */
-
-/* columns: roll, pitch, yaw, thrust_z (thrust_z setpoint is -T, as PX4's vehicle_thrust_setpoint) */
-static const double MIX[4][4] = {
-    {-SQRT1_2, +SQRT1_2, +1.0, -1.0}, /* 0 front-right, CCW */
-    {+SQRT1_2, -SQRT1_2, +1.0, -1.0}, /* 1 rear-left,   CCW */
-    {+SQRT1_2, +SQRT1_2, -1.0, -1.0}, /* 2 front-left,  CW  */
-    {-SQRT1_2, -SQRT1_2, -1.0, -1.0}, /* 3 rear-right,  CW  */
-};
+/* Control allocation: normalized PX4 quad mix (facts section 6, "Derived"), sequential desaturation.        */
 
 static double desaturation_gain(const double vec[4], const double u[4], double umax) {
     double k_min = 0, k_max = 0;
@@ -43,7 +37,8 @@ static void desaturate(double u[4], const double vec[4], int increase_only, doub
 }
 
 /* c = (roll, pitch, yaw, thrust_z); returns clipped u and the saturation flags for the rate integrator */
-void allocate(const double c[4], double u[4], State *s) {
+void allocate(const Mixer *mx, const double c[4], double u[4], State *s) {
+    const double (*MIX)[4] = mx->mix;
     double col[4][4];
     for (int i = 0; i < 4; i++)
         for (int k = 0; k < 4; k++) col[k][i] = MIX[i][k];
@@ -57,13 +52,17 @@ void allocate(const double c[4], double u[4], State *s) {
     desaturate(u, col[2], 0, 1.0 + MINIMUM_YAW_MARGIN);
     desaturate(u, col[3], 1, 1.0);
     for (int i = 0; i < 4; i++) u[i] = clampd(u[i], 0.0, 1.0);
-    /* allocated control = projection of u on the orthogonal mix columns; unallocated -> saturation flags */
+    allocation_feedback(mx, c, u, s);
+}
+
+/* What the motors u achieve: the projection of u on the orthogonal mix columns (torque_alloc, normalized), and the
+ * unallocated part of the demand c as the saturation flags that stop PX4's rate integrator winding up. */
+void allocation_feedback(const Mixer *mx, const double c[4], const double u[4], State *s) {
     double un[3], nsq = 0;
-    static const double col_norm_sq[3] = {2.0, 2.0, 4.0};
     for (int k = 0; k < 3; k++) {
         double a = 0;
-        for (int i = 0; i < 4; i++) a += MIX[i][k] * u[i];
-        s->torque_alloc[k] = a / col_norm_sq[k];
+        for (int i = 0; i < 4; i++) a += mx->mix[i][k] * u[i];
+        s->torque_alloc[k] = a / mx->col_norm_sq[k];
         un[k] = c[k] - s->torque_alloc[k];
         nsq += un[k] * un[k];
     }

@@ -42,7 +42,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from plant_sitl.onboard.inner_loops.plugin import InnerLoopPlugin
 from plant_sitl.parameters.group import ParamGroup, check_finite, real
+from plant_sitl.physics.kernel_types import InnerLoop
 
 Vec3 = tuple[float, float, float]
 MAX_ALPHA_RAD_S = 1000.0
@@ -103,4 +105,17 @@ class CfoMccGains(ParamGroup):
         return (self.cfo_alpha_m, self.cfo_alpha_m, self.cfo_yaw_alpha_m)
 
 
-__all__ = ["MAX_ACT_TAU_S", "MAX_ALPHA_RAD_S", "CfoMccGains"]
+PLUGIN = InnerLoopPlugin(
+    value=int(InnerLoop.CFO_MCC),
+    label="CFO-MCC (seed 003 section 3.3)",
+    group=CfoMccGains,
+    language="C",
+    rate="the kernel's inner-loop rate; its observers substep by forward Euler (onboard/csrc/cfo_mcc.c)",
+    input="attitude setpoint + collective thrust (ZYX Euler channels)",
+    output="torques + collective through the airframe's mixer",
+    configure=lambda plant, gains: plant.set_cfo_gains(gains),
+    kernel_law=InnerLoop.CFO_MCC,
+)
+"""SIM_INNER_LOOP 1."""
+
+__all__ = ["MAX_ACT_TAU_S", "MAX_ALPHA_RAD_S", "PLUGIN", "CfoMccGains"]

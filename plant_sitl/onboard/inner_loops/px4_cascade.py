@@ -17,7 +17,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from plant_sitl.onboard.inner_loops.plugin import InnerLoopPlugin
 from plant_sitl.parameters.group import ParamGroup, check_finite, real
+from plant_sitl.physics.kernel_types import InnerLoop
 
 _ALPHA_BYPASS = 1.0
 
@@ -129,3 +131,17 @@ def kernel_gain_values(gains: InnerLoopGains, inner_loop_rate_hz: float) -> Kern
         dgyro_lpf=butterworth2_coefficients(inner_loop_rate_hz, g.imu_dgyro_cutoff),
         yaw_tq_alpha=alpha_filter_gain(inner_loop_rate_hz, g.mc_yaw_tq_cutoff),
     )
+
+
+PLUGIN = InnerLoopPlugin(
+    value=int(InnerLoop.PX4),
+    label="PX4-like cascaded attitude P + rate PID",
+    group=InnerLoopGains,
+    language="C",
+    rate="the kernel's inner-loop rate (every inner_loop_divider physics steps, 1 kHz by default)",
+    input="attitude (or body-rate) setpoint + collective thrust",
+    output="torques + collective through the airframe's mixer",
+    configure=lambda plant, gains: plant.set_gains(gains),
+    kernel_law=InnerLoop.PX4,
+)
+"""SIM_INNER_LOOP 0; its rate loop also flies body-rate setpoints whatever loop is selected."""

@@ -9,13 +9,14 @@
 /* ------------------------------------------------------------------------------------------------------ */
 /* Exported API.                                                                                            */
 
-int64_t kernel_abi(int64_t sizes[6]) {
+int64_t kernel_abi(int64_t sizes[7]) {
     sizes[0] = KERNEL_ABI_VERSION;
     sizes[1] = (int64_t)sizeof(PlantParams);
     sizes[2] = (int64_t)sizeof(Gains);
     sizes[3] = (int64_t)sizeof(Inputs);
     sizes[4] = (int64_t)sizeof(State);
     sizes[5] = (int64_t)sizeof(CfoGains);
+    sizes[6] = (int64_t)sizeof(Mixer);
     return KERNEL_ABI_VERSION;
 }
 
@@ -37,14 +38,14 @@ void kernel_reset_controller(State *s, const Gains *g) {
 }
 
 /* Advance n steps of dt; the inner loop runs on steps where inner_phase == 0 (every `divider` steps). */
-int64_t kernel_advance(State *s, const PlantParams *p, const Gains *g, const CfoGains *cg, const Inputs *in,
-                       double dt, int64_t divider, int64_t n) {
+int64_t kernel_advance(State *s, const PlantParams *p, const Gains *g, const CfoGains *cg, const Mixer *mx,
+                       const Inputs *in, double dt, int64_t divider, int64_t n) {
     if (!(dt > 0.0) || divider < 1 || n < 0) return -1;
     double motor_decay = p->motor_time_constant_s > 0.0 ? exp(-dt / p->motor_time_constant_s) : 0.0;
     double ground_decay = p->ground_damping_time_s > 0.0 ? exp(-dt / p->ground_damping_time_s) : 0.0;
     double dt_inner = dt * (double)divider;
     for (int64_t k = 0; k < n; k++) {
-        if (s->inner_phase == 0) inner_loop(s, g, cg, in, dt_inner);
+        if (s->inner_phase == 0) inner_loop(s, g, cg, mx, in, dt_inner);
         s->inner_phase = (s->inner_phase + 1) % divider;
         physics_step(s, p, in, dt, motor_decay, ground_decay);
         s->step_count += 1;

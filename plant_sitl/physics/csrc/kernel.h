@@ -13,7 +13,7 @@
  *   onboard/csrc/inner_loop.c      one inner-loop update: setpoint checks, law selection, allocation
  *   onboard/csrc/px4_control.c     PX4 attitude P (AttitudeControl.cpp) and rate PID (rate_control.cpp)
  *   onboard/csrc/cfo_mcc.c         seed 003 section 3.3's CFO-MCC attitude law
- *   onboard/csrc/mixer.c           PX4 control allocation with sequential desaturation
+ *   onboard/csrc/mixer.c           PX4 control allocation with sequential desaturation (X or + geometry)
  *
  * Frames: NED world, FRD body, Hamilton quaternion w,x,y,z rotating FRD->NED.
  * Deterministic, no allocation, no global state. All structs are mirrored by ctypes.Structure classes;
@@ -25,7 +25,7 @@
 #include <math.h>
 #include <stdint.h>
 
-#define KERNEL_ABI_VERSION 2
+#define KERNEL_ABI_VERSION 3
 #define SQRT1_2 0.70710678118654752440
 #define MINIMUM_YAW_MARGIN 0.15 /* PX4 ControlAllocationSequentialDesaturation.hpp */
 #define I_FACTOR_RATE_RAD_S 6.98131700797731814 /* radians(400): PX4 RateControl::updateIntegral */
@@ -37,9 +37,12 @@
 #define CFO_ALPHA_E_DT_MAX 0.25 /* a_e * dt_inner cap: a faster observer than the loop that samples it destabilises
                                    the compensation (measured unstable at a_e dt ~ 0.5) */
 
-enum { KIND_ATTITUDE = 0, KIND_BODY_RATES = 1 };
+/* What the inner loop is given: an attitude or body-rate setpoint (SET_ATTITUDE_TARGET) for the C laws, or the
+ * output of an inner loop that runs outside the kernel (a Python plug-in): torques + collective for the mixer,
+ * or the motor commands themselves. */
+enum { KIND_ATTITUDE = 0, KIND_BODY_RATES = 1, KIND_TORQUE = 2, KIND_MOTORS = 3 };
 enum { LOOP_PX4 = 0, LOOP_CFO_MCC = 1 };
-enum { LAW_NONE = 0, LAW_PX4_RATE = 1, LAW_CFO_MCC = 2 }; /* which law produced the last torque */
+enum { LAW_NONE = 0, LAW_PX4_RATE = 1, LAW_CFO_MCC = 2, LAW_EXTERNAL = 3 }; /* which law produced the last torque */
 
 typedef struct {
     double mass_kg;
@@ -89,7 +92,7 @@ typedef struct {
 } CfoGains;
 
 typedef struct {
-    int32_t kind;               /* KIND_ATTITUDE or KIND_BODY_RATES */
+    int32_t kind;               /* KIND_* */
     int32_t armed;
     double q_sp[4];             /* attitude setpoint w,x,y,z */
     double rates_sp[3];         /* body-rate setpoint FRD [rad/s] */
@@ -99,7 +102,15 @@ typedef struct {
     double force_dist_ned[3];   /* [N]   */
     double torque_dist_frd[3];  /* [N m] */
     double motor_effectiveness[4]; /* alpha_i in [0, 1], 0 = failed motor */
+    double torque_sp[3];        /* KIND_TORQUE: normalized mixer torque (roll, pitch, yaw) */
+    double motor_sp[4];         /* KIND_MOTORS: motor commands u_i in [0, 1] */
 } Inputs;
+
+typedef struct {
+    double mix[4][4];           /* rows: motors (PX4 numbering), columns: roll, pitch, yaw, thrust_z (-T) */
+    double col_norm_sq[3];      /* squared norms of the roll, pitch and yaw columns (projection of u back) */
+    double reserved;
+} Mixer;
 
 typedef struct {
     /* physical state */
@@ -134,7 +145,8 @@ typedef struct {
 /* rigid_body.c */
 void physics_step(State *s, const PlantParams *p, const Inputs *in, double dt, double motor_decay, double ground_decay);
 /* mixer.c */
-void allocate(const double c[4], double u[4], State *s);
+void allocate(const Mixer *mx, const double c[4], double u[4], State *s);
+void allocation_feedback(const Mixer *mx, const double c[4], const double u[4], State *s);
 /* px4_control.c */
 void attitude_control(const double q[4], const double q_sp_in[4], double yaw_rate_ff, const Gains *g,
                       double rates_sp[3]);
@@ -145,6 +157,6 @@ void cfo_clear(State *s);
 void cfo_mcc_control(State *s, const CfoGains *cg, const double qsp[4], double yaw_rate_ff, const double gyro[3],
                      double dt, int landed, double torque[3], double rates_sp[3]);
 /* inner_loop.c */
-void inner_loop(State *s, const Gains *g, const CfoGains *cg, const Inputs *in, double dt_inner);
+void inner_loop(State *s, const Gains *g, const CfoGains *cg, const Mixer *mx, const Inputs *in, double dt_inner);
 
 #endif
