@@ -27,6 +27,7 @@ from plant_sitl.parameters.px4_groups import LandDetectorParams
 
 _NO_VZ_MAYBE_LANDED_S = 8.0
 
+
 class _Hysteresis:
     """systemlib::Hysteresis with a delay only for false -> true."""
 

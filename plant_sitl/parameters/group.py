@@ -178,6 +178,15 @@ def check_finite(group: object) -> None:
         object.__setattr__(group, f.name, float(value))
 
 
+def check_ranges(group: ParamGroup) -> None:
+    """ValueError naming the parameter if a field lies outside its declared [min, max] (in the field's unit)."""
+    for name, meta in group.px4_fields():
+        value = getattr(group, name)
+        lo, hi = meta.to_field(meta.spec.min), meta.to_field(meta.spec.max)
+        if not lo <= value <= hi:
+            raise ValueError(f"{meta.spec.name} = {value} is out of [{meta.spec.min:g}, {meta.spec.max:g}]")
+
+
 def param_label(group: object, field_name: str) -> str:
     """``"MPC_XY_P (pos_p_xy)"``: the parameter name of a field, for error messages."""
     f = next(f for f in dataclasses.fields(group) if f.name == field_name)  # type: ignore[arg-type]
@@ -198,4 +207,14 @@ def collect_specs(specs: Iterable[ParamSpec]) -> list[ParamSpec]:
     return list(seen.values())
 
 
-__all__ = ["ParamGroup", "Px4Field", "check_finite", "choice", "collect_specs", "param_label", "real", "shared"]
+__all__ = [
+    "ParamGroup",
+    "Px4Field",
+    "check_finite",
+    "check_ranges",
+    "choice",
+    "collect_specs",
+    "param_label",
+    "real",
+    "shared",
+]

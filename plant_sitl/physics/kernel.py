@@ -24,6 +24,7 @@ import math
 from plant_sitl.onboard.allocation import COLUMN_NORMS_SQ, mix_matrix
 from plant_sitl.onboard.inner_loops.cfo_mcc import CfoMccGains
 from plant_sitl.onboard.inner_loops.px4_cascade import InnerLoopGains, kernel_gain_values
+from plant_sitl.physics import kernel_types
 from plant_sitl.physics.airframe import ROTOR_SPIN, Airframe
 from plant_sitl.physics.kernel_abi import LIB as _LIB
 from plant_sitl.physics.kernel_abi import KernelError, _CfoGains, _Gains, _Inputs, _Mixer, _PlantParams, _State
@@ -427,18 +428,4 @@ class Quadrotor:
         )
 
 
-__all__ = [
-    "CALM",
-    "CfoMccStatus",
-    "EnvironmentInputs",
-    "ExternalInnerLoop",
-    "ExternalLoopOutput",
-    "InnerLoop",
-    "InnerLoopCommand",
-    "InnerLoopStatus",
-    "KernelError",
-    "PlantState",
-    "Quadrotor",
-    "SetpointKind",
-    "mixer_torque_per_unit",
-]
+__all__ = ["KernelError", "Quadrotor", "mixer_torque_per_unit", *kernel_types.__all__]

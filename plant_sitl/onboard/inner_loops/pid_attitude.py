@@ -38,7 +38,7 @@ from dataclasses import dataclass
 
 from mavlink_bridge.frames import quat_to_euler
 from plant_sitl.onboard.inner_loops.plugin import InnerLoopPlugin
-from plant_sitl.parameters.group import ParamGroup, check_finite, real
+from plant_sitl.parameters.group import ParamGroup, check_finite, check_ranges, real
 from plant_sitl.physics.airframe import Airframe
 from plant_sitl.physics.kernel import Quadrotor, mixer_torque_per_unit
 from plant_sitl.physics.kernel_types import ExternalLoopOutput, InnerLoopCommand, PlantState, Vec3
@@ -67,10 +67,7 @@ class PidAttitudeGains(ParamGroup):
 
     def __post_init__(self) -> None:
         check_finite(self)
-        for name, meta in self.px4_fields():
-            value = getattr(self, name)
-            if not meta.spec.min <= value <= meta.spec.max:
-                raise ValueError(f"{meta.spec.name} = {value} is out of [{meta.spec.min:g}, {meta.spec.max:g}]")
+        check_ranges(self)
 
     @property
     def kc(self) -> Vec3:

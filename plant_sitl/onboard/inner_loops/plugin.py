@@ -12,16 +12,29 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 from plant_sitl.parameters.group import ParamGroup
-from plant_sitl.physics.kernel_types import InnerLoop
+from plant_sitl.physics.kernel_types import ExternalInnerLoop, InnerLoop
 
-if TYPE_CHECKING:
-    from plant_sitl.physics.kernel import Quadrotor
 
-Configure = Callable[["Quadrotor", Any], None]
-"""Push a loop's parameter group into the plant (in flight too)."""
+class Plant(Protocol):
+    """What selecting a loop needs of :class:`plant_sitl.physics.kernel.Quadrotor`.
+
+    The kernel wrapper imports the C loops' modules, so this module names it by its methods only.
+    """
+
+    def set_inner_loop(self, loop: InnerLoop) -> None:
+        """Select a kernel law."""
+        ...
+
+    def set_external_loop(self, loop: ExternalInnerLoop | None) -> None:
+        """Select a plug-in loop outside the kernel, or none."""
+        ...
+
+
+Configure = Callable[[Any, Any], None]
+"""Push a loop's parameter group into the plant (a Quadrotor; in flight too)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -46,10 +59,10 @@ class InnerLoopPlugin:
     """Hand the plant the loop's group (called for every loop, selected or not)."""
     kernel_law: InnerLoop | None = None
     """C loops: the kernel law to select."""
-    make: Callable[[Quadrotor, Any], Any] | None = None
+    make: Callable[[Any, Any], ExternalInnerLoop] | None = None
     """Python loops: build the ExternalInnerLoop for the plant's airframe and the group."""
 
-    def select(self, plant: Quadrotor, group: ParamGroup) -> None:
+    def select(self, plant: Plant, group: ParamGroup) -> None:
         """Fly attitude setpoints with this loop from the next step on (body rates keep the PX4 rate loop)."""
         if self.kernel_law is not None:
             plant.set_external_loop(None)
@@ -61,4 +74,4 @@ class InnerLoopPlugin:
             raise ValueError(f"inner loop {self.value} ({self.label}) has neither a kernel law nor a factory")
 
 
-__all__ = ["Configure", "InnerLoopPlugin"]
+__all__ = ["Configure", "InnerLoopPlugin", "Plant"]
