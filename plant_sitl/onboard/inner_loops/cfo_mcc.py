@@ -18,7 +18,7 @@ motor lag inside ``f``, and compensating it makes the loop ring.
 ``CFO_YAW_ALPHA_H`` ... for yaw). The defaults fly both the PX4 SIH quad (J = 0.025 kg m^2, 50 ms motors) and
 seed 003's own simulation quad (``tube_mpc_sim``: J ~ 6e-3 kg m^2, rotational drag 0.602 N m s/rad, 20 ms
 motors) with the same numbers. Why these values (measured with the plant kernel at 1 kHz,
-tests/plant_sitl/onboard/test_cfo_mcc.py):
+tests/plant/onboard/test_cfo_mcc.py):
 
 * ``a_h >> a_m``. The MCC law takes the raw setpoint in its P term and the HOD's derivative estimates as
   feed-forward, and those estimates peak at every corner of the setpoint (the HOD's zeros): the linear closed

@@ -28,8 +28,7 @@ no period for the PID. On the paper's own airframe (``tcmpc_handmade``: L = 0.14
 sampled D loop's pole ``1 - K T`` is -2.4 (roll) at 50 Hz and -3.65 (yaw) at 100 Hz, outside the unit circle
 (measured at 100 Hz: the vehicle falls); at 250 Hz the yaw pole is -0.86 (it flies, ringing), at 500 Hz the poles
 are 0.66 and 0.07. From hover, 10 deg roll/pitch steps reach 90 % in 0.9 s with 12 % overshoot and a slow
-integral tail (``K_i / K_c = 0.36 1/s``), a 15 deg yaw step in 1.2 s with 8 % (tests/plant_sitl/onboard/
-test_inner_loops.py).
+integral tail (``K_i / K_c = 0.36 1/s``), a 15 deg yaw step in 1.2 s with 8 % (tests/plant/onboard/test_inner_loops.py).
 """
 
 from __future__ import annotations
