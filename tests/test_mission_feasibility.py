@@ -1,4 +1,4 @@
-"""PX4 mission feasibility checks (plant_sitl.mission_feasibility) and the MissionServer hook, in process."""
+"""PX4 mission feasibility checks (plant_sitl.server.mission_feasibility) and the MissionServer hook, in process."""
 
 from __future__ import annotations
 
@@ -12,9 +12,9 @@ from mavlink_bridge.geo import ned_to_geo
 from mavlink_bridge.mavlink import mavlink2 as M
 from mavlink_bridge.mavlink import new_codec
 from mavlink_bridge.types import Address, GeoPoint
-from plant_sitl.mission_feasibility import FeasibilityLimits, MissionRefusal, check_plan
-from plant_sitl.mission_items import FENCE, MISSION, MissionItem
-from plant_sitl.mission_protocol import MissionServer
+from plant_sitl.server.mission_feasibility import FeasibilityLimits, MissionRefusal, check_plan
+from plant_sitl.server.mission_items import FENCE, MISSION, MissionItem
+from plant_sitl.server.mission_protocol import MissionServer
 
 HOME = GeoPoint(47.397742, 8.545594, 488.0)
 LIMITS = FeasibilityLimits()

@@ -1,7 +1,7 @@
 """Mission feasibility at upload against ``plant-sitl`` over real loopback UDP (issue 12 hole 6, issue 14).
 
 The attack run uploaded a waypoint at latitude 200 deg and the vehicle flew north at cruise speed. Now, as
-PX4's FeasibilityChecker (MIS_DIST_1WP, MIS_DIST_WPS, lat/lon range; see plant_sitl.mission_feasibility),
+PX4's FeasibilityChecker (MIS_DIST_1WP, MIS_DIST_WPS, lat/lon range; see plant_sitl.server.mission_feasibility),
 such plans are refused with a MISSION_ACK error and a critical STATUSTEXT, and the stored mission stays.
 The upload is the plain MAVLink mission protocol, driven message by message as a GCS would.
 """
@@ -18,7 +18,7 @@ from mavlink_bridge.geo import ned_to_geo
 from mavlink_bridge.mavlink import mavlink2 as M
 from mavlink_bridge.types import GeoPoint
 from mavlink_bridge.vehicle_link import VehicleLink
-from plant_sitl.vehicle import DEFAULT_HOME
+from plant_sitl.server.vehicle import DEFAULT_HOME
 
 pytestmark = pytest.mark.sitl
 VEHICLE = (1, 1)

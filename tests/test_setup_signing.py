@@ -1,4 +1,4 @@
-"""SETUP_SIGNING on the SitlVehicle as PX4 handles it (plant_sitl/signing_setup.py), in simulated time.
+"""SETUP_SIGNING on the SitlVehicle as PX4 handles it (plant_sitl/server/signing_setup.py), in simulated time.
 
 No key (key file configured but absent): a SETUP_SIGNING provisions one, saved in the key file
 (mode 0600) and enforced on both links. With a key: an unsigned SETUP_SIGNING is dropped, a

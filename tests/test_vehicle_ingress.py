@@ -29,8 +29,8 @@ from mavlink_bridge.ingress import IngressBudget, IngressScheduler
 from mavlink_bridge.link import PeerPolicy, UdpLink, wait_any
 from mavlink_bridge.mavlink import mavlink2 as M
 from mavlink_bridge.types import FlightMode, PositionTarget
-from plant_sitl.streams import Profile
-from plant_sitl.vehicle import SitlVehicle, VehicleConfig
+from plant_sitl.server.streams import Profile
+from plant_sitl.server.vehicle import SitlVehicle, VehicleConfig
 
 pytestmark = pytest.mark.sitl
 KEY = bytes(range(7, 39))

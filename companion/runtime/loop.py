@@ -30,7 +30,7 @@ log = logging.getLogger(__name__)
 
 TRIGGER_MESSAGE = "ATTITUDE_QUATERNION"
 # A lockstep vehicle sends a step request every control period while running and re-sends it every
-# 0.25 s while waiting (plant_sitl.runner); half a second without one means it is gone, which
+# 0.25 s while waiting (plant_sitl.server.runner); half a second without one means it is gone, which
 # keeps link-loss detection under a second of wall time.
 LOCKSTEP_LINK_TIMEOUT_S = 0.5
 # Lockstep: poll for the vehicle's step request this long before sleeping in select.

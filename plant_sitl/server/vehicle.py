@@ -1,0 +1,448 @@
+"""SitlVehicle: a PX4-like multicopter on MAVLink links, around the C plant.
+
+One object owns the physics (:mod:`plant_sitl.physics.kernel`), the environment, PX4's parameters,
+commander, onboard control, and the MAVLink side: streams per link at PX4's rates, commands
+with one ACK each, parameter and mission protocols, TIMESYNC/PING answers, setpoint
+validation (bad setpoints are counted, announced and never acted on), optional MAVLink 2
+signing, and the lockstep grant check (:mod:`mavlink_bridge.lockstep`). Simulated time only
+moves in :meth:`advance_to`; the runner decides when (:mod:`plant_sitl.server.runner`).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import math
+from collections.abc import Sequence
+from typing import Any
+
+from mavlink_bridge import lockstep
+from mavlink_bridge.codec import Rejected, decode_attitude_target, decode_position_target, targets_us
+from mavlink_bridge.flight_log import FlightLog
+from mavlink_bridge.frames import yaw_of
+from mavlink_bridge.ingress import IngressScheduler
+from mavlink_bridge.link import AdaptiveSpin, Link
+from mavlink_bridge.mavlink import mavlink2
+from mavlink_bridge.types import Address, AttitudeSetpoint, FlightMode, LandedState, Setpoint
+from plant_sitl.onboard.commander import Commander
+from plant_sitl.onboard.flight_control import ControlOutput, FlightControl
+from plant_sitl.onboard.navigator import MissionEventKind
+from plant_sitl.onboard.position_control import NavState
+from plant_sitl.parameters.param_defaults import default_table
+from plant_sitl.physics.airframe import Airframe, load_airframe
+from plant_sitl.physics.ball import BallSim
+from plant_sitl.physics.environment import Environment
+from plant_sitl.physics.kernel import PlantState, Quadrotor
+from plant_sitl.physics.sim_config import environment_config
+from plant_sitl.server.command_handler import CommandHandler
+from plant_sitl.server.mission_protocol import MissionServer
+from plant_sitl.server.param_protocol import ParamServer
+from plant_sitl.server.signing_setup import SigningSetup, signing_state
+from plant_sitl.server.streams import Profile, StreamScheduler
+from plant_sitl.server.telemetry_messages import VehicleSnapshot, build
+from plant_sitl.server.vehicle_commands import VehicleCommands
+from plant_sitl.server.vehicle_config import DEFAULT_HOME, VehicleConfig
+from plant_sitl.server.vehicle_counters import VehicleCounters, VehicleFault
+from plant_sitl.server.vehicle_params import VehicleParams
+
+log = logging.getLogger(__name__)
+M = mavlink2
+
+_STATUSTEXT_LEN = 50
+
+
+class SitlVehicle(VehicleParams, VehicleCommands):
+    """A simulated PX4 multicopter on one or more MAVLink links."""
+
+    def __init__(
+        self, config: VehicleConfig, links: Sequence[tuple[Link, Profile]], airframe: Airframe | None = None
+    ) -> None:
+        self.config = config
+        self.own = Address(config.system_id, config.component_id)
+        self.airframe = airframe or load_airframe(config.airframe)
+        self.links: list[Link] = [link for link, _ in links]
+        self._schedulers = [StreamScheduler(profile) for _, profile in links]
+        self.ingress = IngressScheduler(self.links)  # bounded, round-robin reads (issue 12)
+        self.counters = VehicleCounters()
+        self.params = default_table()
+        self._init_params()
+        self.plant = Quadrotor(self.physics_airframe, dt_s=config.physics_dt_s)
+        self.plant.reset((0.0, 0.0, 0.0), 0.0)
+        self._apply_plant_params()
+        self._steps_per_chunk = round(config.control_period_s / config.physics_dt_s)
+        self.environment = Environment(environment_config(self.params.get), self.airframe)
+        self.commander = Commander(self._param, self.announce)
+        self.commands = CommandHandler(self.own, self, self.announce)
+        self.param_server = ParamServer(self.params, self.own)
+        self.mission_server = MissionServer(self.own, plan_checker=self._check_mission_plan)
+        self.mission_server.on_change(self._mission_changed)
+        self.control = FlightControl(self._param)
+        self._env_dirty = False
+        self._control_dirty = False
+        self._offboard: Setpoint | None = None
+        self._output: ControlOutput | None = None
+        self._snapshot_cache: VehicleSnapshot | None = None
+        self._estimate: PlantState = self.plant.snapshot()
+        self._pending_request_ns: int | None = None
+        self._grant_ns: int | None = None
+        self._last_text: dict[str, float] = {}
+        self._text_id = 0
+        self._param_dump_link = 0
+        self._mode_logged: FlightMode | None = None
+        self._motor_failure_done = False
+        self.flight_log = FlightLog(config.log_path, source="plant-sitl") if config.log_path else None
+        self._ball = BallSim(self.params, self.flight_log)  # SIM_BALL_*: thrown ball + mocap feed (seed 002)
+        self._log_every = max(1, round(1.0 / (config.log_rate_hz * config.control_period_s)))
+        self._chunks = 0
+        self.lockstep = False  # set by the runner's owner: no 10 Hz TIMESYNC stream beside step requests
+        self.signing = SigningSetup(signing_state(config.signing_key, config.signing_key_file), self.links, self.own,
+                                    self.announce, lambda: self.commander.armed, lambda: self.time_s)
+        self._log_params()
+
+    # Time ----------------------------------------------------------------------------------------
+    @property
+    def time_s(self) -> float:
+        """Simulated time since boot."""
+        return self.plant.time_s
+
+    def _batched(self) -> contextlib.ExitStack:
+        stack = contextlib.ExitStack()
+        for link in self.links:
+            stack.enter_context(link.batched())
+        return stack
+
+    def advance_to(self, time_s: float) -> None:
+        """Integrate to time_s in control periods, with control, telemetry and logs on the way."""
+        with self._batched():
+            self._advance_to(time_s)
+
+    def _advance_to(self, time_s: float) -> None:
+        n_total = round((time_s - self.time_s) / self.config.physics_dt_s)
+        if n_total <= 0:
+            self._emit_telemetry()
+            return
+        while n_total > 0:
+            n = min(self._steps_per_chunk, n_total)
+            self._chunk(n)
+            n_total -= n
+
+    def _chunk(self, n_steps: int) -> None:
+        t = self.time_s
+        if self._env_dirty:
+            self.environment = Environment(environment_config(self.params.get), self.airframe)
+            self._env_dirty = False
+        if self._control_dirty:
+            self.control.reload_params()
+            self._control_dirty = False
+        self._scheduled_faults(t)
+        truth = self.plant.snapshot()
+        est = self._estimate
+        landed = self.control.landed
+        self.commander.update(t, landed)
+        nav = NavState(t, est.position_ned_m, est.velocity_ned_m_s, yaw_of(est.attitude_wxyz), landed)
+        out = self.control.update(
+            mode=self.commander.mode,
+            armed=self.commander.armed,
+            state=nav,
+            body_rates_frd_rad_s=est.body_rates_frd_rad_s,
+            ground_contact=truth.on_ground,
+            offboard=self._offboard,
+            time_s=t,
+            dt_s=n_steps * self.config.physics_dt_s,
+        )
+        if out.mode_done:
+            self.commander.auto_mode_done(self.commander.mode)
+        for event in self.control.mission_events:
+            if event.kind is MissionEventKind.ITEM_REACHED:
+                self._send_all([self.mission_server.item_reached(event.seq)])
+            elif event.kind is MissionEventKind.CURRENT_CHANGED:
+                self._send_all([self.mission_server.set_current(event.seq)])
+        self.control.mission_events.clear()
+        self._output = out
+        self.plant.advance(n_steps, out.command, self.environment.inputs(t))
+        self._ball.step(self.time_s)
+        self.environment.battery.update(n_steps * self.config.physics_dt_s, truth.rotor_speeds_rad_s)
+        # Telemetry for the end of this chunk reports the state at the end of it.
+        self._estimate = self.environment.sensor_noise.apply(self.plant.snapshot())
+        self._snapshot_cache = None
+        self._chunks += 1
+        self._log_chunk(truth)
+        self._emit_telemetry()
+        if self.param_server.dump_active and self.links:
+            # PX4 runs one dump per MAVLink instance: the list goes back on the link that asked for it.
+            dump_link = self.links[min(self._param_dump_link, len(self.links) - 1)]
+            for msg in self.param_server.poll(4):
+                dump_link.send(msg)
+        self._send_all(self.mission_server.poll(self.time_s))
+
+    def _scheduled_faults(self, t: float) -> None:
+        index = int(self._param("SIM_MOT_FAIL_IDX"))
+        at = self._param("SIM_MOT_FAIL_T")
+        if index >= 0 and at >= 0 and t >= at and not self._motor_failure_done:
+            self._motor_failure_done = True
+            self.params.set(f"SIM_MOT{index}_EFF", self._param("SIM_MOT_FAIL_EFF"))
+            self.announce(M.MAV_SEVERITY_CRITICAL, f"Motor {index} failure (scheduled)")
+
+    # Telemetry -------------------------------------------------------------------------------
+    def snapshot(self) -> VehicleSnapshot:
+        """What telemetry reports now (estimate with sensor noise)."""
+        if self._snapshot_cache is not None:
+            return self._snapshot_cache
+        est = self._estimate
+        out = self._output
+        c = self.commander
+        battery = self.environment.battery.status
+        if c.terminated:
+            status = M.MAV_STATE_FLIGHT_TERMINATION
+        elif c.armed:
+            status = M.MAV_STATE_CRITICAL if c.failsafe.value != "none" else M.MAV_STATE_ACTIVE
+        else:
+            status = M.MAV_STATE_STANDBY
+        landed_state = out.landed_state if out is not None else LandedState.ON_GROUND
+        snap = VehicleSnapshot(
+            time_s=self.time_s,
+            position_ned_m=est.position_ned_m,
+            velocity_ned_m_s=est.velocity_ned_m_s,
+            attitude_wxyz=est.attitude_wxyz,
+            body_rates_frd_rad_s=est.body_rates_frd_rad_s,
+            specific_force_frd_m_s2=est.specific_force_frd_m_s2,
+            armed=c.armed,
+            mode=c.mode,
+            landed_state=landed_state if c.armed else LandedState.ON_GROUND,
+            system_status=status,
+            can_arm=c.preflight_ok and not c.terminated,
+            battery_voltage_v=battery.voltage_v,
+            battery_remaining=battery.remaining_fraction,
+            battery_current_a=battery.current_a,
+            home=self.config.home,
+            attitude_target_wxyz=out.attitude_target_wxyz if out else (1.0, 0.0, 0.0, 0.0),
+            attitude_target_rates=out.rates_target_frd_rad_s if out else (0.0, 0.0, 0.0),
+            thrust_target=out.thrust_target if out else 0.0,
+            position_target_ned_m=out.position_target_ned_m if out else (math.nan,) * 3,
+            velocity_target_ned_m_s=out.velocity_target_ned_m_s if out else (math.nan,) * 3,
+            mission_seq=max(0, self.mission_server.current_seq),
+            mission_total=self.mission_server.count(),
+            uid=self.config.instance + 1,
+            offboard_rates_only=isinstance(self._offboard, AttitudeSetpoint) and self._offboard.attitude_wxyz is None,
+        )
+        self._snapshot_cache = snap
+        return snap
+
+    def _emit_telemetry(self) -> None:
+        now = self.time_s
+        snap: VehicleSnapshot | None = None
+        for link, scheduler in zip(self.links, self._schedulers, strict=True):
+            for name in scheduler.due(now):
+                if name == "TIMESYNC":
+                    # PX4 sends TIMESYNC requests at 10 Hz; in lockstep the step request plays that role.
+                    if not self.lockstep:
+                        link.send(lockstep.step_request(now))
+                    continue
+                if name == "MISSION_CURRENT":
+                    link.send(self.mission_server.mission_current_message())
+                    continue
+                snap = snap or self.snapshot()
+                try:
+                    msg = build(name, snap)
+                except (ValueError, OverflowError):  # a non-finite estimate must not stop telemetry
+                    self.counters.count(VehicleFault.TELEMETRY_BUILD)
+                    continue
+                if msg is not None:
+                    link.send(msg)
+        if self.commander.mode != self._mode_logged:
+            self._mode_logged = self.commander.mode
+            if self.flight_log is not None:
+                self.flight_log.write(
+                    "/vehicle/mode", now, {"mode": self.commander.mode.value, "armed": self.commander.armed}
+                )
+
+    def send_heartbeat(self) -> None:
+        """HEARTBEAT on every link now."""
+        self._send_all([build("HEARTBEAT", self.snapshot())])
+
+    def announce(self, severity: int, text: str) -> None:
+        """STATUSTEXT on every link (and in the log); texts over 50 bytes go out in id/chunk_seq chunks."""
+        data = text.encode("utf-8", "replace")
+        if len(data) <= _STATUSTEXT_LEN:
+            msgs = [M.MAVLink_statustext_message(severity, data, 0, 0)]
+        else:
+            # MAVLink 2 long STATUSTEXT: same non-zero id, chunk_seq from 0; a NUL ends it, so a last chunk of
+            # exactly 50 bytes is followed by an empty one.
+            self._text_id = self._text_id % 0xFFFF + 1
+            chunks = [data[i : i + _STATUSTEXT_LEN] for i in range(0, len(data), _STATUSTEXT_LEN)]
+            if len(chunks[-1]) == _STATUSTEXT_LEN:
+                chunks.append(b"")
+            msgs = [M.MAVLink_statustext_message(severity, c, self._text_id, i) for i, c in enumerate(chunks)]
+        self._send_all(msgs)
+        log.info("STATUSTEXT %d: %s", severity, text)
+        if self.flight_log is not None:
+            self.flight_log.write("/vehicle/event", self.time_s, {"severity": severity, "text": text})
+
+    def _announce_limited(self, key: str, text: str) -> None:
+        """STATUSTEXT at most once per simulated second per key; key by a closed category (an Enum)."""
+        last = self._last_text.get(key, -math.inf)
+        if self.time_s - last >= 1.0:
+            self._last_text[key] = self.time_s
+            self.announce(M.MAV_SEVERITY_WARNING, text)
+
+    def _send_all(self, msgs: Sequence[Any]) -> None:
+        for msg in msgs:
+            if msg is None:
+                continue
+            for link in self.links:
+                link.send(msg)
+
+    def _log_chunk(self, truth: PlantState) -> None:
+        if self.flight_log is None or self._chunks % self._log_every:
+            return
+        out = self._output
+        est = self._estimate
+        self.flight_log.write(
+            "/vehicle/truth",
+            truth.time_s,
+            {
+                "position_ned_m": truth.position_ned_m,
+                "velocity_ned_m_s": truth.velocity_ned_m_s,
+                "attitude_wxyz": truth.attitude_wxyz,
+                "body_rates_frd_rad_s": truth.body_rates_frd_rad_s,
+                "rotor_speeds_rad_s": truth.rotor_speeds_rad_s,
+                "motor_commands": truth.motor_commands,
+                "on_ground": truth.on_ground,
+            },
+        )
+        self.flight_log.write(
+            "/vehicle/estimate",
+            truth.time_s,
+            {
+                "position_ned_m": est.position_ned_m,
+                "velocity_ned_m_s": est.velocity_ned_m_s,
+                "attitude_wxyz": est.attitude_wxyz,
+            },
+        )
+        if out is not None:
+            self.flight_log.write(
+                "/vehicle/inner_loop_command",
+                truth.time_s,
+                {
+                    "kind": int(out.command.kind),
+                    "attitude_wxyz": out.command.attitude_wxyz,
+                    "body_rates_frd_rad_s": out.command.body_rates_frd_rad_s,
+                    "thrust_normalized": out.command.thrust_normalized,
+                    "armed": out.command.armed,
+                    "mode": self.commander.mode.value,
+                    "landed_state": int(out.landed_state),
+                },
+            )
+
+    def flush_log(self) -> None:
+        """Flush the flight log to disk."""
+        if self.flight_log is not None:
+            self.flight_log.flush()
+
+    def close(self) -> None:
+        """Close the log and the links."""
+        self._ball.close()
+        self.signing.close()
+        if self.flight_log is not None:
+            self.flight_log.close()
+        for link in self.links:
+            link.close()
+
+    # Ingress ---------------------------------------------------------------------------------
+    def poll(self) -> None:
+        """Drain every link and act on what arrived (replies go out batched per link)."""
+        with self._batched():
+            self._poll()
+
+    def _poll(self) -> None:
+        # Each link reads at most its budget per tick, links taking turns (mavlink_bridge.ingress):
+        # a flood on one port leaves physics, telemetry and the other port their time.
+        for index, link, msgs in self.ingress.poll():
+            for msg in msgs:
+                try:
+                    self._handle(msg, index, link)
+                except Exception:  # a handler bug must never take the vehicle down
+                    log.exception("error handling %s", msg.get_type())
+                    self.counters.count(VehicleFault.HANDLER_ERROR)
+
+    def wait_input(self, timeout_s: float, spin: AdaptiveSpin | None = None) -> None:
+        """Wait until a link that may still read this tick is readable, or timeout_s (the runner's idle)."""
+        self.ingress.wait(timeout_s, spin)
+
+    def _handle(self, msg: Any, index: int, link: Link) -> None:
+        kind = msg.get_type()
+        if kind in ("SET_ATTITUDE_TARGET", "SET_POSITION_TARGET_LOCAL_NED"):
+            self._setpoint(msg, kind)
+        elif kind in ("COMMAND_LONG", "COMMAND_INT"):
+            ack = self.commands.handle(msg, self.time_s, index)
+            if ack is not None:
+                link.send(ack)
+        elif kind == "TIMESYNC":
+            self._timesync(msg, index, link)
+        elif kind.startswith("PARAM_"):
+            list_requests = self.param_server.stats.list_requests
+            for reply in self.param_server.handle(msg):
+                link.send(reply)
+            if self.param_server.stats.list_requests != list_requests:
+                self._param_dump_link = index
+        elif kind.startswith("MISSION_"):
+            for reply in self.mission_server.handle(msg, self.time_s):
+                link.send(reply)
+        elif kind == "SETUP_SIGNING":
+            self.signing.handle(msg)
+        elif kind == "PING":
+            if msg.target_system == 0 and msg.target_component == 0:
+                link.send(M.MAVLink_ping_message(msg.time_usec, msg.seq, msg.get_srcSystem(), msg.get_srcComponent()))
+
+    def _setpoint(self, msg: Any, kind: str) -> None:
+        if not targets_us(msg, self.own):
+            self.counters.foreign_target += 1
+            return
+        result: Setpoint | Rejected
+        if kind == "SET_ATTITUDE_TARGET":
+            result = decode_attitude_target(msg)
+        else:
+            result = decode_position_target(msg, self._estimate.attitude_wxyz)
+        if isinstance(result, Rejected):
+            c = self.counters
+            c.setpoints_rejected += 1
+            c.count(result.fault)
+            # Rate-limited by category: the text carries the first offending value of each second.
+            self._announce_limited(result.fault, f"Offboard setpoint rejected: {result.reason}")
+            return
+        self.counters.setpoints_accepted += 1
+        self.commander.offboard_setpoint(self.time_s)
+        if self.commander.mode != FlightMode.OFFBOARD:
+            # PX4 publishes the setpoint to the controllers only once in OFFBOARD.
+            self.counters.setpoints_ignored_not_offboard += 1
+        self._offboard = result
+        if self.flight_log is not None:
+            self.flight_log.write("/vehicle/setpoint_received", self.time_s, {"kind": kind, "value": result})
+
+    def _timesync(self, msg: Any, index: int, link: Link) -> None:
+        if int(msg.tc1) == 0:
+            link.send(M.MAVLink_timesync_message(lockstep.time_to_ns(self.time_s), int(msg.ts1)))
+            return
+        if index == 0 and self._pending_request_ns is not None:
+            granted = lockstep.granted_until_ns(msg, self._pending_request_ns)
+            if granted is not None:
+                self._grant_ns = granted
+                self._pending_request_ns = None
+                self.counters.lockstep_grants += 1
+
+    # Lockstep --------------------------------------------------------------------------------
+    def send_step_request(self) -> int:
+        """Send the lockstep step request at the current time on the API link."""
+        request = lockstep.step_request(self.time_s)
+        self._pending_request_ns = int(request.ts1)
+        if self.links:
+            self.links[0].send(request)
+        return self._pending_request_ns
+
+    def take_grant(self) -> int | None:
+        """The granted time in ns, once."""
+        granted, self._grant_ns = self._grant_ns, None
+        return granted
+
+
+__all__ = ["DEFAULT_HOME", "SitlVehicle", "VehicleConfig", "VehicleCounters"]
