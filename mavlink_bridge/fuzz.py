@@ -212,8 +212,8 @@ class FuzzGenerator:
             data[bit // 8] ^= 1 << (bit % 8)
             return FuzzInput(category, bytes(data), msg_id, False)
         if category == "truncated":
-            data = self._pack(msg)
-            return FuzzInput(category, data[: rng.randrange(1, len(data))], msg_id, False)
+            whole = self._pack(msg)
+            return FuzzInput(category, whole[: rng.randrange(1, len(whole))], msg_id, False)
         if category == "bad_signature":
             return FuzzInput(category, self._bad_signature(msg), msg_id, False)
         raise ValueError(f"unknown fuzz category {category!r}; known: {', '.join(CATEGORIES)}")
