@@ -10,6 +10,8 @@
 * ``tube_mpc_paper`` seed 003's comparison (companion.bench_tube): 5 controllers x the scenario's seeds over UDP
   in lockstep, ~1 min; not part of ``all``.
 * ``lbmpc_step`` one LBMPC tick (dual EKF + QP) p50/p99 (companion.bench_lbmpc_step).
+* ``reliability`` issue 12's attack run as a bench (companion.benches.reliability): fuzz, floods, a lossy proxy
+  flight, ``--soak-minutes``; its own options; ``all`` runs it ``--quick`` without the soak.
 * ``lbmpc``   seed 002's experiments over UDP in lockstep (companion.bench_lbmpc): ground effect, step response,
   mis-learning (~1 min), ball catching; ``--scenario`` picks one; not part of ``all``.
 """
@@ -19,6 +21,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -86,9 +89,14 @@ def bench(
     report: Path | None = None,
     scenario: str = "all",
     seed: int | None = None,
+    argv: Sequence[str] = (),
 ) -> int:
     """Run the selected benchmarks and print their tables."""
     status = 0
+    if which == "reliability":
+        from companion.benches import reliability
+
+        return reliability.main(list(argv))
     if which == "lbmpc":
         from companion import bench_lbmpc
 
@@ -148,6 +156,10 @@ def bench(
                     ("result", f"{r['result']} {r['error'] or ''}"),
                 ],
             )
+    if which == "all":
+        from companion.benches import reliability
+
+        status |= reliability.main(["--quick", "--only", "fuzz,floods,proxy"])
     return status
 
 
