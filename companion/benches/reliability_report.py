@@ -54,7 +54,7 @@ def totals(results: dict[str, Any]) -> dict[str, Any]:
         for w in list((p.get("during") or p.get("windows") or {}).values()):
             texts = max(texts, w.get("statustext_max_per_s_per_category", 0))
     for f in (results.get("floods") or {}).get("floods", {}).values():
-        for w in f["during"].values():
+        for w in [*f["during"].values(), *f["after"].values()]:
             texts = max(texts, w.get("statustext_max_per_s_per_category", 0))
     return {
         "vehicles": len(phases),
@@ -63,6 +63,7 @@ def totals(results: dict[str, Any]) -> dict[str, Any]:
         "handler_errors": sum(p["health"]["handler_errors"] for p in phases),
         "unauthorised_transitions": unauthorised,
         "statustext_max_per_s_per_category": texts,
+        "load_averages": [p["health"].get("load_average_1min", float("nan")) for p in phases],
         "listeners_ready": all(p["health"].get("listener_ready", False) for p in phases),
     }
 
@@ -101,7 +102,8 @@ def summary_rows(results: dict[str, Any]) -> list[tuple[str, str]]:
                 (f"flood {name.upper()}: other link", _link(f["during"].get(other))),
                 (f"flood {name.upper()}: after", f"{name.upper()} {_link(f['after'].get(name))}"),
                 (f"flood {name.upper()}: kernel drops", str(f["kernel_drops_after"])),
-                (f"flood {name.upper()}: STATUSTEXT", f"max {_max_rate(f['during'])}/s in one category"),
+                (f"flood {name.upper()}: STATUSTEXT", f"max {_max_rate(f['during'])}/s in one category during, "
+                                                       f"{_max_rate(f['after'])}/s after"),
             ]  # fmt: skip
     for key, label in (("proxy_flight", "proxy flight"), ("flood_flight", "flight, GCS port flooded")):
         p = results.get(key)
@@ -131,6 +133,7 @@ def summary_rows(results: dict[str, Any]) -> list[tuple[str, str]]:
     t = totals(results)
     rows += [
         ("vehicle crashes", f"{t['crashes']} of {t['vehicles']} vehicle processes"),
+        ("machine load average (1 min) at each phase end", ", ".join(f"{x:.1f}" for x in t["load_averages"])),
         ("exceptions (tracebacks in vehicle stderr)", f"{t['tracebacks']} ({t['handler_errors']} handler errors)"),
         ("mode/arming changes without a valid command", str(len(t["unauthorised_transitions"]))),
         ("STATUSTEXT max per second per category", str(t["statustext_max_per_s_per_category"])),

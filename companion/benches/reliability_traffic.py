@@ -7,7 +7,8 @@ rate, measured as datagrams handed to the kernel per wall second. A flood's data
 valid HEARTBEATs from a foreign system and valid-CRC setpoints with a bad thrust (the vehicle must
 parse, route and refuse them), frames with a bad CRC (each one distinct, as an attacker would make
 them to grow per-reason tables), random short junk, and the 3-byte ``FD FF 00`` head (issue 12
-item 4: on a parser that keeps state across datagrams it swallows the next 255+ bytes).
+item 4: on a parser that keeps state across datagrams it swallows the next 255+ bytes). Senders
+run at ``nice`` 10 (:data:`SENDER_NICENESS`), so the vehicle is not simply starved of CPU.
 
 Pacing: datagram *i* is due at ``t0 + i / rate``; a worker that is ahead sleeps, one that falls
 behind sends as fast as it can (so "achieved" below the target means the sender, or the CPU it
@@ -18,6 +19,7 @@ from __future__ import annotations
 
 import math
 import multiprocessing as mp
+import os
 import random
 import socket
 import time
@@ -29,9 +31,13 @@ from mavlink_bridge.fuzz import STUCK_HEAD, FuzzGenerator
 from mavlink_bridge.mavlink import mavlink2, new_codec
 
 _CHUNK = 64
+# Attackers run at a lower CPU priority: on a real link they are on another computer, and on a
+# 2-core machine a full-priority sender would measure CPU starvation instead of the vehicle.
+SENDER_NICENESS = 10
 
 
 def _paced_sender(port: int) -> tuple[socket.socket, Callable[[bytes], bool]]:
+    os.nice(SENDER_NICENESS)
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.bind(("127.0.0.1", 0))
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 1 << 20)
@@ -156,13 +162,14 @@ class Workers:
 
     def collect(self, timeout_s: float) -> list[Any]:
         """Each worker's result, waiting at most timeout_s in all; a missing one is left out."""
-        out = []
+        out: list[Any] = []
         deadline = time.monotonic() + timeout_s
-        for _ in self._procs:
+        while len(out) < len(self._procs) and time.monotonic() < deadline:
             try:
-                out.append(self._queue.get(timeout=max(0.1, deadline - time.monotonic())))
-            except Exception:  # queue.Empty: a worker died or overran
-                break
+                out.append(self._queue.get(timeout=0.5))
+            except Exception:  # queue.Empty: still running, or a worker died without reporting
+                if not any(p.is_alive() for p in self._procs) and self._queue.empty():
+                    break
         for p in self._procs:
             p.join(max(0.1, deadline - time.monotonic()))
             if p.is_alive():

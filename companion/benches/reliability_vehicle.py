@@ -100,6 +100,7 @@ class WatchedVehicle:
             "crashed": self.exit_code is not None,
             "exit_code": self.exit_code,
             "kernel_drops": self.kernel_drops(),
+            "load_average_1min": os.getloadavg()[0],
             "tracebacks": err.count("Traceback (most recent call last)"),
             "handler_errors": err.count("error handling"),
             "stderr_tail": err[-2000:],
