@@ -35,6 +35,14 @@ def _max_rate(windows: dict[str, Any]) -> int:
     return max([w["statustext_max_per_s_per_category"] for w in windows.values()] or [0])
 
 
+def _per_minute(samples: list[list[float]]) -> str:
+    """RSS (kB) at the first sample of each minute of the soak."""
+    seen: dict[int, float] = {}
+    for t, kb in samples:
+        seen.setdefault(int(t // 60), kb)
+    return ", ".join(f"{m} min {kb:,.0f} kB" for m, kb in sorted(seen.items())) or "n/a"
+
+
 def _phases(results: dict[str, Any]) -> list[dict[str, Any]]:
     out = [results[k] for k in ("fuzz", "fuzz_signed", "floods", "proxy_flight", "flood_flight", "soak")
            if results.get(k)]  # fmt: skip
@@ -127,6 +135,7 @@ def summary_rows(results: dict[str, Any]) -> list[tuple[str, str]]:
             ("soak: vehicle RSS", f"{_f(sk['rss']['rss_start_kb'], '{:,}')} -> "
                                   f"{_f(sk['rss']['rss_end_kb'], '{:,}')} kB "
                                   f"({_kb(sk['rss']['rss_growth_kb'])})"),
+            ("soak: RSS each minute", _per_minute(sk["rss_samples"])),
             ("soak: API link", _link(sk["windows"].get("api"))),
             ("soak: GCS link", _link(sk["windows"].get("gcs"))),
         ]  # fmt: skip
