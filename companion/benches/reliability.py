@@ -80,6 +80,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--flood-seconds", type=_positive(float), default=None, help="length of each flood (default 10)")
     p.add_argument("--flood-procs", type=_positive(int), default=d.flood_procs, help="sender processes per port")
     p.add_argument("--flood-kind", choices=FLOOD_KINDS, default=d.flood_kind, help="flood datagram mix")
+    p.add_argument("--sender-nice", type=int, default=d.sender_niceness,
+                   help="nice value of the sender processes (0: same priority as the vehicle)")
     p.add_argument("--loss", type=_probability, default=d.proxy_loss, help="proxy: drop probability")
     p.add_argument("--dup", type=_probability, default=d.proxy_dup, help="proxy: duplicate probability")
     p.add_argument("--reorder", type=_probability, default=d.proxy_reorder, help="proxy: reorder probability")
@@ -99,6 +101,7 @@ def config_from_args(args: argparse.Namespace) -> BenchConfig:
     """The BenchConfig for parsed arguments (quick defaults under explicit options)."""
     cfg = BenchConfig(seed=args.seed, fuzz_rate_per_s=args.fuzz_rate, signed_share=args.signed_share,
                       flood_rate_per_s=args.flood_rate, flood_procs=args.flood_procs, flood_kind=args.flood_kind,
+                      sender_niceness=max(0, args.sender_nice),
                       proxy_loss=args.loss, proxy_dup=args.dup, proxy_reorder=args.reorder,
                       soak_minutes=max(0.0, args.soak_minutes))  # fmt: skip
     if args.quick:

@@ -22,7 +22,7 @@ from typing import Any
 
 from companion.benches.reliability_listener import Listener, ListenPort, window
 from companion.benches.reliability_proxy import proxy_flight
-from companion.benches.reliability_traffic import Workers, flood_worker, fuzz_worker, run_workers
+from companion.benches.reliability_traffic import SENDER_NICENESS, Workers, flood_worker, fuzz_worker, run_workers
 from companion.benches.reliability_vehicle import WatchedVehicle, watched_vehicle
 
 SIGNING_KEY = bytes.fromhex("5a" * 16 + "a5" * 16)
@@ -41,6 +41,7 @@ class BenchConfig:
     flood_seconds: float = 10.0
     flood_procs: int = 2
     flood_kind: str = "mixed"
+    sender_niceness: int = SENDER_NICENESS
     observe_s: float = 3.0
     proxy_loss: float = 0.05
     proxy_dup: float = 0.05
@@ -92,17 +93,18 @@ def fuzz_phase(cfg: BenchConfig, *, signed: bool, inputs: int) -> dict[str, Any]
         rate = cfg.fuzz_rate_per_s / 2
         key_hex = key.hex() if key else None
         seed = cfg.seed * 1000 + (500 if signed else 0)
-        t0 = time.monotonic()
-        senders = run_workers(fuzz_worker, [(seed, s.api_port, half, rate, key_hex),
-                                            (seed + 1, s.gcs_port, inputs - half, rate, key_hex)],
+        t_start = t0 = v.sample_now()
+        nice = cfg.sender_niceness
+        senders = run_workers(fuzz_worker, [(seed, s.api_port, half, rate, key_hex, nice),
+                                            (seed + 1, s.gcs_port, inputs - half, rate, key_hex, nice)],
                               timeout_s=60.0 + 3.0 * inputs / max(1.0, cfg.fuzz_rate_per_s))  # fmt: skip
         if senders:
             t0, t_end = min(r["t0"] for r in senders), max(r["t1"] for r in senders)
         else:
             t_end = time.monotonic()
         _observe(cfg.observe_s)
-        t1 = time.monotonic()
-        rss = v.rss_between(t0, t1)
+        t1 = v.sample_now()
+        rss = v.rss_between(t_start, t1)
         cpu = v.cpu_between(t0, t_end)
         stats, health = _finish(v, listener, ready)
     categories: dict[str, int] = {}
@@ -123,7 +125,8 @@ def fuzz_phase(cfg: BenchConfig, *, signed: bool, inputs: int) -> dict[str, Any]
 def _flood(cfg: BenchConfig, port: int, seed: int, duration_s: float) -> Workers:
     procs = max(1, cfg.flood_procs)
     rate = cfg.flood_rate_per_s / procs
-    return Workers(flood_worker, [(seed + i, port, rate, duration_s, cfg.flood_kind) for i in range(procs)])
+    args = [(seed + i, port, rate, duration_s, cfg.flood_kind, cfg.sender_niceness) for i in range(procs)]
+    return Workers(flood_worker, args)
 
 
 def _achieved(results: list[dict[str, Any]]) -> dict[str, Any]:
@@ -149,13 +152,14 @@ def flood_phase(cfg: BenchConfig) -> dict[str, Any]:
         baseline_cpu = v.cpu_between(tb0, tb1)
         floods = {}
         for i, (name, port) in enumerate((("api", s.api_port), ("gcs", s.gcs_port))):
+            t_start = v.sample_now()
             sent = _achieved(_flood(cfg, port, cfg.seed * 100 + 10 * i, cfg.flood_seconds).collect(
                 cfg.flood_seconds + 60.0))
-            t_end = time.monotonic()
+            t_end = v.sample_now()
             _observe(cfg.observe_s)
             floods[name] = {"target_rate_per_s": cfg.flood_rate_per_s, "achieved": sent,
                             "t0": sent.get("t0", t_end), "t1": sent.get("t1", t_end), "t_recovered": time.monotonic(),
-                            "rss": v.rss_between(sent.get("t0", t_end), t_end),
+                            "rss": v.rss_between(t_start, t_end),
                             "vehicle_cpu": v.cpu_between(sent.get("t0", t_end), sent.get("t1", t_end)),
                             "kernel_drops_after": v.kernel_drops()}  # fmt: skip
         stats, health = _finish(v, listener, ready)
@@ -173,6 +177,7 @@ def flight_phase(cfg: BenchConfig, *, flood_gcs: bool) -> dict[str, Any]:
         ready = listener.wait_ready(READY_TIMEOUT_S)
         s = v.sitl
         assert s.gcs_port is not None
+        t_start = v.sample_now()
         flood = _flood(cfg, s.gcs_port, cfg.seed * 100 + 50, 600.0) if flood_gcs else None
         loss, dup, reorder = (0.0, 0.0, 0.0) if flood_gcs else (cfg.proxy_loss, cfg.proxy_dup, cfg.proxy_reorder)
         flight = proxy_flight(s.api_port, v.api_remote_port, loss=loss, dup=dup, reorder=reorder, seed=cfg.seed,
@@ -180,7 +185,7 @@ def flight_phase(cfg: BenchConfig, *, flood_gcs: bool) -> dict[str, Any]:
         if flood is not None:
             flood.stop()
         achieved = _achieved(flood.collect(30.0)) if flood is not None else None
-        rss = v.rss_between(flight["t0"], flight["t1"])
+        rss = v.rss_between(t_start, v.sample_now())
         stats, health = _finish(v, listener, ready)
     return {"flight": flight, "gcs_flood": achieved, "gcs": _windows(stats, flight["t0"], flight["t1"]),
             "rss": rss, "health": health,
@@ -195,18 +200,19 @@ def soak_phase(cfg: BenchConfig) -> dict[str, Any]:
         ready = listener.wait_ready(READY_TIMEOUT_S)
         s = v.sitl
         assert s.gcs_port is not None
-        t0 = time.monotonic()
+        t0 = v.sample_now()
         per_port = int(cfg.soak_fuzz_rate_per_s * duration / 2)
-        fuzz = Workers(fuzz_worker, [(cfg.seed * 7, s.api_port, per_port, cfg.soak_fuzz_rate_per_s / 2, None),
-                                     (cfg.seed * 7 + 1, s.gcs_port, per_port, cfg.soak_fuzz_rate_per_s / 2, None)])
+        rate, nice = cfg.soak_fuzz_rate_per_s / 2, cfg.sender_niceness
+        fuzz = Workers(fuzz_worker, [(cfg.seed * 7, s.api_port, per_port, rate, None, nice),
+                                     (cfg.seed * 7 + 1, s.gcs_port, per_port, rate, None, nice)])
         procs = max(1, cfg.flood_procs // 2)
         flood = Workers(flood_worker, [(cfg.seed * 9 + i, port, cfg.soak_flood_rate_per_s / 2 / procs, duration,
-                                        cfg.flood_kind)
+                                        cfg.flood_kind, cfg.sender_niceness)
                                        for port in (s.api_port, s.gcs_port) for i in range(procs)])  # fmt: skip
         flooded = _achieved(flood.collect(duration + 60.0))
         fuzz.stop()
         fuzzed = fuzz.collect(60.0)
-        t1 = time.monotonic()
+        t1 = v.sample_now()
         samples = [(round(t - t0, 1), kb) for t, kb in v.rss_kb if t0 <= t <= t1]
         rss = v.rss_between(t0, t1)
         stats, health = _finish(v, listener, ready)

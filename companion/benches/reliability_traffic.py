@@ -8,7 +8,7 @@ valid HEARTBEATs from a foreign system and valid-CRC setpoints with a bad thrust
 parse, route and refuse them), frames with a bad CRC (each one distinct, as an attacker would make
 them to grow per-reason tables), random short junk, and the 3-byte ``FD FF 00`` head (issue 12
 item 4: on a parser that keeps state across datagrams it swallows the next 255+ bytes). Senders
-run at ``nice`` 10 (:data:`SENDER_NICENESS`), so the vehicle is not simply starved of CPU.
+run at ``nice`` 10 by default (:data:`SENDER_NICENESS`), so the vehicle is not simply starved of CPU.
 
 Pacing: datagram *i* is due at ``t0 + i / rate``; a worker that is ahead sleeps, one that falls
 behind sends as fast as it can (so "achieved" below the target means the sender, or the CPU it
@@ -36,8 +36,9 @@ _CHUNK = 64
 SENDER_NICENESS = 10
 
 
-def _paced_sender(port: int) -> tuple[socket.socket, Callable[[bytes], bool]]:
-    os.nice(SENDER_NICENESS)
+def _paced_sender(port: int, niceness: int) -> tuple[socket.socket, Callable[[bytes], bool]]:
+    if niceness > 0:
+        os.nice(niceness)
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.bind(("127.0.0.1", 0))
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 1 << 20)
@@ -59,11 +60,11 @@ def _pace(t0: float, sent: int, rate_per_s: float) -> None:
         time.sleep(ahead)
 
 
-def fuzz_worker(seed: int, port: int, count: int, rate_per_s: float, key_hex: str | None, stop: Any,
-                results: Any) -> None:  # fmt: skip
+def fuzz_worker(seed: int, port: int, count: int, rate_per_s: float, key_hex: str | None, niceness: int,
+                stop: Any, results: Any) -> None:  # fmt: skip
     """Send ``count`` fuzz inputs to ``port`` at ``rate_per_s`` (until ``stop``); put the tallies on ``results``."""
     gen = FuzzGenerator(seed, signing_key=bytes.fromhex(key_hex) if key_hex else None)
-    sock, send = _paced_sender(port)
+    sock, send = _paced_sender(port, niceness)
     categories: Counter[str] = Counter()
     ids: set[int] = set()
     errors = 0
@@ -123,11 +124,11 @@ def flood_datagrams(seed: int, count: int = 4096, kind: str = "mixed") -> list[b
     return pool
 
 
-def flood_worker(seed: int, port: int, rate_per_s: float, duration_s: float, kind: str, stop: Any,
-                 results: Any) -> None:  # fmt: skip
+def flood_worker(seed: int, port: int, rate_per_s: float, duration_s: float, kind: str, niceness: int,
+                 stop: Any, results: Any) -> None:  # fmt: skip
     """Flood ``port`` at ``rate_per_s`` for ``duration_s`` (or until ``stop``); put sent/achieved on ``results``."""
     pool = flood_datagrams(seed, kind=kind)
-    sock, send = _paced_sender(port)
+    sock, send = _paced_sender(port, niceness)
     sent = errors = 0
     t0 = time.monotonic()
     end = t0 + duration_s

@@ -71,11 +71,20 @@ class WatchedVehicle:
         """Process id of the vehicle."""
         return int(self.sitl.process.pid)
 
+    def sample_now(self) -> float:
+        """Take an RSS and CPU sample now (phase boundaries); returns its time."""
+        now = time.monotonic()
+        kb, cpu = vm_rss_kb(self.pid), cpu_time_s(self.pid)
+        if kb is not None:
+            self.rss_kb.append((now, kb))
+        if cpu is not None:
+            self.cpu_s.append((now, cpu))
+        return now
+
     def rss_between(self, t0: float, t1: float) -> dict[str, Any]:
-        """RSS at the start and end of [t0, t1] (nearest samples) and its growth."""
-        inside = [kb for t, kb in self.rss_kb if t0 <= t <= t1]
-        before = [kb for t, kb in self.rss_kb if t <= t0]
-        start = before[-1] if before else (inside[0] if inside else None)
+        """RSS at the first and last sample in [t0, t1] and its growth (take samples at both ends)."""
+        inside = [kb for t, kb in sorted(self.rss_kb) if t0 <= t <= t1]
+        start = inside[0] if inside else None
         end = inside[-1] if inside else None
         growth = end - start if start is not None and end is not None else None
         return {"rss_start_kb": start, "rss_end_kb": end, "rss_growth_kb": growth,
