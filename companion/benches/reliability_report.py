@@ -110,6 +110,8 @@ def summary_rows(results: dict[str, Any]) -> list[tuple[str, str]]:
                 (f"flood {name.upper()}: other link", _link(f["during"].get(other))),
                 (f"flood {name.upper()}: after", f"{name.upper()} {_link(f['after'].get(name))}"),
                 (f"flood {name.upper()}: kernel drops", str(f["kernel_drops_after"])),
+                (f"flood {name.upper()}: vehicle RSS", f"{_kb(f['rss']['rss_growth_kb'])} "
+                                                       f"(max {_f(f['rss']['rss_max_kb'], '{:,}')} kB)"),
                 (f"flood {name.upper()}: STATUSTEXT", f"max {_max_rate(f['during'])}/s in one category during, "
                                                        f"{_max_rate(f['after'])}/s after"),
             ]  # fmt: skip
