@@ -217,13 +217,7 @@ def _layer_index() -> dict[str, int]:
 
 @pytest.mark.parametrize(
     "package",
-    [
-        "companion",
-        "mavlink_bridge",
-        # params <-> param_defaults and vehicle <-> vehicle_commands are broken up by the plant_sitl layout branch
-        # (issue 11); strict, so this mark must go when that branch lands.
-        pytest.param("plant_sitl", marks=pytest.mark.xfail(strict=True, reason="plant_sitl cycles: plant layout")),
-    ],
+    ["companion", "mavlink_bridge", "plant_sitl"],
 )
 def test_there_are_no_import_cycles(package: str, imports: list[Import]) -> None:
     cycles = [c for c in find_cycles(import_graph(imports, project_modules())) if c[0].split(".")[0] == package]
