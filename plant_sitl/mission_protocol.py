@@ -8,8 +8,8 @@
 * MISSION_CLEAR_ALL -> MISSION_ACK; MAV_MISSION_TYPE_ALL (255) clears all three plans.
 * Types 0 mission, 1 fence and 2 rally are stored separately. Any other type is answered with UNSUPPORTED.
 * Timing (PX4 defaults) comes from the caller's clock, ``now_s``: during an upload the pending MISSION_REQUEST is
-  resent every 250 ms. After 5 s without a message from the partner the transfer is abandoned with MISSION_ACK
-  OPERATION_CANCELLED.
+  resent every 250 ms. After 5 s without a message from the partner the transfer is abandoned: an upload with
+  MISSION_ACK OPERATION_CANCELLED, a download (finished or not, the GCS never ACKed) silently, as PX4 does.
 * An upload item with the wrong seq makes the server ask again for the one it expects. A seq beyond the count
   gets INVALID_SEQUENCE and aborts the upload.
 * A complete upload passes ``plan_checker`` (:mod:`plant_sitl.mission_feasibility`) or is refused, keeping the old plan.
@@ -135,6 +135,7 @@ class MissionServer:
         self._transfer: _Transfer | None = None
         self._last_upload: tuple[Address, int, int] | None = None
         self._callbacks: list[Callable[[int], None]] = []
+        self.mission_state: Callable[[], int] = lambda: 0  # MISSION_STATE of the vehicle (mission_result)
 
     # Plans -------------------------------------------------------------------------------------
     @property
@@ -180,9 +181,17 @@ class MissionServer:
         self._commit(mission_type, list(items))
 
     # Vehicle-side messages ---------------------------------------------------------------------
-    def mission_current_message(self, mission_state: int = 0, mission_mode: int = 0) -> MAVLinkMessage:
-        """MISSION_CURRENT as PX4 sends it at 1 Hz: total = count, or 65535 with no mission."""
+    def mission_current_message(self, mission_state: int | None = None, mission_mode: int = 0) -> MAVLinkMessage:
+        """MISSION_CURRENT as PX4 sends it at 1 Hz: total = count, or 65535 with no mission.
+
+        ``mission_state`` defaults to the vehicle's :attr:`mission_state` callback (PX4 ``get_mission_state``).
+        """
         total = self.count(MISSION) or 65535
+        if mission_state is None:
+            try:
+                mission_state = int(self.mission_state())
+            except Exception:  # vehicle code must not break the protocol
+                mission_state = 0
         return _M.MAVLink_mission_current_message(self._current, total, mission_state, mission_mode)
 
     def set_current(self, seq: int) -> MAVLinkMessage | None:
@@ -241,6 +250,8 @@ class MissionServer:
             self.stats.timeouts += 1
             self._error("timeout", f"mission {t.phase.value} timed out after {self.protocol_timeout_s} s")
             self._transfer = None
+            if t.phase is _Phase.DOWNLOAD:  # PX4 just goes idle: no MISSION_ACK the GCS did not ask for
+                return []
             return [self._ack(t.partner, _M.MAV_MISSION_OPERATION_CANCELLED, t.mission_type)]
         if t.phase is _Phase.UPLOAD and now_s - t.last_sent_s >= self.item_retry_s:
             self.stats.retries += 1

@@ -1,9 +1,11 @@
 """AUTO_MISSION: the mission executor over local-NED items (PX4 ``mission.cpp`` / ``mission_block.cpp``).
 
 NAV_WAYPOINT / NAV_LOITER_TIME (param1 hold s, param2 acceptance radius, param4 yaw deg), NAV_TAKEOFF, NAV_LAND
-and NAV_RETURN_TO_LAUNCH are flown; a waypoint is reached within the acceptance radius and ``NAV_MC_ALT_RAD``;
-other commands are skipped. Started on the ground it takes off first; after the last item it holds at the last
-waypoint (PX4 loiters) unless the mission ended with a landing.
+and NAV_RETURN_TO_LAUNCH are flown; a waypoint is reached within the acceptance radius and ``NAV_MC_ALT_RAD``.
+Other (DO) commands are executed at once and reported reached, as PX4 does: DO_CHANGE_SPEED param2 > 0 sets the
+ground speed of the following legs (-1 keeps it, -2 restores MPC_XY_CRUISE); the rest have no effect here.
+Started on the ground it takes off first; after the last item it holds at the last waypoint (PX4 loiters) unless
+the mission ended with a landing.
 Progress is reported as :class:`MissionEvent` (MISSION_CURRENT, MISSION_ITEM_REACHED, finished).
 """
 
@@ -28,6 +30,7 @@ class NavCommand(IntEnum):
     NAV_RETURN_TO_LAUNCH = 20
     NAV_LAND = 21
     NAV_TAKEOFF = 22
+    DO_CHANGE_SPEED = 178
 
 
 @dataclass(frozen=True, slots=True)
@@ -76,6 +79,7 @@ class MissionExecutor(NavMode):
         self._target: Vec3 = NAN3
         self._land_xy: tuple[float, float] = (NAN, NAN)
         self._hold_since = NAN
+        self._speed_m_s = NAN  # DO_CHANGE_SPEED ground speed; NaN = MPC_XY_CRUISE
 
     @property
     def current_seq(self) -> int:
@@ -136,8 +140,11 @@ class MissionExecutor(NavMode):
                 self._sub = Takeoff(p, alt, self.home_ned_m)
             else:
                 self._new_waypoint_goto(st, t)
-        else:
-            self._begin(index + 1, st, t)  # not a navigation command: skipped without ITEM_REACHED
+        else:  # a DO command: PX4 executes it at once and reports it reached
+            if cmd == NavCommand.DO_CHANGE_SPEED and _fin(item.param2) and item.param2 != -1.0:
+                self._speed_m_s = item.param2 if item.param2 > 0.0 else NAN  # -2 (or <= 0): back to default
+            self._emit(MissionEventKind.ITEM_REACHED, item.seq)
+            self._begin(index + 1, st, t)
             return
         if self._sub is not None:
             self._sub.start(st, t)
@@ -146,7 +153,7 @@ class MissionExecutor(NavMode):
     def _new_waypoint_goto(self, st: NavState, t: float) -> None:
         item = self.items[self.current_index]
         yaw = _wrap_pi(item.param4 * _D2R) if _fin(item.param4) else NAN
-        self._goto = _Goto(st, t, self._target, self.params, yaw=yaw)
+        self._goto = _Goto(st, t, self._target, self.params, yaw=yaw, speed=self._speed_m_s)
 
     def _finish(self, st: NavState, t: float) -> None:
         if not self.done:

@@ -36,6 +36,7 @@ from plant_sitl.flight_control import ControlOutput, FlightControl
 from plant_sitl.inner_loop_params import InnerLoopGains
 from plant_sitl.kernel import InnerLoop, PlantState, Quadrotor
 from plant_sitl.mission_protocol import MissionServer
+from plant_sitl.mission_result import MissionResult
 from plant_sitl.navigator import MissionEventKind
 from plant_sitl.param_protocol import ParamServer
 from plant_sitl.params import ParameterTable
@@ -119,6 +120,9 @@ class SitlVehicle(VehicleCommands):
         self.param_server = ParamServer(self.params, self.own)
         self.mission_server = MissionServer(self.own, plan_checker=self._check_mission_plan)
         self.mission_server.on_change(self._mission_changed)
+        self.mission_result = MissionResult()  # PX4 mission_result: MISSION_CURRENT.mission_state, reached repeats
+        self.mission_server.mission_state = lambda: self.mission_result.mission_state(
+            self.mission_server.count(), self.commander.mode)
         self.control = FlightControl(self._param)
         self._env_dirty = False
         self._control_dirty = False
@@ -249,9 +253,14 @@ class SitlVehicle(VehicleCommands):
             self.commander.auto_mode_done(self.commander.mode)
         for event in self.control.mission_events:
             if event.kind is MissionEventKind.ITEM_REACHED:
+                self.mission_result.reached(event.seq)
                 self._send_all([self.mission_server.item_reached(event.seq)])
             elif event.kind is MissionEventKind.CURRENT_CHANGED:
+                self.mission_result.current_changed()
                 self._send_all([self.mission_server.set_current(event.seq)])
+            elif event.kind is MissionEventKind.FINISHED:
+                self.mission_result.finish()
+                self._send_all([self.mission_server.mission_current_message()])
         self.control.mission_events.clear()
         self._output = out
         self.plant.advance(n_steps, out.command, self.environment.inputs(t))
@@ -335,6 +344,9 @@ class SitlVehicle(VehicleCommands):
                     continue
                 if name == "MISSION_CURRENT":
                     link.send(self.mission_server.mission_current_message())
+                    repeat = self.mission_result.repeat_reached(id(link))  # PX4 repeats the last reached 10x
+                    if repeat is not None and self.mission_server.count():
+                        link.send(repeat)
                     continue
                 snap = snap or self.snapshot()
                 try:

@@ -34,6 +34,7 @@ if TYPE_CHECKING:
     from plant_sitl.kernel import PlantState
     from plant_sitl.mission_items import MissionItem
     from plant_sitl.mission_protocol import MissionServer
+    from plant_sitl.mission_result import MissionResult
     from plant_sitl.params import ParameterTable
     from plant_sitl.streams import StreamScheduler
     from plant_sitl.telemetry_messages import VehicleSnapshot
@@ -50,6 +51,7 @@ class VehicleCommands:
     config: VehicleConfig
     params: ParameterTable
     mission_server: MissionServer
+    mission_result: MissionResult
     links: list[Link]
     _schedulers: list[StreamScheduler]
     _estimate: PlantState
@@ -204,6 +206,8 @@ class VehicleCommands:
         return refusal
 
     def _mission_changed(self, mission_type: int) -> None:
+        if mission_type == 0:
+            self.mission_result.reset()  # navigator mission.cpp: a new plan is neither started nor finished
         if mission_type == 0 and self.commander.mode == FlightMode.MISSION:
             self._load_mission(0)
 

@@ -183,8 +183,18 @@ def test_silent_download_is_cancelled_after_5_s() -> None:
     _upload(rig, [_item(0), _item(1)])
     rig.send(M.MAVLink_mission_request_list_message(1, 1, MISSION), now_s=1.0)
     assert rig.server.busy and rig.poll(5.9) == []
-    (cancel,) = rig.poll(6.01)
-    assert cancel.type == M.MAV_MISSION_OPERATION_CANCELLED and not rig.server.busy
+    assert rig.poll(6.01) == [] and not rig.server.busy  # PX4 goes idle without a MISSION_ACK
+
+
+def test_download_the_gcs_did_not_ack_ends_without_a_stray_mission_ack() -> None:
+    rig = Rig()
+    _upload(rig, [_item(0), _item(1)])
+    rig.send(M.MAVLink_mission_request_list_message(1, 1, MISSION), now_s=1.0)
+    for seq in (0, 1):
+        (item,) = rig.send(M.MAVLink_mission_request_int_message(1, 1, seq, MISSION), now_s=1.1)
+        assert item.seq == seq
+    sent = [m for t in (2.0, 4.0, 6.2, 8.0, 12.0) for m in rig.poll(t)]  # no ACK from the GCS
+    assert sent == [] and not rig.server.busy
 
 
 def test_out_of_order_items_make_the_server_ask_for_the_expected_one() -> None:

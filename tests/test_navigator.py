@@ -199,7 +199,7 @@ def test_mission_flies_three_waypoints_and_reports_events_in_order() -> None:
              MissionItem(1, NavCommand.NAV_WAYPOINT, wps[0]),
              MissionItem(2, NavCommand.NAV_WAYPOINT, wps[1], param1=2.0),  # hold 2 s
              MissionItem(3, NavCommand.NAV_WAYPOINT, wps[2]),
-             MissionItem(4, 178),  # DO_CHANGE_SPEED: not flown, skipped
+             MissionItem(4, 178),  # DO_CHANGE_SPEED without a speed: executed at once, reached (PX4)
              MissionItem(5, NavCommand.NAV_LAND, (0.0, 0.0, NAN))]
     current: list[int] = []
     mission = MissionExecutor(NavigatorParams(), items, HOME,
@@ -207,11 +207,11 @@ def test_mission_flies_three_waypoints_and_reports_events_in_order() -> None:
                               on_current_changed=current.append)
     veh.fly(mission, 90.0, until_done=True)
     assert mission.done and veh.det.landed
-    assert [seq for seq, _ in reached] == [0, 1, 2, 3, 5] and current == [0, 1, 2, 3, 4, 5]
+    assert [seq for seq, _ in reached] == [0, 1, 2, 3, 4, 5] and current == [0, 1, 2, 3, 4, 5]
     for (seq, p), wp in zip(reached[1:4], wps, strict=True):
         assert math.dist(p[:2], wp[:2]) <= 2.0 + 1e-9 and abs(p[2] - wp[2]) <= 0.8, seq  # NAV_ACC_RAD, NAV_MC_ALT_RAD
     events = mission.pop_events()
-    assert [e.seq for e in events if e.kind is MissionEventKind.ITEM_REACHED] == [0, 1, 2, 3, 5]
+    assert [e.seq for e in events if e.kind is MissionEventKind.ITEM_REACHED] == [0, 1, 2, 3, 4, 5]
     assert events[-1].kind is MissionEventKind.FINISHED and mission.pop_events() == []
     assert math.hypot(veh.p[0], veh.p[1]) < 0.5
     near_wp2 = [s.t for s in veh.log if math.dist(s.p, wps[1]) < 2.0]
@@ -277,3 +277,19 @@ def test_nan_and_infinite_inputs_never_raise(pos: Vec3, vel: Vec3, yaw: float, l
         if isinstance(mode, Hold):
             mode.reposition(bad, t, point, yaw, yaw)
             mode.update(bad, t)
+
+
+def test_mission_do_change_speed_sets_the_speed_of_the_following_legs_and_is_reached() -> None:
+    veh = Vehicle.airborne((0.0, 0.0, -5.0))
+    items = [MissionItem(0, 178, param1=1.0, param2=2.0),  # DO_CHANGE_SPEED ground speed 2 m/s (MAVSDK's form)
+             MissionItem(1, NavCommand.NAV_WAYPOINT, (30.0, 0.0, -5.0)),
+             MissionItem(2, 178, param1=1.0, param2=-2.0),  # -2: back to MPC_XY_CRUISE
+             MissionItem(3, NavCommand.NAV_WAYPOINT, (0.0, 0.0, -5.0))]
+    reached: list[tuple[int, float]] = []
+    mission = MissionExecutor(NavigatorParams(), items, HOME, on_item_reached=lambda s: reached.append((s, veh.t)))
+    veh.fly(mission, 60.0, until_done=True)
+    assert mission.done and [s for s, _ in reached] == [0, 1, 2, 3]
+    t1 = next(t for s, t in reached if s == 1)
+    out = [math.hypot(s.v[0], s.v[1]) for s in veh.log if s.t <= t1]
+    back = [math.hypot(s.v[0], s.v[1]) for s in veh.log if s.t > t1]
+    assert 1.8 < max(out) < 2.3 and max(back) > 4.0, (max(out), max(back))

@@ -225,10 +225,13 @@ def test_three_waypoint_mission_is_flown_in_order(rig: SimRig, start_with: str) 
         for i, (n, e, alt) in enumerate(WAYPOINTS):
             if i not in passed and math.dist((p[0], p[1], -p[2]), (n, e, alt)) < 1.0:
                 passed.append(i)
-        return len(rig.api_messages("MISSION_ITEM_REACHED", start)) == 3
+        return len(reached_seqs()) == 3
+
+    def reached_seqs() -> list[int]:  # distinct, in order: PX4 repeats the last one with the 1 Hz MISSION_CURRENT
+        return list(dict.fromkeys(m.seq for m in rig.api_messages("MISSION_ITEM_REACHED", start)))
 
     assert rig.wait_until(track, 60.0)
-    reached = [m.seq for m in rig.api_messages("MISSION_ITEM_REACHED", start)]
+    reached = reached_seqs()
     assert reached == [0, 1, 2] and passed == [0, 1, 2]
     currents = [m.seq for m in rig.api_messages("MISSION_CURRENT", start)]
     assert currents == sorted(currents) and set(currents) >= {0, 1, 2}
