@@ -22,6 +22,7 @@ from plant_sitl.commander import ACCEPTED, DENIED, TEMPORARILY_REJECTED, Decisio
 from plant_sitl.mission_feasibility import FeasibilityLimits, MissionRefusal, check_plan
 from plant_sitl.position_control import NavState
 from plant_sitl.streams import message_name_of
+from plant_sitl.takeoff_altitude import resolve_takeoff_altitude
 from plant_sitl.telemetry_messages import autopilot_version, build
 from plant_sitl.vehicle_missions import local_mission
 
@@ -85,25 +86,32 @@ class VehicleCommands:
         if entering_mission and self.mission_server.count() == 0:
             # PX4 mode_req_mission / auto_mission_missing.
             return Decision(TEMPORARILY_REJECTED, "Switching to Mission is not possible: No valid mission")
+        entering_takeoff = mode == FlightMode.TAKEOFF and self.commander.mode != FlightMode.TAKEOFF
         decision = self.commander.request_mode(mode, self.time_s)
         if decision.accepted and entering_mission:
             self._load_mission(max(0, self.mission_server.current_seq))
+        if decision.accepted and entering_takeoff:  # no takeoff command: MIS_TAKEOFF_ALT, never an old altitude
+            self._set_takeoff_altitude(math.nan)
+            self.control.restart_mode()
         return decision
 
     def cmd_takeoff(self, altitude_amsl_m: float) -> Decision:
-        """NAV_TAKEOFF: param7 AMSL altitude, NaN -> MIS_TAKEOFF_ALT above the current altitude."""
+        """NAV_TAKEOFF: param7 AMSL altitude, never below current + MIS_TAKEOFF_ALT; NaN -> that minimum."""
         if not self.commander.armed:
             return Decision(TEMPORARILY_REJECTED, "Takeoff denied: disarmed")
-        current_alt = -self._estimate.position_ned_m[2]
-        if math.isfinite(altitude_amsl_m):
-            relative = max(altitude_amsl_m - self.config.home.altitude_amsl_m, current_alt)
-        else:
-            relative = current_alt + self._param("MIS_TAKEOFF_ALT")
-        self.control.takeoff_altitude_m = relative
         decision = self.commander.request_mode(FlightMode.TAKEOFF, self.time_s)
         if decision.accepted:
+            self._set_takeoff_altitude(altitude_amsl_m)
             self.control.restart_mode()
         return decision
+
+    def _set_takeoff_altitude(self, altitude_amsl_m: float) -> None:
+        """PX4's takeoff altitude (:mod:`plant_sitl.takeoff_altitude`), with its STATUSTEXTs."""
+        resolved = resolve_takeoff_altitude(altitude_amsl_m, self.config.home.altitude_amsl_m,
+                                            -self._estimate.position_ned_m[2], self._param("MIS_TAKEOFF_ALT"))
+        self.control.takeoff_altitude_m = resolved.altitude_m
+        for severity, text in resolved.texts:
+            self.announce(severity, text)
 
     def cmd_land(self) -> Decision:
         """NAV_LAND at the current position."""
