@@ -8,12 +8,14 @@ primitives of :mod:`plant_sitl.nav_trajectory`. Heights are above home (NED z = 
 
 from __future__ import annotations
 
+import math
 from enum import Enum
 
 from mavlink_bridge.types import LandedState, Vec3
 from plant_sitl.nav_params import NavigatorParams
 from plant_sitl.nav_trajectory import NAN, _braking_point, _fill, _fin, _Goto, _heading_to, _Yaw
 from plant_sitl.position_control import NAN3, NavState, TrajectorySetpoint
+from plant_sitl.rtl_altitude import rtl_return_altitude_m
 
 
 def _valid(sp: TrajectorySetpoint) -> TrajectorySetpoint:
@@ -195,7 +197,7 @@ class RtlPhase(Enum):
 
 
 class ReturnToLaunch(NavMode):
-    """AUTO_RTL: climb to RTL_RETURN_ALT if lower, fly home, descend to RTL_DESCEND_ALT, land."""
+    """AUTO_RTL: climb to the return altitude (RTL_RETURN_ALT, cone RTL_CONE_ANG), fly home, descend, land."""
 
     def __init__(self, params: NavigatorParams | None = None, home_ned_m: Vec3 = (0.0, 0.0, 0.0)) -> None:
         super().__init__(params)
@@ -207,7 +209,10 @@ class ReturnToLaunch(NavMode):
     def _start(self, state: NavState, time_s: float) -> None:
         p, home = self.params, self.home_ned_m
         self.done, self._land, self.landed_state_hint = state.landed, None, LandedState.IN_AIR
-        self._return_z = min(home[2] - p.rtl_return_alt_m, state.position_ned_m[2])
+        x, y, z = state.position_ned_m
+        return_alt = rtl_return_altitude_m(math.hypot(x - home[0], y - home[1]), home[2] - z, p.rtl_return_alt_m,
+                                           p.rtl_cone_half_angle_deg, p.rtl_min_dist_m, p.acceptance_radius_m)
+        self._return_z = home[2] - return_alt  # PX4's cone (plant_sitl.rtl_altitude)
         self._descend_z = home[2] - min(p.rtl_descend_alt_m, p.rtl_return_alt_m)
         x, y, _ = state.position_ned_m
         self._enter(RtlPhase.CLIMB, state, time_s, (x, y, self._return_z))

@@ -30,6 +30,8 @@ _NAV_PARAMS: Mapping[str, tuple[str, float, float]] = {
     "rtl_return_alt_m": ("RTL_RETURN_ALT", 30.0, 1.0),
     "rtl_descend_alt_m": ("RTL_DESCEND_ALT", 10.0, 1.0),
     "rtl_land_delay_s": ("RTL_LAND_DELAY", 0.0, 1.0),
+    "rtl_cone_half_angle_deg": ("RTL_CONE_ANG", 45.0, 1.0),
+    "rtl_min_dist_m": ("RTL_MIN_DIST", 10.0, 1.0),
 }
 
 
@@ -54,6 +56,8 @@ class NavigatorParams:
     rtl_return_alt_m: float = 30.0
     rtl_descend_alt_m: float = 10.0
     rtl_land_delay_s: float = 0.0
+    rtl_cone_half_angle_deg: float = 45.0
+    rtl_min_dist_m: float = 10.0
 
     def __post_init__(self) -> None:
         for f in fields(self):

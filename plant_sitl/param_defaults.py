@@ -100,6 +100,8 @@ def default_px4_parameters() -> list[ParamSpec]:
         _f("RTL_RETURN_ALT", 30.0, 0, 1000, "m", "Return altitude above home (rc.mc_defaults 30 m)"),
         _f("RTL_DESCEND_ALT", 10.0, 0, 1000, "m", "Return loiter altitude above home before landing"),
         _f("RTL_LAND_DELAY", 0.0, -1, 300, "s", "Loiter time at RTL_DESCEND_ALT before landing (-1: never land)"),
+        _i("RTL_CONE_ANG", 45, 0, 90, "deg", "Half-angle of the return altitude cone around home (0: no cone)"),
+        _f("RTL_MIN_DIST", 10.0, 0.5, 100, "m", "Radius around home within which the RTL_CONE_ANG cone applies"),
         # Multicopter position control (mc_pos_control).
         _f("MPC_THR_HOVER", 0.5, 0.1, 0.8, "norm", "Hover thrust (the vehicle sets the airframe's true value)"),
         _f("MPC_THR_MIN", 0.12, 0.05, 0.5, "norm", "Minimum collective thrust in climb-rate modes"),
