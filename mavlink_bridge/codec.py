@@ -10,8 +10,9 @@ Decoding follows PX4 ``mavlink_receiver.cpp`` and adds the validation PX4 grew o
   normalised, any other is rejected.
 * SET_POSITION_TARGET_LOCAL_NED (84): frames LOCAL_NED (1) and BODY_NED (8) only; BODY_NED
   velocity is rotated by yaw only, acceleration by the full attitude, position is dropped.
-  Ignored fields become ``None``; FORCE_SET with an acceleration is rejected; a message with
-  no position, velocity or acceleration is invalid.
+  Ignore bits act per axis as in PX4: an ignored axis is NaN (mask 0xDE3 = altitude + horizontal
+  velocity), a vector with all three axes ignored is ``None``; FORCE_SET with an acceleration is
+  rejected; a message with no position, velocity or acceleration is invalid.
 
 Decoders return a value or a :class:`Rejected` with the reason; they never raise on input.
 """
@@ -74,6 +75,21 @@ def _finite(*values: float) -> bool:
 
 def _vec(a: float, b: float, c: float) -> Vec3:
     return (float(a), float(b), float(c))
+
+
+def _axes(values: tuple[float, float, float], mask: int, first_bit: int) -> Vec3 | None:
+    """PX4 ``mavlink_receiver.cpp``: each ignored axis is NaN; None when all three are ignored."""
+    if mask & (7 * first_bit) == 7 * first_bit:
+        return None
+    a, b, c = (math.nan if mask & (first_bit << i) else float(v) for i, v in enumerate(values))
+    return (a, b, c)
+
+
+def _axis_mask(values: Vec3 | None, first_bit: int) -> int:
+    """type_mask ignore bits of a vector: all three when None, else one per NaN axis."""
+    if values is None:
+        return 7 * first_bit
+    return sum(first_bit << i for i, v in enumerate(values) if math.isnan(v))
 
 
 def encode_attitude_target(setpoint: AttitudeSetpoint, target: Address, time_boot_ms: int) -> MAVLinkMessage:
@@ -142,12 +158,7 @@ def encode_position_target(setpoint: PositionTarget, target: Address, time_boot_
     pos = setpoint.position_ned_m
     vel = setpoint.velocity_ned_m_s
     acc = setpoint.acceleration_ned_m_s2
-    if pos is None:
-        mask |= POS_IGNORE
-    if vel is None:
-        mask |= VEL_IGNORE
-    if acc is None:
-        mask |= ACC_IGNORE
+    mask |= _axis_mask(pos, 1) | _axis_mask(vel, 8) | _axis_mask(acc, 64)
     if setpoint.yaw_rad is None:
         mask |= YAW_IGNORE
     if setpoint.yaw_rate_rad_s is None:
@@ -179,17 +190,18 @@ def decode_position_target(msg: Any, attitude_wxyz: Quat | None = None) -> Posit
     if frame not in (_A.MAV_FRAME_LOCAL_NED, _A.MAV_FRAME_BODY_NED):
         return Rejected(f"coordinate frame {frame} unsupported")
     mask = int(msg.type_mask)
-    pos = None if mask & POS_IGNORE else _vec(msg.x, msg.y, msg.z)
-    vel = None if mask & VEL_IGNORE else _vec(msg.vx, msg.vy, msg.vz)
-    acc = None if mask & ACC_IGNORE else _vec(msg.afx, msg.afy, msg.afz)
+    pos = _axes((msg.x, msg.y, msg.z), mask, 1)  # per-axis ignore bits: NaN axes, as PX4
+    vel = _axes((msg.vx, msg.vy, msg.vz), mask, 8)
+    acc = _axes((msg.afx, msg.afy, msg.afz), mask, 64)
     if acc is not None and mask & FORCE_SET:
         return Rejected("force setpoints (FORCE_SET) are not supported")
     yaw = None if mask & YAW_IGNORE else float(msg.yaw)
     yaw_rate = None if mask & YAW_RATE_IGNORE else float(msg.yaw_rate)
-    for name, value in (("position", pos), ("velocity", vel), ("acceleration", acc)):
-        if value is not None and not _finite(*value):
+    for name, value, bit in (("position", pos, 1), ("velocity", vel, 8), ("acceleration", acc, 64)):
+        used = [] if value is None else [v for i, v in enumerate(value) if not mask & (bit << i)]
+        if not _finite(*used):
             return Rejected(f"non-finite {name}")
-        if value is not None and max(abs(v) for v in value) > _LIMITS[name]:
+        if used and max(abs(v) for v in used) > _LIMITS[name]:
             return Rejected(f"{name} beyond {_LIMITS[name]:g}")
     if yaw is not None and not math.isfinite(yaw):
         return Rejected("non-finite yaw")

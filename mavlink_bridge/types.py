@@ -102,7 +102,7 @@ class AttitudeSetpoint:
 
 @dataclass(frozen=True, slots=True)
 class PositionTarget:
-    """SET_POSITION_TARGET_LOCAL_NED in MAV_FRAME_LOCAL_NED; ``None`` fields are ignored.
+    """SET_POSITION_TARGET_LOCAL_NED in MAV_FRAME_LOCAL_NED; ``None`` fields and NaN axes are ignored.
 
     This covers PX4's position, velocity and acceleration offboard setpoints and their
     combinations (MAVSDK masks 2552, 2503, 2496, 2048, 3135).

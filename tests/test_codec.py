@@ -341,10 +341,21 @@ def test_force_set_without_acceleration_is_accepted() -> None:
     assert isinstance(out, PositionTarget)
 
 
-def test_partial_ignore_bits_drop_the_whole_vector() -> None:
-    # Any X/Y/Z bit set ignores the position (PX4 fills NaN per axis; we need the full vector).
-    out = decode_position_target(pos_msg(2552 | 1, p=(1.0, 2.0, 3.0), v=(0.5, 0.0, 0.0)))
-    assert isinstance(out, Rejected)
+def test_partial_ignore_bits_make_only_those_axes_nan_as_px4() -> None:
+    # 0xDE3: x, y, vz, acceleration, yaw and yaw rate ignored = altitude hold + horizontal velocity.
+    out = decode_position_target(pos_msg(0xDE3, p=(9.0, 9.0, -3.0), v=(1.0, -0.5, 9.0)))
+    assert isinstance(out, PositionTarget) and out.acceleration_ned_m_s2 is None and out.yaw_rad is None
+    assert out.position_ned_m is not None and out.velocity_ned_m_s is not None
+    assert [math.isnan(c) for c in out.position_ned_m] == [True, True, False] and out.position_ned_m[2] == -3.0
+    assert out.velocity_ned_m_s[:2] == (1.0, -0.5) and math.isnan(out.velocity_ned_m_s[2])
+    again = decode_position_target(wire(encode_position_target(out, VEHICLE, 0)))
+    assert wire(encode_position_target(out, VEHICLE, 0)).type_mask == 0xDE3 and isinstance(again, PositionTarget)
+    assert again.position_ned_m is not None and again.position_ned_m[2] == -3.0
+
+
+def test_a_used_axis_must_still_be_finite() -> None:
+    out = decode_position_target(pos_msg(0xDE3, p=(0.0, 0.0, math.nan), v=(1.0, 0.0, 0.0)))
+    assert isinstance(out, Rejected) and "position" in out.reason
 
 
 def test_time_boot_ms_wraps_to_uint32() -> None:
@@ -390,8 +401,10 @@ def test_position_decoder_never_raises(mask: int, frame: int, values: tuple[floa
     out = decode_position_target(msg, att)
     assert isinstance(out, PositionTarget | Rejected)
     if isinstance(out, PositionTarget):
-        for vec in (out.position_ned_m, out.velocity_ned_m_s, out.acceleration_ned_m_s2):
-            assert vec is None or all(math.isfinite(c) for c in vec)
+        for vec, bit in ((out.position_ned_m, 1), (out.velocity_ned_m_s, 8), (out.acceleration_ned_m_s2, 64)):
+            assert vec is None or all(math.isfinite(c) or math.isnan(c) for c in vec)  # never inf
+            if vec is not None and frame == M.MAV_FRAME_LOCAL_NED:  # NaN exactly on the ignored axes (PX4)
+                assert [math.isnan(c) for c in vec] == [bool(mask & (bit << i)) for i in range(3)]
 
 
 # Routing --------------------------------------------------------------------------------------------
