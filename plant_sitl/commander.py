@@ -55,6 +55,7 @@ class Failsafe(Enum):
 
     NONE = "none"
     OFFBOARD_LOSS = "offboard_loss"
+    DATA_LINK_LOSS = "data_link_loss"  # NAV_DLL_ACT (plant_sitl.link_loss)
 
 
 @dataclass(frozen=True, slots=True)
@@ -182,7 +183,7 @@ class Commander:
             self._landed_since = now_s
         if self.mode == FlightMode.OFFBOARD and not self.offboard_signal_alive(now_s):
             self._offboard_lost(now_s)
-        if self.failsafe is Failsafe.OFFBOARD_LOSS and self._failsafe_action_at is not None:
+        if self.failsafe is not Failsafe.NONE and self._failsafe_action_at is not None:
             if now_s >= self._failsafe_action_at:
                 self._failsafe_action_at = None
                 self._run_action(self._failsafe_action, now_s, landed)
@@ -204,13 +205,16 @@ class Commander:
         action = _OBL_ACTIONS.get(int(self._param("COM_OBL_RC_ACT")))
         if action is None:  # Position/Altitude/Stabilized need RC, which this SITL never has.
             action = _RCL_ACTIONS.get(int(self._param("NAV_RCL_ACT")), "return")
-        self.failsafe = Failsafe.OFFBOARD_LOSS
+        self.start_failsafe(Failsafe.OFFBOARD_LOSS, action, now_s, "offboard control lost")
+
+    def start_failsafe(self, kind: Failsafe, action: str, now_s: float, what: str) -> None:
+        """Hold COM_FAIL_ACT_T (return/land only), then run ``action`` (return, land, hold, terminate, disarm)."""
+        self.failsafe = kind
         self._failsafe_action = action
         delay = max(0.0, self._param("COM_FAIL_ACT_T"))
         self._announce(
             mavlink2.MAV_SEVERITY_CRITICAL,
-            f"Failsafe: offboard control lost, {action} in {delay:.1f} s" if delay > 0 else
-            f"Failsafe: offboard control lost, activating {action}",
+            f"Failsafe: {what}, {action} in {delay:.1f} s" if delay > 0 else f"Failsafe: {what}, activating {action}",
         )
         if delay > 0 and action not in ("terminate", "disarm", "hold"):
             self._set_mode(FlightMode.HOLD)

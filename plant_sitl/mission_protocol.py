@@ -182,17 +182,9 @@ class MissionServer:
 
     # Vehicle-side messages ---------------------------------------------------------------------
     def mission_current_message(self, mission_state: int | None = None, mission_mode: int = 0) -> MAVLinkMessage:
-        """MISSION_CURRENT as PX4 sends it at 1 Hz: total = count, or 65535 with no mission.
-
-        ``mission_state`` defaults to the vehicle's :attr:`mission_state` callback (PX4 ``get_mission_state``).
-        """
-        total = self.count(MISSION) or 65535
-        if mission_state is None:
-            try:
-                mission_state = int(self.mission_state())
-            except Exception:  # vehicle code must not break the protocol
-                mission_state = 0
-        return _M.MAVLink_mission_current_message(self._current, total, mission_state, mission_mode)
+        """MISSION_CURRENT as PX4 sends it at 1 Hz: total = count or 65535, state from :attr:`mission_state`."""
+        state = self.mission_state() if mission_state is None else mission_state
+        return _M.MAVLink_mission_current_message(self._current, self.count(MISSION) or 65535, state, mission_mode)
 
     def set_current(self, seq: int) -> MAVLinkMessage | None:
         """Make ``seq`` the current item; returns MISSION_CURRENT to send, or None if seq is not in the mission."""
@@ -249,10 +241,9 @@ class MissionServer:
         if now_s - t.last_recv_s > self.protocol_timeout_s:
             self.stats.timeouts += 1
             self._error("timeout", f"mission {t.phase.value} timed out after {self.protocol_timeout_s} s")
-            self._transfer = None
-            if t.phase is _Phase.DOWNLOAD:  # PX4 just goes idle: no MISSION_ACK the GCS did not ask for
-                return []
-            return [self._ack(t.partner, _M.MAV_MISSION_OPERATION_CANCELLED, t.mission_type)]
+            self._transfer = None  # a download just goes idle (PX4): no MISSION_ACK the GCS did not ask for
+            return [] if t.phase is _Phase.DOWNLOAD else [self._ack(t.partner, _M.MAV_MISSION_OPERATION_CANCELLED,
+                                                                    t.mission_type)]
         if t.phase is _Phase.UPLOAD and now_s - t.last_sent_s >= self.item_retry_s:
             self.stats.retries += 1
             return [self._request(t, now_s)]

@@ -35,6 +35,7 @@ from plant_sitl.environment import Environment
 from plant_sitl.flight_control import ControlOutput, FlightControl
 from plant_sitl.inner_loop_params import InnerLoopGains
 from plant_sitl.kernel import InnerLoop, PlantState, Quadrotor
+from plant_sitl.link_loss import DataLinkMonitor
 from plant_sitl.mission_protocol import MissionServer
 from plant_sitl.mission_result import MissionResult
 from plant_sitl.navigator import MissionEventKind
@@ -117,6 +118,7 @@ class SitlVehicle(VehicleCommands):
         self.environment = Environment(environment_config(self.params.get), self.airframe)
         self.commander = Commander(self._param, self.announce)
         self.commands = CommandHandler(self.own, self, self.announce)
+        self.data_link = DataLinkMonitor(self._param, self.announce)  # NAV_DLL_ACT / COM_DL_LOSS_T
         self.param_server = ParamServer(self.params, self.own)
         self.mission_server = MissionServer(self.own, plan_checker=self._check_mission_plan)
         self.mission_server.on_change(self._mission_changed)
@@ -238,6 +240,7 @@ class SitlVehicle(VehicleCommands):
         est = self._estimate
         landed = self.control.landed
         self.commander.update(t, landed)
+        self.data_link.update(t, self.commander)
         nav = NavState(t, est.position_ned_m, est.velocity_ned_m_s, yaw_of(est.attitude_wxyz), landed)
         out = self.control.update(
             mode=self.commander.mode,
@@ -478,6 +481,8 @@ class SitlVehicle(VehicleCommands):
         elif kind.startswith("MISSION_"):
             for reply in self.mission_server.handle(msg, self.time_s):
                 link.send(reply)
+        elif kind == "HEARTBEAT":
+            self.data_link.heartbeat(self.time_s, int(msg.type))  # PX4 counts GCS heartbeats for NAV_DLL_ACT
         elif kind == "PING":
             if msg.target_system == 0 and msg.target_component == 0:
                 link.send(M.MAVLink_ping_message(msg.time_usec, msg.seq, msg.get_srcSystem(), msg.get_srcComponent()))
