@@ -58,6 +58,9 @@ class VehicleActions(Protocol):
     def cmd_mission_start(self, first_item: int) -> Decision:
         """MISSION_START."""
 
+    def cmd_land_start(self) -> Decision:
+        """DO_LAND_START: fly the mission from its landing sequence."""
+
     def cmd_terminate(self) -> Decision:
         """DO_FLIGHTTERMINATION."""
 
@@ -176,6 +179,8 @@ class CommandHandler:
                 return a.cmd_reposition(lat, lon, p[6], p[3])
             if command == M.MAV_CMD_MISSION_START:
                 return a.cmd_mission_start(0 if math.isnan(p[0]) else int(p[0]))
+            if command == M.MAV_CMD_DO_LAND_START:
+                return a.cmd_land_start()
             if command == M.MAV_CMD_DO_FLIGHTTERMINATION:
                 return a.cmd_terminate() if p[0] > 0.5 else Decision(ACCEPTED)
             if command == M.MAV_CMD_INJECT_FAILURE:

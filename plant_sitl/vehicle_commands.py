@@ -42,6 +42,7 @@ if TYPE_CHECKING:
     from plant_sitl.vehicle import VehicleConfig
 
 M = mavlink2
+MAV_RESULT_CANCELLED = 6  # common.xml MAV_RESULT; not in pymavlink 2.4.50's dialect
 
 
 class VehicleCommands:
@@ -149,6 +150,13 @@ class VehicleCommands:
             return Decision(DENIED, "Mission start denied: no mission")
         self._load_mission(first_item)
         return self.commander.request_mode(FlightMode.MISSION, self.time_s)
+
+    def cmd_land_start(self) -> Decision:
+        """DO_LAND_START (PX4 navigator): MISSION_START from the mission's DO_LAND_START item, else CANCELLED."""
+        starts = [i for i, item in enumerate(self.mission_server.items(0)) if item.command == M.MAV_CMD_DO_LAND_START]
+        if not starts:  # PX4: "planned mission landing not available" (console only)
+            return Decision(MAV_RESULT_CANCELLED)
+        return self.cmd_mission_start(starts[0])
 
     def cmd_terminate(self) -> Decision:
         """DO_FLIGHTTERMINATION."""
