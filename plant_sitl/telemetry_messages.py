@@ -25,14 +25,15 @@ NAN3 = (math.nan, math.nan, math.nan)
 
 # PX4 send_autopilot_capabilities: MISSION_FLOAT|PARAM_FLOAT|MISSION_INT|COMMAND_INT|
 # PARAM_ENCODE_BYTEWISE|FTP|SET_ATTITUDE_TARGET|SET_POSITION_TARGET_LOCAL_NED|
-# FLIGHT_TERMINATION|MAVLINK2|MISSION_FENCE|MISSION_RALLY (FTP is advertised by PX4; we do not
-# serve FTP, so that bit is left out).
+# FLIGHT_TERMINATION|MAVLINK2|MISSION_FENCE|MISSION_RALLY = 59647 (FTP: the read-only subset of
+# plant_sitl.mavlink_ftp, which the vehicle always serves).
 CAPABILITIES = (
     M.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT
     | M.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
     | M.MAV_PROTOCOL_CAPABILITY_MISSION_INT
     | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
     | M.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+    | M.MAV_PROTOCOL_CAPABILITY_FTP
     | M.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
     | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
     | M.MAV_PROTOCOL_CAPABILITY_FLIGHT_TERMINATION
@@ -246,7 +247,7 @@ def _vfr_hud(s: VehicleSnapshot) -> Any:
 
 
 def autopilot_version(s: VehicleSnapshot) -> Any:
-    """AUTOPILOT_VERSION as PX4 sends it (capabilities 59647 minus FTP)."""
+    """AUTOPILOT_VERSION as PX4 sends it (capabilities 59647)."""
     return M.MAVLink_autopilot_version_message(
         CAPABILITIES, FLIGHT_SW_VERSION, FLIGHT_SW_VERSION, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0x26AC, 0x0011, s.uid,
     )

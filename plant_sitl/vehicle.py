@@ -36,6 +36,7 @@ from plant_sitl.flight_control import ControlOutput, FlightControl
 from plant_sitl.inner_loop_params import InnerLoopGains
 from plant_sitl.kernel import InnerLoop, PlantState, Quadrotor
 from plant_sitl.link_loss import DataLinkMonitor
+from plant_sitl.mavlink_ftp import FtpServer, vehicle_files
 from plant_sitl.mission_protocol import MissionServer
 from plant_sitl.mission_result import MissionResult
 from plant_sitl.navigator import MissionEventKind
@@ -120,6 +121,7 @@ class SitlVehicle(VehicleCommands):
         self.commands = CommandHandler(self.own, self, self.announce)
         self.data_link = DataLinkMonitor(self._param, self.announce)  # NAV_DLL_ACT / COM_DL_LOSS_T
         self.param_server = ParamServer(self.params, self.own)
+        self.ftp = FtpServer(self.own, vehicle_files(self.params, self.own))  # MAVLink FTP, read only
         self.mission_server = MissionServer(self.own, plan_checker=self._check_mission_plan)
         self.mission_server.on_change(self._mission_changed)
         self.mission_result = MissionResult()  # PX4 mission_result: MISSION_CURRENT.mission_state, reached repeats
@@ -480,6 +482,9 @@ class SitlVehicle(VehicleCommands):
                 self._param_dump_link = index
         elif kind.startswith("MISSION_"):
             for reply in self.mission_server.handle(msg, self.time_s):
+                link.send(reply)
+        elif kind == "FILE_TRANSFER_PROTOCOL":
+            for reply in self.ftp.handle(msg):
                 link.send(reply)
         elif kind == "HEARTBEAT":
             self.data_link.heartbeat(self.time_s, int(msg.type))  # PX4 counts GCS heartbeats for NAV_DLL_ACT

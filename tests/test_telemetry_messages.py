@@ -212,7 +212,7 @@ def test_system_time_repeats_between_runs() -> None:
 
 def test_autopilot_version_capabilities() -> None:
     msg = wire(autopilot_version(VehicleSnapshot(time_s=0.0, uid=7)))
-    assert msg.capabilities == CAPABILITIES == 59647 - M.MAV_PROTOCOL_CAPABILITY_FTP  # PX4 without FTP
+    assert msg.capabilities == CAPABILITIES == 59647  # PX4's, FTP included (plant_sitl.mavlink_ftp)
     assert msg.capabilities & M.MAV_PROTOCOL_CAPABILITY_MISSION_INT  # MAVSDK picks INT missions from this
     assert msg.capabilities & M.MAV_PROTOCOL_CAPABILITY_MAVLINK2
     assert msg.flight_sw_version >> 24 == 1 and msg.flight_sw_version & 0xFF == 255
