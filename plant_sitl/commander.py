@@ -56,6 +56,7 @@ class Failsafe(Enum):
     NONE = "none"
     OFFBOARD_LOSS = "offboard_loss"
     DATA_LINK_LOSS = "data_link_loss"  # NAV_DLL_ACT (plant_sitl.link_loss)
+    MANUAL_CONTROL_LOSS = "manual_control_loss"  # NAV_RCL_ACT in POSCTL/ALTCTL (plant_sitl.manual_control)
 
 
 @dataclass(frozen=True, slots=True)

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from mavlink_bridge.types import AttitudeSetpoint, FlightMode, LandedState, PositionTarget, Quat, Setpoint, Vec3
 from plant_sitl.kernel import InnerLoopCommand, SetpointKind
 from plant_sitl.land_detector import LandDetector, LandDetectorParams
+from plant_sitl.manual_control import MANUAL_MODES, ManualControlInput, ManualFlight
 from plant_sitl.navigator import (
     Hold,
     Land,
@@ -68,6 +69,7 @@ class FlightControl:
         self.mission_items: tuple[MissionItem, ...] = ()
         self.mission_start_index = 0
         self.mission_events: list[MissionEvent] = []
+        self.manual: ManualControlInput | None = None  # sticks of POSCTL / ALTCTL (set by the vehicle)
 
     def reload_params(self) -> None:
         """Re-read gains and limits after a parameter change."""
@@ -103,6 +105,8 @@ class FlightControl:
         elif mode == FlightMode.MISSION:
             executor = MissionExecutor(p, self.mission_items, home_ned_m=self.home_ned_m)
             nav = executor
+        elif mode in MANUAL_MODES and self.manual is not None:
+            nav = ManualFlight(self.manual, position=mode == FlightMode.POSCTL)
         elif isinstance(self._nav, Takeoff) and self._nav.done and all(map(math.isfinite, self._nav.target_ned_m)):
             # PX4 loiters at the takeoff waypoint once the takeoff is accepted as reached.
             nav = Hold(p, point_ned_m=self._nav.target_ned_m)

@@ -36,6 +36,7 @@ from plant_sitl.flight_control import ControlOutput, FlightControl
 from plant_sitl.inner_loop_params import InnerLoopGains
 from plant_sitl.kernel import InnerLoop, PlantState, Quadrotor
 from plant_sitl.link_loss import DataLinkMonitor
+from plant_sitl.manual_control import ManualControlInput
 from plant_sitl.mavlink_ftp import FtpServer, vehicle_files
 from plant_sitl.mission_protocol import MissionServer
 from plant_sitl.mission_result import MissionResult
@@ -128,6 +129,8 @@ class SitlVehicle(VehicleCommands):
         self.mission_server.mission_state = lambda: self.mission_result.mission_state(
             self.mission_server.count(), self.commander.mode)
         self.control = FlightControl(self._param)
+        self.manual_input = ManualControlInput(self.own, self._param, self.announce)  # MANUAL_CONTROL sticks
+        self.control.manual = self.manual_input
         self._env_dirty = False
         self._control_dirty = False
         self._offboard: Setpoint | None = None
@@ -243,6 +246,7 @@ class SitlVehicle(VehicleCommands):
         landed = self.control.landed
         self.commander.update(t, landed)
         self.data_link.update(t, self.commander)
+        self.manual_input.update(t, self.commander)
         nav = NavState(t, est.position_ned_m, est.velocity_ned_m_s, yaw_of(est.attitude_wxyz), landed)
         out = self.control.update(
             mode=self.commander.mode,
@@ -486,6 +490,8 @@ class SitlVehicle(VehicleCommands):
         elif kind == "FILE_TRANSFER_PROTOCOL":
             for reply in self.ftp.handle(msg):
                 link.send(reply)
+        elif kind == "MANUAL_CONTROL":
+            self.manual_input.handle(msg, self.time_s)
         elif kind == "HEARTBEAT":
             self.data_link.heartbeat(self.time_s, int(msg.type))  # PX4 counts GCS heartbeats for NAV_DLL_ACT
         elif kind == "PING":

@@ -19,6 +19,7 @@ from mavlink_bridge.geo import geo_to_ned
 from mavlink_bridge.mavlink import mavlink2
 from mavlink_bridge.types import FlightMode, GeoPoint
 from plant_sitl.commander import ACCEPTED, DENIED, TEMPORARILY_REJECTED, Decision
+from plant_sitl.manual_control import MANUAL_MODES
 from plant_sitl.mission_feasibility import FeasibilityLimits, MissionRefusal, check_plan
 from plant_sitl.position_control import NavState
 from plant_sitl.streams import message_name_of
@@ -33,6 +34,7 @@ if TYPE_CHECKING:
     from plant_sitl.commander import Commander
     from plant_sitl.flight_control import FlightControl
     from plant_sitl.kernel import PlantState
+    from plant_sitl.manual_control import ManualControlInput
     from plant_sitl.mission_items import MissionItem
     from plant_sitl.mission_protocol import MissionServer
     from plant_sitl.mission_result import MissionResult
@@ -54,6 +56,7 @@ class VehicleCommands:
     params: ParameterTable
     mission_server: MissionServer
     mission_result: MissionResult
+    manual_input: ManualControlInput
     links: list[Link]
     _schedulers: list[StreamScheduler]
     _estimate: PlantState
@@ -88,6 +91,10 @@ class VehicleCommands:
             # PX4 mode_req_mission / auto_mission_missing.
             return Decision(TEMPORARILY_REJECTED, "Switching to Mission is not possible: No valid mission")
         entering_takeoff = mode == FlightMode.TAKEOFF and self.commander.mode != FlightMode.TAKEOFF
+        if mode in MANUAL_MODES and not self.manual_input.alive(self.time_s):  # PX4 mode_req_manual_control
+            name = "Position" if mode == FlightMode.POSCTL else "Altitude"
+            return Decision(TEMPORARILY_REJECTED,
+                            f"Switching to {name} is currently not possible: No manual control input")
         decision = self.commander.request_mode(mode, self.time_s)
         if decision.accepted and entering_mission:
             self._load_mission(max(0, self.mission_server.current_seq))

@@ -109,7 +109,11 @@ def test_heartbeat_armed_active_then_back_to_standby(rig: SimRig) -> None:
     ],
 )
 def test_heartbeat_base_and_custom_mode_per_mode(rig: SimRig, mode: FlightMode, base_armed: int) -> None:
-    setpoint = HOVER if mode == FlightMode.OFFBOARD else None
+    def sticks(r: SimRig) -> None:  # POSCTL/ALTCTL need a manual-control source (PX4 mode_req_manual_control)
+        r.api.link.send(M.MAVLink_manual_control_message(1, 0, 0, 500, 0, 0))
+
+    manual = mode in (FlightMode.POSCTL, FlightMode.ALTCTL)
+    setpoint = HOVER if mode == FlightMode.OFFBOARD else sticks if manual else None
     rig.run(0.5, setpoint)
     assert rig.command(commands.arm(), setpoint).accepted
     assert rig.set_mode(mode, setpoint).accepted

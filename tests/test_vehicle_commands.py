@@ -94,8 +94,8 @@ def test_auto_disarm_without_takeoff_after_com_disarm_prflt(make_rig) -> None:  
     ("main", "sub", "result", "mode"),
     [
         (1, 0, TEMP_REJECTED, None),  # MANUAL: needs a pilot
-        (2, 0, ACCEPTED, FlightMode.ALTCTL),
-        (3, 0, ACCEPTED, FlightMode.POSCTL),
+        (2, 0, TEMP_REJECTED, None),  # ALTCTL: no manual control input (test_px4_manual_control)
+        (3, 0, TEMP_REJECTED, None),  # POSCTL: likewise
         (4, 0, TEMP_REJECTED, None),  # AUTO with sub 0 -> Mission (PX4 commander), but no mission uploaded
         (4, 1, TEMP_REJECTED, None),  # READY is not selectable
         (4, 2, ACCEPTED, FlightMode.TAKEOFF),
