@@ -57,6 +57,7 @@ class Failsafe(Enum):
     OFFBOARD_LOSS = "offboard_loss"
     DATA_LINK_LOSS = "data_link_loss"  # NAV_DLL_ACT (plant_sitl.link_loss)
     MANUAL_CONTROL_LOSS = "manual_control_loss"  # NAV_RCL_ACT in POSCTL/ALTCTL (plant_sitl.manual_control)
+    POSITION_LOSS = "position_loss"  # GPS off -> descend (plant_sitl.sensor_failures)
 
 
 @dataclass(frozen=True, slots=True)
@@ -209,7 +210,7 @@ class Commander:
         self.start_failsafe(Failsafe.OFFBOARD_LOSS, action, now_s, "offboard control lost")
 
     def start_failsafe(self, kind: Failsafe, action: str, now_s: float, what: str) -> None:
-        """Hold COM_FAIL_ACT_T (return/land only), then run ``action`` (return, land, hold, terminate, disarm)."""
+        """Hold COM_FAIL_ACT_T (return/land), then run ``action`` (return, land, descend, hold, terminate, disarm)."""
         self.failsafe = kind
         self._failsafe_action = action
         delay = max(0.0, self._param("COM_FAIL_ACT_T"))
@@ -217,7 +218,7 @@ class Commander:
             mavlink2.MAV_SEVERITY_CRITICAL,
             f"Failsafe: {what}, {action} in {delay:.1f} s" if delay > 0 else f"Failsafe: {what}, activating {action}",
         )
-        if delay > 0 and action not in ("terminate", "disarm", "hold"):
+        if delay > 0 and action not in ("terminate", "disarm", "hold", "descend"):
             self._set_mode(FlightMode.HOLD)
             self._failsafe_action_at = now_s + delay
         else:
@@ -226,7 +227,7 @@ class Commander:
     def _run_action(self, action: str, now_s: float, landed: bool) -> None:
         if action == "return":
             self._set_mode(FlightMode.RTL)
-        elif action == "land":
+        elif action in ("land", "descend"):  # descend: PX4 DESCEND, shown as AUTO/LAND
             self._set_mode(FlightMode.LAND)
         elif action == "hold":
             self._set_mode(FlightMode.HOLD)

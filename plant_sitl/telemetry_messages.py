@@ -88,6 +88,8 @@ class VehicleSnapshot:
     mission_total: int = 0
     uid: int = 1
     offboard_rates_only: bool = False
+    gps_ok: bool = True  # GPS receiving (plant_sitl.sensor_failures)
+    position_ok: bool = True  # EKF2 horizontal position valid
     extras: dict[str, float] = field(default_factory=dict)
 
 
@@ -163,8 +165,9 @@ def _gps_raw(s: VehicleSnapshot) -> Any:
     g = ned_to_geo(s.position_ned_m, s.home)
     speed = math.hypot(s.velocity_ned_m_s[0], s.velocity_ned_m_s[1])
     return M.MAVLink_gps_raw_int_message(
-        _us(s.time_s), M.GPS_FIX_TYPE_3D_FIX, int(round(g.latitude_deg * 1e7)), int(round(g.longitude_deg * 1e7)),
-        int(round(g.altitude_amsl_m * 1000)), 70, 90, int(speed * 100), 65535, 16,
+        _us(s.time_s), M.GPS_FIX_TYPE_3D_FIX if s.gps_ok else M.GPS_FIX_TYPE_NO_FIX, int(round(g.latitude_deg * 1e7)),
+        int(round(g.longitude_deg * 1e7)), int(round(g.altitude_amsl_m * 1000)), 70, 90, int(speed * 100), 65535,
+        16 if s.gps_ok else 0,
     )
 
 
@@ -178,6 +181,8 @@ def _home_position(s: VehicleSnapshot) -> Any:
 
 def _sys_status(s: VehicleSnapshot) -> Any:
     health = _SENSORS | (MAV_SYS_STATUS_PREARM_CHECK if s.can_arm else 0)
+    health &= ~((0 if s.gps_ok else M.MAV_SYS_STATUS_SENSOR_GPS)
+                | (0 if s.position_ok else M.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL | MAV_SYS_STATUS_PREARM_CHECK))
     present = _SENSORS | MAV_SYS_STATUS_PREARM_CHECK
     return M.MAVLink_sys_status_message(
         present, present, health, 200, int(s.battery_voltage_v * 1000), int(s.battery_current_a * 100),

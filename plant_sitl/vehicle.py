@@ -44,6 +44,7 @@ from plant_sitl.navigator import MissionEventKind
 from plant_sitl.param_protocol import ParamServer
 from plant_sitl.params import ParameterTable
 from plant_sitl.position_control import NavState
+from plant_sitl.sensor_failures import GpsFailure
 from plant_sitl.sim_config import ENVIRONMENT_PARAMS, environment_config
 from plant_sitl.streams import Profile, StreamScheduler
 from plant_sitl.telemetry_messages import VehicleSnapshot, build
@@ -112,6 +113,7 @@ class SitlVehicle(VehicleCommands):
         self._schedulers = [StreamScheduler(profile) for _, profile in links]
         self.counters = VehicleCounters()
         self.params = ParameterTable.px4_default()
+        self._param_broadcast: set[str] = set()  # PX4 send_untransmitted: changed params go out on every link
         self._init_params()
         self.plant = Quadrotor(self.physics_airframe, dt_s=config.physics_dt_s)
         self.plant.reset((0.0, 0.0, 0.0), 0.0)
@@ -121,6 +123,7 @@ class SitlVehicle(VehicleCommands):
         self.commander = Commander(self._param, self.announce)
         self.commands = CommandHandler(self.own, self, self.announce)
         self.data_link = DataLinkMonitor(self._param, self.announce)  # NAV_DLL_ACT / COM_DL_LOSS_T
+        self.gps_failure = GpsFailure(self.announce)  # INJECT_FAILURE GPS off -> position invalid -> descend
         self.param_server = ParamServer(self.params, self.own)
         self.ftp = FtpServer(self.own, vehicle_files(self.params, self.own))  # MAVLink FTP, read only
         self.mission_server = MissionServer(self.own, plan_checker=self._check_mission_plan)
@@ -198,6 +201,7 @@ class SitlVehicle(VehicleCommands):
             self.plant.set_motor_effectiveness(int(name[7]), float(value))  # type: ignore[arg-type]
         else:
             self._control_dirty = True
+        self._param_broadcast.add(name)
         if self.flight_log is not None:
             self.flight_log.write("/vehicle/param", self.time_s, {"name": name, "value": value})
 
@@ -247,6 +251,7 @@ class SitlVehicle(VehicleCommands):
         self.commander.update(t, landed)
         self.data_link.update(t, self.commander)
         self.manual_input.update(t, self.commander)
+        self.gps_failure.update(t, self.commander)
         nav = NavState(t, est.position_ned_m, est.velocity_ned_m_s, yaw_of(est.attitude_wxyz), landed)
         out = self.control.update(
             mode=self.commander.mode,
@@ -287,6 +292,9 @@ class SitlVehicle(VehicleCommands):
             for msg in self.param_server.poll(4):
                 dump_link.send(msg)
         self._send_all(self.mission_server.poll(self.time_s))
+        if self._param_broadcast:  # one chunk (>= PX4's 5 ms) after the change; MAVSDK's param subscriptions see it
+            self._send_all([self.param_server.value_message(n) for n in sorted(self._param_broadcast)])
+            self._param_broadcast.clear()
 
     def _scheduled_faults(self, t: float) -> None:
         index = int(self._param("SIM_MOT_FAIL_IDX"))
@@ -337,6 +345,8 @@ class SitlVehicle(VehicleCommands):
             mission_total=self.mission_server.count(),
             uid=self.config.instance + 1,
             offboard_rates_only=isinstance(self._offboard, AttitudeSetpoint) and self._offboard.attitude_wxyz is None,
+            gps_ok=self.gps_failure.receiving,
+            position_ok=self.gps_failure.position_valid(self.time_s),
         )
         self._snapshot_cache = snap
         return snap

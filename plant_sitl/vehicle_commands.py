@@ -39,6 +39,7 @@ if TYPE_CHECKING:
     from plant_sitl.mission_protocol import MissionServer
     from plant_sitl.mission_result import MissionResult
     from plant_sitl.params import ParameterTable
+    from plant_sitl.sensor_failures import GpsFailure
     from plant_sitl.streams import StreamScheduler
     from plant_sitl.telemetry_messages import VehicleSnapshot
     from plant_sitl.vehicle import VehicleConfig
@@ -57,6 +58,7 @@ class VehicleCommands:
     mission_server: MissionServer
     mission_result: MissionResult
     manual_input: ManualControlInput
+    gps_failure: GpsFailure
     links: list[Link]
     _schedulers: list[StreamScheduler]
     _estimate: PlantState
@@ -170,9 +172,11 @@ class VehicleCommands:
         return self.commander.terminate()
 
     def cmd_inject_failure(self, unit: int, failure_type: int, instance: int) -> Decision:
-        """INJECT_FAILURE for motors (PX4 failure_injector), behind SYS_FAILURE_EN."""
+        """INJECT_FAILURE for motors and the GPS (PX4 failure_injector), behind SYS_FAILURE_EN."""
         if int(self._param("SYS_FAILURE_EN")) != 1:
             return Decision(DENIED, "Failure injection disabled (SYS_FAILURE_EN = 0)")
+        if unit == M.FAILURE_UNIT_SENSOR_GPS:
+            return self.gps_failure.inject(failure_type, instance, self.time_s)
         if unit != M.FAILURE_UNIT_SYSTEM_MOTOR:
             return Decision(M.MAV_RESULT_UNSUPPORTED, f"Failure unit {unit} not simulated")
         if failure_type == M.FAILURE_TYPE_OK:
