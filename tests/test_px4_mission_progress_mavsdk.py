@@ -75,9 +75,12 @@ def test_mavsdk_mission_with_speed_items_finishes_with_every_item_reached() -> N
             assert set(totals[:first_8]) <= {65535} and set(totals[first_8:]) == {8}, totals  # no alternation
             after = {int(m.total) for m in gcs.of_type("MISSION_CURRENT", uploaded)}
             assert after == {8}, after
-            # DO_CHANGE_SPEED 3 m/s was applied: the legs were flown at 3 m/s, not MPC_XY_CRUISE 5 m/s.
+            # DO_CHANGE_SPEED 3 m/s (item 1, after the first waypoint) was applied: the later legs were flown at
+            # 3 m/s, not MPC_XY_CRUISE 5 m/s (the first leg is, as in PX4: the speed item follows its waypoint).
+            with gcs._lock:
+                changed = next(t for t, m in gcs.messages if m.get_type() == "MISSION_ITEM_REACHED" and m.seq == 1)
             speeds = [
-                (m.vx**2 + m.vy**2) ** 0.5 / 100.0 for m in gcs.of_type("GLOBAL_POSITION_INT", uploaded)
+                (m.vx**2 + m.vy**2) ** 0.5 / 100.0 for m in gcs.of_type("GLOBAL_POSITION_INT", changed + 0.5)
             ]
             assert 2.4 < max(speeds) < 3.5, max(speeds)
             print(f"\nMISSION_CURRENT (seq, state) on the GCS link: {[(m.seq, m.mission_state) for m in currents]}")
