@@ -61,6 +61,11 @@ class RawGcs:
         with self._lock:
             return [m for t, m in self.messages if t >= since and m.get_type() == kind]
 
+    def first_time(self, kind: str, predicate: Callable[[Any], bool]) -> float | None:
+        """Wall time of the first message of a type that satisfies predicate, or None."""
+        with self._lock:
+            return next((t for t, m in self.messages if m.get_type() == kind and predicate(m)), None)
+
     def texts(self) -> list[str]:
         """STATUSTEXT texts so far."""
         return [str(m.text) for m in self.of_type("STATUSTEXT")]

@@ -39,8 +39,7 @@ def _fly_up(gcs: RawGcs) -> None:
 
 
 def _text_time(gcs: RawGcs, text: str) -> float | None:
-    with gcs._lock:
-        return next((t for t, m in gcs.messages if m.get_type() == "STATUSTEXT" and text in str(m.text)), None)
+    return gcs.first_time("STATUSTEXT", lambda m: text in str(m.text))
 
 
 def test_gcs_heartbeat_loss_runs_nav_dll_act_return_after_com_dl_loss_t() -> None:

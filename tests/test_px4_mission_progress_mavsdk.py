@@ -77,8 +77,8 @@ def test_mavsdk_mission_with_speed_items_finishes_with_every_item_reached() -> N
             assert after == {8}, after
             # DO_CHANGE_SPEED 3 m/s (item 1, after the first waypoint) was applied: the later legs were flown at
             # 3 m/s, not MPC_XY_CRUISE 5 m/s (the first leg is, as in PX4: the speed item follows its waypoint).
-            with gcs._lock:
-                changed = next(t for t, m in gcs.messages if m.get_type() == "MISSION_ITEM_REACHED" and m.seq == 1)
+            changed = gcs.first_time("MISSION_ITEM_REACHED", lambda m: m.seq == 1)
+            assert changed is not None
             speeds = [
                 (m.vx**2 + m.vy**2) ** 0.5 / 100.0 for m in gcs.of_type("GLOBAL_POSITION_INT", changed + 0.5)
             ]
