@@ -55,6 +55,9 @@ class Failsafe(Enum):
 
     NONE = "none"
     OFFBOARD_LOSS = "offboard_loss"
+    DATA_LINK_LOSS = "data_link_loss"  # NAV_DLL_ACT (plant_sitl.onboard.link_loss)
+    MANUAL_CONTROL_LOSS = "manual_control_loss"  # NAV_RCL_ACT in POSCTL/ALTCTL (plant_sitl.onboard.manual_control)
+    POSITION_LOSS = "position_loss"  # GPS off -> descend (plant_sitl.onboard.sensor_failures)
 
 
 @dataclass(frozen=True, slots=True)
@@ -182,7 +185,7 @@ class Commander:
             self._landed_since = now_s
         if self.mode == FlightMode.OFFBOARD and not self.offboard_signal_alive(now_s):
             self._offboard_lost(now_s)
-        if self.failsafe is Failsafe.OFFBOARD_LOSS and self._failsafe_action_at is not None:
+        if self.failsafe is not Failsafe.NONE and self._failsafe_action_at is not None:
             if now_s >= self._failsafe_action_at:
                 self._failsafe_action_at = None
                 self._run_action(self._failsafe_action, now_s, landed)
@@ -204,15 +207,18 @@ class Commander:
         action = _OBL_ACTIONS.get(int(self._param("COM_OBL_RC_ACT")))
         if action is None:  # Position/Altitude/Stabilized need RC, which this SITL never has.
             action = _RCL_ACTIONS.get(int(self._param("NAV_RCL_ACT")), "return")
-        self.failsafe = Failsafe.OFFBOARD_LOSS
+        self.start_failsafe(Failsafe.OFFBOARD_LOSS, action, now_s, "offboard control lost")
+
+    def start_failsafe(self, kind: Failsafe, action: str, now_s: float, what: str) -> None:
+        """Hold COM_FAIL_ACT_T (return/land), then run ``action`` (return, land, descend, hold, terminate, disarm)."""
+        self.failsafe = kind
         self._failsafe_action = action
         delay = max(0.0, self._param("COM_FAIL_ACT_T"))
         self._announce(
             mavlink2.MAV_SEVERITY_CRITICAL,
-            f"Failsafe: offboard control lost, {action} in {delay:.1f} s" if delay > 0 else
-            f"Failsafe: offboard control lost, activating {action}",
+            f"Failsafe: {what}, {action} in {delay:.1f} s" if delay > 0 else f"Failsafe: {what}, activating {action}",
         )
-        if delay > 0 and action not in ("terminate", "disarm", "hold"):
+        if delay > 0 and action not in ("terminate", "disarm", "hold", "descend"):
             self._set_mode(FlightMode.HOLD)
             self._failsafe_action_at = now_s + delay
         else:
@@ -221,7 +227,7 @@ class Commander:
     def _run_action(self, action: str, now_s: float, landed: bool) -> None:
         if action == "return":
             self._set_mode(FlightMode.RTL)
-        elif action == "land":
+        elif action in ("land", "descend"):  # descend: PX4 DESCEND, shown as AUTO/LAND
             self._set_mode(FlightMode.LAND)
         elif action == "hold":
             self._set_mode(FlightMode.HOLD)

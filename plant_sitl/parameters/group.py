@@ -61,6 +61,13 @@ def real(name: str, default: float, lo: float, hi: float, unit: str, description
     return dataclasses.field(default=default * scale, metadata={"px4": meta})
 
 
+def integer(name: str, default: int, lo: int, hi: int, unit: str, description: str) -> Any:
+    """An INT32 parameter field with a range (PX4 declares e.g. RTL_CONE_ANG as an integer); held as a float."""
+    spec = ParamSpec(name, ParamType.INT32, default, lo, hi, unit, description)
+    meta = Px4Field(spec, float(default), 1.0)
+    return dataclasses.field(default=float(default), metadata={"px4": meta})
+
+
 def choice(name: str, default: int, values: Mapping[int, str], description: str, as_bool: bool = False) -> Any:
     """An INT32 enumeration parameter field (``as_bool``: a 0/1 switch held as a bool)."""
     spec = ParamSpec(name, ParamType.INT32, default, min(values), max(values), "", description, tuple(values.items()))

@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 
-from plant_sitl.parameters.group import ParamGroup, choice, param_label, real, shared
+from plant_sitl.parameters.group import ParamGroup, choice, integer, param_label, real, shared
 
 _D2R = math.pi / 180.0
 _OFF_ON = {0: "Disabled", 1: "Enabled"}
@@ -130,6 +130,12 @@ class NavigatorParams(ParamGroup):
     )
     rtl_land_delay_s: float = real(
         "RTL_LAND_DELAY", 0.0, -1, 300, "s", "Loiter time at RTL_DESCEND_ALT before landing (-1: never land)"
+    )
+    rtl_cone_half_angle_deg: float = integer(
+        "RTL_CONE_ANG", 45, 0, 90, "deg", "Half-angle of the return altitude cone around home (0: no cone)"
+    )
+    rtl_min_dist_m: float = real(
+        "RTL_MIN_DIST", 10.0, 0.5, 100, "m", "Radius around home within which the RTL_CONE_ANG cone applies"
     )
 
     def __post_init__(self) -> None:

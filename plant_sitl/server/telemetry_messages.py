@@ -25,14 +25,15 @@ NAN3 = (math.nan, math.nan, math.nan)
 
 # PX4 send_autopilot_capabilities: MISSION_FLOAT|PARAM_FLOAT|MISSION_INT|COMMAND_INT|
 # PARAM_ENCODE_BYTEWISE|FTP|SET_ATTITUDE_TARGET|SET_POSITION_TARGET_LOCAL_NED|
-# FLIGHT_TERMINATION|MAVLINK2|MISSION_FENCE|MISSION_RALLY (FTP is advertised by PX4; we do not
-# serve FTP, so that bit is left out).
+# FLIGHT_TERMINATION|MAVLINK2|MISSION_FENCE|MISSION_RALLY = 59647 (FTP: the read-only subset of
+# plant_sitl.server.mavlink_ftp, which the vehicle always serves).
 CAPABILITIES = (
     M.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT
     | M.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
     | M.MAV_PROTOCOL_CAPABILITY_MISSION_INT
     | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
     | M.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+    | M.MAV_PROTOCOL_CAPABILITY_FTP
     | M.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
     | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
     | M.MAV_PROTOCOL_CAPABILITY_FLIGHT_TERMINATION
@@ -87,6 +88,8 @@ class VehicleSnapshot:
     mission_total: int = 0
     uid: int = 1
     offboard_rates_only: bool = False
+    gps_ok: bool = True  # GPS receiving (plant_sitl.onboard.sensor_failures)
+    position_ok: bool = True  # EKF2 horizontal position valid
     extras: dict[str, float] = field(default_factory=dict)
 
 
@@ -162,8 +165,9 @@ def _gps_raw(s: VehicleSnapshot) -> Any:
     g = ned_to_geo(s.position_ned_m, s.home)
     speed = math.hypot(s.velocity_ned_m_s[0], s.velocity_ned_m_s[1])
     return M.MAVLink_gps_raw_int_message(
-        _us(s.time_s), M.GPS_FIX_TYPE_3D_FIX, int(round(g.latitude_deg * 1e7)), int(round(g.longitude_deg * 1e7)),
-        int(round(g.altitude_amsl_m * 1000)), 70, 90, int(speed * 100), 65535, 16,
+        _us(s.time_s), M.GPS_FIX_TYPE_3D_FIX if s.gps_ok else M.GPS_FIX_TYPE_NO_FIX, int(round(g.latitude_deg * 1e7)),
+        int(round(g.longitude_deg * 1e7)), int(round(g.altitude_amsl_m * 1000)), 70, 90, int(speed * 100), 65535,
+        16 if s.gps_ok else 0,
     )
 
 
@@ -177,6 +181,8 @@ def _home_position(s: VehicleSnapshot) -> Any:
 
 def _sys_status(s: VehicleSnapshot) -> Any:
     health = _SENSORS | (MAV_SYS_STATUS_PREARM_CHECK if s.can_arm else 0)
+    health &= ~((0 if s.gps_ok else M.MAV_SYS_STATUS_SENSOR_GPS)
+                | (0 if s.position_ok else M.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL | MAV_SYS_STATUS_PREARM_CHECK))
     present = _SENSORS | MAV_SYS_STATUS_PREARM_CHECK
     return M.MAVLink_sys_status_message(
         present, present, health, 200, int(s.battery_voltage_v * 1000), int(s.battery_current_a * 100),
@@ -246,7 +252,7 @@ def _vfr_hud(s: VehicleSnapshot) -> Any:
 
 
 def autopilot_version(s: VehicleSnapshot) -> Any:
-    """AUTOPILOT_VERSION as PX4 sends it (capabilities 59647 minus FTP)."""
+    """AUTOPILOT_VERSION as PX4 sends it (capabilities 59647)."""
     return M.MAVLink_autopilot_version_message(
         CAPABILITIES, FLIGHT_SW_VERSION, FLIGHT_SW_VERSION, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0x26AC, 0x0011, s.uid,
     )

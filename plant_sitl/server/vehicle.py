@@ -26,8 +26,11 @@ from mavlink_bridge.mavlink import mavlink2
 from mavlink_bridge.types import Address, AttitudeSetpoint, FlightMode, LandedState, Setpoint
 from plant_sitl.onboard.commander import Commander
 from plant_sitl.onboard.flight_control import ControlOutput, FlightControl
+from plant_sitl.onboard.link_loss import DataLinkMonitor
+from plant_sitl.onboard.manual_control import ManualControlInput
 from plant_sitl.onboard.navigator import MissionEventKind
 from plant_sitl.onboard.position_control import NavState
+from plant_sitl.onboard.sensor_failures import GpsFailure
 from plant_sitl.parameters.param_defaults import default_table
 from plant_sitl.physics.airframe import Airframe, load_airframe
 from plant_sitl.physics.ball import BallSim
@@ -35,7 +38,9 @@ from plant_sitl.physics.environment import Environment
 from plant_sitl.physics.kernel import PlantState, Quadrotor
 from plant_sitl.physics.sim_config import environment_config
 from plant_sitl.server.command_handler import CommandHandler
+from plant_sitl.server.mavlink_ftp import FtpServer, vehicle_files
 from plant_sitl.server.mission_protocol import MissionServer
+from plant_sitl.server.mission_result import MissionResult
 from plant_sitl.server.param_protocol import ParamServer
 from plant_sitl.server.signing_setup import SigningSetup, signing_state
 from plant_sitl.server.streams import Profile, StreamScheduler
@@ -65,6 +70,7 @@ class SitlVehicle(VehicleParams, VehicleCommands):
         self.ingress = IngressScheduler(self.links)  # bounded, round-robin reads (issue 12)
         self.counters = VehicleCounters()
         self.params = default_table()
+        self._param_broadcast: set[str] = set()  # PX4 send_untransmitted: changed params go out on every link
         self._init_params()
         self.plant = Quadrotor(self.physics_airframe, dt_s=config.physics_dt_s)
         self.plant.reset((0.0, 0.0, 0.0), 0.0)
@@ -73,10 +79,18 @@ class SitlVehicle(VehicleParams, VehicleCommands):
         self.environment = Environment(environment_config(self.params.get), self.airframe)
         self.commander = Commander(self._param, self.announce)
         self.commands = CommandHandler(self.own, self, self.announce)
+        self.data_link = DataLinkMonitor(self._param, self.announce)  # NAV_DLL_ACT / COM_DL_LOSS_T
+        self.gps_failure = GpsFailure(self.announce)  # INJECT_FAILURE GPS off -> position invalid -> descend
         self.param_server = ParamServer(self.params, self.own)
+        self.ftp = FtpServer(self.own, vehicle_files(self.params, self.own))  # MAVLink FTP, read only
         self.mission_server = MissionServer(self.own, plan_checker=self._check_mission_plan)
         self.mission_server.on_change(self._mission_changed)
+        self.mission_result = MissionResult()  # PX4 mission_result: MISSION_CURRENT.mission_state, reached repeats
+        self.mission_server.mission_state = lambda: self.mission_result.mission_state(
+            self.mission_server.count(), self.commander.mode)
         self.control = FlightControl(self._param)
+        self.manual_input = ManualControlInput(self.own, self._param, self.announce)  # MANUAL_CONTROL sticks
+        self.control.manual = self.manual_input
         self._env_dirty = False
         self._control_dirty = False
         self._offboard: Setpoint | None = None
@@ -139,6 +153,9 @@ class SitlVehicle(VehicleParams, VehicleCommands):
         est = self._estimate
         landed = self.control.landed
         self.commander.update(t, landed)
+        self.data_link.update(t, self.commander)
+        self.manual_input.update(t, self.commander)
+        self.gps_failure.update(t, self.commander)
         nav = NavState(t, est.position_ned_m, est.velocity_ned_m_s, yaw_of(est.attitude_wxyz), landed)
         out = self.control.update(
             mode=self.commander.mode,
@@ -154,9 +171,14 @@ class SitlVehicle(VehicleParams, VehicleCommands):
             self.commander.auto_mode_done(self.commander.mode)
         for event in self.control.mission_events:
             if event.kind is MissionEventKind.ITEM_REACHED:
+                self.mission_result.reached(event.seq)
                 self._send_all([self.mission_server.item_reached(event.seq)])
             elif event.kind is MissionEventKind.CURRENT_CHANGED:
+                self.mission_result.current_changed()
                 self._send_all([self.mission_server.set_current(event.seq)])
+            elif event.kind is MissionEventKind.FINISHED:
+                self.mission_result.finish()
+                self._send_all([self.mission_server.mission_current_message()])
         self.control.mission_events.clear()
         self._output = out
         self.plant.advance(n_steps, out.command, self.environment.inputs(t))
@@ -174,6 +196,9 @@ class SitlVehicle(VehicleParams, VehicleCommands):
             for msg in self.param_server.poll(4):
                 dump_link.send(msg)
         self._send_all(self.mission_server.poll(self.time_s))
+        if self._param_broadcast:  # one chunk (>= PX4's 5 ms) after the change; MAVSDK's param subscriptions see it
+            self._send_all([self.param_server.value_message(n) for n in sorted(self._param_broadcast)])
+            self._param_broadcast.clear()
 
     def _scheduled_faults(self, t: float) -> None:
         index = int(self._param("SIM_MOT_FAIL_IDX"))
@@ -224,6 +249,8 @@ class SitlVehicle(VehicleParams, VehicleCommands):
             mission_total=self.mission_server.count(),
             uid=self.config.instance + 1,
             offboard_rates_only=isinstance(self._offboard, AttitudeSetpoint) and self._offboard.attitude_wxyz is None,
+            gps_ok=self.gps_failure.receiving,
+            position_ok=self.gps_failure.position_valid(self.time_s),
         )
         self._snapshot_cache = snap
         return snap
@@ -240,6 +267,9 @@ class SitlVehicle(VehicleParams, VehicleCommands):
                     continue
                 if name == "MISSION_CURRENT":
                     link.send(self.mission_server.mission_current_message())
+                    repeat = self.mission_result.repeat_reached(id(link))  # PX4 repeats the last reached 10x
+                    if repeat is not None and self.mission_server.count():
+                        link.send(repeat)
                     continue
                 snap = snap or self.snapshot()
                 try:
@@ -390,6 +420,13 @@ class SitlVehicle(VehicleParams, VehicleCommands):
                 link.send(reply)
         elif kind == "SETUP_SIGNING":
             self.signing.handle(msg)
+        elif kind == "FILE_TRANSFER_PROTOCOL":
+            for reply in self.ftp.handle(msg):
+                link.send(reply)
+        elif kind == "MANUAL_CONTROL":
+            self.manual_input.handle(msg, self.time_s)
+        elif kind == "HEARTBEAT":
+            self.data_link.heartbeat(self.time_s, int(msg.type))  # PX4 counts GCS heartbeats for NAV_DLL_ACT
         elif kind == "PING":
             if msg.target_system == 0 and msg.target_component == 0:
                 link.send(M.MAVLink_ping_message(msg.time_usec, msg.seq, msg.get_srcSystem(), msg.get_srcComponent()))

@@ -19,7 +19,9 @@ from mavlink_bridge.geo import geo_to_ned
 from mavlink_bridge.mavlink import mavlink2
 from mavlink_bridge.types import FlightMode, GeoPoint
 from plant_sitl.onboard.commander import ACCEPTED, DENIED, TEMPORARILY_REJECTED, Decision
+from plant_sitl.onboard.manual_control import MANUAL_MODES
 from plant_sitl.onboard.position_control import NavState
+from plant_sitl.onboard.takeoff_altitude import resolve_takeoff_altitude
 from plant_sitl.server.mission_feasibility import FeasibilityLimits, MissionRefusal, check_plan
 from plant_sitl.server.streams import message_name_of
 from plant_sitl.server.telemetry_messages import autopilot_version, build
@@ -31,15 +33,19 @@ if TYPE_CHECKING:
     from mavlink_bridge.link import Link
     from plant_sitl.onboard.commander import Commander
     from plant_sitl.onboard.flight_control import FlightControl
+    from plant_sitl.onboard.manual_control import ManualControlInput
+    from plant_sitl.onboard.sensor_failures import GpsFailure
     from plant_sitl.parameters.params import ParameterTable
     from plant_sitl.physics.kernel import PlantState
     from plant_sitl.server.mission_items import MissionItem
     from plant_sitl.server.mission_protocol import MissionServer
+    from plant_sitl.server.mission_result import MissionResult
     from plant_sitl.server.streams import StreamScheduler
     from plant_sitl.server.telemetry_messages import VehicleSnapshot
     from plant_sitl.server.vehicle_config import VehicleConfig
 
 M = mavlink2
+MAV_RESULT_CANCELLED = 6  # common.xml MAV_RESULT; not in pymavlink 2.4.50's dialect
 
 
 class VehicleCommands:
@@ -50,6 +56,9 @@ class VehicleCommands:
     config: VehicleConfig
     params: ParameterTable
     mission_server: MissionServer
+    mission_result: MissionResult
+    manual_input: ManualControlInput
+    gps_failure: GpsFailure
     links: list[Link]
     _schedulers: list[StreamScheduler]
     _estimate: PlantState
@@ -83,25 +92,36 @@ class VehicleCommands:
         if entering_mission and self.mission_server.count() == 0:
             # PX4 mode_req_mission / auto_mission_missing.
             return Decision(TEMPORARILY_REJECTED, "Switching to Mission is not possible: No valid mission")
+        entering_takeoff = mode == FlightMode.TAKEOFF and self.commander.mode != FlightMode.TAKEOFF
+        if mode in MANUAL_MODES and not self.manual_input.alive(self.time_s):  # PX4 mode_req_manual_control
+            name = "Position" if mode == FlightMode.POSCTL else "Altitude"
+            return Decision(TEMPORARILY_REJECTED,
+                            f"Switching to {name} is currently not possible: No manual control input")
         decision = self.commander.request_mode(mode, self.time_s)
         if decision.accepted and entering_mission:
             self._load_mission(max(0, self.mission_server.current_seq))
+        if decision.accepted and entering_takeoff:  # no takeoff command: MIS_TAKEOFF_ALT, never an old altitude
+            self._set_takeoff_altitude(math.nan)
+            self.control.restart_mode()
         return decision
 
     def cmd_takeoff(self, altitude_amsl_m: float) -> Decision:
-        """NAV_TAKEOFF: param7 AMSL altitude, NaN -> MIS_TAKEOFF_ALT above the current altitude."""
+        """NAV_TAKEOFF: param7 AMSL altitude, never below current + MIS_TAKEOFF_ALT; NaN -> that minimum."""
         if not self.commander.armed:
             return Decision(TEMPORARILY_REJECTED, "Takeoff denied: disarmed")
-        current_alt = -self._estimate.position_ned_m[2]
-        if math.isfinite(altitude_amsl_m):
-            relative = max(altitude_amsl_m - self.config.home.altitude_amsl_m, current_alt)
-        else:
-            relative = current_alt + self._param("MIS_TAKEOFF_ALT")
-        self.control.takeoff_altitude_m = relative
         decision = self.commander.request_mode(FlightMode.TAKEOFF, self.time_s)
         if decision.accepted:
+            self._set_takeoff_altitude(altitude_amsl_m)
             self.control.restart_mode()
         return decision
+
+    def _set_takeoff_altitude(self, altitude_amsl_m: float) -> None:
+        """PX4's takeoff altitude (:mod:`plant_sitl.onboard.takeoff_altitude`), with its STATUSTEXTs."""
+        resolved = resolve_takeoff_altitude(altitude_amsl_m, self.config.home.altitude_amsl_m,
+                                            -self._estimate.position_ned_m[2], self._param("MIS_TAKEOFF_ALT"))
+        self.control.takeoff_altitude_m = resolved.altitude_m
+        for severity, text in resolved.texts:
+            self.announce(severity, text)
 
     def cmd_land(self) -> Decision:
         """NAV_LAND at the current position."""
@@ -140,14 +160,23 @@ class VehicleCommands:
         self._load_mission(first_item)
         return self.commander.request_mode(FlightMode.MISSION, self.time_s)
 
+    def cmd_land_start(self) -> Decision:
+        """DO_LAND_START (PX4 navigator): MISSION_START from the mission's DO_LAND_START item, else CANCELLED."""
+        starts = [i for i, item in enumerate(self.mission_server.items(0)) if item.command == M.MAV_CMD_DO_LAND_START]
+        if not starts:  # PX4: "planned mission landing not available" (console only)
+            return Decision(MAV_RESULT_CANCELLED)
+        return self.cmd_mission_start(starts[0])
+
     def cmd_terminate(self) -> Decision:
         """DO_FLIGHTTERMINATION."""
         return self.commander.terminate()
 
     def cmd_inject_failure(self, unit: int, failure_type: int, instance: int) -> Decision:
-        """INJECT_FAILURE for motors (PX4 failure_injector), behind SYS_FAILURE_EN."""
+        """INJECT_FAILURE for motors and the GPS (PX4 failure_injector), behind SYS_FAILURE_EN."""
         if int(self._param("SYS_FAILURE_EN")) != 1:
             return Decision(DENIED, "Failure injection disabled (SYS_FAILURE_EN = 0)")
+        if unit == M.FAILURE_UNIT_SENSOR_GPS:
+            return self.gps_failure.inject(failure_type, instance, self.time_s)
         if unit != M.FAILURE_UNIT_SYSTEM_MOTOR:
             return Decision(M.MAV_RESULT_UNSUPPORTED, f"Failure unit {unit} not simulated")
         if failure_type == M.FAILURE_TYPE_OK:
@@ -204,6 +233,8 @@ class VehicleCommands:
         return refusal
 
     def _mission_changed(self, mission_type: int) -> None:
+        if mission_type == 0:
+            self.mission_result.reset()  # navigator mission.cpp: a new plan is neither started nor finished
         if mission_type == 0 and self.commander.mode == FlightMode.MISSION:
             self._load_mission(0)
 

@@ -34,6 +34,7 @@ class VehicleParams:
     flight_log: FlightLog | None
     _env_dirty: bool
     _control_dirty: bool
+    _param_broadcast: set[str]
 
     @property
     def time_s(self) -> float:
@@ -81,6 +82,7 @@ class VehicleParams:
             self.plant.set_motor_effectiveness(int(name[7]), float(value))  # type: ignore[arg-type]
         else:
             self._control_dirty = True
+        self._param_broadcast.add(name)
         if self.flight_log is not None:
             self.flight_log.write("/vehicle/param", self.time_s, {"name": name, "value": value})
 
