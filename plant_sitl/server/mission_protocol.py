@@ -12,8 +12,7 @@
   MISSION_ACK OPERATION_CANCELLED, a download (finished or not, the GCS never ACKed) silently, as PX4 does.
 * An upload item with the wrong seq makes the server ask again for the one it expects. A seq beyond the count
   gets INVALID_SEQUENCE and aborts the upload.
-* A complete upload passes ``plan_checker`` (:mod:`plant_sitl.server.mission_feasibility`) or is refused,
-  keeping the old plan.
+* A complete upload passes ``plan_checker`` (:mod:`plant_sitl.server.mission_feasibility`) or is refused.
 * Targets as PX4 ``CHECK_SYSID_COMPID_MISSION``: target_system ours, target_component ours, 0 or MISSIONPLANNER 190.
 
 Stored items (:mod:`plant_sitl.server.mission_items`) use the MISSION_ITEM_INT encoding.
@@ -437,16 +436,5 @@ class MissionServer:
         self.last_error = reason
 
 
-__all__ = [
-    "ALL",
-    "DEFAULT_CAPACITY",
-    "FENCE",
-    "MISSION",
-    "PLAN_TYPES",
-    "RALLY",
-    "MissionItem",
-    "MissionServer",
-    "MissionServerStats",
-    "SetCurrentResult",
-    "item_from_message",
-]
+__all__ = ["ALL", "DEFAULT_CAPACITY", "FENCE", "MISSION", "PLAN_TYPES", "RALLY", "MissionItem", "MissionServer",
+    "MissionServerStats", "SetCurrentResult", "item_from_message"]  # fmt: skip

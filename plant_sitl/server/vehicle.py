@@ -48,6 +48,7 @@ from plant_sitl.server.telemetry_messages import VehicleSnapshot, build
 from plant_sitl.server.vehicle_commands import VehicleCommands
 from plant_sitl.server.vehicle_config import DEFAULT_HOME, VehicleConfig
 from plant_sitl.server.vehicle_counters import VehicleCounters, VehicleFault
+from plant_sitl.server.vehicle_log import log_chunk
 from plant_sitl.server.vehicle_params import VehicleParams
 
 log = logging.getLogger(__name__)
@@ -188,7 +189,8 @@ class SitlVehicle(VehicleParams, VehicleCommands):
         self._estimate = self.environment.sensor_noise.apply(self.plant.snapshot())
         self._snapshot_cache = None
         self._chunks += 1
-        self._log_chunk(truth)
+        if self.flight_log is not None and not self._chunks % self._log_every:
+            log_chunk(self.flight_log, truth, self._estimate, self._output, self.commander.mode)
         self._emit_telemetry()
         if self.param_server.dump_active and self.links:
             # PX4 runs one dump per MAVLink instance: the list goes back on the link that asked for it.
@@ -321,48 +323,6 @@ class SitlVehicle(VehicleParams, VehicleCommands):
                 continue
             for link in self.links:
                 link.send(msg)
-
-    def _log_chunk(self, truth: PlantState) -> None:
-        if self.flight_log is None or self._chunks % self._log_every:
-            return
-        out = self._output
-        est = self._estimate
-        self.flight_log.write(
-            "/vehicle/truth",
-            truth.time_s,
-            {
-                "position_ned_m": truth.position_ned_m,
-                "velocity_ned_m_s": truth.velocity_ned_m_s,
-                "attitude_wxyz": truth.attitude_wxyz,
-                "body_rates_frd_rad_s": truth.body_rates_frd_rad_s,
-                "rotor_speeds_rad_s": truth.rotor_speeds_rad_s,
-                "motor_commands": truth.motor_commands,
-                "on_ground": truth.on_ground,
-            },
-        )
-        self.flight_log.write(
-            "/vehicle/estimate",
-            truth.time_s,
-            {
-                "position_ned_m": est.position_ned_m,
-                "velocity_ned_m_s": est.velocity_ned_m_s,
-                "attitude_wxyz": est.attitude_wxyz,
-            },
-        )
-        if out is not None:
-            self.flight_log.write(
-                "/vehicle/inner_loop_command",
-                truth.time_s,
-                {
-                    "kind": int(out.command.kind),
-                    "attitude_wxyz": out.command.attitude_wxyz,
-                    "body_rates_frd_rad_s": out.command.body_rates_frd_rad_s,
-                    "thrust_normalized": out.command.thrust_normalized,
-                    "armed": out.command.armed,
-                    "mode": self.commander.mode.value,
-                    "landed_state": int(out.landed_state),
-                },
-            )
 
     def flush_log(self) -> None:
         """Flush the flight log to disk."""
