@@ -38,6 +38,8 @@ LIBRARY_OWNERS: dict[str, frozenset[str]] = {
     "zenoh": frozenset({"mavlink_bridge/zenoh_bridge.py"}),
     "mcap": frozenset({"mavlink_bridge/flight_log.py"}),
     "scipy.spatial.transform": frozenset({"mavlink_bridge/frames.py"}),
+    "matplotlib": frozenset({"companion/plots.py", "companion/controllers/fractional/stability_plots.py"}),
+    "deap": frozenset({"companion/controllers/fractional/ga.py"}),
 }
 
 
