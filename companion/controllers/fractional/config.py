@@ -8,8 +8,10 @@ Layout::
     band_rad_s = [1e-5, 1e3]
     oustaloup_n = 8
     [pild.x]  kp, ki, lam, t_df, eta
-    [pd.x]    kp, kd, eta           # optional; ki = 0
-    [pid.x]   kp, ki, kd, eta       # optional
+    [pd.x]    kp, kd, eta           # optional baselines, derivative on the error; ki = 0
+    [pid.x]   kp, ki, kd, eta
+    [pd_y.x]  kp, kd, eta           # optional, derivative on the measurement
+    [pid_y.x] kp, ki, kd, eta
 
 Unknown keys and missing loops are named errors; :func:`write_pild_config` writes the same layout (the
 GA tuning's output, eq. 30–31).
@@ -27,6 +29,7 @@ from typing import Any
 from companion.controllers.fractional.operator import DEFAULT_BAND_RAD_S, DEFAULT_ORDER_N, DEFAULT_SAMPLE_TIME_S
 from companion.controllers.fractional.pild import LOOPS, PAPER_TABLE2, PidGains, PildGains, PildInputError
 
+BASELINE_KINDS = ("pd", "pid", "pd_y", "pid_y")
 DEFAULT_PATH = Path(__file__).resolve().parents[3] / "configs" / "controllers" / "pild.toml"
 
 
@@ -39,8 +42,7 @@ class PildConfig:
     """Everything in ``pild.toml``."""
 
     pild: Mapping[str, PildGains] = field(default_factory=lambda: dict(PAPER_TABLE2))
-    pd: Mapping[str, PidGains] = field(default_factory=dict)
-    pid: Mapping[str, PidGains] = field(default_factory=dict)
+    baselines: Mapping[str, Mapping[str, PidGains]] = field(default_factory=dict)  # kind -> loop -> gains
     sample_time_s: float = DEFAULT_SAMPLE_TIME_S
     band_rad_s: tuple[float, float] = DEFAULT_BAND_RAD_S
     oustaloup_n: int = DEFAULT_ORDER_N
@@ -78,12 +80,15 @@ def _loops(path: Path, doc: Mapping[str, Any], kind: str, required: bool) -> dic
     for loop, table in tables.items():
         where = f"{path}: [{kind}.{loop}]"
         try:
+            derivative_on = "measurement" if kind.endswith("_y") else "error"
             if kind == "pild":
                 out[loop] = PildGains(**_gains(where, table, ("kp", "ki", "lam", "t_df"), ("eta",)))
-            elif kind == "pd":
-                out[loop] = PidGains(ki=0.0, **_gains(where, table, ("kp", "kd"), ("eta",)))
+            elif kind.startswith("pd"):
+                values = _gains(where, table, ("kp", "kd"), ("eta",))
+                out[loop] = PidGains(ki=0.0, derivative_on=derivative_on, **values)
             else:
-                out[loop] = PidGains(**_gains(where, table, ("kp", "ki", "kd"), ("eta",)))
+                values = _gains(where, table, ("kp", "ki", "kd"), ("eta",))
+                out[loop] = PidGains(derivative_on=derivative_on, **values)
         except PildInputError as exc:
             raise PildConfigError(f"{where}: {exc}") from exc
     return out
@@ -96,7 +101,7 @@ def load_pild_config(path: Path = DEFAULT_PATH) -> PildConfig:
             doc = tomllib.load(f)
     except (OSError, tomllib.TOMLDecodeError) as exc:
         raise PildConfigError(f"{path}: cannot read ({exc})") from exc
-    unknown = sorted(set(doc) - {"controller", "sample_time_s", "operator", "pild", "pd", "pid"})
+    unknown = sorted(set(doc) - {"controller", "sample_time_s", "operator", "pild", *BASELINE_KINDS})
     if unknown:
         raise PildConfigError(f"{path}: unknown top-level keys {unknown}")
     if doc.get("controller", "pild") != "pild":
@@ -115,8 +120,7 @@ def load_pild_config(path: Path = DEFAULT_PATH) -> PildConfig:
         raise PildConfigError(f"{path}: [operator] oustaloup_n must be an integer in 1..20, got {n!r}")
     return PildConfig(
         pild=_loops(Path(path), doc, "pild", True),
-        pd=_loops(Path(path), doc, "pd", False),
-        pid=_loops(Path(path), doc, "pid", False),
+        baselines={kind: _loops(Path(path), doc, kind, False) for kind in BASELINE_KINDS if kind in doc},
         sample_time_s=float(dt),
         band_rad_s=(float(band[0]), float(band[1])),
         oustaloup_n=n,
@@ -137,10 +141,12 @@ def write_pild_config(path: Path, config: PildConfig, header: str = "") -> Path:
     for loop, g in config.pild.items():
         lines += ["", f"[pild.{loop}]", f"kp = {g.kp!r}", f"ki = {g.ki!r}", f"lam = {g.lam!r}", f"t_df = {g.t_df!r}"]
         lines.append(f"eta = {g.eta!r}")
-    for loop, p in config.pd.items():
-        lines += ["", f"[pd.{loop}]", f"kp = {p.kp!r}", f"kd = {p.kd!r}", f"eta = {p.eta!r}"]
-    for loop, p in config.pid.items():
-        lines += ["", f"[pid.{loop}]", f"kp = {p.kp!r}", f"ki = {p.ki!r}", f"kd = {p.kd!r}", f"eta = {p.eta!r}"]
+    for kind, table in config.baselines.items():
+        if kind not in BASELINE_KINDS:
+            raise PildConfigError(f"baseline kind must be one of {BASELINE_KINDS}, got {kind!r}")
+        for loop, p in table.items():
+            ki = [] if kind.startswith("pd") else [f"ki = {p.ki!r}"]
+            lines += ["", f"[{kind}.{loop}]", f"kp = {p.kp!r}", *ki, f"kd = {p.kd!r}", f"eta = {p.eta!r}"]
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")

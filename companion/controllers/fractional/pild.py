@@ -12,7 +12,9 @@ d_k = (η T_df d_{k−1} + T_df (y_k − y_{k−1})) / (η T_df + dt), whose pol
 
 The baselines ([reading]: the paper says only "integer-order PD and PID", tuned by the same GA): the
 textbook parallel form on the error, u = K_p e + K_i ∫e dt + K_d s/(η_d s + 1) e, the integral by the
-trapezoidal rule, the derivative filtered as above with η_d = η · K_d; PD is K_i = 0.
+trapezoidal rule, the derivative filtered as above with η_d = η · K_d; PD is K_i = 0. The variant with the
+derivative on the measurement (``derivative_on="measurement"``, the λ = 1 / K_i = 0 special cases of
+PI^λ-D's own structure) is there to show how much of the comparison the baseline's structure decides.
 
 Table 2 defaults (paper) and the choices made here (reading):
 
@@ -79,18 +81,24 @@ class PildGains:
             raise PildInputError(f"lam must satisfy 0 <= lam < 2 (eq. 17), got {self.lam!r}")
 
 
+DERIVATIVE_INPUTS = ("error", "measurement")
+
+
 @dataclass(frozen=True)
 class PidGains:
-    """One loop's integer PID (K_i = 0: PD) on the error, derivative filter η_d = η K_d."""
+    """One loop's integer PID (K_i = 0: PD), derivative filter η_d = η K_d on the error or the measurement."""
 
     kp: float
     ki: float
     kd: float
     eta: float = DEFAULT_ETA
+    derivative_on: str = "error"
 
     def __post_init__(self) -> None:
         for name in ("kp", "ki", "kd", "eta"):
             _finite(name, getattr(self, name))
+        if self.derivative_on not in DERIVATIVE_INPUTS:
+            raise PildInputError(f"derivative_on must be one of {DERIVATIVE_INPUTS}, got {self.derivative_on!r}")
 
 
 PAPER_TABLE2: dict[str, PildGains] = {
@@ -172,7 +180,7 @@ class IntegerPid:
     """Streaming integer PID / PD on the error: ``step(error, measurement, dt) -> u``."""
 
     def __init__(self, gains: PidGains, dt: float = DEFAULT_SAMPLE_TIME_S) -> None:
-        """``measurement`` is accepted for the common signature; the baselines differentiate the error."""
+        """The derivative acts on the error (default) or, with ``derivative_on="measurement"``, on −y."""
         self.gains = gains
         self.dt = dt
         self._derivative = _FilteredDerivative(gains.kd, gains.eta * gains.kd)
@@ -191,4 +199,6 @@ class IntegerPid:
         g = self.gains
         self._integral += 0.5 * h * (error + self._prev_error)
         self._prev_error = error
-        return g.kp * error + g.ki * self._integral + self._derivative.step(error, h)
+        if g.derivative_on == "error":
+            return g.kp * error + g.ki * self._integral + self._derivative.step(error, h)
+        return g.kp * error + g.ki * self._integral - self._derivative.step(measurement, h)

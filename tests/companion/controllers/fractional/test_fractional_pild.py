@@ -51,6 +51,10 @@ def test_no_derivative_kick_on_a_setpoint_step() -> None:
     pid = IntegerPid(PidGains(kp=1.0, ki=0.0, kd=1.0))
     pid.step(0.0, 0.0)
     assert pid.step(1.0, 0.0) > 10.0  # the baseline differentiates the error: it kicks
+    on_y = IntegerPid(PidGains(kp=1.0, ki=0.0, kd=1.0, derivative_on="measurement"))
+    on_y.step(0.0, 0.0)
+    assert on_y.step(1.0, 0.0) == pytest.approx(1.0)
+    assert on_y.step(1.0, 0.1) < 0.0  # rising y is damped
 
 
 def test_fractional_integral_removes_a_constant_disturbance_slowly() -> None:
@@ -115,12 +119,16 @@ def test_default_config_is_table2_and_round_trips(tmp_path: Path) -> None:
     config = load_pild_config()
     assert dict(config.pild) == PAPER_TABLE2
     assert config.sample_time_s == 0.005
-    tuned = PildConfig(pild=config.pild, pd={"x": PidGains(1.0, 0.0, 0.5)}, pid={"z": PidGains(1.0, 0.2, 0.3)})
+    baselines = {
+        "pd": {"x": PidGains(1.0, 0.0, 0.5)},
+        "pid": {"z": PidGains(1.0, 0.2, 0.3)},
+        "pid_y": {"yaw": PidGains(0.1, 0.01, 0.002, derivative_on="measurement")},
+    }
+    tuned = PildConfig(pild=config.pild, baselines=baselines)
     path = write_pild_config(tmp_path / "tuned.toml", tuned, header="tuned\nby test")
     again = load_pild_config(path)
-    assert (
-        dict(again.pild) == dict(tuned.pild) and dict(again.pd) == dict(tuned.pd) and dict(again.pid) == dict(tuned.pid)
-    )
+    assert dict(again.pild) == dict(tuned.pild)
+    assert {k: dict(v) for k, v in again.baselines.items()} == baselines
 
 
 @pytest.mark.parametrize(
