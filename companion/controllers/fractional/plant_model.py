@@ -41,13 +41,16 @@ AIRFRAME = Path(__file__).resolve().parents[3] / "configs" / "airframes" / "parr
 
 @dataclass(frozen=True)
 class SoiPlant:
-    """k e^{−θ_t s}/s² (eq. 16) of one loop."""
+    """k e^{−θ_t s}/s² (eq. 16) of one loop; ``input_limit`` clamps |u| (None: the linear model)."""
 
     name: str
     gain: float
     delay_s: float
+    input_limit: float | None = None
 
     def __post_init__(self) -> None:
+        if self.input_limit is not None and not (math.isfinite(self.input_limit) and self.input_limit > 0.0):
+            raise ValueError(f"plant {self.name}: input_limit must be finite and > 0, got {self.input_limit!r}")
         if not (math.isfinite(self.gain) and self.gain > 0.0):
             raise ValueError(f"plant {self.name}: gain must be finite and > 0, got {self.gain!r}")
         if not (math.isfinite(self.delay_s) and self.delay_s >= 0.0):
@@ -87,6 +90,46 @@ def airframe_loops(path: Path = AIRFRAME, gravity_m_s2: float = 9.80665) -> dict
         "pitch": SoiPlant("pitch", 1.0 / iy, ATTITUDE_DELAY_S),
         "yaw": SoiPlant("yaw", 1.0 / iz, ATTITUDE_DELAY_S),
     }
+
+
+MAX_TILT_RAD = math.radians(35.0)  # [reading] configs/controllers/pid.toml's max_tilt_deg
+
+
+def input_limits(path: Path = AIRFRAME, gravity_m_s2: float = 9.80665) -> dict[str, float]:
+    """[reading] |u| each loop can get around hover from the airframe's rotors (eq. 11).
+
+    Each rotor's Ω² can move by ΔΩ² = min(Ω_h², Ω_max² − Ω_h²) from hover: thrust ±4 k_f ΔΩ², roll/pitch
+    torque ±2 k_f l ΔΩ² (four terms of k_f l/2), yaw ±4 k_m ΔΩ²; x, y are limited to the tilt ±35°.
+    """
+    with path.open("rb") as f:
+        table = tomllib.load(f)
+    try:
+        mass = float(table["mass_kg"])
+        arm = float(table["arm_length_m"])
+        rotor = table["rotor"]
+        k_f = float(rotor["thrust_coefficient_n_s2"])
+        k_m = float(rotor["torque_coefficient_n_m_s2"])
+        w_max = float(rotor["max_rotor_speed_rad_s"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ValueError(f"{path}: needs mass_kg, arm_length_m and the [rotor] coefficients ({exc})") from exc
+    hover_sq = mass * gravity_m_s2 / (4.0 * k_f)
+    swing_sq = min(hover_sq, w_max**2 - hover_sq)
+    if swing_sq <= 0.0:
+        raise ValueError(f"{path}: the rotors cannot hover (max rotor speed {w_max} rad/s)")
+    torque = 2.0 * k_f * arm * swing_sq
+    return {
+        "x": MAX_TILT_RAD,
+        "y": MAX_TILT_RAD,
+        "z": 4.0 * k_f * swing_sq,
+        "roll": torque,
+        "pitch": torque,
+        "yaw": 4.0 * k_m * swing_sq,
+    }
+
+
+def with_input_limits(plants: dict[str, SoiPlant], limits: dict[str, float]) -> dict[str, SoiPlant]:
+    """The same loops with |u| clamped to ``limits`` (a saturating actuator; no anti-windup)."""
+    return {k: SoiPlant(p.name, p.gain, p.delay_s, limits[k]) for k, p in plants.items()}
 
 
 class LoopController(Protocol):
@@ -162,9 +205,10 @@ def simulate_step(
     half_dt2 = 0.5 * dt * dt
     step = controller.step
     diverged = False
+    limit = math.inf if plant.input_limit is None else plant.input_limit
     for i in range(n):
         ys[i] = pos
-        u = step(1.0 - pos, pos, dt)
+        u = min(limit, max(-limit, step(1.0 - pos, pos, dt)))
         us[i] = u
         pending.append(u)
         a = k * pending.popleft()

@@ -49,7 +49,14 @@ from companion.controllers.fractional.pild import (
     PiLambdaD,
     PildGains,
 )
-from companion.controllers.fractional.plant_model import SoiPlant, airframe_loops, paper_loops, simulate_step
+from companion.controllers.fractional.plant_model import (
+    SoiPlant,
+    airframe_loops,
+    input_limits,
+    paper_loops,
+    simulate_step,
+    with_input_limits,
+)
 
 KINDS = ("pild", "pd", "pid")
 ALL_KINDS = (*KINDS, "pd_y", "pid_y")
@@ -201,6 +208,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="companion tune pild", description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("runs/pild_tuned.toml"), help="config TOML to write")
     parser.add_argument("--plant", choices=("paper", "airframe"), default="paper", help="eq. 32 or parrot_minidrone")
+    parser.add_argument(
+        "--saturate", action="store_true", help="clamp each loop's input to the airframe's authority (plant_model)"
+    )
     parser.add_argument("--population", type=int, default=DEFAULT_POPULATION)
     parser.add_argument("--generations", type=int, default=DEFAULT_GENERATIONS)
     parser.add_argument("--seed", type=int, default=DEFAULT_SEED)
@@ -218,8 +228,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     from companion.controllers.fractional.tuning_report import report_lines
 
     plants = paper_loops() if args.plant == "paper" else airframe_loops()
+    if args.saturate:
+        plants = with_input_limits(plants, input_limits())
+    model = f"{args.plant}{' saturated' if args.saturate else ''}"
     print(
-        f"GA tuning on the {args.plant} model: population {args.population}, {args.generations} generations, "
+        f"GA tuning on the {model} model: population {args.population}, {args.generations} generations, "
         f"seed {args.seed}, {args.workers} workers"
     )
     start = time.perf_counter()
@@ -228,7 +241,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(f"GA wall time for {len(kinds)} controllers x {len(TUNED_LOOPS)} loops: {total:.1f} s")
     config = tuned_config(runs)
     header = (
-        f"GA-tuned on the {args.plant} model (companion/controllers/fractional/tuning.py): population "
+        f"GA-tuned on the {model} model (companion/controllers/fractional/tuning.py): population "
         f"{args.population}, {args.generations} generations, seed {args.seed}; GA wall time {total:.1f} s"
     )
     path = write_pild_config(args.out, config, header=header)

@@ -23,7 +23,14 @@ from companion.controllers.fractional.pild import (
     PildGains,
     PildInputError,
 )
-from companion.controllers.fractional.plant_model import airframe_loops, paper_loops, simulate_step
+from companion.controllers.fractional.plant_model import (
+    SoiPlant,
+    airframe_loops,
+    input_limits,
+    paper_loops,
+    simulate_step,
+    with_input_limits,
+)
 
 
 def test_structure_pi_lambda_on_error_derivative_on_output() -> None:
@@ -154,3 +161,16 @@ def test_bad_gain_in_config_names_the_table(tmp_path: Path) -> None:
     path.write_text(base.replace("kp = 4.002", "kp = -4.002"))
     with pytest.raises(PildConfigError, match=r"pild\.z.*kp"):
         load_pild_config(path)
+
+
+def test_input_limits_clamp_the_model_input() -> None:
+    limits = input_limits()
+    assert limits["z"] == pytest.approx(0.5525, rel=1e-3)  # 4 k_f (w_max^2 - w_hover^2) of the minidrone
+    assert limits["roll"] == pytest.approx(0.01713, rel=1e-3)
+    plants = with_input_limits(paper_loops(), limits)
+    free = simulate_step(PiLambdaD(PAPER_TABLE2["z"]), paper_loops()["z"], 5.0)
+    held = simulate_step(PiLambdaD(PAPER_TABLE2["z"]), plants["z"], 5.0)
+    assert np.max(np.abs(free.u)) > limits["z"] and np.max(np.abs(held.u)) <= limits["z"]
+    assert held.settling_time_s() > free.settling_time_s()
+    with pytest.raises(ValueError, match="input_limit"):
+        SoiPlant("z", 1.0, 0.05, input_limit=0.0)
