@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from companion.controllers.fractional.operator import (
     VALIDATED_BAND_RAD_S,
@@ -105,3 +107,22 @@ def test_bad_dt_band_and_input_are_named_errors() -> None:
     gl = GrunwaldLetnikovOperator(0.5, memory=10)
     with pytest.raises(FractionalOperatorError, match="dt"):
         gl.step(1.0, dt=0.01)
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    alpha=st.floats(min_value=-1.9, max_value=1.9).filter(lambda a: abs(a) > 0.01),
+    a=st.floats(min_value=-10.0, max_value=10.0),
+    b=st.floats(min_value=-10.0, max_value=10.0),
+)
+def test_the_filter_is_linear(alpha: float, a: float, b: float) -> None:
+    x1 = [math.sin(0.05 * k) for k in range(120)]
+    x2 = [1.0 if k > 30 else 0.0 for k in range(120)]
+
+    def run(xs: list[float]) -> np.ndarray:
+        op = OustaloupOperator(alpha)
+        return np.array([op.step(x) for x in xs])
+
+    combined = run([a * p + b * q for p, q in zip(x1, x2, strict=True)])
+    expected = a * run(x1) + b * run(x2)
+    assert np.allclose(combined, expected, rtol=1e-9, atol=1e-9 * (1.0 + np.max(np.abs(expected))))
