@@ -47,7 +47,9 @@ def gains_lines(config: PildConfig) -> list[str]:
 
 def step_lines(config: PildConfig, plants: Mapping[str, SoiPlant]) -> list[str]:
     """Overshoot, 2 % settling time, ITAE and ISE of each loop's step on the model, beside Table 3."""
-    lines = ["Unit step on the model (exact delay, 5 ms): ours | Table 3 [paper]"]
+    lines = [
+        "Unit step on the model (exact delay, 5 ms; ITAE/ISE over 20 s x,y,z / 4 s attitude): ours | Table 3 [paper]"
+    ]
     lines.append("  ctrl    loop   overshoot %  settling s   ITAE s^2    ISE s  | paper OS %  paper ts s")
     rows: list[tuple[str, str, PildGains | PidGains]] = [("table2", k, g) for k, g in PAPER_TABLE2.items()]
     rows += [("pild", loop, g) for loop, g in config.pild.items()]
