@@ -3,9 +3,12 @@
 Step 1: T_df's bound from eq. 23 (:func:`.stability.t_df_upper_bound`). Step 2: the CRB gives the box K
 (Table 1). Step 3: the GA (:mod:`.ga`) starts from random values inside K (the Remark) and minimises
 ITAE = ∫ t |e| dt of the unit step on the loop's model (:func:`.plant_model.simulate_step`: eq. 32 with
-the exact delay, 5 ms) — eq. 31's Σ k|e_k| divided by dt², the same argmin. An unstable individual
-scores :data:`PENALTY`. PD and PID get the same GA, seed, budget and box (K_d shares T_df's bound, K_i
-K_i's; PD has no K_i, PID no λ).
+the exact delay, 5 ms) — eq. 31's Σ k|e_k| times dt², the same argmin. An unstable individual scores
+:data:`PENALTY`. PD and PID get the same GA, seed, budget and box (K_d shares T_df's bound, K_i K_i's;
+PD has no K_i, PID no λ). The gains are searched as log10 (:class:`GeneCoding`, [reading]) with a floor
+of 1e-6 × the upper bound that decodes to 0. Budget: 80 individuals × 60 generations (≈ 4 800 ITAE
+evaluations per loop and controller); with it three seeds agree to 2 % on every PI^λ-D loop checked
+(x 0.02973–0.03033, z 0.02770–0.02787 s²).
 
 Table 1 box (lower bounds all 0 [paper]):
 
@@ -29,6 +32,7 @@ equal). Step horizons [reading]: 10 s for x, y, z; 2 s for the attitude loops.
 from __future__ import annotations
 
 import argparse
+import math
 import multiprocessing
 import sys
 import time
@@ -72,8 +76,8 @@ TABLE1_UPPER: dict[str, tuple[float, float, float, float]] = {
     "pitch": (0.002 / 0.01, 0.060, 0.5, 0.002),
     "yaw": (0.003 / 0.01, 0.089, 0.5, 0.003),
 }
-DEFAULT_POPULATION = 50
-DEFAULT_GENERATIONS = 40
+DEFAULT_POPULATION = 80
+DEFAULT_GENERATIONS = 60
 DEFAULT_SEED = 1
 
 
@@ -109,25 +113,73 @@ def pid_gains_from_genes(kind: str, genes: Sequence[float]) -> PidGains:
 
 
 @dataclass(frozen=True)
+class GeneCoding:
+    """How the GA sees the box [0, upper]: a gain gene either as is (linear) or as log10 of the gain.
+
+    [reading] With the log coding a gain g ∈ [LOG_FLOOR · upper, upper] is searched as log10 g, and a value
+    at the floor decodes to exactly 0 (the box's lower bound); λ always stays linear. ITAE's optimum sits
+    at K_i → 0 behind a narrow valley (any small integral adds a slow creeping tail that t·|e| weighs
+    heavily), which uniform samples of [0, 36] almost never reach: measured with the linear coding, PID
+    with the derivative on the output stalled at ITAE 0.088 on z for both seeds while its own K_i = 0
+    face scores 0.0277.
+    """
+
+    upper: tuple[float, ...]
+    log_genes: tuple[bool, ...]
+
+    def bounds(self) -> tuple[list[float], list[float]]:
+        """The GA's box in coded space."""
+        lo = [math.log10(u * LOG_FLOOR) if g else 0.0 for u, g in zip(self.upper, self.log_genes, strict=True)]
+        hi = [math.log10(u) if g else u for u, g in zip(self.upper, self.log_genes, strict=True)]
+        return lo, hi
+
+    def decode(self, coded: Sequence[float]) -> list[float]:
+        """Gains from a coded gene vector (the floor decodes to 0)."""
+        lo, _ = self.bounds()
+        return [
+            (0.0 if c <= low + 1e-12 else 10.0**c) if g else float(c)
+            for c, low, g in zip(coded, lo, self.log_genes, strict=True)
+        ]
+
+
+LOG_FLOOR = 1e-6
+
+
+def gene_coding(kind: str, loop: str, coding: str = "log") -> GeneCoding:
+    """The coding of one kind's genes: gains log-coded (``coding="log"``) or all linear."""
+    upper = genes_upper(kind, loop)
+    if coding not in ("log", "linear"):
+        raise ValueError(f"gene coding must be 'log' or 'linear', got {coding!r}")
+    log = coding == "log"
+    flags = tuple(log and not (kind == "pild" and i == 2) for i in range(len(upper)))
+    return GeneCoding(upper, flags)
+
+
+@dataclass(frozen=True)
 class ItaeObjective:
-    """Picklable fitness: ITAE of the model's unit step (PENALTY when unstable)."""
+    """Picklable fitness: ITAE of the model's unit step (PENALTY when unstable) of a coded gene vector."""
 
     kind: str
     plant: SoiPlant
     horizon_s: float
     dt: float = DEFAULT_SAMPLE_TIME_S
+    coding: GeneCoding | None = None  # None: the genes are the gains
 
     def __call__(self, genes: Sequence[float]) -> float:
         """ITAE [s²] of one gene vector."""
-        result = simulate_step(controller_from_genes(self.kind, genes, self.dt), self.plant, self.horizon_s, self.dt)
+        gains = list(genes) if self.coding is None else self.coding.decode(genes)
+        result = simulate_step(controller_from_genes(self.kind, gains, self.dt), self.plant, self.horizon_s, self.dt)
         itae = result.itae()
         return itae if np.isfinite(itae) else PENALTY
 
 
-def initial_population(upper: Sequence[float], size: int, seed: int) -> list[list[float]]:
-    """The Remark's start: ``size`` random vectors uniform inside K = [0, upper]."""
+def initial_population(
+    upper: Sequence[float], size: int, seed: int, lower: Sequence[float] | None = None
+) -> list[list[float]]:
+    """The Remark's start: ``size`` random vectors uniform inside the (coded) box [lower, upper]."""
     rng = np.random.default_rng(seed)
-    return [list(map(float, rng.uniform(0.0, upper))) for _ in range(size)]
+    low = [0.0] * len(upper) if lower is None else list(lower)
+    return [list(map(float, rng.uniform(low, upper))) for _ in range(size)]
 
 
 @dataclass(frozen=True)
@@ -149,6 +201,7 @@ def tune_all(
     seed: int = DEFAULT_SEED,
     workers: int = 2,
     progress: Callable[[str], None] = print,
+    coding: str = "log",
 ) -> list[TuneRun]:
     """GA-tune every (kind, loop) with the same budget and seed, spreading evaluations over ``workers``."""
     runs: list[TuneRun] = []
@@ -157,18 +210,21 @@ def tune_all(
         map_fn = pool.map if pool is not None else map
         for kind in kinds:
             for loop in loops:
-                upper = genes_upper(kind, loop)
-                objective = ItaeObjective(kind, plants[loop], HORIZON_S[loop])
+                genes_coding = gene_coding(kind, loop, coding)
+                lower, upper = genes_coding.bounds()
+                objective = ItaeObjective(kind, plants[loop], HORIZON_S[loop], coding=genes_coding)
                 start = time.perf_counter()
-                result = run_ga(
+                coded = run_ga(
                     objective,
-                    [0.0] * len(upper),
+                    lower,
                     upper,
-                    initial_population(upper, population, seed),
+                    initial_population(upper, population, seed, lower),
                     generations,
                     seed,
                     map_fn,
                 )
+                best = tuple(genes_coding.decode(coded.best))
+                result = GaResult(best, coded.fitness, coded.history, coded.evaluations)
                 seconds = time.perf_counter() - start
                 runs.append(TuneRun(kind, loop, result, seconds))
                 genes = ", ".join(f"{g:.4g}" for g in result.best)
@@ -215,6 +271,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--generations", type=int, default=DEFAULT_GENERATIONS)
     parser.add_argument("--seed", type=int, default=DEFAULT_SEED)
     parser.add_argument("--workers", type=int, default=2, help="processes evaluating the fitness")
+    parser.add_argument("--coding", choices=("log", "linear"), default="log", help="gain genes as log10 or as is")
     parser.add_argument("--kinds", default=",".join(KINDS), help=f"comma list of {','.join(ALL_KINDS)}")
     args = parser.parse_args(argv)
     kinds = tuple(k for k in args.kinds.split(",") if k)
@@ -233,16 +290,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     model = f"{args.plant}{' saturated' if args.saturate else ''}"
     print(
         f"GA tuning on the {model} model: population {args.population}, {args.generations} generations, "
-        f"seed {args.seed}, {args.workers} workers"
+        f"seed {args.seed}, {args.workers} workers, {args.coding} gain genes"
     )
     start = time.perf_counter()
-    runs = tune_all(plants, kinds, TUNED_LOOPS, args.population, args.generations, args.seed, args.workers)
+    runs = tune_all(
+        plants, kinds, TUNED_LOOPS, args.population, args.generations, args.seed, args.workers, coding=args.coding
+    )
     total = time.perf_counter() - start
     print(f"GA wall time for {len(kinds)} controllers x {len(TUNED_LOOPS)} loops: {total:.1f} s")
     config = tuned_config(runs)
     header = (
         f"GA-tuned on the {model} model (companion/controllers/fractional/tuning.py): population "
-        f"{args.population}, {args.generations} generations, seed {args.seed}; GA wall time {total:.1f} s"
+        f"{args.population}, {args.generations} generations, seed {args.seed}, {args.coding} gain genes; "
+        f"GA wall time {total:.1f} s"
     )
     path = write_pild_config(args.out, config, header=header)
     for line in report_lines(config, plants):

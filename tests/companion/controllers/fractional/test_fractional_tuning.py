@@ -13,6 +13,7 @@ from companion.controllers.fractional.plant_model import paper_loops
 from companion.controllers.fractional.tuning import (
     PENALTY,
     ItaeObjective,
+    gene_coding,
     genes_upper,
     initial_population,
     main,
@@ -71,10 +72,13 @@ def test_tuning_improves_on_its_start_and_writes_a_config(tmp_path: Path) -> Non
         progress=lambda _line: None,
     )
     for run in runs:
-        start = ItaeObjective(run.kind, paper_loops()["z"], 10.0)
-        first = min(start(g) for g in initial_population(genes_upper(run.kind, "z"), 8, 2))
+        coding = gene_coding(run.kind, "z")
+        lower, upper = coding.bounds()
+        start = ItaeObjective(run.kind, paper_loops()["z"], 10.0, coding=coding)
+        first = min(start(g) for g in initial_population(upper, 8, 2, lower))
         assert run.result.fitness <= first
         assert run.result.evaluations >= 8
+        assert all(0.0 <= g <= u for g, u in zip(run.result.best, genes_upper(run.kind, "z"), strict=True))
     config = tuned_config(runs)
     assert set(config.pild) == set(PAPER_TABLE2) and set(config.baselines) == {"pd"}
     assert config.pild["x"] == PAPER_TABLE2["x"]  # untuned loops keep Table 2
@@ -94,3 +98,23 @@ def test_main_writes_a_loadable_config(tmp_path: Path, capsys: pytest.CaptureFix
 def test_main_refuses_bad_arguments(argv: list[str], capsys: pytest.CaptureFixture[str]) -> None:
     assert main(argv) == 2
     assert "error:" in capsys.readouterr().err
+
+
+def test_log_coding_spans_the_box_and_decodes_the_floor_to_zero() -> None:
+    coding = gene_coding("pild", "x")
+    lower, upper = coding.bounds()
+    assert coding.log_genes == (True, True, False, True)  # lambda stays linear
+    assert coding.decode(upper) == pytest.approx(list(genes_upper("pild", "x")))
+    assert coding.decode(lower) == [0.0, 0.0, 0.0, 0.0]
+    mid = coding.decode([0.0, -1.0, 0.25, -2.0])
+    assert mid == pytest.approx([1.0, 0.1, 0.25, 0.01])
+    assert gene_coding("pid", "z", "linear").bounds() == ([0.0] * 3, list(genes_upper("pid", "z")))
+    with pytest.raises(ValueError, match="coding"):
+        gene_coding("pid", "z", "cubic")
+
+
+def test_log_coded_objective_matches_the_gains() -> None:
+    coding = gene_coding("pd_y", "z")
+    plain = ItaeObjective("pd_y", paper_loops()["z"], 10.0)
+    coded = ItaeObjective("pd_y", paper_loops()["z"], 10.0, coding=coding)
+    assert coded([0.5, -0.2]) == pytest.approx(plain([10.0**0.5, 10.0**-0.2]))
