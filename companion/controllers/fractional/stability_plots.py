@@ -35,9 +35,9 @@ def plot_region(
     ax.fill(poly[:, 0], poly[:, 1], color="tab:green", alpha=0.2, label="stable (CRB/RRB)")
     ax.plot(curve.kp, curve.ki, "tab:green", lw=1.5, label="CRB (eq. 29)")
     ax.axhline(0.0, color="k", lw=1.0, label="RRB: $K_i = 0$")
-    for name, (kp, ki) in (points or {}).items():
+    for i, (name, (kp, ki)) in enumerate((points or {}).items()):
         ax.plot([kp], [ki], "o", ms=6)
-        ax.annotate(name, (kp, ki), textcoords="offset points", xytext=(5, 5), fontsize=8)
+        ax.annotate(name, (kp, ki), textcoords="offset points", xytext=(5, 5 + 12 * i), fontsize=8)
     ax.set_xlabel("$K_p$")
     ax.set_ylabel("$K_i$")
     ax.set_title(
