@@ -1,4 +1,4 @@
-"""``configs/controllers/pild.toml``: the PI^λ-D gains per loop (Table 2) and the PD / PID baselines.
+"""``configs/controllers/fractional/pild.toml``: the PI^λ-D gains per loop (Table 2) and the PD / PID baselines.
 
 Layout::
 
@@ -30,7 +30,9 @@ from companion.controllers.fractional.operator import DEFAULT_BAND_RAD_S, DEFAUL
 from companion.controllers.fractional.pild import LOOPS, PAPER_TABLE2, PidGains, PildGains, PildInputError
 
 BASELINE_KINDS = ("pd", "pid", "pd_y", "pid_y")
-DEFAULT_PATH = Path(__file__).resolve().parents[3] / "configs" / "controllers" / "pild.toml"
+# Not in configs/controllers/ itself until "pild" is registered in companion.controllers.CONTROLLERS:
+# tests/test_controller_configs.py builds every *.toml there as an outer-loop controller.
+DEFAULT_PATH = Path(__file__).resolve().parents[3] / "configs" / "controllers" / "fractional" / "pild.toml"
 
 
 class PildConfigError(ValueError):

@@ -156,7 +156,7 @@ def test_bad_config_is_a_named_error(tmp_path: Path, text: str, match: str) -> N
 
 
 def test_bad_gain_in_config_names_the_table(tmp_path: Path) -> None:
-    base = (Path(__file__).resolve().parents[4] / "configs" / "controllers" / "pild.toml").read_text()
+    base = (Path(__file__).resolve().parents[4] / "configs" / "controllers" / "fractional" / "pild.toml").read_text()
     path = tmp_path / "neg.toml"
     path.write_text(base.replace("kp = 4.002", "kp = -4.002"))
     with pytest.raises(PildConfigError, match=r"pild\.z.*kp"):
