@@ -46,6 +46,7 @@ LIBRARY_OWNERS: dict[str, frozenset[str]] = {
     "mcap": frozenset({"mavlink_bridge/flight_log.py"}),
     "scipy.spatial.transform": frozenset({"mavlink_bridge/frames.py"}),
     "matplotlib": frozenset({"companion/reports/plots.py"}),
+    "deap": frozenset({"companion/controllers/fractional/ga.py"}),
     "rotorpy": frozenset({"plant_sitl/bench_plant.py"}),  # the plant benchmark's yardstick only
 }
 

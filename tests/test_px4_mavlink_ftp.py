@@ -20,7 +20,7 @@ from test_mavsdk_acceptance import MavsdkPilot, mavsdk_port, wait_for
 
 from mavlink_bridge.mavlink import mavlink2
 from mavlink_bridge.types import Address
-from plant_sitl import mavlink_ftp as ftp
+from plant_sitl.server import mavlink_ftp as ftp
 from plant_sitl.parameters.params import ParameterTable
 from plant_sitl.server.mavlink_ftp import FtpPayload, FtpServer, crc32_px4, vehicle_files
 
