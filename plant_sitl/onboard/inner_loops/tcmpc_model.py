@@ -26,8 +26,8 @@ the lag at 1 ms it flies, t90 0.24 s). With ``motor_time_constant_s`` > 0 the mo
 ``(U2, U3, U4)_applied`` as states 7-9, ``U_applied' = (U - U_applied) / tau`` (linearised thrust lag equals the
 rotor-speed lag), and the rate rows take ``b U_applied``; they are measured from the rotor speeds like Omega_r.
 
-Discretisation [chosen]: zero-order hold, ``exp([[A, B], [0, 0]] Ts)`` by its Taylor series to 4th order
-(``|A Ts|`` is ~0.03 at Ts = 0.02 s, so the truncation is ~1e-10; tested against scipy's expm).
+Discretisation [chosen]: zero-order hold, ``exp([[A, B], [0, 0]] Ts)`` by its 6th-order Taylor series on Ts/4,
+squared twice (the lag states make ``|A Ts|`` ~0.7; the error is then ~4e-9 relative, tested against scipy's expm).
 
 Augmented model (eq 6-7) and prediction: the velocity form ``Delta x(k+1) = A_d Delta x(k) + B_d Delta u(k)``,
 ``x(k+1) = x(k) + Delta x(k+1)`` is eq 6 with every state as an output (the integrator that makes the loop track
@@ -108,14 +108,18 @@ def continuous_model(
 
 
 def discretise(A: np.ndarray, B: np.ndarray, ts_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """Zero-order-hold ``(A_d, B_d)`` by the 4th-order Taylor series of ``exp([[A, B], [0, 0]] Ts)``."""
-    n = A.shape[0]
-    At, Bt = A * ts_s, B * ts_s
-    # exp(M) = I + M (I + M/2 (I + M/3 (I + M/4))) on the block matrix, written on its top block row
-    acc_a, acc_b = np.eye(n), np.zeros_like(B)
-    for k in (4, 3, 2, 1):
-        acc_a, acc_b = np.eye(n) + At @ acc_a / k, Bt @ np.eye(B.shape[1]) / k + At @ acc_b / k
-    return acc_a, acc_b
+    """Zero-order-hold ``(A_d, B_d)``: ``exp([[A, B], [0, 0]] Ts)`` by scaling and squaring (Taylor 6 on Ts/4)."""
+    n, m = B.shape
+    h = ts_s / 4.0
+    At, Bt = A * h, B * h
+    eye = np.eye(n)
+    # Horner on the block matrix, top block row only: X <- I + M X / k with X = [[Xa, Xb], [0, I]]
+    xa, xb = eye, np.zeros((n, m))
+    for k in (6, 5, 4, 3, 2, 1):
+        xa, xb = eye + At @ xa / k, (At @ xb + Bt) / k
+    for _ in range(2):  # [[Xa, Xb], [0, I]]^2 = [[Xa^2, Xa Xb + Xb], [0, I]]
+        xa, xb = xa @ xa, xa @ xb + xb
+    return xa, xb
 
 
 @dataclass(frozen=True, slots=True)
@@ -145,9 +149,7 @@ class Predictor:
         self.tracked_rows = np.array(tracked)
         self.constrained_rows = np.array(constrained)
 
-    def matrices(
-        self, Ad: np.ndarray, Bd: np.ndarray, x: np.ndarray, dx: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
+    def matrices(self, Ad: np.ndarray, Bd: np.ndarray, x: np.ndarray, dx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``Phi`` (Np*nx x Nc*3) and the free response ``x(k) + (T_{i+1} - I) dx`` (Np*nx) of every state."""
         npred, nx = self.h.prediction, self.nx
         T = np.empty((npred + 1, nx, nx))
