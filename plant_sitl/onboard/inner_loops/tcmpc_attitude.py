@@ -39,6 +39,7 @@ import numpy as np
 from mavlink_bridge.frames import quat_to_euler
 from plant_sitl.onboard.inner_loops.hildreth import HildrethSolver
 from plant_sitl.onboard.inner_loops.plugin import InnerLoopPlugin
+from plant_sitl.onboard.inner_loops.tcmpc_c import TcmpcSampleC
 from plant_sitl.onboard.inner_loops.tcmpc_model import (
     AttitudeModelParams,
     Horizons,
@@ -95,10 +96,13 @@ class TcmpcAttitudeLoop:
         horizons: Horizons | None = None,
         *,
         model_motor_lag: bool = True,
+        use_c: bool = True,
     ) -> None:
         """A loop for ``airframe`` (its Table 1 values are the model's, its mixer scales the output).
 
         ``model_motor_lag`` False flies eq 5 exactly (no effort-lag states, see :mod:`.tcmpc_model`).
+        ``use_c``: one sample in C (``onboard/csrc/tcmpc.c``, the flight path); False: the numpy reference
+        :meth:`qp` + :class:`~.hildreth.HildrethSolver` (the same answer, ~4x slower, bench tcmpc_step).
         """
         self.model = AttitudeModelParams(
             airframe.inertia_kg_m2,
@@ -121,6 +125,8 @@ class TcmpcAttitudeLoop:
         nc = self._predictor.h.control
         self._cum = np.kron(np.tril(np.ones((nc, nc))), np.eye(3))
         self.solver = HildrethSolver(warm_start=True)
+        self.use_c = use_c
+        self._c = TcmpcSampleC(self.model, self._predictor.h, TS_S)
         self.params = params
         self.clipped_moves = 0
         """Samples whose QP move broke a U / Delta U bound and was clipped (see the module docstring)."""
@@ -143,9 +149,9 @@ class TcmpcAttitudeLoop:
         self._du_max = np.tile([p.tcmpc_du2_max, p.tcmpc_du2_max, p.tcmpc_du4_max], nc)
         self._r_bar = np.diag(np.tile([p.tcmpc_w_roll, p.tcmpc_w_pitch, p.tcmpc_w_yaw], nc))
         ny = self._predictor.h.output_constrained
-        self._y_max = np.tile(
-            [p.tcmpc_ang_max, p.tcmpc_rate_max, p.tcmpc_ang_max, p.tcmpc_rate_max, p.tcmpc_yrate_max], ny
-        )
+        y_max = [p.tcmpc_ang_max, p.tcmpc_rate_max, p.tcmpc_ang_max, p.tcmpc_rate_max, p.tcmpc_yrate_max]
+        self._y_max = np.tile(y_max, ny)
+        self._c.set_weights_and_bounds(self._r_bar.diagonal()[:3], self._u_max, self._du_max[:3], np.array(y_max))
 
     @property
     def rate_hz(self) -> float:
@@ -158,6 +164,7 @@ class TcmpcAttitudeLoop:
         self.u1_prev_n = 0.0
         self._x_prev: np.ndarray | None = None
         self.solver.reset()
+        self._c.reset()
 
     def measure(self, truth: PlantState) -> tuple[np.ndarray, float]:
         """``x`` and Omega_r (PX4 + numbering: CCW rotors 0, 1 minus CW rotors 2, 3, see :mod:`.tcmpc_model`)."""
@@ -199,12 +206,21 @@ class TcmpcAttitudeLoop:
         """One TCMPC sample: the new ``u(k) = (U2, U3, U4)``; ``x`` becomes ``x(k-1)``."""
         if on_ground:
             self.u_prev = np.zeros(3)
-        E, F, M, gamma = self.qp(x, omega_r, target)
-        self.solver.set_inequalities(E, F, M, gamma)
-        res = self.solver.solve()
+        if self.use_c:
+            dx = np.zeros(x.shape[0]) if self._x_prev is None else x - self._x_prev
+            dx[4] = _wrap_pi(dx[4])
+            ref = np.array([target[0], target[1], x[4] + _wrap_pi(target[2] - x[4])])
+            c = self._c
+            z, iterations = c.sample(x, dx, omega_r, ref, self.u_prev, self.solver.iterations, self.solver.tolerance)
+            ok = iterations >= 0
+        else:
+            E, F, M, gamma = self.qp(x, omega_r, target)
+            self.solver.set_inequalities(E, F, M, gamma)
+            res = self.solver.solve()
+            z, iterations, ok = res.x, res.iterations, res.status_ok
         self.samples += 1
-        self.last_iterations = res.iterations
-        du = res.x[:3] if res.status_ok and np.all(np.isfinite(res.x)) else np.zeros(3)
+        self.last_iterations = iterations
+        du = z[:3] if ok and np.all(np.isfinite(z[:3])) else np.zeros(3)
         lo = np.maximum(-self._du_max[:3], -self._u_max - self.u_prev)
         hi = np.minimum(self._du_max[:3], self._u_max - self.u_prev)
         clipped = np.clip(du, lo, hi)

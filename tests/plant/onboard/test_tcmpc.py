@@ -17,6 +17,8 @@ import numpy as np
 import pytest
 import scipy.linalg
 from conftest import SimRig
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from mavlink_bridge.frames import euler_to_quat, quat_to_euler
 from mavlink_bridge.types import AttitudeSetpoint
@@ -189,3 +191,20 @@ def test_the_vehicle_takes_off_and_flies_attitude_steps_with_the_tcmpc_over_mavl
         assert rig.altitude_m > 0.5
     finally:
         rig.close()
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(1, 40))
+def test_the_c_sample_is_the_numpy_reference(seed: int, sweeps: int) -> None:
+    """tcmpc.c (the flight path) against tcmpc_model + HildrethSolver at random states, same sweep count."""
+    rng = np.random.default_rng(seed)
+    params = TcmpcAttitudeParams(tcmpc_qp_iter=float(sweeps))
+    loops = [TcmpcAttitudeLoop(AIRFRAME, params, use_c=c) for c in (True, False)]
+    x = np.concatenate((rng.uniform(-0.5, 0.5, 6), rng.uniform(-0.3, 0.3, 3)))
+    x_prev, u_prev = x - rng.uniform(-0.02, 0.02, 9), rng.uniform(-0.5, 0.5, 3)
+    target, omega_r = rng.uniform(-0.6, 0.6, 3), rng.uniform(-300, 300)
+    for loop in loops:
+        loop._x_prev, loop.u_prev = x_prev.copy(), u_prev.copy()
+    u_c, u_np = (loop.step(x, omega_r, target) for loop in loops)
+    assert u_c == pytest.approx(u_np, abs=1e-10)
+    assert loops[0].last_iterations == loops[1].last_iterations
