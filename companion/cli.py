@@ -7,6 +7,7 @@ Subcommands::
     companion run SCRIPT.py --connect URL  # a mission script using companion.runtime.script_api
     companion bench [mpc|plant|loop|latency|tube_step|tube_mpc_paper|lbmpc|lbmpc_step|all] [--seeds N] [--report DIR]
     companion bench reliability [--fuzz-inputs N] [--soak-minutes N] [--out DIR] ...  # its own options, see --help
+    companion bench tcmpc_step [--quick]  # seed 000's onboard TCMPC sample time vs Table 4
     companion bench lbmpc [--scenario ground_effect|step_response|mislearning|ball_catching|all] [--seed N]
     companion sign-setup --connect URL (--key-file F | --generate F)  # MAVLink 2 signing (SETUP_SIGNING)
     companion identify --connect URL [--lockstep] [--airframe-name NAME] [--out FILE]  # or --sitl --airframe NAME
@@ -87,7 +88,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument(
         "which", nargs="?", default="all",
         choices=("all", "mpc", "plant", "loop", "latency", "tube_step", "tube_mpc_paper", "lbmpc", "lbmpc_step",
-                 "reliability"),
+                 "reliability", "tcmpc_step"),
     )  # fmt: skip
     bench.add_argument("--quick", action="store_true", help="fewer repetitions")
     bench.add_argument("--seeds", type=int, default=None, help="tube_mpc_paper: number of seeds")

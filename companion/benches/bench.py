@@ -9,6 +9,8 @@
 * ``tube_step`` tube MPC step time on its scenario and the offline set computation (companion.benches.bench_tube_step).
 * ``tube_mpc_paper`` seed 003's comparison (companion.experiments.tube_mpc_003.bench_tube): 5 controllers x the
   scenario's seeds over UDP in lockstep, ~1 min; not part of ``all``.
+* ``tcmpc_step`` seed 000's onboard attitude TCMPC sample p50/p99 beside bare Hildreth and DAQP on the same QPs
+  and Table 4's figures (companion.benches.bench_tcmpc_step; plant side ``python -m plant_sitl.bench_tcmpc``).
 * ``lbmpc_step`` one LBMPC tick (dual EKF + QP) p50/p99 (companion.benches.bench_lbmpc_step).
 * ``reliability`` issue 12's attack run as a bench (companion.benches.reliability): fuzz, floods, a lossy proxy
   flight, ``--soak-minutes``; its own options; ``all`` runs it ``--quick`` without the soak.
@@ -113,6 +115,11 @@ def bench(
 
         summary = bench_tube.run(seeds=seeds, report=report or Path("runs/bench_tube_mpc_paper"))
         return 0 if all(not r["errors"] for r in summary["results"].values()) else 1
+    if which in ("all", "tcmpc_step"):
+        from companion.benches import bench_tcmpc_step
+
+        print("\n== onboard attitude TCMPC step, seed 000 (companion.benches.bench_tcmpc_step)")
+        status |= bench_tcmpc_step.main(["--seconds", "6" if quick else "12"])
     if which in ("all", "tube_step"):
         from companion.benches import bench_tube_step
 
