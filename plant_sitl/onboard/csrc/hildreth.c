@@ -118,3 +118,86 @@ int hildreth_qp(int n, int m, const double *E, const double *F, const double *M,
     }
     return it;
 }
+
+/*
+ * The same method on two-sided rows -gm_i <= Mu_i x <= gp_i (the TCMPC's: moves, efforts, outputs), i.e. on
+ * M = [+Mu_0; -Mu_0; +Mu_1; -Mu_1; ...], gamma = [gp_0; gm_0; gp_1; gm_1; ...] in that sweep order. Then
+ * P_rs = s_r s_s Pu_ij with Pu = Mu E^-1 Mu' and s = +-1, so the sums over the 2 mu rows are sums over the mu
+ * unique rows of mu_j = lambda+_j - lambda-_j: exactly Hildreth's iterates (tested equal to hildreth_qp on the
+ * interleaved M) at a quarter of the work for P and half per sweep. lambda is interleaved (+, -), 2 mu entries.
+ * Workspace: n*n + n*mu + mu*mu + 5*mu + n doubles.
+ */
+int hildreth_qp_pairs(int n, int mu, const double *E, const double *F, const double *Mu, const double *gp,
+                      const double *gm, int max_iter, double tol, double *lambda, double *x, int *converged,
+                      double *work) {
+    double *l = work, *emt = l + n * n, *p = emt + n * mu, *kp = p + mu * mu, *km = kp + mu, *mv = km + mu;
+    double *prev = mv + mu, *xu = prev + 2 * mu;
+    *converged = 0;
+    if (cholesky(n, E, l) != 0) return -1;
+    for (int i = 0; i < n; i++) xu[i] = -F[i];
+    chol_solve(n, l, xu);
+    int feasible = 1;
+    for (int r = 0; r < mu; r++) {
+        double v = 0.0;
+        for (int i = 0; i < n; i++) v += Mu[r * n + i] * xu[i];
+        kp[r] = gp[r] - v;
+        km[r] = gm[r] + v;
+        if (kp[r] < 0.0 || km[r] < 0.0) feasible = 0;
+    }
+    if (feasible) {
+        for (int i = 0; i < n; i++) x[i] = xu[i];
+        for (int r = 0; r < 2 * mu; r++) lambda[r] = 0.0;
+        *converged = 1;
+        return 0;
+    }
+    for (int j = 0; j < mu; j++) {
+        double *c = emt + j * n;
+        for (int i = 0; i < n; i++) c[i] = Mu[j * n + i];
+        chol_solve(n, l, c);
+    }
+    for (int r = 0; r < mu; r++) {
+        const double *mr = Mu + r * n;
+        for (int j = r; j < mu; j++) {
+            const double *c = emt + j * n;
+            double v = 0.0;
+            for (int i = 0; i < n; i++) v += mr[i] * c[i];
+            p[r * mu + j] = v;
+            p[j * mu + r] = v;
+        }
+    }
+    for (int j = 0; j < mu; j++) mv[j] = lambda[2 * j] - lambda[2 * j + 1];
+    int it = 0;
+    while (it < max_iter) {
+        for (int r = 0; r < 2 * mu; r++) prev[r] = lambda[r];
+        for (int i = 0; i < mu; i++) {
+            double pii = p[i * mu + i];
+            if (!(pii > 1e-14)) { mv[i] -= lambda[2 * i] - lambda[2 * i + 1]; lambda[2 * i] = lambda[2 * i + 1] = 0.0; continue; }
+            const double *pr = p + i * mu;
+            double s = 0.0;
+            for (int j = 0; j < mu; j++) s += pr[j] * mv[j];
+            double w = kp[i] + s - pii * lambda[2 * i];
+            double v = -w / pii;
+            v = v > 0.0 ? v : 0.0;
+            double d = v - lambda[2 * i];
+            lambda[2 * i] = v;
+            mv[i] += d;
+            s += pii * d;
+            w = km[i] - s - pii * lambda[2 * i + 1];
+            v = -w / pii;
+            v = v > 0.0 ? v : 0.0;
+            d = v - lambda[2 * i + 1];
+            lambda[2 * i + 1] = v;
+            mv[i] -= d;
+        }
+        it++;
+        double change = 0.0;
+        for (int r = 0; r < 2 * mu; r++) change += (lambda[r] - prev[r]) * (lambda[r] - prev[r]);
+        if (tol > 0.0 && change < tol) { *converged = 1; break; }
+    }
+    for (int i = 0; i < n; i++) {
+        double v = xu[i];
+        for (int j = 0; j < mu; j++) v -= emt[j * n + i] * mv[j];
+        x[i] = v;
+    }
+    return it;
+}

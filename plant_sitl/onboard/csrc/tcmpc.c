@@ -7,13 +7,15 @@
  * QP answer, the bench times it. cfg (doubles, see TCMPC_CFG_* below):
  *   Ixx Iyy Izz L Jr kx ky kz tau Ts Np Nc Ny rbar[3] umax[3] dumax[3] ymax[5]
  * x, dx: 6 or 9 states (9 when tau > 0: the applied efforts). Output: the Nc*3 moves in z (z[0..2] is applied).
+ * Hildreth runs on the two-sided rows (hildreth_qp_pairs), sweep order +row, -row per constraint.
  * Returns Hildreth's sweep count (0: unconstrained optimum feasible) or -1 (E not positive definite).
  */
 #include <math.h>
 #include <string.h>
 
-int hildreth_qp(int n, int m, const double *E, const double *F, const double *M, const double *gamma,
-                int max_iter, double tol, double *lambda, double *x, int *converged, double *work);
+int hildreth_qp_pairs(int n, int mu, const double *E, const double *F, const double *Mu, const double *gp,
+                      const double *gm, int max_iter, double tol, double *lambda, double *x, int *converged,
+                      double *work);
 
 #define NXMAX 9
 
@@ -27,9 +29,9 @@ static void matmul(int n, int k, int m, const double *a, const double *b, double
 }
 
 int tcmpc_sample_size(int nx, int np, int nc, int ny) {
-    int n = 3 * nc, m = 4 * n + 10 * ny;
-    int own = (np + 1) * nx * nx + (np + 1) * nx * 3 + n * n + n + m * n + m;
-    return own + n * n + n * m + m * m + 2 * m + n;
+    int n = 3 * nc, mu = 2 * n + 5 * ny;
+    int own = (np + 1) * nx * nx + (np + 1) * nx * 3 + n * n + n + mu * n + 2 * mu;
+    return own + n * n + n * mu + mu * mu + 5 * mu + n;
 }
 
 int tcmpc_sample(const double *cfg, const double *x, const double *dx, double omega_r, const double *ref,
@@ -38,7 +40,7 @@ int tcmpc_sample(const double *cfg, const double *x, const double *dx, double om
     const double ixx = cfg[0], iyy = cfg[1], izz = cfg[2], arm = cfg[3], jr = cfg[4], tau = cfg[8], ts = cfg[9];
     const int np = (int)cfg[10], nc = (int)cfg[11], ny = (int)cfg[12];
     const double *rbar = cfg + 13, *umax = cfg + 16, *dumax = cfg + 19, *ymax = cfg + 22;
-    const int nx = tau > 0.0 ? 9 : 6, n = 3 * nc, m = 4 * n + 10 * ny;
+    const int nx = tau > 0.0 ? 9 : 6, n = 3 * nc, mu = 2 * n + 5 * ny;
     double A[NXMAX * NXMAX] = {0}, B[NXMAX * 3] = {0};
     /* eq 1 / 5 Jacobian at (p, q, r, Omega_r) */
     const double p = x[1], q = x[3], r = x[5];
@@ -73,7 +75,7 @@ int tcmpc_sample(const double *cfg, const double *x, const double *dx, double om
     }
     /* T_k = I + Ad + ... + Ad^(k-1), k = 0..Np (T_0 = I as in the reference), G_k = T_(k-1) Bd */
     double *T = work, *G = T + (np + 1) * nx * nx, *E = G + (np + 1) * nx * 3, *F = E + n * n;
-    double *M = F + n, *gamma = M + m * n, *hw = gamma + m;
+    double *M = F + n, *gp = M + mu * n, *gm = gp + mu, *hw = gm + mu;
     for (int i = 0; i < nx * nx; i++) T[i] = (i % (nx + 1)) == 0 ? 1.0 : 0.0;
     for (int k = 0; k < np; k++) {
         double *tk = T + k * nx * nx, *tn = tk + nx * nx;
@@ -108,29 +110,27 @@ int tcmpc_sample(const double *cfg, const double *x, const double *dx, double om
         }
     }
     for (int a = 0; a < n; a++) E[a * n + a] += rbar[a % 3];
-    /* M z <= gamma: [I; -I; C; -C; Phi_c; -Phi_c] */
-    memset(M, 0, sizeof(double) * m * n);
+    /* two-sided rows -gm <= Mu z <= gp, Mu = [I; C; Phi_c] (Hildreth's M interleaves +Mu_i, -Mu_i) */
+    memset(M, 0, sizeof(double) * mu * n);
     for (int a = 0; a < n; a++) {
-        M[a * n + a] = 1.0; gamma[a] = dumax[a % 3];
-        M[(n + a) * n + a] = -1.0; gamma[n + a] = dumax[a % 3];
-        for (int b = a % 3; b <= a; b += 3) { M[(2 * n + a) * n + b] = 1.0; M[(3 * n + a) * n + b] = -1.0; }
-        gamma[2 * n + a] = umax[a % 3] - u_prev[a % 3];
-        gamma[3 * n + a] = umax[a % 3] + u_prev[a % 3];
+        M[a * n + a] = 1.0;
+        gp[a] = gm[a] = dumax[a % 3];
+        for (int b = a % 3; b <= a; b += 3) M[(n + a) * n + b] = 1.0;
+        gp[n + a] = umax[a % 3] - u_prev[a % 3];
+        gm[n + a] = umax[a % 3] + u_prev[a % 3];
     }
-    int base = 4 * n;
     for (int i = 1; i <= ny; i++) {
         const double *t1 = T + i * nx * nx;
         for (int c = 0; c < 5; c++) {
             int st = constrained[c];
             double fr = x[st] - dx[st];
             for (int k = 0; k < nx; k++) fr += t1[st * nx + k] * dx[k];
-            int rp = base + (i - 1) * 5 + c, rn = base + 5 * ny + (i - 1) * 5 + c;
+            int rp = 2 * n + (i - 1) * 5 + c;
             PHI_ROW(i, st, M + rp * n);
-            for (int a = 0; a < n; a++) M[rn * n + a] = -M[rp * n + a];
-            gamma[rp] = ymax[c] - fr;
-            gamma[rn] = ymax[c] + fr;
+            gp[rp] = ymax[c] - fr;
+            gm[rp] = ymax[c] + fr;
         }
     }
 #undef PHI_ROW
-    return hildreth_qp(n, m, E, F, M, gamma, max_iter, tol, lambda, z, converged, hw);
+    return hildreth_qp_pairs(n, mu, E, F, M, gp, gm, max_iter, tol, lambda, z, converged, hw);
 }

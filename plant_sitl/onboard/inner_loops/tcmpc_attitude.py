@@ -197,9 +197,14 @@ class TcmpcAttitudeLoop:
         y_free = free[pr.constrained_rows]
         u_hi = np.tile(self._u_max - self.u_prev, pr.h.control)
         u_lo = np.tile(-self._u_max - self.u_prev, pr.h.control)
-        eye = np.eye(self._cum.shape[0])
-        M = np.vstack((eye, -eye, self._cum, -self._cum, phi_c, -phi_c))
-        gamma = np.concatenate((self._du_max, self._du_max, u_hi, -u_lo, self._y_max - y_free, self._y_max + y_free))
+        # two-sided rows -g_minus <= [I; C; Phi_c] z <= g_plus, interleaved +row, -row (Hildreth's sweep order)
+        unique = np.vstack((np.eye(self._cum.shape[0]), self._cum, phi_c))
+        g_plus = np.concatenate((self._du_max, u_hi, self._y_max - y_free))
+        g_minus = np.concatenate((self._du_max, -u_lo, self._y_max + y_free))
+        M = np.empty((2 * unique.shape[0], unique.shape[1]))
+        M[0::2], M[1::2] = unique, -unique
+        gamma = np.empty(2 * unique.shape[0])
+        gamma[0::2], gamma[1::2] = g_plus, g_minus
         return E, F, M, gamma
 
     def step(self, x: np.ndarray, omega_r: float, target: np.ndarray, on_ground: bool = False) -> np.ndarray:
@@ -207,12 +212,18 @@ class TcmpcAttitudeLoop:
         if on_ground:
             self.u_prev = np.zeros(3)
         if self.use_c:
-            dx = np.zeros(x.shape[0]) if self._x_prev is None else x - self._x_prev
-            dx[4] = _wrap_pi(dx[4])
-            ref = np.array([target[0], target[1], x[4] + _wrap_pi(target[2] - x[4])])
             c = self._c
-            z, iterations = c.sample(x, dx, omega_r, ref, self.u_prev, self.solver.iterations, self.solver.tolerance)
-            ok = iterations >= 0
+            c.x[:] = x
+            if self._x_prev is None:
+                c.dx.fill(0.0)
+            else:
+                np.subtract(x, self._x_prev, out=c.dx)
+                c.dx[4] = _wrap_pi(float(c.dx[4]))
+            yaw = float(x[4])
+            c.ref[0], c.ref[1], c.ref[2] = target[0], target[1], yaw + _wrap_pi(float(target[2]) - yaw)
+            c.u_prev[:] = self.u_prev
+            iterations = c.run(omega_r, self.solver.iterations, self.solver.tolerance)
+            z, ok = c.z, iterations >= 0
         else:
             E, F, M, gamma = self.qp(x, omega_r, target)
             self.solver.set_inequalities(E, F, M, gamma)
@@ -220,13 +231,19 @@ class TcmpcAttitudeLoop:
             z, iterations, ok = res.x, res.iterations, res.status_ok
         self.samples += 1
         self.last_iterations = iterations
-        du = z[:3] if ok and np.all(np.isfinite(z[:3])) else np.zeros(3)
-        lo = np.maximum(-self._du_max[:3], -self._u_max - self.u_prev)
-        hi = np.minimum(self._du_max[:3], self._u_max - self.u_prev)
-        clipped = np.clip(du, lo, hi)
-        if np.any(np.abs(clipped - du) > 1e-12):
-            self.clipped_moves += 1
-        self.u_prev = self.u_prev + clipped
+        # the applied move, clipped to the U / Delta U box (3 scalars: plain floats beat numpy calls here)
+        u_prev = self.u_prev.tolist()
+        new_u = [0.0, 0.0, 0.0]
+        clipped = False
+        for i in range(3):
+            d = float(z[i]) if ok and math.isfinite(z[i]) else 0.0
+            du_max, u_max = float(self._du_max[i]), float(self._u_max[i])
+            lo, hi = max(-du_max, -u_max - u_prev[i]), min(du_max, u_max - u_prev[i])
+            c_ = min(max(d, lo), hi)
+            clipped = clipped or abs(c_ - d) > 1e-12
+            new_u[i] = u_prev[i] + c_
+        self.clipped_moves += int(clipped)
+        self.u_prev = np.array(new_u)
         self._x_prev = x
         return self.u_prev
 

@@ -42,7 +42,13 @@ class TcmpcSampleC:
         self.lam = np.zeros(m)
         self.z = np.zeros(n)
         self._flag = np.zeros(1, dtype=np.int32)
-        self._pointers = tuple(a.ctypes.data for a in (self.cfg, self.lam, self.z, self._flag, self.work))
+        self.x = np.zeros(nx)
+        """Inputs of :meth:`run`: x(k), Delta x(k), the reference (roll, pitch, yaw unwrapped), u(k-1)."""
+        self.dx = np.zeros(nx)
+        self.ref = np.zeros(3)
+        self.u_prev = np.zeros(3)
+        arrays = (self.cfg, self.x, self.dx, self.ref, self.u_prev, self.lam, self.z, self._flag, self.work)
+        self._pointers = tuple(a.ctypes.data for a in arrays)
 
     def set_weights_and_bounds(
         self, rbar: np.ndarray, u_max: np.ndarray, du_max: np.ndarray, y_max: np.ndarray
@@ -59,21 +65,21 @@ class TcmpcSampleC:
         """The last sample's tolerance test passed (or no sweep was needed)."""
         return bool(self._flag[0])
 
+    def run(self, omega_r: float, iterations: int, tolerance: float) -> int:
+        """One sample on the inputs :attr:`x`, :attr:`dx`, :attr:`ref`, :attr:`u_prev`; Hildreth's sweeps (-1: no PD E).
+
+        The moves land in :attr:`z`.
+        """
+        cfg, x, dx, ref, u_prev, lam, z, flag, work = self._pointers
+        return int(_SAMPLE(cfg, x, dx, omega_r, ref, u_prev, iterations, tolerance, lam, z, flag, work))
+
     def sample(
         self, x: np.ndarray, dx: np.ndarray, omega_r: float, ref: np.ndarray, u_prev: np.ndarray,
         iterations: int, tolerance: float,
     ) -> tuple[np.ndarray, int]:  # fmt: skip
-        """The Nc*3 moves (a view, overwritten next sample) and Hildreth's sweep count (-1: E not PD)."""
-        cfg, lam, z, flag, work = self._pointers
-        x = np.ascontiguousarray(x, dtype=float)
-        dx = np.ascontiguousarray(dx, dtype=float)
-        ref = np.ascontiguousarray(ref, dtype=float)
-        u_prev = np.ascontiguousarray(u_prev, dtype=float)
-        it = _SAMPLE(
-            cfg, x.ctypes.data, dx.ctypes.data, omega_r, ref.ctypes.data, u_prev.ctypes.data, iterations, tolerance,
-            lam, z, flag, work,
-        )  # fmt: skip
-        return self.z, it
+        """:meth:`run` on copies of the given inputs: the moves (a view, overwritten next sample), sweeps."""
+        self.x[:], self.dx[:], self.ref[:], self.u_prev[:] = x, dx, ref, u_prev
+        return self.z, self.run(omega_r, iterations, tolerance)
 
 
 __all__ = ["TcmpcSampleC"]
