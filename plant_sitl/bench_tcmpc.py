@@ -5,7 +5,8 @@ Hildreth sweeps) in the kernel on ``tcmpc_handmade`` from hover through roll, pi
 gust, and times on every 20 ms sample:
 
 * ``step``: the whole onboard sample as the kernel calls it (measure x and Omega_r, re-linearise, discretise,
-  condense, Hildreth, clip, output), :meth:`TcmpcAttitudeLoop.update`;
+  condense, Hildreth, clip, output), :meth:`TcmpcAttitudeLoop.update`, and ``step_min_of_replays``: the fastest
+  of 15 runs of each sample from the same loop memory (its cost without the shared machine's preemptions);
 * ``c_sample``: the C part alone (eq 4-13 + Hildreth, ``onboard/csrc/tcmpc.c``);
 * ``numpy_step``: the numpy reference of the same sample (:meth:`TcmpcAttitudeLoop.qp` + HildrethSolver);
 * ``hildreth``: the bare 10-sweep Hildreth solve of the sample's QP (cold start, C sweeps + ctypes).
@@ -19,6 +20,7 @@ machine: the p99 includes whatever else the machine runs (the companion bench pr
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import math
 import time
@@ -39,8 +41,12 @@ def _percentiles(samples_s: list[float]) -> dict[str, float]:
     return {"p50_us": float(np.median(us)), "p99_us": float(np.quantile(us, 0.99)), "min_us": float(us.min())}
 
 
-def run(seconds: float = 12.0, dump: Path | None = None) -> dict[str, object]:
-    """Fly, time, optionally dump; the summary dictionary."""
+def run(seconds: float = 12.0, dump: Path | None = None, replays: int = 15) -> dict[str, object]:
+    """Fly, time, optionally dump; the summary dictionary (garbage collection off while flying).
+
+    ``step`` is each sample's first run; ``step_min_of_replays`` the fastest of ``replays`` runs of the same
+    sample from the same memory (the sample's cost without the shared machine's preemptions).
+    """
     airframe = load_airframe("tcmpc_handmade")
     quad = Quadrotor(airframe)
     quad.reset((0.0, 0.0, -10.0), 0.0, rotor_speeds_rad_s=airframe.hover_rotor_speed_rad_s)
@@ -49,7 +55,9 @@ def run(seconds: float = 12.0, dump: Path | None = None) -> dict[str, object]:
     reference = TcmpcAttitudeLoop(airframe, TcmpcAttitudeParams(), use_c=False)
     quad.set_external_loop(loop)
     inner = loop.update
-    times: dict[str, list[float]] = {"step": [], "c_sample": [], "numpy_step": [], "hildreth": []}
+    times: dict[str, list[float]] = {
+        "step": [], "step_min_of_replays": [], "c_sample": [], "numpy_step": [], "hildreth": [],
+    }  # fmt: skip
     qps: list[tuple[np.ndarray, ...]] = []
     flown: list[np.ndarray] = []
     cold: list[np.ndarray] = []
@@ -57,9 +65,18 @@ def run(seconds: float = 12.0, dump: Path | None = None) -> dict[str, object]:
 
     def timed(truth: PlantState, command: InnerLoopCommand, dt_s: float) -> ExternalLoopOutput:
         x_prev, u_prev = loop._x_prev, loop.u_prev.copy()
-        t0 = time.perf_counter()
-        out = inner(truth, command, dt_s)
-        times["step"].append(time.perf_counter() - t0)
+        memory = (loop._x_prev, loop.u_prev, loop.u1_prev_n, loop._c.lam.copy(), loop.clipped_moves)
+        best = math.inf
+        for k in range(replays):  # the same sample from the same memory: the cost without the machine's noise
+            loop._x_prev, loop.u_prev, loop.u1_prev_n, loop.clipped_moves = memory[0], memory[1], memory[2], memory[4]
+            loop._c.lam[:] = memory[3]
+            t0 = time.perf_counter()
+            out = inner(truth, command, dt_s)
+            dt = time.perf_counter() - t0
+            best = min(best, dt)
+            if k == 0:
+                times["step"].append(dt)
+        times["step_min_of_replays"].append(best)
         flown.append(loop._c.z.copy())
         x, omega_r = loop.measure(truth)
         target = np.array(quat_to_euler(command.attitude_wxyz))
@@ -88,6 +105,7 @@ def run(seconds: float = 12.0, dump: Path | None = None) -> dict[str, object]:
     hover = airframe.hover_thrust_normalized
     steps = ((10.0, 0.0, 0.0), (0.0, -10.0, 0.0), (0.0, 0.0, 15.0), (0.0, 0.0, 0.0))
     n_chunks = max(4, round(seconds / 0.02))
+    gc.disable()
     for k in range(n_chunks):
         sp = steps[(k * len(steps)) // n_chunks]
         q = euler_to_quat(*(math.radians(a) for a in sp))
@@ -95,7 +113,9 @@ def run(seconds: float = 12.0, dump: Path | None = None) -> dict[str, object]:
         tilt = math.cos(math.radians(sp[0])) * math.cos(math.radians(sp[1]))
         cmd = InnerLoopCommand(attitude_wxyz=q, thrust_normalized=hover / tilt, armed=True)
         quad.advance(20, cmd, EnvironmentInputs(torque_disturbance_frd_n_m=gust))
+    gc.enable()
     summary: dict[str, object] = {name: _percentiles(v) for name, v in times.items()}
+    summary["replays"] = replays
     summary["samples"] = len(times["step"])
     summary["clipped_moves"] = loop.clipped_moves
     summary["qp_shape"] = {"variables": int(qps[0][0].shape[0]), "inequalities": int(qps[0][2].shape[0])}
@@ -118,9 +138,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     """CLI entry (``python -m plant_sitl.bench_tcmpc``)."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=12.0, help="simulated flight (50 samples per second)")
+    ap.add_argument("--replays", type=int, default=15, help="runs of each sample for step_min_of_replays")
     ap.add_argument("--dump", type=Path, default=None, help="write the QPs and Hildreth's answers (.npz)")
     args = ap.parse_args(argv)
-    print(json.dumps(run(args.seconds, args.dump)))
+    print(json.dumps(run(args.seconds, args.dump, max(1, args.replays))))
     return 0
 
 

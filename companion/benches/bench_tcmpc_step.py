@@ -87,6 +87,7 @@ def format_report(r: dict[str, Any]) -> str:
     p = r["plant"]
     rows = [
         ("whole onboard step (update: measure + eq 4-13 + Hildreth 10 + output)", p["step"]),
+        (f"  the same, fastest of {p['replays']} runs of each sample", p["step_min_of_replays"]),
         ("  its C part (tcmpc.c: re-linearise, discretise, condense, Hildreth 10)", p["c_sample"]),
         ("  numpy reference of the same sample (tcmpc_model + HildrethSolver)", p["numpy_step"]),
         ("bare Hildreth, 10 sweeps, cold (same QPs)", p["hildreth"]),
@@ -104,8 +105,9 @@ def format_report(r: dict[str, Any]) -> str:
         "  seed 000 Table 4, per control signal (ARM A53): "
         + ", ".join(f"{k} {v:.0f} us" for k, v in PAPER_TABLE_4_US.items())
     )
-    ok = p["step"]["p99_us"] <= 100.0
-    lines.append(f"  goal whole step p99 <= 100 us: {'met' if ok else 'NOT met'} (p99 {p['step']['p99_us']:.1f} us)")
+    for key, what in (("step", "as run"), ("step_min_of_replays", "fastest of the replays")):
+        p99 = p[key]["p99_us"]
+        lines.append(f"  goal whole step p99 <= 100 us, {what}: {'met' if p99 <= 100.0 else 'NOT met'} ({p99:.1f} us)")
     lines.append("  Hildreth's distance |dU - dU*| to DAQP's optimum [N, N m], over the samples:")
     lines.append(f"    10 sweeps cold:                {_stats(r['distance_cold'])}")
     lines.append(f"    flown (10 sweeps, warm start): {_stats(r['distance_flown'])}")
