@@ -5,7 +5,10 @@ writes it out for MPC ("Model Predictive Control System Design and Implementatio
 section 2.4): the unconstrained optimum if it is feasible, otherwise coordinate ascent on the dual
 ``min_{lambda >= 0} 1/2 lambda' M E^-1 M' lambda + lambda' (gamma - M x_unc)``, one constraint at a time, no
 matrix inversion but E's factor. The sweeps run in C (``plant_sitl/onboard/csrc/hildreth.c``, part of the kernel
-extension): a Python loop over ~70 constraints x 10 sweeps costs ~1 ms, the C sweeps ~20 us (bench tcmpc_step).
+extension) [chosen, measured]: a Python loop over 66 constraints x 10 sweeps costs ~1 ms, the C solve 13-45 us
+(``companion bench tcmpc_step``). The onboard TCMPC calls the C file's ``hildreth_qp_pairs``: the same iterates
+on its two-sided rows (``+row`` then ``-row`` in the sweep, as :meth:`TcmpcAttitudeLoop.qp` orders M), a quarter
+of the work for ``M E^-1 M'`` and half per sweep.
 
 Two modes (:class:`HildrethSolver`):
 

@@ -21,6 +21,12 @@ violated, and :attr:`TcmpcAttitudeLoop.clipped_moves` counts the samples where t
 violation, reported, not hidden). Output bounds stay QP constraints only (a gust can push a rate past 0.75 rad/s
 and no move can undo that within one sample).
 
+Implementation [chosen, measured]: steps 2-4 run in C (``onboard/csrc/tcmpc.c`` via :mod:`.tcmpc_c`), the
+numpy reference (:meth:`TcmpcAttitudeLoop.qp` + :class:`~.hildreth.HildrethSolver`, ``use_c=False``) gives the same
+move to 1e-10 (tests/plant/onboard/test_tcmpc.py) at ~5x the time. ``companion bench tcmpc_step``: whole sample
+p50 ~25-35 us, p99 of the per-sample fastest of 15 replays ~56 us on this 2-CPU machine (the paper: 45 us per
+control signal on an ARM A53, Table 4).
+
 U1 (the collective) is not in the attitude QP [reading, see :mod:`.tcmpc_model`]: the setpoint's thrust
 (SET_ATTITUDE_TARGET, like the PX4 loop) is the U1 target, clipped to [0, 12 N] and rate-limited to 0.5 N per
 sample, which is U1's separable QP exactly. Output: normalized mixer torques ``(L U2, L U3, U4) /

@@ -136,11 +136,14 @@ def _violations(efforts: list[np.ndarray], p: TcmpcAttitudeParams) -> int:
     return int(np.sum(u > hi) + np.sum(u < lo) + np.sum(du > du_max))
 
 
-@pytest.mark.parametrize(("axis", "step_deg"), [(0, 10.0), (1, -10.0), (2, 15.0)])
-def test_the_tcmpc_flies_attitude_steps_within_its_constraints(axis: int, step_deg: float) -> None:
+@pytest.mark.parametrize(
+    ("axis", "step_deg", "tolerance"), [(0, 10.0, 0.0), (1, -10.0, 0.0), (2, 15.0, 0.0), (0, 10.0, 1e-12)]
+)
+def test_the_tcmpc_flies_attitude_steps_within_its_constraints(axis: int, step_deg: float, tolerance: float) -> None:
+    """10 fixed Hildreth sweeps (Table 4), and the tolerance mode (up to 200 sweeps)."""
     quad = Quadrotor(AIRFRAME)
     quad.reset((0.0, 0.0, -10.0), 0.0, rotor_speeds_rad_s=AIRFRAME.hover_rotor_speed_rad_s)
-    params = TcmpcAttitudeParams()
+    params = TcmpcAttitudeParams(tcmpc_qp_tol=tolerance, tcmpc_qp_iter=200.0 if tolerance else 10.0)
     loop = TcmpcAttitudeLoop(AIRFRAME, params)
     quad.set_external_loop(loop)
     efforts = _efforts(loop)
@@ -163,6 +166,8 @@ def test_the_tcmpc_flies_attitude_steps_within_its_constraints(axis: int, step_d
     assert abs(math.degrees(final - sp[axis])) < 0.2
     assert max_rate < (1.0 if axis == 2 else 0.75) * 1.05  # eq 13's rate bounds, as QP constraints
     assert len(efforts) > 200 and _violations(efforts, params) == 0
+    if tolerance:  # solved to convergence the QP's own move keeps U and Delta U: the safety clip never acts
+        assert loop.clipped_moves == 0
 
 
 def test_the_vehicle_takes_off_and_flies_attitude_steps_with_the_tcmpc_over_mavlink() -> None:
