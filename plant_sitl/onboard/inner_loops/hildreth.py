@@ -15,8 +15,9 @@ Two modes (:class:`HildrethSolver`):
 * fixed iterations: exactly ``iterations`` sweeps (seed 000 Table 4: n = 10 [paper]); the answer is then only
   approximately optimal and may violate constraints slightly (the dual iterate is not primal feasible). Its error
   against an exact solver is measured in tests/plant/onboard/test_hildreth.py and in ``companion bench tcmpc_step``.
-* tolerance: sweeps until ``|lambda_k - lambda_{k-1}|^2 < tolerance`` (Wang's test; Table 4 prints the
-  convergence error garbled as "10^-0", so the default 1e-10 is [chosen]) or ``iterations`` sweeps.
+* tolerance: sweeps until ``|lambda_k - lambda_{k-1}|^2 < tolerance`` (Wang's test) or ``iterations`` sweeps.
+  Table 4 prints the convergence error garbled ("10^-0"), so no value is taken from it [reading]: the tolerance
+  is the caller's (TCMPC_QP_TOL, 0 = fixed mode by default; the tests use 1e-12 to 1e-20) [chosen].
 
 The interface is the companion's QP layer's (``companion/controllers/qp_solvers.py``, which plant_sitl may not
 import): the problem ``min 1/2 z'Hz + f'z  s.t.  lower <= [I; G] z <= upper`` (DAQP's layout, simple bounds

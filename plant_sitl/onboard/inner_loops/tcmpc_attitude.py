@@ -64,7 +64,11 @@ TS_S = 0.02
 
 @dataclass(frozen=True, slots=True)
 class TcmpcAttitudeParams(ParamGroup):
-    """Seed 000 Table 4 weights, eq 12-13 bounds (all [paper]) and the Hildreth mode (Table 4 n = 10)."""
+    """Seed 000 Table 4 weights, eq 12-13 bounds and Hildreth's n = 10 (all [paper]); TCMPC_QP_TOL = 0 [chosen].
+
+    TCMPC_QP_TOL > 0 switches Hildreth to the tolerance mode with TCMPC_QP_ITER as the cap. The horizons
+    (Np 15, Nc 3 [paper], output constraints over 3 steps [chosen]) and Ts (0.02 s [paper]) are fixed.
+    """
 
     group_name = "TCMPC attitude"
 
