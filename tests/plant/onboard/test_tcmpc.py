@@ -99,6 +99,32 @@ def test_the_relinearised_model_is_the_plants_jacobian(rates: tuple[float, ...],
     assert B[1, 0] == pytest.approx(arm / a.inertia_kg_m2[0])
 
 
+def test_the_effort_lag_states_are_the_plants_rotor_lag_and_are_measured_from_the_rotors() -> None:
+    """States 7-9 (``U_applied' = (U - U_applied) / tau``) against the kernel's rotor lag, through measure()."""
+    a = AIRFRAME
+    b, d_, wmax, tau = (
+        a.rotor.thrust_coefficient_n_s2, a.rotor.torque_coefficient_n_m_s2, a.rotor.max_rotor_speed_rad_s,
+        a.rotor.motor_time_constant_s,
+    )  # fmt: skip
+    loop = TcmpcAttitudeLoop(a, TcmpcAttitudeParams())
+    w_h = a.hover_rotor_speed_rad_s
+    for du, dw2 in (
+        (np.array([0.05, 0.0, 0.0]), np.array([-1.0, 1.0, 0.0, 0.0]) * 0.05 / (2 * b)),  # U2 + 0.05 N
+        (np.array([0.0, -0.05, 0.0]), np.array([0.0, 0.0, -1.0, 1.0]) * 0.05 / (2 * b)),  # U3 - 0.05 N
+        (np.array([0.0, 0.0, 0.01]), np.array([1.0, 1.0, -1.0, -1.0]) * 0.01 / (4 * d_)),  # U4 + 0.01 N m
+    ):
+        dt = 1e-4
+        quad = Quadrotor(a, dt_s=dt)
+        w_sp2 = w_h**2 + dw2
+        quad.set_external_loop(_HoldRotors(tuple(float(w2 / wmax**2) for w2 in w_sp2)))  # type: ignore[arg-type]
+        quad.reset((0.0, 0.0, -20.0), 0.0, rotor_speeds_rad_s=w_h)
+        before = loop.measure(quad.snapshot())[0][6:]
+        assert before == pytest.approx(np.zeros(3), abs=1e-9)
+        quad.advance(1, InnerLoopCommand(armed=True))
+        rate = (loop.measure(quad.snapshot())[0][6:] - before) / dt
+        assert rate == pytest.approx(du / tau, rel=2e-2, abs=1e-3)  # w^2 lags nonlinearly: 2nd-order residue
+
+
 def test_the_discretisation_is_the_zero_order_hold() -> None:
     a = AIRFRAME
     prm = AttitudeModelParams(
