@@ -239,3 +239,24 @@ def test_the_c_sample_is_the_numpy_reference(seed: int, sweeps: int) -> None:
     u_c, u_np = (loop.step(x, omega_r, target) for loop in loops)
     assert u_c == pytest.approx(u_np, abs=1e-10)
     assert loops[0].last_iterations == loops[1].last_iterations
+
+
+def test_on_eq_5_alone_the_tcmpc_loses_the_plant_which_is_why_the_lag_states_are_there() -> None:
+    """The [chosen] effort-lag states (tcmpc_model): without them a 10 deg roll step from hover flips over."""
+    peaks = []
+    for lag in (True, False):
+        quad = Quadrotor(AIRFRAME)
+        quad.reset((0.0, 0.0, -10.0), 0.0, rotor_speeds_rad_s=AIRFRAME.hover_rotor_speed_rad_s)
+        quad.set_external_loop(TcmpcAttitudeLoop(AIRFRAME, TcmpcAttitudeParams(), model_motor_lag=lag))
+        hover = AIRFRAME.hover_thrust_normalized
+        quad.advance(2000, InnerLoopCommand(thrust_normalized=hover, armed=True))
+        sp = math.radians(10.0)
+        cmd = InnerLoopCommand(
+            attitude_wxyz=euler_to_quat(sp, 0.0, 0.0), thrust_normalized=hover / math.cos(sp), armed=True
+        )
+        peak = 0.0
+        for _ in range(150):
+            quad.advance(20, cmd)
+            peak = max(peak, abs(quat_to_euler(quad.snapshot().attitude_wxyz)[0]))
+        peaks.append(math.degrees(peak))
+    assert peaks[0] < 11.0 and peaks[1] > 90.0, peaks
