@@ -20,8 +20,8 @@ from test_mavsdk_acceptance import MavsdkPilot, mavsdk_port, wait_for
 
 from mavlink_bridge.mavlink import mavlink2
 from mavlink_bridge.types import Address
+from plant_sitl.parameters.param_defaults import default_table
 from plant_sitl.server import mavlink_ftp as ftp
-from plant_sitl.parameters.params import ParameterTable
 from plant_sitl.server.mavlink_ftp import FtpPayload, FtpServer, crc32_px4, vehicle_files
 
 M = mavlink2
@@ -55,7 +55,7 @@ def _request(server: FtpServer, opcode: int, seq: int = 1, *, data: bytes = b"",
 
 @pytest.fixture
 def server() -> FtpServer:
-    return FtpServer(OWN, vehicle_files(ParameterTable.px4_default(), OWN))
+    return FtpServer(OWN, vehicle_files(default_table(), OWN))
 
 
 def test_absent_file_like_ardupilot_param_pck_is_nak_file_not_found(server: FtpServer) -> None:
