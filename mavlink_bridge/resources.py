@@ -1,4 +1,4 @@
-"""Where the shipped configuration files live: ``configs/`` (airframes, controllers, models, missions, scenarios).
+"""Where the shipped configuration files live: ``configs/`` (airframes, controllers, estimators, models, ...).
 
 The companion and the SITL plant both read ``configs/`` (the plant its airframes, the companion everything else), so
 the one locator sits here, in the layer both may import. ``configs/`` stays at the top of the repository; the wheel
@@ -26,7 +26,7 @@ from mavlink_bridge.errors import BridgeError
 
 ENV_VAR = "MPC_COMPANION_CONFIG_DIR"
 DATA_SUBDIR = Path("share") / "mpc-companion" / "configs"
-KINDS = ("airframes", "controllers", "missions", "models", "scenarios")
+KINDS = ("airframes", "controllers", "estimators", "missions", "models", "scenarios")
 
 _override: Path | None = None
 

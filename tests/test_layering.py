@@ -55,7 +55,7 @@ SHARED_LIBRARIES = ("numpy", "scipy")
 # companion's layers, lowest first: a module may import its own layer and those below it, never one above.
 # A key is a subpackage or a root module of companion (without ".py").
 COMPANION_LAYERS: tuple[tuple[str, ...], ...] = (
-    ("physics",),
+    ("physics", "config_schema"),
     ("estimators",),
     ("references",),
     ("controllers",),

@@ -39,7 +39,6 @@ from typing import Any
 
 import numpy as np
 
-from companion.controllers.attitude_map import MotionLimits
 from companion.controllers.base import ControlContext, Controller
 from companion.controllers.mpc.mpc import MpcConfig, MpcController
 from companion.controllers.qp_solvers import QpProblem, QpResult, QpSolver, QpSolverError, make_solver
@@ -72,9 +71,8 @@ def single_threaded_blas() -> None:
 
 
 def bench_config() -> MpcConfig:
-    """The MPC configuration benchmarked: defaults, with limits that bind now and then."""
-    limits = MotionLimits(max_velocity_horizontal_m_s=1.2, max_jerk_m_s3=6.0)
-    return MpcConfig(limits=limits)
+    """The MPC configuration benchmarked: configs/controllers/mpc.toml, with limits that bind now and then."""
+    return MpcController.default_config(limits={"max_velocity_horizontal_m_s": 1.2, "max_jerk_m_s3": 6.0})
 
 
 @dataclass(frozen=True)

@@ -41,10 +41,10 @@ class AttitudeLimits:
     (:func:`acceleration_bounds`): "square" or "disturbance".
     """
 
-    max_tilt_deg: float = 35.0
-    thrust_min: float = 0.12
-    thrust_max: float = 1.0
-    horizontal_box: str = "square"
+    max_tilt_deg: float
+    thrust_min: float
+    thrust_max: float
+    horizontal_box: str
     tan_max_tilt: float = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -64,13 +64,13 @@ class MotionLimits:
     ``math.inf`` disables a limit (for velocity and jerk this removes the QP rows).
     """
 
-    max_velocity_horizontal_m_s: float = 3.0
-    max_velocity_up_m_s: float = 2.0
-    max_velocity_down_m_s: float = 1.5
-    max_accel_horizontal_m_s2: float = 5.0
-    max_accel_up_m_s2: float = 4.0
-    max_accel_down_m_s2: float = 3.0
-    max_jerk_m_s3: float = 40.0
+    max_velocity_horizontal_m_s: float
+    max_velocity_up_m_s: float
+    max_velocity_down_m_s: float
+    max_accel_horizontal_m_s2: float
+    max_accel_up_m_s2: float
+    max_accel_down_m_s2: float
+    max_jerk_m_s3: float
 
     def __post_init__(self) -> None:
         for name in (
@@ -233,7 +233,7 @@ def acceleration_bounds(
     along one axis, which seed 003's 3.5 m/s wind plus its periodic force term needs (8.2 m/s²).
     """
     g = GRAVITY_M_S2
-    m = motion if motion is not None else MotionLimits(math.inf, math.inf, math.inf, math.inf, math.inf, math.inf)
+    m = motion if motion is not None else MotionLimits(*(math.inf,) * 7)
     hover = usable_hover_thrust(hover_thrust_normalized)
     up = max(
         min(g * limits.thrust_max / hover * math.cos(math.radians(limits.max_tilt_deg)) - g, m.max_accel_up_m_s2), 0.0

@@ -7,7 +7,8 @@ previous plan, then LQR, then a level hover setpoint — counts it (``fallback_c
 and says which in ``output.fallback``.
 
 Shared helpers: config tables → frozen dataclasses with errors that name the key
-(:func:`dataclass_from_config`), the acceleration → setpoint step used by every controller
+(:func:`companion.config_schema.dataclass_from_config`; every default is in ``configs/controllers/<NAME>.toml``,
+:meth:`ControllerBase.default_config`), the acceleration → setpoint step used by every controller
 (:func:`acceleration_setpoint`), a rate-limited fault logger (:class:`FallbackLog`), and
 :class:`ControllerBase`, the base class of every controller (``from_config``, fallback counting,
 ``fail_next_solve`` and the output stage).
@@ -15,15 +16,14 @@ Shared helpers: config tables → frozen dataclasses with errors that name the k
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import math
-import types
-import typing
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, ClassVar, Generic, Protocol, Self, TypeVar
 
+from companion.config_schema import ConfigError, merge_tables, shipped_config, shipped_table
+from companion.config_schema import dataclass_from_config as _dataclass_from_config
 from companion.controllers.attitude_map import (
     AttitudeLimits,
     acceleration_to_attitude,
@@ -36,7 +36,7 @@ from mavlink_bridge.types import ZERO3, AttitudeSetpoint, PositionTarget, Vec3, 
 SETPOINT_KINDS = ("attitude", "acceleration")
 
 
-class ControllerConfigError(ValueError):
+class ControllerConfigError(ConfigError):
     """A controller configuration has an unknown key or a bad value."""
 
 
@@ -163,27 +163,39 @@ class ControllerBase(Generic[C]):
     """What every controller shares: ``from_config``, fallback counting, forced solver failures, the output stage.
 
     A controller names its registry key and config file (``NAME``, ``configs/controllers/<NAME>.toml``) and its
-    frozen config dataclass (``CONFIG``), calls ``super().__init__(config)`` first, and implements ``reset`` and
-    ``step``. Every step ends in :meth:`_emit` (acceleration -> setpoint of the configured kind, with the shared
-    log keys) or, when nothing finite is left, :meth:`_hover` (counted, logged, level hover).
+    frozen config dataclass (``CONFIG``, no default values: the file holds every one), calls
+    ``super().__init__(config)`` first, and implements ``reset`` and ``step``. Every step ends in :meth:`_emit`
+    (acceleration -> setpoint of the configured kind, with the shared log keys) or, when nothing finite is left,
+    :meth:`_hover` (counted, logged, level hover).
     """
 
     NAME: ClassVar[str]
     CONFIG: ClassVar[type[Any]]
 
     def __init__(self, config: C | None = None) -> None:
-        self.config: C = config if config is not None else self.CONFIG()
+        self.config: C = config if config is not None else self.default_config()
         self._faults = FallbackLog(logging.getLogger(type(self).__module__))
         self._fail_next = 0
 
     @classmethod
     def from_config(cls, config: Mapping[str, Any]) -> Self:
-        """Build from a config table (the ``controller`` key, if present, must be this controller's NAME)."""
+        """Build from a config table (the ``controller`` key, if present, must be this controller's NAME).
+
+        Keys the table leaves out come from the shipped ``configs/controllers/<NAME>.toml``.
+        """
         table = dict(config)
         name = table.pop("controller", cls.NAME)
         if name != cls.NAME:
             raise ControllerConfigError(f"config is for controller {name!r}, not {cls.NAME!r}")
-        return cls(dataclass_from_config(cls.CONFIG, table, cls.NAME))
+        base = shipped_table("controllers", cls.NAME, ControllerConfigError)
+        base.pop("controller", None)
+        return cls(dataclass_from_config(cls.CONFIG, merge_tables(base, table), cls.NAME))
+
+    @classmethod
+    def default_config(cls, **overrides: Any) -> C:
+        """The config of ``configs/controllers/<NAME>.toml`` with ``overrides`` (values, tables or dataclasses)."""
+        config: C = shipped_config(cls.CONFIG, "controllers", cls.NAME, error=ControllerConfigError, **overrides)
+        return config
 
     @property
     def fallback_count(self) -> int:
@@ -230,65 +242,9 @@ class ControllerBase(Generic[C]):
         return hover_output(yaw_rad, hover_thrust_normalized, kind, label)
 
 
-def _coerce(where: str, key: str, annotation: Any, value: Any) -> Any:
-    """Convert TOML values to the field's type (lists → tuples, ints → floats, tables → dataclasses)."""
-    origin = typing.get_origin(annotation)
-    if origin in (typing.Union, types.UnionType):
-        options = [a for a in typing.get_args(annotation) if a is not type(None)]
-        if len(options) == 1:
-            return _coerce(where, key, options[0], value)
-        return value
-    if dataclasses.is_dataclass(annotation) and isinstance(annotation, type):
-        if not isinstance(value, Mapping):
-            raise ControllerConfigError(f"{where}.{key} must be a table, got {value!r}")
-        return dataclass_from_config(annotation, value, f"{where}.{key}")
-    if annotation is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ControllerConfigError(f"{where}.{key} must be a number, got {value!r}")
-        return float(value)
-    if annotation is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ControllerConfigError(f"{where}.{key} must be an integer, got {value!r}")
-        return value
-    if annotation is bool:
-        if not isinstance(value, bool):
-            raise ControllerConfigError(f"{where}.{key} must be true or false, got {value!r}")
-        return value
-    if annotation is str:
-        if not isinstance(value, str):
-            raise ControllerConfigError(f"{where}.{key} must be a string, got {value!r}")
-        return value
-    if origin is tuple:
-        args = typing.get_args(annotation)
-        if isinstance(value, (int, float)) and not isinstance(value, bool) and args and args[-1] is not Ellipsis:
-            value = [value] * len(args)  # a scalar weight applies to every axis
-        if not isinstance(value, (list, tuple)):
-            raise ControllerConfigError(f"{where}.{key} must be a list, got {value!r}")
-        if args and args[-1] is not Ellipsis and len(value) != len(args):
-            raise ControllerConfigError(f"{where}.{key} needs {len(args)} entries, got {len(value)}")
-        return tuple(_coerce(where, key, float, v) for v in value)
-    if origin in (dict, Mapping) or annotation in (dict, Mapping):
-        if not isinstance(value, Mapping):
-            raise ControllerConfigError(f"{where}.{key} must be a table, got {value!r}")
-        return types.MappingProxyType(dict(value))
-    return value
-
-
 def dataclass_from_config(cls: type[T], config: Mapping[str, Any], where: str) -> T:
-    """Build the frozen dataclass ``cls`` from a config table; unknown keys name themselves."""
-    hints = typing.get_type_hints(cls)
-    fields = {f.name: f for f in dataclasses.fields(cls) if f.init}  # type: ignore[arg-type]
-    kwargs: dict[str, Any] = {}
-    for key, value in config.items():
-        if key not in fields:
-            raise ControllerConfigError(f"{where}: unknown key {key!r}; expected one of {sorted(fields)}")
-        kwargs[key] = _coerce(where, key, hints[key], value)
-    try:
-        return cls(**kwargs)
-    except (TypeError, ValueError) as exc:
-        if isinstance(exc, ControllerConfigError):
-            raise
-        raise ControllerConfigError(f"{where}: {exc}") from exc
+    """Build the frozen dataclass ``cls`` from a complete config table; a bad key is a ControllerConfigError."""
+    return _dataclass_from_config(cls, config, where, ControllerConfigError)
 
 
 __all__ = [

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -41,13 +41,13 @@ FEEDFORWARD_KINDS = ("full", "none")
 class LqrConfig:
     """``configs/controllers/lqr.toml``."""
 
-    dt_s: float = 0.02
-    setpoint: str = "attitude"
-    model: ModelConfig = field(default_factory=ModelConfig)
-    weights: TrackingWeights = field(default_factory=TrackingWeights)
-    limits: MotionLimits = field(default_factory=MotionLimits)
-    attitude: AttitudeLimits = field(default_factory=AttitudeLimits)
-    feedforward: str = "full"
+    dt_s: float
+    setpoint: str
+    model: ModelConfig
+    weights: TrackingWeights
+    limits: MotionLimits
+    attitude: AttitudeLimits
+    feedforward: str
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.dt_s) and self.dt_s > 0.0):

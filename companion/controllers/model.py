@@ -145,11 +145,11 @@ class PredictionModel:
 class ModelConfig:
     """Config table ``[model]``: which prediction model (see :func:`translational_model`)."""
 
-    attitude_lag: bool = False
-    lag_n0: float = 150.0
-    lag_d1: float = 27.5
-    lag_d0: float = 150.0
-    drag_per_s: float = 0.0
+    attitude_lag: bool
+    lag_n0: float
+    lag_d1: float
+    lag_d0: float
+    drag_per_s: float
 
     def build(self, dt_s: float) -> PredictionModel:
         """The discrete model at ``dt_s``."""
@@ -171,12 +171,12 @@ class TrackingWeights:
     ``acceleration_rate`` is the MPC's input-rate weight S (the LQR ignores it).
     """
 
-    position: tuple[float, float, float] = (8.0, 8.0, 10.0)
-    velocity: tuple[float, float, float] = (1.0, 1.0, 1.0)
-    tilt_acceleration: tuple[float, float] = (0.05, 0.05)
-    tilt_jerk: tuple[float, float] = (0.001, 0.001)
-    acceleration: tuple[float, float, float] = (1.0, 1.0, 1.0)
-    acceleration_rate: tuple[float, float, float] = (0.5, 0.5, 0.5)
+    position: tuple[float, float, float]
+    velocity: tuple[float, float, float]
+    tilt_acceleration: tuple[float, float]
+    tilt_jerk: tuple[float, float]
+    acceleration: tuple[float, float, float]
+    acceleration_rate: tuple[float, float, float]
 
     def __post_init__(self) -> None:
         for name in ("position", "velocity", "tilt_acceleration", "tilt_jerk", "acceleration_rate"):

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -32,16 +32,16 @@ _LOG = logging.getLogger(__name__)
 class PidConfig:
     """``configs/controllers/pid.toml`` (gains per NED axis)."""
 
-    position_p: tuple[float, float, float] = (0.95, 0.95, 1.0)
-    velocity_p: tuple[float, float, float] = (1.8, 1.8, 4.0)
-    velocity_i: tuple[float, float, float] = (0.4, 0.4, 2.0)
-    velocity_d: tuple[float, float, float] = (0.2, 0.2, 0.0)
-    integral_limit_m_s2: tuple[float, float, float] = (3.0, 3.0, 5.0)
-    derivative_cutoff_hz: float = 5.0
-    nominal_dt_s: float = 0.02
-    setpoint: str = "attitude"
-    limits: MotionLimits = field(default_factory=MotionLimits)
-    attitude: AttitudeLimits = field(default_factory=AttitudeLimits)
+    position_p: tuple[float, float, float]
+    velocity_p: tuple[float, float, float]
+    velocity_i: tuple[float, float, float]
+    velocity_d: tuple[float, float, float]
+    integral_limit_m_s2: tuple[float, float, float]
+    derivative_cutoff_hz: float
+    nominal_dt_s: float
+    setpoint: str
+    limits: MotionLimits
+    attitude: AttitudeLimits
 
     def __post_init__(self) -> None:
         if self.setpoint not in SETPOINT_KINDS:

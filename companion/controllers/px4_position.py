@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -42,11 +42,11 @@ _LOG = logging.getLogger(__name__)
 class Px4PositionConfig:
     """``configs/controllers/px4.toml``."""
 
-    velocity_feed_forward: bool = True
-    acceleration_feed_forward: bool = True
-    yaw_from_reference: bool = True
-    limits: MotionLimits = field(default_factory=MotionLimits)
-    attitude: AttitudeLimits = field(default_factory=lambda: AttitudeLimits(max_tilt_deg=45.0))
+    velocity_feed_forward: bool
+    acceleration_feed_forward: bool
+    yaw_from_reference: bool
+    limits: MotionLimits
+    attitude: AttitudeLimits
 
 
 class Px4PositionController(ControllerBase[Px4PositionConfig]):

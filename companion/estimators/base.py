@@ -9,10 +9,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Protocol
 
+from companion.config_schema import ConfigError
 from mavlink_bridge.types import ZERO3, Vec3, VehicleState
 
 
-class EstimatorConfigError(ValueError):
+class EstimatorConfigError(ConfigError):
     """Unknown estimator name or key, or a bad value."""
 
 

@@ -24,9 +24,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
+from companion.config_schema import shipped_config
 from companion.estimators.base import EstimatorConfigError
 from companion.estimators.dual_ekf_math import (
     PARAMETER_NAMES,
@@ -37,17 +39,11 @@ from companion.estimators.dual_ekf_math import (
 )
 
 P = len(PARAMETER_NAMES)
-DEFAULT_BETA_BOUND = (0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.2, 0.05, 0.05, 0.05, 0.3, 0.3)
-# The P₃ recursion stays in its basin while (‖C P₂‖²/Ξ + δ) P₃ ≪ 1: with Ξ at the measurement noise that
-# needs √P₃ ≲ 0.03. Υ₇ ≫ Υ₁₀: thrust gain and vertical offset act alike at constant thrust, and the ground
-# effect is a thrust gain (seed 002 Fig. 2); with these values a 6 % gain change is learned in ~0.5 s.
-DEFAULT_INITIAL_STD = (0.01, 0.01, 0.01, 0.01, 0.01, 0.01, 0.02, 0.005, 0.005, 0.005, 0.01, 0.01)
-DEFAULT_UPSILON_STD = (5e-4, 5e-4, 5e-4, 5e-4, 5e-4, 5e-4, 5e-3, 1e-3, 1e-3, 2e-4, 5e-4, 5e-4)
 
 
 @dataclass(frozen=True, slots=True)
 class DualEkfConfig:
-    """Config table ``[ekf]`` of the LBMPC controller (noise levels are 1σ).
+    """Config table ``[ekf]`` of the LBMPC controller (1σ noise levels; values in ``configs/controllers/lbmpc.toml``).
 
     Attributes:
         measurement_noise_position_m: Ξ entries of x_N, x_E, x_D.
@@ -61,18 +57,18 @@ class DualEkfConfig:
         learning: False freezes β̂ = 0 (the nominal model: linear MPC with the same estimator).
     """
 
-    measurement_noise_position_m: float = 0.005
-    measurement_noise_angle_rad: float = 0.005
-    observer_noise_position_m: float = 0.002
-    observer_noise_velocity_m_s: float = 0.02
-    observer_noise_angle_rad: float = 0.005
-    observer_noise_rate_rad_s: float = 0.1
-    beta_bound: tuple[float, ...] = DEFAULT_BETA_BOUND
-    initial_std: tuple[float, ...] = DEFAULT_INITIAL_STD
-    upsilon_std: tuple[float, ...] = DEFAULT_UPSILON_STD
-    upsilon_scale: float = 1.0
-    delta: float = 1.0
-    learning: bool = True
+    measurement_noise_position_m: float
+    measurement_noise_angle_rad: float
+    observer_noise_position_m: float
+    observer_noise_velocity_m_s: float
+    observer_noise_angle_rad: float
+    observer_noise_rate_rad_s: float
+    beta_bound: tuple[float, ...]
+    initial_std: tuple[float, ...]
+    upsilon_std: tuple[float, ...]
+    upsilon_scale: float
+    delta: float
+    learning: bool
 
     def __post_init__(self) -> None:
         for name in (
@@ -118,6 +114,11 @@ class DualEkf:
         ObserverDesignError: K̂ is not shown to stabilise A + F − K̂C over the β box.
     """
 
+    @staticmethod
+    def default_config(**overrides: Any) -> DualEkfConfig:
+        """The ``[ekf]`` table of ``configs/controllers/lbmpc.toml`` with ``overrides``."""
+        return shipped_config(DualEkfConfig, "controllers", "lbmpc", "ekf", error=EstimatorConfigError, **overrides)
+
     def __init__(
         self,
         A: np.ndarray,
@@ -127,7 +128,7 @@ class DualEkf:
         oracle: OracleParametrization,
         config: DualEkfConfig | None = None,
     ) -> None:
-        cfg = config if config is not None else DualEkfConfig()
+        cfg = config if config is not None else self.default_config()
         self.config = cfg
         self.A, self.B, self.k, self.C = (np.array(m, dtype=float) for m in (A, B, k, C))
         nx, nu = self.B.shape
@@ -325,4 +326,4 @@ class DualEkf:
         return True
 
 
-__all__ = ["DEFAULT_BETA_BOUND", "DEFAULT_INITIAL_STD", "DEFAULT_UPSILON_STD", "DualEkf", "DualEkfConfig"]
+__all__ = ["DualEkf", "DualEkfConfig"]

@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 from filterpy.kalman import KalmanFilter
 
+from companion.config_schema import shipped_config
 from companion.estimators.base import EstimatorConfigError, EstimatorOutput
 from mavlink_bridge.types import ZERO3, Vec3, VehicleState
 
@@ -49,17 +50,17 @@ DISTURBANCE_MODELS = ("constant", "ramp")
 class KalmanConfig:
     """Noise levels (1σ) and model of the disturbance filter (config keys)."""
 
-    position_noise_m: float = 0.02
-    velocity_noise_m_s: float = 0.05
-    accel_noise_m_s2: float = 0.5
-    disturbance_rate_m_s3: float = 0.5
-    disturbance_model: str = "constant"
-    disturbance_accel_rate_m_s4: float = 0.1
-    drag_per_s: float = 0.0
-    max_disturbance_m_s2: float = 5.0
-    max_dt_s: float = 0.5
-    smooth_state: bool = False
-    implementation: str = "batched"
+    position_noise_m: float
+    velocity_noise_m_s: float
+    accel_noise_m_s2: float
+    disturbance_rate_m_s3: float
+    disturbance_model: str
+    disturbance_accel_rate_m_s4: float
+    drag_per_s: float
+    max_disturbance_m_s2: float
+    max_dt_s: float
+    smooth_state: bool
+    implementation: str
 
     def __post_init__(self) -> None:
         if self.implementation not in IMPLEMENTATIONS:
@@ -150,7 +151,7 @@ class KalmanDisturbanceEstimator:
     """The per-axis [p, v, d] filter on N, E, D; see the module docstring."""
 
     def __init__(self, config: KalmanConfig | None = None) -> None:
-        self.config = config if config is not None else KalmanConfig()
+        self.config = config if config is not None else self.default_config()
         c = self.config
         self._R = np.diag([c.position_noise_m**2, c.velocity_noise_m_s**2])
         self._n = 4 if c.disturbance_model == "ramp" else 3
@@ -164,12 +165,13 @@ class KalmanDisturbanceEstimator:
 
     @classmethod
     def from_config(cls, config: Mapping[str, Any]) -> KalmanDisturbanceEstimator:
-        """Build from a config table; unknown keys are errors naming the key."""
-        allowed = {f.name for f in fields(KalmanConfig)}
-        for key in config:
-            if key not in allowed:
-                raise EstimatorConfigError(f"kalman: unknown key {key!r}; expected one of {sorted(allowed)}")
-        return cls(KalmanConfig(**dict(config)))
+        """Build from a config table over ``configs/estimators/kalman.toml``; a bad key is an error naming it."""
+        return cls(cls.default_config(**config))
+
+    @staticmethod
+    def default_config(**overrides: Any) -> KalmanConfig:
+        """``configs/estimators/kalman.toml`` with ``overrides``."""
+        return shipped_config(KalmanConfig, "estimators", "kalman", error=EstimatorConfigError, **overrides)
 
     def reset(self) -> None:
         """Forget the estimate; the next measurement re-initialises the filters."""

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -30,12 +30,12 @@ from companion.estimators.dual_ekf_math import OracleParametrization, oracle_bou
 class LbmpcWeights:
     """Diagonal Q (per state) and R (per input) of cost (5); P is the LQR Riccati solution."""
 
-    position: tuple[float, float, float] = (8.0, 8.0, 10.0)
-    velocity: tuple[float, float, float] = (1.0, 1.0, 1.0)
-    angle: tuple[float, float] = (0.1, 0.1)
-    angle_rate: tuple[float, float] = (0.01, 0.01)
-    input: tuple[float, float, float] = (1.0, 1.0, 5.0)
-    offset: float = 1.0
+    position: tuple[float, float, float]
+    velocity: tuple[float, float, float]
+    angle: tuple[float, float]
+    angle_rate: tuple[float, float]
+    input: tuple[float, float, float]
+    offset: float
 
     def __post_init__(self) -> None:
         for name in ("position", "velocity", "angle", "angle_rate"):
@@ -61,19 +61,19 @@ class LbmpcConstraints:
     the oracle mis-learns (seed 002 §VI-C). Angles bound θ and φ of x̄, the command bounds θ_s, φ_s.
     """
 
-    position_min_ne_m: tuple[float, float] = (-math.inf, -math.inf)
-    position_max_ne_m: tuple[float, float] = (math.inf, math.inf)
-    min_altitude_m: float = 0.1
-    max_altitude_m: float = math.inf
-    max_velocity_horizontal_m_s: float = 3.0
-    max_velocity_up_m_s: float = 2.0
-    max_velocity_down_m_s: float = 1.5
-    max_angle_deg: float = 25.0
-    max_angle_rate_deg_s: float = 180.0
-    max_angle_command_deg: float = 20.0
-    thrust_min: float = 0.12
-    thrust_max: float = 0.9
-    steady_state_margin: float = 0.01
+    position_min_ne_m: tuple[float, float]
+    position_max_ne_m: tuple[float, float]
+    min_altitude_m: float
+    max_altitude_m: float
+    max_velocity_horizontal_m_s: float
+    max_velocity_up_m_s: float
+    max_velocity_down_m_s: float
+    max_angle_deg: float
+    max_angle_rate_deg_s: float
+    max_angle_command_deg: float
+    thrust_min: float
+    thrust_max: float
+    steady_state_margin: float
 
     def __post_init__(self) -> None:
         for name in (
@@ -117,19 +117,19 @@ class LbmpcConstraints:
 class LbmpcConfig:
     """``configs/controllers/lbmpc.toml``."""
 
-    model: str = "asctec_pelican"
-    horizon_steps: int = 15
-    dt_s: float = 0.025
-    solver: str = "daqp"
-    solver_settings: Mapping[str, Any] = field(default_factory=dict)
-    max_plan_shift_steps: int = 10
-    max_time_gap_s: float = 0.5
-    slack_linear_weight: float = 1e4
-    slack_quadratic_weight: float = 1e2
-    terminal_set_robust: bool = False
-    weights: LbmpcWeights = field(default_factory=LbmpcWeights)
-    constraints: LbmpcConstraints = field(default_factory=LbmpcConstraints)
-    ekf: DualEkfConfig = field(default_factory=DualEkfConfig)
+    model: str
+    horizon_steps: int
+    dt_s: float
+    solver: str
+    solver_settings: Mapping[str, Any]
+    max_plan_shift_steps: int
+    max_time_gap_s: float
+    slack_linear_weight: float
+    slack_quadratic_weight: float
+    terminal_set_robust: bool
+    weights: LbmpcWeights
+    constraints: LbmpcConstraints
+    ekf: DualEkfConfig
 
     def __post_init__(self) -> None:
         if self.horizon_steps < 2:

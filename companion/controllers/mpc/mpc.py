@@ -19,7 +19,7 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -46,26 +46,23 @@ from companion.references import PreviewGrid, PreviewPiece, evaluate_preview
 
 _LOG = logging.getLogger(__name__)
 
-DEFAULT_SOLVER = "daqp"
-
-
 @dataclass(frozen=True)
 class MpcConfig:
     """``configs/controllers/mpc.toml``."""
 
-    horizon_steps: int = 20
-    dt_s: float = 0.02
-    solver: str = DEFAULT_SOLVER
-    solver_settings: Mapping[str, Any] = field(default_factory=dict)
-    setpoint: str = "attitude"
-    max_plan_shift_steps: int = 10
-    slack_linear_weight: float = 1e4
-    slack_quadratic_weight: float = 1e2
-    log_full_cost: bool = False
-    model: ModelConfig = field(default_factory=ModelConfig)
-    weights: TrackingWeights = field(default_factory=TrackingWeights)
-    limits: MotionLimits = field(default_factory=MotionLimits)
-    attitude: AttitudeLimits = field(default_factory=AttitudeLimits)
+    horizon_steps: int
+    dt_s: float
+    solver: str
+    solver_settings: Mapping[str, Any]
+    setpoint: str
+    max_plan_shift_steps: int
+    slack_linear_weight: float
+    slack_quadratic_weight: float
+    log_full_cost: bool
+    model: ModelConfig
+    weights: TrackingWeights
+    limits: MotionLimits
+    attitude: AttitudeLimits
 
     def __post_init__(self) -> None:
         if self.horizon_steps < 1:
@@ -262,4 +259,4 @@ class MpcController(PlannedFromResult, ControllerBase[MpcConfig]):
             return self._hover(f"{reason}:hover", ctx.time_s, yaw, hover, cfg.setpoint)
 
 
-__all__ = ["DEFAULT_SOLVER", "MpcConfig", "MpcController"]
+__all__ = ["MpcConfig", "MpcController"]

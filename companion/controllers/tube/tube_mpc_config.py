@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
-from companion.controllers.attitude_map import DEFAULT_HOVER_THRUST, AttitudeLimits, MotionLimits
+from companion.controllers.attitude_map import AttitudeLimits, MotionLimits
 from companion.controllers.base import SETPOINT_KINDS, ControllerConfigError
 from companion.controllers.model import ModelConfig, TrackingWeights
 from companion.controllers.qp_solvers import SOLVERS
@@ -24,15 +24,15 @@ from mavlink_bridge.types import Vec3
 class TubeConfig:
     """Config table ``[tube]``: the disturbance bound, the ancillary gain and the tube policy."""
 
-    disturbance_accel_m_s2: Vec3 = (0.5, 0.5, 0.5)
-    model_mismatch_accel_m_s2: Vec3 = (0.5, 0.5, 0.5)
-    gain_position: Vec3 = (50.0, 50.0, 50.0)
-    gain_velocity: Vec3 = (5.0, 5.0, 5.0)
-    gain_input: Vec3 = (1.0, 1.0, 1.0)
-    epsilon: float = 1e-3
-    reinit_scale: float = 1.0
-    use_disturbance_estimate: bool = True
-    design_hover_thrust: float = DEFAULT_HOVER_THRUST
+    disturbance_accel_m_s2: Vec3
+    model_mismatch_accel_m_s2: Vec3
+    gain_position: Vec3
+    gain_velocity: Vec3
+    gain_input: Vec3
+    epsilon: float
+    reinit_scale: float
+    use_disturbance_estimate: bool
+    design_hover_thrust: float
 
     def __post_init__(self) -> None:
         for name in ("disturbance_accel_m_s2", "model_mismatch_accel_m_s2", "gain_position", "gain_velocity"):
@@ -54,19 +54,19 @@ class TubeConfig:
 class TubeMpcConfig:
     """``configs/controllers/tube_mpc.toml`` (the MPC's keys plus ``[tube]``)."""
 
-    horizon_steps: int = 20
-    dt_s: float = 0.02
-    solver: str = "daqp"
-    solver_settings: Mapping[str, Any] = field(default_factory=dict)
-    setpoint: str = "attitude"
-    max_plan_shift_steps: int = 10
-    slack_linear_weight: float = 1e4
-    slack_quadratic_weight: float = 1e2
-    model: ModelConfig = field(default_factory=ModelConfig)
-    weights: TrackingWeights = field(default_factory=TrackingWeights)
-    limits: MotionLimits = field(default_factory=MotionLimits)
-    attitude: AttitudeLimits = field(default_factory=AttitudeLimits)
-    tube: TubeConfig = field(default_factory=TubeConfig)
+    horizon_steps: int
+    dt_s: float
+    solver: str
+    solver_settings: Mapping[str, Any]
+    setpoint: str
+    max_plan_shift_steps: int
+    slack_linear_weight: float
+    slack_quadratic_weight: float
+    model: ModelConfig
+    weights: TrackingWeights
+    limits: MotionLimits
+    attitude: AttitudeLimits
+    tube: TubeConfig
 
     def __post_init__(self) -> None:
         if self.horizon_steps < 1:

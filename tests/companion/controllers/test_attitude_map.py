@@ -6,10 +6,9 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from shipped_configs import attitude_limits, motion_limits
 
 from companion.controllers.attitude_map import (
-    AttitudeLimits,
-    MotionLimits,
     acceleration_bounds,
     acceleration_to_attitude,
     disturbance_rectangle,
@@ -17,7 +16,7 @@ from companion.controllers.attitude_map import (
 from companion.physics import GRAVITY_M_S2 as G
 from mavlink_bridge.frames import quat_rotate, quat_to_euler, yaw_of
 
-LIMITS = AttitudeLimits(max_tilt_deg=35.0, thrust_min=0.12, thrust_max=1.0)
+LIMITS = attitude_limits(max_tilt_deg=35.0, thrust_min=0.12, thrust_max=1.0)
 HOVER = 0.45
 
 
@@ -125,7 +124,7 @@ finite = st.floats(-60.0, 60.0, allow_nan=False)
 def test_output_is_always_valid_and_within_limits(
     an: float, ae: float, ad: float, yaw: float, hover: float, tilt_deg: float
 ) -> None:
-    limits = AttitudeLimits(max_tilt_deg=tilt_deg)
+    limits = attitude_limits(max_tilt_deg=tilt_deg)
     cmd = acceleration_to_attitude((an, ae, ad), yaw, hover, limits)
     q = cmd.setpoint.attitude_wxyz
     assert math.isclose(sum(c * c for c in q), 1.0, rel_tol=1e-9)
@@ -139,7 +138,7 @@ def test_output_is_always_valid_and_within_limits(
 @settings(max_examples=200, deadline=None)
 @given(st.floats(0.15, 0.8), st.floats(0.0, 1.0), st.floats(0.0, 1.0), st.floats(0.0, 1.0))
 def test_acceleration_box_is_realisable_without_saturation(hover: float, sn: float, se: float, sd: float) -> None:
-    lo, hi = acceleration_bounds(hover, LIMITS, MotionLimits())
+    lo, hi = acceleration_bounds(hover, LIMITS, motion_limits())
     a = tuple(lo[i] + s * (hi[i] - lo[i]) for i, s in enumerate((sn, se, sd)))
     cmd = acceleration_to_attitude(a, 0.0, hover, LIMITS)
     np.testing.assert_allclose(cmd.acceleration_ned_m_s2, a, atol=1e-9)
@@ -151,7 +150,7 @@ def test_acceleration_bounds_follow_tilt_and_thrust() -> None:
     assert hi[0] == pytest.approx((G - down) * math.tan(math.radians(35.0)) / math.sqrt(2.0))
     assert lo[2] == pytest.approx(-(G * 2.0 * math.cos(math.radians(35.0)) - G))  # full thrust, full tilt
     assert hi[2] == pytest.approx(down)
-    capped_lo, capped_hi = acceleration_bounds(0.5, LIMITS, MotionLimits(max_accel_horizontal_m_s2=1.0))
+    capped_lo, capped_hi = acceleration_bounds(0.5, LIMITS, motion_limits(max_accel_horizontal_m_s2=1.0))
     assert capped_hi[0] == 1.0 and capped_lo[1] == -1.0
 
 
@@ -170,9 +169,9 @@ def test_disturbance_rectangle_is_inscribed_with_equal_margins(radius: float, ne
 
 
 def test_disturbance_box_makes_room_along_the_push_and_stays_realisable() -> None:
-    limits = AttitudeLimits(max_tilt_deg=55.0, horizontal_box="disturbance")
-    motion = MotionLimits(max_accel_horizontal_m_s2=10.5, max_accel_down_m_s2=2.5)
-    square_lo, square_hi = acceleration_bounds(0.4, AttitudeLimits(max_tilt_deg=55.0), motion, (8.2, 0.0, 0.0))
+    limits = attitude_limits(max_tilt_deg=55.0, horizontal_box="disturbance")
+    motion = motion_limits(max_accel_horizontal_m_s2=10.5, max_accel_down_m_s2=2.5)
+    square_lo, square_hi = acceleration_bounds(0.4, attitude_limits(max_tilt_deg=55.0), motion, (8.2, 0.0, 0.0))
     assert square_hi[0] == pytest.approx((G - 2.5) * math.tan(math.radians(55.0)) / math.sqrt(2.0))  # 7.4: ŵ ignored
     assert acceleration_bounds(0.4, limits, motion) == (square_lo, square_hi)  # no estimate: the square
     assert acceleration_bounds(0.4, limits, motion, (0.0, 0.0, 3.0)) == (square_lo, square_hi)  # vertical: no effect
@@ -183,4 +182,4 @@ def test_disturbance_box_makes_room_along_the_push_and_stays_realisable() -> Non
         cmd = acceleration_to_attitude(corner, 0.0, 0.4, limits)
         np.testing.assert_allclose(cmd.acceleration_ned_m_s2, corner, atol=1e-9)
     with pytest.raises(ValueError, match="horizontal_box"):
-        AttitudeLimits(horizontal_box="circle")
+        attitude_limits(horizontal_box="circle")

@@ -4,19 +4,17 @@ import math
 
 import numpy as np
 import pytest
+from shipped_configs import attitude_limits, model_config, motion_limits, tracking_weights
 
 from companion.controllers import (
-    LqrConfig,
     LqrController,
-    MpcConfig,
     MpcController,
-    PidConfig,
     PidController,
     make_controller,
 )
-from companion.controllers.attitude_map import AttitudeLimits, MotionLimits, acceleration_bounds
+from companion.controllers.attitude_map import acceleration_bounds
 from companion.controllers.base import ControlContext, ControllerConfigError
-from companion.controllers.model import ModelConfig, TrackingWeights, dlqr, translational_model
+from companion.controllers.model import dlqr, translational_model
 from companion.references import Circle, Hover
 from mavlink_bridge.types import AttitudeSetpoint, VehicleState
 
@@ -44,7 +42,7 @@ def fly(ctrl, traj, seconds: float, x0: np.ndarray | None = None, disturbance=(0
 
 def test_lqr_gain_is_the_riccati_gain_on_the_mpc_model() -> None:
     ctrl = LqrController()
-    w = TrackingWeights()
+    w = tracking_weights()
     model = translational_model(DT)
     K, _ = dlqr(model.A, model.B, w.state_weight(model), w.input_weight())
     np.testing.assert_allclose(ctrl.gain, K)
@@ -52,10 +50,11 @@ def test_lqr_gain_is_the_riccati_gain_on_the_mpc_model() -> None:
 
 def test_unconstrained_mpc_first_input_equals_the_lqr_law() -> None:
     # No rate weight, no velocity or jerk limits, a state far from every bound: MPC = LQR.
-    limits = MotionLimits(
+    limits = motion_limits(
         max_velocity_horizontal_m_s=INF, max_velocity_up_m_s=INF, max_velocity_down_m_s=INF, max_jerk_m_s3=INF
     )
-    mpc = MpcController(MpcConfig(weights=TrackingWeights(acceleration_rate=(0.0, 0.0, 0.0)), limits=limits))
+    weights = tracking_weights(acceleration_rate=(0.0, 0.0, 0.0))
+    mpc = MpcController(MpcController.default_config(weights=weights, limits=limits))
     lqr = LqrController()
     traj = Hover(origin_ned_m=(0.0, 0.0, -1.0))
     ctx = ControlContext(0.0, vehicle(0.0, np.array([0.1, -0.05, -0.9, 0.05, 0.0, 0.02])), traj, 0.5)
@@ -71,7 +70,7 @@ def test_lqr_tracks_a_circle_and_saturates() -> None:
     )
     assert np.sqrt(np.mean(errors**2)) < 0.02
     _, accels = fly(LqrController(), Hover(origin_ned_m=(20.0, -20.0, -5.0)), 1.0)
-    lo, hi = acceleration_bounds(0.5, AttitudeLimits(), MotionLimits())
+    lo, hi = acceleration_bounds(0.5, attitude_limits(), motion_limits())
     assert (accels >= np.array(lo) - 1e-9).all() and (accels <= np.array(hi) + 1e-9).all()
     assert np.isclose(accels[0, 0], hi[0]) and np.isclose(accels[0, 1], lo[1])
 
@@ -81,7 +80,7 @@ def test_feedforward_with_drag_has_no_radial_bias_on_a_circle() -> None:
     # exact zero-order-hold model, so any radial bias is the feed-forward's. With the hold's start value of a + k v
     # instead of its mean the vehicle flew 3.7 mm outside the circle (k (dt/2) a_ref / k_p).
     k, omega, radius = 1.893, 0.2 * math.pi, 2.0
-    config = LqrConfig(model=ModelConfig(drag_per_s=k), attitude=AttitudeLimits(max_tilt_deg=55.0))
+    config = LqrController.default_config(model=model_config(drag_per_s=k), attitude=attitude_limits(max_tilt_deg=55.0))
     circle = Circle(radius_m=radius, angular_speed_rad_s=omega, ramp_s=2.0, laps=4.0)
     seconds = 4.0 * 2.0 * math.pi / omega
     t = DT * np.arange(int(round(seconds / DT)))
@@ -104,7 +103,7 @@ def test_feedforward_with_drag_has_no_radial_bias_on_a_circle() -> None:
 def test_lqr_without_feedforward_is_the_regulator_and_lags_a_moving_reference() -> None:
     circle = Circle(radius_m=1.0, angular_speed_rad_s=0.6, ramp_s=2.0)
     x0 = np.array([1.0, 0.0, 0.0, 0.0, 0.0, 0.0])
-    regulator = LqrController(LqrConfig(feedforward="none"))
+    regulator = LqrController(LqrController.default_config(feedforward="none"))
     errors, _ = fly(regulator, circle, 20.0, x0=x0)
     assert np.sqrt(np.mean(errors[-250:] ** 2)) > 0.05  # the 0.36 m/s^2 centripetal acceleration is not fed forward
     # on a hover point both forms are the same law: u = -w - K (x - x_ref)
@@ -114,7 +113,7 @@ def test_lqr_without_feedforward_is_the_regulator_and_lags_a_moving_reference() 
         regulator.step(ctx).acceleration_ned_m_s2, LqrController().step(ctx).acceleration_ned_m_s2, atol=1e-12
     )
     with pytest.raises(ControllerConfigError, match="feedforward"):
-        LqrConfig(feedforward="preview")
+        LqrController.default_config(feedforward="preview")
 
 
 def test_pid_reaches_a_step_and_rejects_a_constant_disturbance() -> None:
@@ -124,7 +123,7 @@ def test_pid_reaches_a_step_and_rejects_a_constant_disturbance() -> None:
 
 
 def test_pid_anti_windup_and_velocity_limit() -> None:
-    cfg = PidConfig(limits=MotionLimits(max_velocity_horizontal_m_s=1.0))
+    cfg = PidController.default_config(limits=motion_limits(max_velocity_horizontal_m_s=1.0))
     pid = PidController(cfg)
     traj = Hover(origin_ned_m=(50.0, 0.0, 0.0))
     model = translational_model(DT)

@@ -5,12 +5,11 @@ import math
 import numpy as np
 import pytest
 import scipy.signal
+from shipped_configs import model_config, tracking_weights
 
 from companion.controllers.model import (
     GRAVITY_M_S2,
-    ModelConfig,
     ModelConfigError,
-    TrackingWeights,
     tilt_acceleration,
     translational_model,
 )
@@ -122,8 +121,8 @@ def test_config_errors_and_weights() -> None:
         translational_model(DT, drag_per_s=-1.0)
     with pytest.raises(ModelConfigError, match="lag"):
         translational_model(DT, attitude_lag=True, lag_d1=-1.0)
-    lag = ModelConfig(attitude_lag=True).build(DT)
-    q = TrackingWeights().state_weight(lag)
+    lag = model_config(attitude_lag=True).build(DT)
+    q = tracking_weights().state_weight(lag)
     assert q.shape == (10, 10)
     with pytest.raises(ValueError, match="acceleration"):
-        TrackingWeights(acceleration=(1.0, 0.0, 1.0))
+        tracking_weights(acceleration=(1.0, 0.0, 1.0))

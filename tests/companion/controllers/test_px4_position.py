@@ -13,7 +13,7 @@ from companion.commands_fly import fly_mission
 from companion.controller_configs import controller_config
 from companion.controllers import CONTROLLERS, make_controller
 from companion.controllers.base import ControlContext, ControllerConfigError
-from companion.controllers.px4_position import Px4PositionConfig, Px4PositionController
+from companion.controllers.px4_position import Px4PositionController
 from companion.references import Circle, TrajectoryPoint
 from companion.reports.report import flight_metrics
 from companion.runtime.mission_config import parse_mission
@@ -38,7 +38,9 @@ def test_the_setpoint_is_the_reference_with_its_feed_forward() -> None:
 
 
 def test_feed_forward_terms_and_yaw_can_be_left_to_the_vehicle() -> None:
-    cfg = Px4PositionConfig(velocity_feed_forward=False, acceleration_feed_forward=False, yaw_from_reference=False)
+    cfg = Px4PositionController.default_config(
+        velocity_feed_forward=False, acceleration_feed_forward=False, yaw_from_reference=False
+    )
     sp = Px4PositionController(cfg).step(ControlContext(1.0, STATE, Circle())).setpoint
     assert isinstance(sp, PositionTarget)
     assert sp.position_ned_m is not None and sp.velocity_ned_m_s is None

@@ -14,7 +14,7 @@ from hypothesis.extra import numpy as hnp
 from companion.controllers.lbmpc.lbmpc_model import build_model, load_model_params
 from companion.controllers.model import dlqr
 from companion.estimators import EstimatorConfigError
-from companion.estimators.dual_ekf import DualEkf, DualEkfConfig
+from companion.estimators.dual_ekf import DualEkf
 from companion.estimators.dual_ekf_math import (
     PARAMETER_NAMES,
     THRUST_GAIN_INDEX,
@@ -30,7 +30,7 @@ ORACLE = seed_parametrization(MODEL.A, MODEL.B, MODEL.dt_s)
 
 
 def make_ekf(**overrides: object) -> DualEkf:
-    return DualEkf(MODEL.A, MODEL.B, MODEL.k, MODEL.C, ORACLE, DualEkfConfig(**overrides))  # type: ignore[arg-type]
+    return DualEkf(MODEL.A, MODEL.B, MODEL.k, MODEL.C, ORACLE, DualEkf.default_config(**overrides))  # type: ignore[arg-type]
 
 
 # The reference: seed 002 §IV-1 written out, nothing precomputed ----------------------------------------
@@ -198,10 +198,10 @@ def test_observer_is_certified_over_the_box_and_the_check_can_fail() -> None:
 
 def test_config_errors() -> None:
     with pytest.raises(EstimatorConfigError, match="beta_bound"):
-        DualEkfConfig(beta_bound=(0.1,) * 5)
+        DualEkf.default_config(beta_bound=(0.1,) * 5)
     with pytest.raises(EstimatorConfigError, match="delta"):
-        DualEkfConfig(delta=0.0)
-    assert dataclasses.replace(DualEkfConfig(), upsilon_scale=1e4).upsilon_scale == 1e4
+        DualEkf.default_config(delta=0.0)
+    assert dataclasses.replace(DualEkf.default_config(), upsilon_scale=1e4).upsilon_scale == 1e4
 
 
 def test_learns_a_thrust_gain_change_and_unlearns_it() -> None:

@@ -15,12 +15,14 @@ from companion.estimators import (
     make_estimator,
 )
 from companion.estimators.hover_thrust import HoverThrustEstimator
-from companion.estimators.kalman import KalmanConfig
 from companion.physics import GRAVITY_M_S2 as G
 from mavlink_bridge.frames import euler_to_quat
 from mavlink_bridge.types import AttitudeSetpoint, VehicleState
 
 DT = 0.02
+
+
+kalman_config = KalmanDisturbanceEstimator.default_config  # configs/estimators/kalman.toml + overrides
 
 
 def measured(t: float, x: np.ndarray, rng: np.random.Generator | None = None) -> VehicleState:
@@ -55,13 +57,13 @@ def test_kalman_recovers_a_constant_disturbance() -> None:
 
 def test_kalman_with_drag_model_separates_drag_from_disturbance() -> None:
     d = np.array([-0.4, 0.2, 0.0])
-    estimate = simulate(KalmanDisturbanceEstimator(KalmanConfig(drag_per_s=1.0)), d, 15.0, drag=1.0)
+    estimate = simulate(KalmanDisturbanceEstimator(kalman_config(drag_per_s=1.0)), d, 15.0, drag=1.0)
     np.testing.assert_allclose(estimate, d, atol=0.03)
 
 
 def test_kalman_smooths_the_state_only_when_asked() -> None:
     rng = np.random.default_rng(1)
-    est = KalmanDisturbanceEstimator(KalmanConfig(smooth_state=True))
+    est = KalmanDisturbanceEstimator(kalman_config(smooth_state=True))
     x = np.array([1.0, 2.0, -3.0, 0.0, 0.0, 0.0])
     for k in range(200):
         out = est.update(k * DT, measured(k * DT, x, rng), (0.0, 0.0, 0.0))
@@ -136,7 +138,7 @@ def test_hover_thrust_from_telemetry_uses_the_tilted_thrust() -> None:
 def test_batched_kalman_equals_the_filterpy_reference(drag: float, model: str) -> None:
     """The stacked three-axis filter runs filterpy's equations: same estimates to 1e-12."""
     rng = np.random.default_rng(3)
-    cfg = KalmanConfig(drag_per_s=drag, smooth_state=True, disturbance_model=model)
+    cfg = kalman_config(drag_per_s=drag, smooth_state=True, disturbance_model=model)
     batched = KalmanDisturbanceEstimator(cfg)
     reference = KalmanDisturbanceEstimator(dataclasses.replace(cfg, implementation="filterpy"))
     t = 0.0
@@ -155,7 +157,7 @@ def test_batched_kalman_equals_the_filterpy_reference(drag: float, model: str) -
 def ramp_tracking_error(model: str, seconds: float = 20.0) -> np.ndarray:
     """Mean d̂ − d (the lag, noise averaged out) over the last 5 s with d ramping at ±0.15 m/s³ (seed 003's sine
     at its zero crossing)."""
-    est = KalmanDisturbanceEstimator(KalmanConfig(drag_per_s=1.9, disturbance_rate_m_s3=0.3, disturbance_model=model))
+    est = KalmanDisturbanceEstimator(kalman_config(drag_per_s=1.9, disturbance_rate_m_s3=0.3, disturbance_model=model))
     rng = np.random.default_rng(11)
     x = np.zeros(6)
     errors = []
@@ -180,7 +182,7 @@ def test_ramp_disturbance_model_removes_the_lag_on_a_ramp() -> None:
 
 @pytest.mark.parametrize("drag", [0.0, 1.893])
 def test_ramp_discretisation_is_the_matrix_exponential(drag: float) -> None:
-    est = KalmanDisturbanceEstimator(KalmanConfig(drag_per_s=drag, disturbance_model="ramp"))
+    est = KalmanDisturbanceEstimator(kalman_config(drag_per_s=drag, disturbance_model="ramp"))
     est._matrices(0.02)
     a = np.zeros((5, 5))  # [p, v, d, ḋ, u]
     a[0, 1], a[1, 1], a[1, 2], a[2, 3], a[1, 4] = 1.0, -drag, 1.0, 1.0, 1.0
@@ -191,9 +193,9 @@ def test_ramp_discretisation_is_the_matrix_exponential(drag: float) -> None:
 
 def test_kalman_disturbance_model_is_checked() -> None:
     with pytest.raises(EstimatorConfigError, match="disturbance_model"):
-        KalmanConfig(disturbance_model="sine")
+        kalman_config(disturbance_model="sine")
 
 
 def test_kalman_implementation_is_checked() -> None:
     with pytest.raises(EstimatorConfigError, match="implementation"):
-        KalmanConfig(implementation="fast")
+        kalman_config(implementation="fast")

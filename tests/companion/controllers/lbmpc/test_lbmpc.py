@@ -17,7 +17,6 @@ from companion.controller_configs import controller_config
 from companion.controllers import make_controller
 from companion.controllers.base import ControlContext, ControllerConfigError
 from companion.controllers.lbmpc.lbmpc import LbmpcController
-from companion.controllers.lbmpc.lbmpc_config import LbmpcConfig
 from companion.controllers.qp_solvers import QpProblem, make_solver
 from companion.references import Hover, Waypoints
 from mavlink_bridge.frames import euler_to_quat, quat_to_euler
@@ -341,4 +340,4 @@ def test_config_and_registry() -> None:
     with pytest.raises(ControllerConfigError, match="not 'lbmpc'"):
         LbmpcController.from_config({"controller": "mpc"})
     with pytest.raises(ControllerConfigError, match="horizon_steps"):
-        LbmpcConfig(horizon_steps=1)
+        LbmpcController.default_config(horizon_steps=1)

@@ -1,20 +1,23 @@
 from __future__ import annotations
 
 import math
+import shutil
 import tomllib
 from pathlib import Path
 
 import numpy as np
 import pytest
+from shipped_configs import attitude_limits, model_config, motion_limits
 
-from companion.controllers import CONTROLLERS, MpcConfig, MpcController, make_controller
-from companion.controllers.attitude_map import AttitudeLimits, MotionLimits, acceleration_to_attitude
+from companion.controller_configs import controller_config
+from companion.controllers import CONTROLLERS, MpcController, make_controller
+from companion.controllers.attitude_map import acceleration_to_attitude
 from companion.controllers.base import ControlContext, ControllerConfigError
-from companion.controllers.model import ModelConfig
 from companion.controllers.qp_solvers import QpProblem, QpResult, make_solver
 from companion.estimators import make_estimator
 from companion.physics import GRAVITY_M_S2
 from companion.references import Circle, Hover, TrajectoryPoint, TubeMpcPaperTrajectory
+from mavlink_bridge.resources import set_config_dir
 from mavlink_bridge.types import AttitudeSetpoint, PositionTarget, VehicleState
 
 CONFIGS = Path(__file__).resolve().parents[4] / "configs" / "controllers"
@@ -71,9 +74,9 @@ def test_setpoint_kinds_and_log() -> None:
     assert out.acceleration_ned_m_s2[0] < 0.0  # 0.2 m north of the target: accelerate south
     for key in ("solve_time_s", "iterations", "qp_objective", "u0_n", "u0_e", "u0_d", "tilt_rad", "fallback"):
         assert math.isfinite(out.log[key])
-    full = MpcController(MpcConfig(log_full_cost=True)).step(ctx).log
+    full = MpcController(MpcController.default_config(log_full_cost=True)).step(ctx).log
     assert full["cost"] >= full["qp_objective"] and full["cost"] >= 0.0  # the cost is a sum of squares
-    target = MpcController(MpcConfig(setpoint="acceleration")).step(ctx).setpoint
+    target = MpcController(MpcController.default_config(setpoint="acceleration")).step(ctx).setpoint
     assert isinstance(target, PositionTarget) and target.acceleration_ned_m_s2 is not None
 
 
@@ -171,7 +174,7 @@ def test_lost_state_replays_the_plan_but_never_feeds_back_a_stale_state() -> Non
 
 
 def test_velocity_limit_holds_in_closed_loop() -> None:
-    ctrl = MpcController(MpcConfig(limits=MotionLimits(max_velocity_horizontal_m_s=0.5)))
+    ctrl = MpcController(MpcController.default_config(limits=motion_limits(max_velocity_horizontal_m_s=0.5)))
     model = ctrl.model
     x = np.zeros(6)
     traj = Hover(origin_ned_m=(5.0, 0.0, 0.0))
@@ -185,7 +188,7 @@ def test_velocity_limit_holds_in_closed_loop() -> None:
 
 
 def test_attitude_lag_model_tracks_a_circle_on_its_own_dynamics() -> None:
-    ctrl = MpcController(MpcConfig(model=ModelConfig(attitude_lag=True)))
+    ctrl = MpcController(MpcController.default_config(model=model_config(attitude_lag=True)))
     traj = Circle(radius_m=1.0, angular_speed_rad_s=0.8, ramp_s=2.0)
     model = ctrl.model
     x = np.zeros(model.nx)
@@ -194,7 +197,7 @@ def test_attitude_lag_model_tracks_a_circle_on_its_own_dynamics() -> None:
     for k in range(600):
         t = k * 0.02
         # the tilt-acceleration states reach the controller as attitude and body rates
-        tilt = acceleration_to_attitude((x[6], x[7], 0.0), 0.0, 0.5, AttitudeLimits()).setpoint.attitude_wxyz
+        tilt = acceleration_to_attitude((x[6], x[7], 0.0), 0.0, 0.5, attitude_limits()).setpoint.attitude_wxyz
         assert tilt is not None
         rates = (x[9] / GRAVITY_M_S2, -x[8] / GRAVITY_M_S2, 0.0)
         state = VehicleState(t, (x[0], x[1], x[2]), (x[3], x[4], x[5]), tilt, rates)
@@ -215,8 +218,23 @@ def test_registry_and_config_files() -> None:
         with open(path, "rb") as f:
             ctrl = make_controller(tomllib.load(f))
         assert ctrl.fallback_count == 0
-    with open(CONFIGS / "mpc.toml", "rb") as f:
-        assert tomllib.load(f)["solver"] == MpcConfig().solver  # file and code defaults agree
+    # the shipped file is the default
+    assert MpcController().config == MpcController.from_config(controller_config("mpc")).config
+
+
+def test_config_file_must_be_complete(tmp_path: Path) -> None:
+    """The dataclasses have no defaults: a config folder whose file lacks a key names it (no silent fallback)."""
+    shutil.copytree(CONFIGS.parent, tmp_path / "configs")
+    path = tmp_path / "configs" / "controllers" / "mpc.toml"
+    path.write_text(path.read_text().replace("max_jerk_m_s3 = 40.0", ""))
+    set_config_dir(tmp_path / "configs")
+    try:
+        with pytest.raises(ControllerConfigError, match=r"mpc\.limits\.max_jerk_m_s3"):
+            MpcController()
+        with pytest.raises(ControllerConfigError, match="must be a number"):
+            MpcController.default_config(limits={"max_jerk_m_s3": "fast"})
+    finally:
+        set_config_dir(None)
 
 
 def test_config_errors_name_the_key() -> None:

@@ -2,11 +2,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from shipped_configs import model_config, motion_limits
 
-from companion.controllers.attitude_map import MotionLimits
 from companion.controllers.base import ControlContext
 from companion.controllers.model import ModelConfig
-from companion.controllers.mpc.mpc import MpcConfig, MpcController
+from companion.controllers.mpc.mpc import MpcController
 from companion.controllers.mpc.mpc_maps import Product
 from companion.references import (
     Circle,
@@ -19,7 +19,7 @@ from companion.references import (
 )
 from mavlink_bridge.types import VehicleState
 
-CONFIG = MpcConfig(limits=MotionLimits(max_velocity_horizontal_m_s=1.2, max_jerk_m_s3=6.0))
+CONFIG = MpcController.default_config(limits=motion_limits(max_velocity_horizontal_m_s=1.2, max_jerk_m_s3=6.0))
 TRAJECTORIES = {
     "tube_mpc_paper": TubeMpcPaperTrajectory(),  # junctions between quintics and harmonics
     "square": PiLambdaDSquare(),  # moves that end inside the preview, then holds
@@ -42,9 +42,9 @@ def test_product_equals_the_matrix_product_in_single_thread_blocks() -> None:
 
 
 @pytest.mark.parametrize("name", sorted(TRAJECTORIES))
-@pytest.mark.parametrize("model", [ModelConfig(), ModelConfig(attitude_lag=True), ModelConfig(drag_per_s=0.4)])
+@pytest.mark.parametrize("model", [model_config(), model_config(attitude_lag=True), model_config(drag_per_s=0.4)])
 def test_pieces_update_builds_the_vectors_of_the_stack_update(name: str, model: ModelConfig) -> None:
-    cfg = MpcConfig(model=model, limits=CONFIG.limits)
+    cfg = MpcController.default_config(model=model, limits=CONFIG.limits)
     fast, slow = MpcController(cfg).qp, MpcController(cfg).qp
     offsets = cfg.dt_s * np.arange(cfg.horizon_steps + 1)
     grid = PreviewGrid(offsets, fast.coords_buffer)

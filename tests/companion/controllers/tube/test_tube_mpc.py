@@ -13,20 +13,18 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from shipped_configs import attitude_limits, model_config, motion_limits, tracking_weights, tube_config
 
 from companion.controller_configs import controller_config
-from companion.controllers import CONTROLLERS, MpcConfig, MpcController, make_controller
+from companion.controllers import CONTROLLERS, MpcController, make_controller
 from companion.controllers.attitude_map import (
-    AttitudeLimits,
-    MotionLimits,
     acceleration_bounds,
     acceleration_to_attitude,
 )
 from companion.controllers.base import ControlContext, ControllerConfigError
-from companion.controllers.model import ModelConfig, TrackingWeights
 from companion.controllers.qp_solvers import QpProblem, QpResult, make_solver
 from companion.controllers.tube.invariant_sets import TubeSetError
-from companion.controllers.tube.tube_mpc import TubeConfig, TubeMpcConfig, TubeMpcController
+from companion.controllers.tube.tube_mpc import TubeMpcController
 from companion.experiments.scenario_config import load_scenario
 from companion.references import Hover, TrajectoryPoint, TubeMpcPaperTrajectory
 from mavlink_bridge.types import AttitudeSetpoint, PositionTarget, VehicleState
@@ -126,9 +124,9 @@ def test_tracks_the_paper_trajectory_without_violations_and_beats_the_plain_mpc(
 
 
 def test_active_velocity_limit_holds_under_disturbance_where_the_plain_mpc_breaks_it() -> None:
-    limits = MotionLimits(max_velocity_horizontal_m_s=1.0)  # the Lissajous leg needs 1.26 m/s east
-    tube_run = fly(TubeMpcController(TubeMpcConfig(limits=limits)), 40.0, 1.0)
-    mpc_run = fly(MpcController(MpcConfig(limits=limits)), 40.0, 1.0)
+    limits = motion_limits(max_velocity_horizontal_m_s=1.0)  # the Lissajous leg needs 1.26 m/s east
+    tube_run = fly(TubeMpcController(TubeMpcController.default_config(limits=limits)), 40.0, 1.0)
+    mpc_run = fly(MpcController(MpcController.default_config(limits=limits)), 40.0, 1.0)
     print(f"\nv_max 1 m/s: tube {tube_run}\nplain MPC {mpc_run}")
     assert tube_run["violations"] == 0
     assert mpc_run["violations"] > 0  # the nominal MPC has no margin for w
@@ -161,7 +159,7 @@ def test_nominal_state_policy() -> None:
 
 
 def test_never_reinitialises_with_an_infinite_scale() -> None:
-    ctrl = TubeMpcController(TubeMpcConfig(tube=TubeConfig(reinit_scale=math.inf)))
+    ctrl = TubeMpcController(TubeMpcController.default_config(tube=tube_config(reinit_scale=math.inf)))
     traj = Hover((0.0, 0.0, -1.0))
     x = np.array([0.0, 0.0, -1.0, 0.0, 0.0, 0.0])
     ctrl.step(ControlContext(0.0, vehicle(0.0, x), traj, 0.5))
@@ -189,12 +187,12 @@ def test_applied_input_is_nominal_plus_feedback_minus_estimate_through_the_attit
     np.testing.assert_allclose(out.acceleration_ned_m_s2, u, atol=1e-12)  # inside the box: realised as is
     assert out.log["in_tube"] == 1.0
     # seed 003 §3.1's attitude solver is acceleration_to_attitude on the applied input
-    cmd = acceleration_to_attitude(tuple(u), 0.0, 0.5, AttitudeLimits())
+    cmd = acceleration_to_attitude(tuple(u), 0.0, 0.5, attitude_limits())
     assert isinstance(out.setpoint, AttitudeSetpoint)
     assert out.setpoint.attitude_wxyz == pytest.approx(cmd.setpoint.attitude_wxyz, abs=1e-12)
     assert out.setpoint.thrust_normalized == pytest.approx(cmd.setpoint.thrust_normalized, abs=1e-12)
     # the nominal input box is U ⊖ K S shifted by ŵ (the nominal plans the net acceleration)
-    lo, hi = acceleration_bounds(0.5, AttitudeLimits(), MotionLimits())
+    lo, hi = acceleration_bounds(0.5, attitude_limits(), motion_limits())
     for j, axis in enumerate("ned"):
         margin = ctrl.input_margin[j]
         assert out.log[f"tube_u_lo_{axis}"] == pytest.approx(lo[j] + margin + w_hat[j], abs=1e-12)
@@ -224,7 +222,7 @@ def test_an_estimate_beyond_the_design_bound_degrades_that_axis_instead_of_drift
         out = ctrl.step(ControlContext(k * DT, vehicle(k * DT, x), traj, 0.5, tuple(w)))
         x = ctrl.model.step(x, np.array(out.acceleration_ned_m_s2), w)
     assert out.log["tube_degraded_axes"] == 1.0
-    lo, _ = acceleration_bounds(0.5, AttitudeLimits(), MotionLimits())
+    lo, _ = acceleration_bounds(0.5, attitude_limits(), motion_limits())
     assert out.log["tube_u_lo_n"] == pytest.approx(lo[0] + 2.5, abs=1e-12)
     assert out.log["tube_u_lo_e"] == pytest.approx(lo[1] + ctrl.input_margin[1], abs=1e-12)
     assert np.abs(x[:3] - (0.0, 0.0, -1.0)).max() < 1e-3  # holds: −2.5 m/s² is inside the full box
@@ -308,18 +306,18 @@ def test_bad_state_or_reference_fall_back_without_raising() -> None:
 
 
 def test_acceleration_setpoint_kind() -> None:
-    out = TubeMpcController(TubeMpcConfig(setpoint="acceleration")).step(context(0.0))
+    out = TubeMpcController(TubeMpcController.default_config(setpoint="acceleration")).step(context(0.0))
     assert isinstance(out.setpoint, PositionTarget) and out.setpoint.acceleration_ned_m_s2 is not None
 
 
 def test_registry_config_file_and_errors() -> None:
     assert CONTROLLERS["tube_mpc"] == TubeMpcController.from_config
     ctrl = make_controller(controller_config("tube_mpc"))
-    assert isinstance(ctrl, TubeMpcController) and ctrl.config == TubeMpcConfig()  # the file = the defaults
+    assert isinstance(ctrl, TubeMpcController) and ctrl.config == TubeMpcController().config  # the file is the default
     with pytest.raises(ControllerConfigError, match="gain_positon"):
         make_controller(controller_config("tube_mpc", {"tube": {"gain_positon": [1.0, 1.0, 1.0]}}))
     with pytest.raises(ControllerConfigError, match="attitude_lag"):
-        TubeMpcController(TubeMpcConfig(model=ModelConfig(attitude_lag=True)))
+        TubeMpcController(TubeMpcController.default_config(model=model_config(attitude_lag=True)))
     with pytest.raises(ControllerConfigError, match="not 'tube_mpc'"):
         TubeMpcController.from_config({"controller": "mpc"})
 
@@ -330,9 +328,9 @@ def test_disturbance_too_large_for_the_constraints_is_named() -> None:
     with pytest.raises(TubeSetError, match=r"axis 'n': velocity bound|axis 'n': acceleration bound"):
         make_controller(controller_config("tube_mpc", paper))
     with pytest.raises(TubeSetError, match=r"axis 'd': velocity bound \[-2, 0.3\] m/s"):
-        TubeMpcController(TubeMpcConfig(limits=MotionLimits(max_velocity_down_m_s=0.3)))
+        TubeMpcController(TubeMpcController.default_config(limits=motion_limits(max_velocity_down_m_s=0.3)))
     with pytest.raises(TubeSetError, match=r"axis 'n': acceleration bound .* m/s\^2"):
-        TubeMpcController(TubeMpcConfig(limits=MotionLimits(max_accel_horizontal_m_s2=1.2)))
+        TubeMpcController(TubeMpcController.default_config(limits=motion_limits(max_accel_horizontal_m_s2=1.2)))
 
 
 class _StackOnly:
@@ -454,7 +452,7 @@ def test_the_scenario_s_error_stays_in_its_tube_for_any_disturbance_in_w(
 def benchmark_step(steps: int = 3500, repeats: int = 3) -> dict[str, float]:
     """Step time (µs) of the tube MPC and the plain MPC on the recorded paper-trajectory loop."""
     report: dict[str, float] = {}
-    stiff = TrackingWeights(position=(50.0, 50.0, 50.0), velocity=(5.0, 5.0, 5.0))
+    stiff = tracking_weights(position=(50.0, 50.0, 50.0), velocity=(5.0, 5.0, 5.0))
     runs = {"tube_mpc": TubeMpcController, "mpc": MpcController}
     for name, factory in runs.items():
         samples = []
@@ -477,7 +475,7 @@ def benchmark_step(steps: int = 3500, repeats: int = 3) -> dict[str, float]:
     for name, ctrl in (
         ("tube_mpc", TubeMpcController()),
         ("mpc", MpcController()),
-        ("mpc_stiff", MpcController(MpcConfig(weights=stiff))),
+        ("mpc_stiff", MpcController(MpcController.default_config(weights=stiff))),
     ):
         run = fly(ctrl, TRAJ.duration_s, 1.0)
         report[f"{name}_max_error_m"] = run["max_m"]

@@ -11,10 +11,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from shipped_configs import attitude_limits, motion_limits
 
 from companion.benches.bench_tube_step import record, time_steps
 from companion.cli import build_parser
-from companion.controllers.attitude_map import AttitudeLimits, MotionLimits, acceleration_bounds
+from companion.controllers.attitude_map import acceleration_bounds
 from companion.controllers.base import ControllerConfigError
 from companion.controllers.tube.tube_mpc import TubeMpcController
 from companion.experiments.scenario_config import load_scenario, parse_scenario, scenario_path
@@ -39,7 +40,7 @@ from companion.experiments.tube_mpc_003.bench_tube_report import (
 from companion.runtime.mission_config import StepWindow
 
 DT = 0.02
-BOX = Box(MotionLimits(max_velocity_horizontal_m_s=3.0), AttitudeLimits(max_tilt_deg=35.0))
+BOX = Box(motion_limits(max_velocity_horizontal_m_s=3.0), attitude_limits(max_tilt_deg=35.0))
 
 
 def made_up(label: str = "tube_mpc", seed: int = 1, seconds: float = 70.0, scale: float = 1.0) -> RunData:
