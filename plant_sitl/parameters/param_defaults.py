@@ -4,7 +4,7 @@
 ``rc.mc_defaults`` overrides): the groups that modules declare with :mod:`plant_sitl.parameters.group`
 (position control, navigator, land detector, each onboard inner loop and the SIM_INNER_LOOP choice of them),
 and below the rest, which modules read by name (commander, failsafe, the simulator's own ``SIM_*`` wind,
-disturbance, faults and ball, the airframe's SIH_* values). :func:`default_table` builds the vehicle's table
+disturbance, faults and ball) and the airframe's SIH_* group. :func:`default_table` builds the vehicle's table
 from it. This module is the collector, the one place in :mod:`plant_sitl.parameters` that imports the modules
 declaring groups.
 """
@@ -14,6 +14,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 from plant_sitl.onboard.inner_loops.registry import INNER_LOOPS, sim_inner_loop_spec
+from plant_sitl.parameters.airframe_params import AirframeParams
 from plant_sitl.parameters.group import ParamGroup, collect_specs
 from plant_sitl.parameters.param_spec import ParamSpec, ParamType
 from plant_sitl.parameters.params import ParameterTable
@@ -141,19 +142,9 @@ def _by_name_parameters() -> list[ParamSpec]:
         _i("SIM_MOT_FAIL_IDX", -1, -1, 3, "", "Motor that fails at SIM_MOT_FAIL_T (-1: none)"),
         _f("SIM_MOT_FAIL_T", -1.0, -1, 36000, "s", "Time of the scheduled motor failure (-1: none)"),
         _f("SIM_MOT_FAIL_EFF", 0.0, 0, 1, "norm", "Effectiveness left to the motor after the scheduled failure"),
-        # Simulator: model options.
-        _f("SIM_GE_COEF", -1.0, -1, 10, "", "Ground effect coefficient (-1: airframe default, 0: off)"),
-        # The airframe file's physical values (PX4 SIH names); the vehicle sets the defaults from the file.
-        _f("SIH_MASS", 1.0, 0.01, 50, "kg", "Vehicle mass"),
-        _f("SIH_IXX", 0.025, 1e-6, 10, "kg m^2", "Inertia about body x"),
-        _f("SIH_IYY", 0.025, 1e-6, 10, "kg m^2", "Inertia about body y"),
-        _f("SIH_IZZ", 0.030, 1e-6, 10, "kg m^2", "Inertia about body z"),
-        _f("SIH_T_MAX", 5.0, 0.01, 1000, "N", "Maximum thrust of one rotor"),
-        _f("SIH_Q_MAX", 0.1, 1e-6, 50, "N m", "Maximum reaction torque of one rotor"),
-        _f("SIH_KDV", 1.0, 0, 100, "N s/m", "Linear drag on the air-relative velocity (all axes)"),
-        _f("SIH_KDW", 0.025, 0, 10, "N m s/rad", "Rotational drag (all axes)"),
-        _f("SIH_T_TAU", 0.05, 0.001, 1, "s", "Motor (rotor speed) time constant"),
-        _f("SIM_MASS_SCALE", 1.0, 0.5, 2.0, "", "True mass / airframe mass (model uncertainty; 1: nominal)"),
+        # Simulator: model options and the airframe file's physical values (PX4 SIH names; the vehicle sets the
+        # defaults from the file): the airframe parameter group.
+        *AirframeParams.specs(),
         _e("SIM_NOISE_EN", 1, _OFF_ON, "Sensor noise (SIH-like Gaussian IMU noise)"),
         _i("SIM_SEED", 1234, 0, 2_000_000_000, "", "Seed of every random process in the simulation"),
         # Thrown ball of seed 002's ball catching and its motion-capture feed over zenoh (plant_sitl/physics/ball.py).

@@ -28,6 +28,7 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
+from mavlink_bridge.resources import ConfigDirError, config_folder
 from plant_sitl.onboard.allocation import GEOMETRIES
 from plant_sitl.onboard.inner_loops.px4_cascade import InnerLoopGains
 
@@ -172,13 +173,15 @@ class Airframe:
 
 
 def airframes_dir() -> Path:
-    """The repository's ``configs/airframes`` directory, found upwards from this package."""
-    here = Path(__file__).resolve().parent
-    for base in (here, *here.parents):
-        candidate = base / "configs" / "airframes"
-        if candidate.is_dir():
-            return candidate
-    raise AirframeError(f"no configs/airframes directory above {here}")
+    """``configs/airframes``, found by :func:`mavlink_bridge.resources.config_folder` (checkout, wheel or override).
+
+    Raises:
+        AirframeError: no configs folder was found (the message names every place tried).
+    """
+    try:
+        return config_folder("airframes")
+    except ConfigDirError as exc:
+        raise AirframeError(str(exc)) from exc
 
 
 def available_airframes() -> tuple[str, ...]:

@@ -5,7 +5,9 @@ from __future__ import annotations
 import pytest
 
 from mavlink_bridge.link import MemoryLink
-from plant_sitl.parameters.airframe_params import airframe_defaults, effective_airframe
+from plant_sitl.parameters.airframe_params import AIRFRAME_PARAMS, AirframeParams, airframe_defaults, effective_airframe
+from plant_sitl.parameters.group import ParamGroup
+from plant_sitl.parameters.param_defaults import default_table
 from plant_sitl.physics.airframe import load_airframe
 from plant_sitl.server.streams import Profile
 from plant_sitl.server.vehicle import SitlVehicle, VehicleConfig
@@ -53,3 +55,16 @@ def test_heavier_vehicle_sinks_at_the_nominal_hover_thrust() -> None:
     v.plant.advance(500, InnerLoopCommand(SetpointKind.ATTITUDE, thrust_normalized=nominal_hover, armed=True))
     assert a.mass_kg == pytest.approx(1.2)
     assert v.plant.snapshot().velocity_ned_m_s[2] > 0.5  # falling: nominal thrust no longer holds it
+
+
+def test_airframe_parameters_are_one_group_of_the_shared_mechanism() -> None:
+    """SIH_* / SIM_GE_COEF / SIM_MASS_SCALE are declared once, as a ParamGroup, and the table serves them."""
+    assert issubclass(AirframeParams, ParamGroup)
+    assert AIRFRAME_PARAMS == set(AirframeParams.px4_names())
+    table = default_table()
+    for spec in AirframeParams.specs():
+        assert table.get(spec.name) == pytest.approx(spec.default)
+    a = load_airframe("asctec_pelican")
+    assert set(airframe_defaults(a)) <= AIRFRAME_PARAMS
+    with pytest.raises(ValueError, match="SIH_MAS"):
+        AirframeParams.from_dict({"SIH_MAS": 1.0}, "test")

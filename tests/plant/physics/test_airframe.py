@@ -5,6 +5,7 @@ from pathlib import Path
 
 import pytest
 
+from mavlink_bridge import resources
 from plant_sitl.onboard.inner_loops.px4_cascade import InnerLoopGains, alpha_filter_gain, butterworth2_coefficients
 from plant_sitl.physics.airframe import AirframeError, airframes_dir, available_airframes, load_airframe
 
@@ -122,3 +123,20 @@ def test_filter_coefficients() -> None:
     assert alpha_filter_gain(1000.0, 0.0) == 1.0
     dt, tau = 1e-3, 1.0 / (2 * math.pi * 2.0)
     assert alpha_filter_gain(1000.0, 2.0) == pytest.approx(dt / (dt + tau))
+
+
+def test_airframes_come_from_the_shared_configs_locator(tmp_path: Path) -> None:
+    """Airframes by name are read from mavlink_bridge.resources' configs folder (a wheel install, an override)."""
+    folder = tmp_path / "configs" / "airframes"
+    folder.mkdir(parents=True)
+    text = (airframes_dir() / "px4_sih_quad.toml").read_text().replace('name = "px4_sih_quad"', 'name = "moved"')
+    (folder / "moved.toml").write_text(text)
+    resources.set_config_dir(tmp_path / "configs")
+    try:
+        assert airframes_dir() == folder.resolve()
+        assert available_airframes() == ("moved",)
+        assert load_airframe("moved").name == "moved"
+        with pytest.raises(AirframeError, match="px4_sih_quad"):
+            load_airframe("px4_sih_quad")
+    finally:
+        resources.set_config_dir(None)
