@@ -429,6 +429,16 @@ def start_sitl(
         shutil.rmtree(workdir, ignore_errors=True)
 
 
+def script_env() -> dict[str, str]:
+    """The environment for a test file run as a script (``python tests/plant/server/test_x.py ...``).
+
+    A script's ``sys.path[0]`` is its own folder, so ``tests/`` goes on PYTHONPATH for its ``from conftest import``
+    (as pytest's ``pythonpath = ["tests"]`` does for the test run).
+    """
+    tests = str(REPO / "tests")
+    return dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in (tests, os.environ.get("PYTHONPATH")) if p))
+
+
 def run_plant_sitl(*args: str, timeout_s: float = 20.0) -> subprocess.CompletedProcess[str]:
     """Run ``plant-sitl *args`` to completion (for argument errors); bounded by timeout_s."""
     return subprocess.run(
@@ -471,6 +481,7 @@ __all__ = [
     "free_udp_port",
     "free_udp_ports",
     "run_plant_sitl",
+    "script_env",
     "start_sitl",
     "udp_port_is_free",
     "udp_vehicle_link",

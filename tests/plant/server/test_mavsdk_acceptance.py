@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import pytest
-from conftest import REPO, SitlProcess, free_udp_port, start_sitl, udp_port_is_free
+from conftest import REPO, SitlProcess, free_udp_port, script_env, start_sitl, udp_port_is_free
 
 from mavlink_bridge.link import wait_any
 from mavlink_bridge.types import FlightMode
@@ -242,6 +242,7 @@ def test_killed_mavsdk_client_vehicle_leaves_offboard_within_com_of_loss_t() -> 
         client = subprocess.Popen(
             [sys.executable, __file__, "mavsdk-client", str(port)],
             cwd=REPO,
+            env=script_env(),
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
             text=True,

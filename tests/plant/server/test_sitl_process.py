@@ -25,6 +25,7 @@ from conftest import (
     free_udp_port,
     free_udp_ports,
     run_plant_sitl,
+    script_env,
     start_sitl,
     udp_vehicle_link,
 )
@@ -294,6 +295,7 @@ def test_killed_lockstep_client_vehicle_free_runs_and_fails_over() -> None:
             stderr=subprocess.PIPE,
             text=True,
             cwd=REPO,
+            env=script_env(),
         )
         try:
             gcs.poll()
