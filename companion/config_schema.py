@@ -55,7 +55,7 @@ def shipped_table(kind: str, name: str, error: type[ConfigError] = ConfigError) 
     path = folder / f"{name}.toml"
     if not path.is_file():
         known = sorted(p.stem for p in folder.glob("*.toml"))
-        raise error(f"no {kind} config {path} (known: {', '.join(known)})")
+        raise error(f"no {kind} config {path} (known: {', '.join(known) or 'none'})")
     return load_toml(path, error)
 
 

@@ -15,6 +15,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from companion.config_schema import merge_tables
 from companion.controllers.base import ControllerConfigError
 from mavlink_bridge.resources import configs_dir  # the one locator, shared with plant_sitl (re-exported)
 
@@ -33,18 +34,7 @@ def controller_config(name_or_path: str, overrides: Mapping[str, Any] | None = N
     except tomllib.TOMLDecodeError as exc:
         raise ControllerConfigError(f"{path}: not valid TOML: {exc}") from exc
     data.setdefault("controller", path.stem)
-    merged = _merge(data, dict(overrides or {}))
-    return merged
-
-
-def _merge(base: dict[str, Any], extra: Mapping[str, Any]) -> dict[str, Any]:
-    out = dict(base)
-    for key, value in extra.items():
-        if isinstance(value, Mapping) and isinstance(out.get(key), Mapping):
-            out[key] = _merge(dict(out[key]), value)
-        else:
-            out[key] = value
-    return out
+    return merge_tables(data, dict(overrides or {}))
 
 
 __all__ = ["configs_dir", "controller_config"]

@@ -30,6 +30,7 @@ from companion.controllers.attitude_map import (
     level_hover,
     map_acceleration,
 )
+from companion.controllers.qp_solvers import SOLVERS
 from companion.references import Trajectory
 from mavlink_bridge.types import ZERO3, AttitudeSetpoint, PositionTarget, Vec3, VehicleState
 
@@ -242,6 +243,30 @@ class ControllerBase(Generic[C]):
         return hover_output(yaw_rad, hover_thrust_normalized, kind, label)
 
 
+def check_config(
+    where: str,
+    *,
+    step_s: tuple[str, float] | None = None,
+    setpoint: str | None = None,
+    solver: str | None = None,
+    horizon_steps: int | None = None,
+    min_horizon_steps: int = 1,
+) -> None:
+    """The checks the controllers' configs share; a ControllerConfigError names ``where`` and the key.
+
+    ``step_s`` is (key, value) of the sample period (finite, > 0); ``setpoint`` one of :data:`SETPOINT_KINDS`;
+    ``solver`` a registered QP solver; ``horizon_steps`` at least ``min_horizon_steps``.
+    """
+    if horizon_steps is not None and horizon_steps < min_horizon_steps:
+        raise ControllerConfigError(f"{where}.horizon_steps must be >= {min_horizon_steps}, got {horizon_steps}")
+    if step_s is not None and not (math.isfinite(step_s[1]) and step_s[1] > 0.0):
+        raise ControllerConfigError(f"{where}.{step_s[0]} must be > 0, got {step_s[1]}")
+    if solver is not None and solver not in SOLVERS:
+        raise ControllerConfigError(f"{where}.solver: unknown QP solver {solver!r}; known: {sorted(SOLVERS)}")
+    if setpoint is not None and setpoint not in SETPOINT_KINDS:
+        raise ControllerConfigError(f"{where}.setpoint must be one of {SETPOINT_KINDS}, got {setpoint!r}")
+
+
 def dataclass_from_config(cls: type[T], config: Mapping[str, Any], where: str) -> T:
     """Build the frozen dataclass ``cls`` from a complete config table; a bad key is a ControllerConfigError."""
     return _dataclass_from_config(cls, config, where, ControllerConfigError)
@@ -256,6 +281,7 @@ __all__ = [
     "ControllerConfigError",
     "FallbackLog",
     "acceleration_setpoint",
+    "check_config",
     "dataclass_from_config",
     "hover_output",
 ]

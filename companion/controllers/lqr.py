@@ -16,18 +16,17 @@ for the same (A, B, Q, R) as the MPC. Two feed-forward forms (config ``feedforwa
 from __future__ import annotations
 
 import logging
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from companion.controllers.attitude_map import AttitudeLimits, MotionLimits, acceleration_bounds, usable_hover_thrust
 from companion.controllers.base import (
-    SETPOINT_KINDS,
     ControlContext,
     ControllerBase,
     ControllerConfigError,
     ControlOutput,
+    check_config,
 )
 from companion.controllers.model import ModelConfig, TrackingWeights, dlqr
 from companion.references import evaluate_stack
@@ -50,12 +49,9 @@ class LqrConfig:
     feedforward: str
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.dt_s) and self.dt_s > 0.0):
-            raise ControllerConfigError(f"lqr.dt_s must be > 0, got {self.dt_s}")
+        check_config("lqr", step_s=("dt_s", self.dt_s), setpoint=self.setpoint)
         if self.feedforward not in FEEDFORWARD_KINDS:
             raise ControllerConfigError(f"lqr.feedforward must be one of {FEEDFORWARD_KINDS}, got {self.feedforward!r}")
-        if self.setpoint not in SETPOINT_KINDS:
-            raise ControllerConfigError(f"lqr.setpoint must be one of {SETPOINT_KINDS}, got {self.setpoint!r}")
 
 
 class LqrController(ControllerBase[LqrConfig]):

@@ -30,8 +30,25 @@ class ModelConfigError(ValueError):
     """A prediction-model parameter is invalid."""
 
 
+class StateSpaceSize:
+    """``nx`` and ``nu`` of a discrete model x⁺ = A x + B u + ... (mixed into the models' dataclasses)."""
+
+    A: np.ndarray
+    B: np.ndarray
+
+    @property
+    def nx(self) -> int:
+        """Number of states (rows of A)."""
+        return int(self.A.shape[0])
+
+    @property
+    def nu(self) -> int:
+        """Number of inputs (columns of B)."""
+        return int(self.B.shape[1])
+
+
 @dataclass(frozen=True, eq=False)
-class PredictionModel:
+class PredictionModel(StateSpaceSize):
     """x_{k+1} = A x_k + B u_k + d (+ E w for a disturbance acceleration w), sampled at dt_s."""
 
     A: np.ndarray
@@ -53,16 +70,6 @@ class PredictionModel:
             )
         if len(self.state_names) != nx or len(self.input_names) != nu:
             raise ModelConfigError("one name per state and per input")
-
-    @property
-    def nx(self) -> int:
-        """Number of states."""
-        return int(self.A.shape[0])
-
-    @property
-    def nu(self) -> int:
-        """Number of inputs."""
-        return int(self.B.shape[1])
 
     def step(self, x: np.ndarray, u: np.ndarray, disturbance_ned_m_s2: np.ndarray | None = None) -> np.ndarray:
         """One discrete step (used by tests and the benchmark as the linear plant)."""
@@ -308,6 +315,7 @@ __all__ = [
     "ModelConfig",
     "ModelConfigError",
     "PredictionModel",
+    "StateSpaceSize",
     "TrackingWeights",
     "dlqr",
     "tilt_acceleration",

@@ -17,11 +17,11 @@ import numpy as np
 
 from companion.controllers.attitude_map import AttitudeLimits, MotionLimits, acceleration_bounds, usable_hover_thrust
 from companion.controllers.base import (
-    SETPOINT_KINDS,
     ControlContext,
     ControllerBase,
     ControllerConfigError,
     ControlOutput,
+    check_config,
 )
 from companion.references import evaluate_stack
 
@@ -44,10 +44,7 @@ class PidConfig:
     attitude: AttitudeLimits
 
     def __post_init__(self) -> None:
-        if self.setpoint not in SETPOINT_KINDS:
-            raise ControllerConfigError(f"pid.setpoint must be one of {SETPOINT_KINDS}, got {self.setpoint!r}")
-        if not (math.isfinite(self.nominal_dt_s) and self.nominal_dt_s > 0.0):
-            raise ControllerConfigError(f"pid.nominal_dt_s must be > 0, got {self.nominal_dt_s}")
+        check_config("pid", step_s=("nominal_dt_s", self.nominal_dt_s), setpoint=self.setpoint)
         for name in ("position_p", "velocity_p", "velocity_i", "velocity_d", "integral_limit_m_s2"):
             if any(not (math.isfinite(g) and g >= 0.0) for g in getattr(self, name)):
                 raise ControllerConfigError(f"pid.{name} must be finite and >= 0")

@@ -25,11 +25,11 @@ from __future__ import annotations
 import math
 import re
 import tomllib
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
+from companion.controllers.lbmpc.lbmpc_model import LbmpcModelError, parse_model_params
 from companion.identification.identify_fit import SecondOrderModel
 
 SOURCES = ("identified", "paper")
@@ -120,44 +120,29 @@ def write_model_toml(path: Path, model: ModelFile, comments: Sequence[str] = ())
     return path
 
 
-def _table(data: Mapping[str, Any], key: str, source: str) -> Mapping[str, Any]:
-    value = data.get(key)
-    if not isinstance(value, Mapping):
-        raise ModelFileError(f"{source}: missing table [{key}]")
-    return value
-
-
-def _number(table: Mapping[str, Any], key: str, where: str, source: str) -> float:
-    value = table.get(key)
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ModelFileError(f"{source}: {where}.{key} must be a number, got {value!r}")
-    return float(value)
-
-
 def load_model_text(text: str, source: str = "<model>") -> ModelFile:
-    """Parse a model file's text; errors name ``source`` and the key."""
+    """Parse a model file's text; errors name ``source`` and the key.
+
+    The file is read by the LBMPC's own reader (:func:`companion.controllers.lbmpc.lbmpc_model.parse_model_params`,
+    the one parser of ``configs/models/``), so what this module writes is what the controller flies.
+    """
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ModelFileError(f"{source}: not valid TOML: {exc}") from exc
-    m = _table(data, "model", source)
-    axes = {}
-    for axis in ("roll", "pitch"):
-        t = _table(m, axis, source)
-        axes[axis] = SecondOrderModel(*(_number(t, k, f"model.{axis}", source) for k in ("n0", "d1", "d0")))
-    thrust = _table(m, "thrust", source)
-    airframe, src = m.get("airframe"), m.get("source")
-    if not isinstance(airframe, str) or not isinstance(src, str):
-        raise ModelFileError(f"{source}: model.airframe and model.source must be strings")
+    try:
+        p = parse_model_params(data, source)
+    except LbmpcModelError as exc:
+        raise ModelFileError(str(exc)) from exc
     try:
         return ModelFile(
-            airframe=airframe,
-            source=src,
-            dt_s=_number(m, "dt_s", "model", source),
-            roll=axes["roll"],
-            pitch=axes["pitch"],
-            k_t_m_s2=_number(thrust, "k_t_m_s2", "model.thrust", source),
-            hover_thrust_normalized=_number(thrust, "hover_thrust_normalized", "model.thrust", source),
+            airframe=p.airframe,
+            source=p.source,
+            dt_s=p.dt_s,
+            roll=SecondOrderModel(p.roll.n0, p.roll.d1, p.roll.d0),
+            pitch=SecondOrderModel(p.pitch.n0, p.pitch.d1, p.pitch.d0),
+            k_t_m_s2=p.k_t_m_s2,
+            hover_thrust_normalized=p.hover_thrust_normalized,
         )
     except ModelFileError as exc:
         raise ModelFileError(f"{source}: {exc}") from exc

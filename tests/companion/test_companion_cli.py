@@ -8,6 +8,7 @@ the rest call :func:`companion.cli.main` in process.
 from __future__ import annotations
 
 import json
+import shutil
 import socket
 import subprocess
 import sys
@@ -124,6 +125,7 @@ def test_config_dir_replaces_the_shipped_configs(
     own = tmp_path / "my_configs"
     (own / "controllers").mkdir(parents=True)
     (own / "controllers" / "mpc.toml").write_bytes((configs_dir() / "controllers" / "mpc.toml").read_bytes())
+    shutil.copytree(configs_dir() / "estimators", own / "estimators")  # the flight's estimator defaults
     url = f"udpin://127.0.0.1:{free_udp_port()}"
     try:
         code = main(["--config-dir", str(own), "fly", "--mission", str(short_mission), "--connect", url,

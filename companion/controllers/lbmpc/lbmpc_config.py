@@ -16,12 +16,11 @@ from typing import Any
 
 import numpy as np
 
-from companion.controllers.base import ControllerConfigError
+from companion.controllers.base import ControllerConfigError, check_config
 from companion.controllers.lbmpc.lbmpc_model import AXES, AXIS_INPUT, AXIS_STATES, LbmpcModel
 from companion.controllers.lbmpc.lbmpc_qp import AxisProblem
 from companion.controllers.lbmpc.lbmpc_sets import terminal_set
 from companion.controllers.model import dlqr
-from companion.controllers.qp_solvers import SOLVERS
 from companion.estimators.dual_ekf import DualEkfConfig
 from companion.estimators.dual_ekf_math import OracleParametrization, oracle_bound
 
@@ -132,12 +131,13 @@ class LbmpcConfig:
     ekf: DualEkfConfig
 
     def __post_init__(self) -> None:
-        if self.horizon_steps < 2:
-            raise ControllerConfigError(f"lbmpc.horizon_steps must be >= 2, got {self.horizon_steps}")
-        if not (math.isfinite(self.dt_s) and self.dt_s > 0.0):
-            raise ControllerConfigError(f"lbmpc.dt_s must be > 0, got {self.dt_s}")
-        if self.solver not in SOLVERS:
-            raise ControllerConfigError(f"lbmpc.solver: unknown QP solver {self.solver!r}; known: {sorted(SOLVERS)}")
+        check_config(
+            "lbmpc",
+            step_s=("dt_s", self.dt_s),
+            solver=self.solver,
+            horizon_steps=self.horizon_steps,
+            min_horizon_steps=2,
+        )
         if not self.max_time_gap_s > self.dt_s:
             raise ControllerConfigError("lbmpc.max_time_gap_s must exceed dt_s")
         if not (self.slack_linear_weight > 0.0 and self.slack_quadratic_weight > 0.0):

@@ -53,6 +53,7 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 
+from companion.controllers.model import StateSpaceSize
 from companion.physics import GRAVITY_M_S2
 from mavlink_bridge.resources import config_folder
 
@@ -191,7 +192,7 @@ def load_model_params(name_or_path: str | Path) -> LbmpcModelParams:
 
 
 @dataclass(frozen=True, eq=False)
-class LbmpcModel:
+class LbmpcModel(StateSpaceSize):
     """x⁺ = A x + B u + k, y = C x (seed 002 eqs. 1–3 with h ≡ 0), sampled at ``dt_s``."""
 
     A: np.ndarray
@@ -200,16 +201,6 @@ class LbmpcModel:
     C: np.ndarray
     dt_s: float
     params: LbmpcModelParams
-
-    @property
-    def nx(self) -> int:
-        """10."""
-        return int(self.A.shape[0])
-
-    @property
-    def nu(self) -> int:
-        """3."""
-        return int(self.B.shape[1])
 
     @property
     def ny(self) -> int:

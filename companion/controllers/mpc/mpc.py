@@ -32,16 +32,15 @@ from companion.controllers.attitude_map import (
     usable_hover_thrust,
 )
 from companion.controllers.base import (
-    SETPOINT_KINDS,
     ControlContext,
     ControllerBase,
-    ControllerConfigError,
     ControlOutput,
     acceleration_setpoint,
+    check_config,
 )
 from companion.controllers.model import ModelConfig, PredictionModel, TrackingWeights, dlqr
 from companion.controllers.mpc.mpc_qp import MpcPlan, MpcQp, PlannedFromResult
-from companion.controllers.qp_solvers import SOLVERS, QpResult, QpSolver, make_solver, reset_quietly
+from companion.controllers.qp_solvers import QpResult, QpSolver, make_solver, reset_quietly
 from companion.references import PreviewGrid, PreviewPiece, evaluate_preview
 
 _LOG = logging.getLogger(__name__)
@@ -65,14 +64,13 @@ class MpcConfig:
     attitude: AttitudeLimits
 
     def __post_init__(self) -> None:
-        if self.horizon_steps < 1:
-            raise ControllerConfigError(f"mpc.horizon_steps must be >= 1, got {self.horizon_steps}")
-        if not (math.isfinite(self.dt_s) and self.dt_s > 0.0):
-            raise ControllerConfigError(f"mpc.dt_s must be > 0, got {self.dt_s}")
-        if self.solver not in SOLVERS:
-            raise ControllerConfigError(f"mpc.solver: unknown QP solver {self.solver!r}; known: {sorted(SOLVERS)}")
-        if self.setpoint not in SETPOINT_KINDS:
-            raise ControllerConfigError(f"mpc.setpoint must be one of {SETPOINT_KINDS}, got {self.setpoint!r}")
+        check_config(
+            "mpc",
+            step_s=("dt_s", self.dt_s),
+            setpoint=self.setpoint,
+            solver=self.solver,
+            horizon_steps=self.horizon_steps,
+        )
 
 
 class MpcController(PlannedFromResult, ControllerBase[MpcConfig]):

@@ -14,9 +14,8 @@ from dataclasses import dataclass
 from typing import Any
 
 from companion.controllers.attitude_map import AttitudeLimits, MotionLimits
-from companion.controllers.base import SETPOINT_KINDS, ControllerConfigError
+from companion.controllers.base import ControllerConfigError, check_config
 from companion.controllers.model import ModelConfig, TrackingWeights
-from companion.controllers.qp_solvers import SOLVERS
 from mavlink_bridge.types import Vec3
 
 
@@ -69,14 +68,13 @@ class TubeMpcConfig:
     tube: TubeConfig
 
     def __post_init__(self) -> None:
-        if self.horizon_steps < 1:
-            raise ControllerConfigError(f"tube_mpc.horizon_steps must be >= 1, got {self.horizon_steps}")
-        if not (math.isfinite(self.dt_s) and self.dt_s > 0.0):
-            raise ControllerConfigError(f"tube_mpc.dt_s must be > 0, got {self.dt_s}")
-        if self.solver not in SOLVERS:
-            raise ControllerConfigError(f"tube_mpc.solver: unknown QP solver {self.solver!r}; known: {sorted(SOLVERS)}")
-        if self.setpoint not in SETPOINT_KINDS:
-            raise ControllerConfigError(f"tube_mpc.setpoint must be one of {SETPOINT_KINDS}, got {self.setpoint!r}")
+        check_config(
+            "tube_mpc",
+            step_s=("dt_s", self.dt_s),
+            setpoint=self.setpoint,
+            solver=self.solver,
+            horizon_steps=self.horizon_steps,
+        )
         if self.model.attitude_lag:
             raise ControllerConfigError("tube_mpc.model.attitude_lag must be false: the tube is per [p, v] axis")
 

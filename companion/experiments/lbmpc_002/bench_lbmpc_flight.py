@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from companion.config_schema import merge_tables
 from companion.controller_configs import configs_dir
 from companion.experiments.lbmpc_002.bench_lbmpc_scenario import LbmpcScenario
 from companion.runtime.flight import Flight, TickInfo
@@ -92,19 +93,11 @@ def mission_for(lb: LbmpcScenario, label: str) -> tuple[Mission, str, Mapping[st
         dataclasses.replace(
             seg,
             controller=name,
-            controller_config=_merge(seg.controller_config if seg.controller == name else {}, entry.overrides),
+            controller_config=merge_tables(seg.controller_config if seg.controller == name else {}, entry.overrides),
         )
         for seg in mission.segments
     )
     return dataclasses.replace(mission, segments=segments), name, {}
-
-
-def _merge(base: Mapping[str, Any], extra: Mapping[str, Any]) -> dict[str, Any]:
-    out = dict(base)
-    for key, value in extra.items():
-        both = isinstance(value, Mapping) and isinstance(out.get(key), Mapping)
-        out[key] = _merge(out[key], value) if both else value
-    return out
 
 
 def fly_run(lb: LbmpcScenario, label: str, seed: int, progress: Progress | None = None) -> LbmpcRun:

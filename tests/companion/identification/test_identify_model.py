@@ -93,7 +93,7 @@ def test_loader_errors_name_file_and_key(tmp_path: Path) -> None:
     text = render_model_toml(MODEL)
     with pytest.raises(ModelFileError, match=r"m\.toml: model\.thrust\.k_t_m_s2 must be a number"):
         load_model_text(text.replace("k_t_m_s2 = 21.671", 'k_t_m_s2 = "fast"'), "m.toml")
-    with pytest.raises(ModelFileError, match=r"missing table \[pitch\]"):
+    with pytest.raises(ModelFileError, match=r"m\.toml: missing table \[model\.pitch\]"):
         load_model_text(text.replace("[model.pitch]", "[model.yaw]"), "m.toml")
     with pytest.raises(ModelFileError, match="not valid TOML"):
         load_model_text("[model", "m.toml")
