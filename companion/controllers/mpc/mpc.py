@@ -20,7 +20,7 @@ import logging
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -46,8 +46,10 @@ from companion.references import PreviewGrid, PreviewPiece, evaluate_preview
 _LOG = logging.getLogger(__name__)
 
 @dataclass(frozen=True)
-class MpcConfig:
-    """``configs/controllers/mpc.toml``."""
+class QpTrackingConfig:
+    """The keys the linear MPC and the tube MPC share (``mpc.toml``, ``tube_mpc.toml``); ``NAME`` prefixes errors."""
+
+    NAME: ClassVar[str] = "mpc"
 
     horizon_steps: int
     dt_s: float
@@ -57,7 +59,6 @@ class MpcConfig:
     max_plan_shift_steps: int
     slack_linear_weight: float
     slack_quadratic_weight: float
-    log_full_cost: bool
     model: ModelConfig
     weights: TrackingWeights
     limits: MotionLimits
@@ -65,12 +66,19 @@ class MpcConfig:
 
     def __post_init__(self) -> None:
         check_config(
-            "mpc",
+            self.NAME,
             step_s=("dt_s", self.dt_s),
             setpoint=self.setpoint,
             solver=self.solver,
             horizon_steps=self.horizon_steps,
         )
+
+
+@dataclass(frozen=True)
+class MpcConfig(QpTrackingConfig):
+    """``configs/controllers/mpc.toml``."""
+
+    log_full_cost: bool
 
 
 class MpcController(PlannedFromResult, ControllerBase[MpcConfig]):
@@ -257,4 +265,4 @@ class MpcController(PlannedFromResult, ControllerBase[MpcConfig]):
             return self._hover(f"{reason}:hover", ctx.time_s, yaw, hover, cfg.setpoint)
 
 
-__all__ = ["MpcConfig", "MpcController"]
+__all__ = ["MpcConfig", "MpcController", "QpTrackingConfig"]

@@ -9,13 +9,11 @@ file: the linear MPC's keys plus ``[tube]``. The controller is :mod:`companion.c
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import ClassVar
 
-from companion.controllers.attitude_map import AttitudeLimits, MotionLimits
-from companion.controllers.base import ControllerConfigError, check_config
-from companion.controllers.model import ModelConfig, TrackingWeights
+from companion.controllers.base import ControllerConfigError
+from companion.controllers.mpc.mpc import QpTrackingConfig
 from mavlink_bridge.types import Vec3
 
 
@@ -50,31 +48,15 @@ class TubeConfig:
 
 
 @dataclass(frozen=True)
-class TubeMpcConfig:
+class TubeMpcConfig(QpTrackingConfig):
     """``configs/controllers/tube_mpc.toml`` (the MPC's keys plus ``[tube]``)."""
 
-    horizon_steps: int
-    dt_s: float
-    solver: str
-    solver_settings: Mapping[str, Any]
-    setpoint: str
-    max_plan_shift_steps: int
-    slack_linear_weight: float
-    slack_quadratic_weight: float
-    model: ModelConfig
-    weights: TrackingWeights
-    limits: MotionLimits
-    attitude: AttitudeLimits
+    NAME: ClassVar[str] = "tube_mpc"
+
     tube: TubeConfig
 
     def __post_init__(self) -> None:
-        check_config(
-            "tube_mpc",
-            step_s=("dt_s", self.dt_s),
-            setpoint=self.setpoint,
-            solver=self.solver,
-            horizon_steps=self.horizon_steps,
-        )
+        super().__post_init__()
         if self.model.attitude_lag:
             raise ControllerConfigError("tube_mpc.model.attitude_lag must be false: the tube is per [p, v] axis")
 
