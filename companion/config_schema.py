@@ -12,13 +12,12 @@ is the shipped table with some fields overridden (what code and tests use instea
 from __future__ import annotations
 
 import dataclasses
-import tomllib
 import types
 import typing
 from collections.abc import Mapping
 from typing import Any, TypeVar
 
-from mavlink_bridge.resources import config_folder
+from mavlink_bridge.resources import config_folder, read_toml
 
 T = TypeVar("T")
 
@@ -40,13 +39,7 @@ def merge_tables(base: Mapping[str, Any], extra: Mapping[str, Any]) -> dict[str,
 
 def load_toml(path: Any, error: type[ConfigError] = ConfigError) -> dict[str, Any]:
     """One TOML file as a dict; a missing or malformed file raises ``error`` naming it."""
-    try:
-        with open(path, "rb") as f:
-            return tomllib.load(f)
-    except FileNotFoundError as exc:
-        raise error(f"no config file {path}") from exc
-    except tomllib.TOMLDecodeError as exc:
-        raise error(f"{path}: not valid TOML: {exc}") from exc
+    return read_toml(path, error)
 
 
 def shipped_table(kind: str, name: str, error: type[ConfigError] = ConfigError) -> dict[str, Any]:

@@ -20,7 +20,9 @@ import os
 import site
 import sys
 import sysconfig
+import tomllib
 from pathlib import Path
+from typing import Any
 
 from mavlink_bridge.errors import BridgeError
 
@@ -82,6 +84,23 @@ def configs_dir() -> Path:
     raise ConfigDirError(f"no configs folder found (tried {tried}); set {ENV_VAR} or pass --config-dir")
 
 
+def read_toml(path: Path | str, error: type[Exception], what: str = "config") -> dict[str, Any]:
+    """One configuration file as a dict; every failure is ``error`` naming the file.
+
+    A missing file says ``<path>: <what> file not found``; an unreadable or malformed one
+    ``<path>: not valid TOML: <why>``. The companion and the plant read their files through this, each with its
+    own error type (``AirframeError``, ``ScenarioError``, ...).
+    """
+    p = Path(path)
+    try:
+        with p.open("rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError as exc:
+        raise error(f"{p}: {what} file not found") from exc
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise error(f"{p}: not valid TOML: {exc}") from exc
+
+
 def config_folder(kind: str) -> Path:
     """``configs_dir() / kind`` for one of :data:`KINDS` (a typo in ``kind`` is a ValueError, not a missing file)."""
     if kind not in KINDS:
@@ -89,4 +108,13 @@ def config_folder(kind: str) -> Path:
     return configs_dir() / kind
 
 
-__all__ = ["ENV_VAR", "KINDS", "ConfigDirError", "candidates", "config_folder", "configs_dir", "set_config_dir"]
+__all__ = [
+    "ENV_VAR",
+    "KINDS",
+    "ConfigDirError",
+    "candidates",
+    "config_folder",
+    "configs_dir",
+    "read_toml",
+    "set_config_dir",
+]

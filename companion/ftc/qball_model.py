@@ -14,7 +14,6 @@ newtons). Inputs: PWM ``u`` (4), dimensionless, thrust K u at steady state.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -154,14 +153,7 @@ def parse_qball_airframe(data: dict[str, Any], where: str = "<qball airframe>") 
 def load_qball_airframe(path: str | Path | None = None) -> QballParams:
     """Load configs/airframes/qball_x4.toml (or ``path``) into :class:`QballParams`."""
     p = qball_airframe_path() if path is None else Path(path)
-    try:
-        with p.open("rb") as fh:
-            data = tomllib.load(fh)
-    except FileNotFoundError as exc:
-        raise QballModelError(f"{p}: airframe file not found") from exc
-    except (OSError, tomllib.TOMLDecodeError) as exc:
-        raise QballModelError(f"{p}: cannot read airframe: {exc}") from exc
-    return parse_qball_airframe(data, str(p))
+    return parse_qball_airframe(resources.read_toml(p, QballModelError, "airframe"), str(p))
 
 
 def check_alpha(alpha: np.ndarray | tuple[float, ...] | list[float]) -> np.ndarray:

@@ -23,12 +23,11 @@ Hence :attr:`Airframe.hover_thrust_normalized` ``= m g / (4 k_f w_max^2)`` is wh
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
-from mavlink_bridge.resources import ConfigDirError, config_folder
+from mavlink_bridge.resources import ConfigDirError, config_folder, read_toml
 from plant_sitl.onboard.allocation import GEOMETRIES
 from plant_sitl.onboard.inner_loops.px4_cascade import InnerLoopGains
 
@@ -199,14 +198,7 @@ def load_airframe(path_or_name: str | Path = "px4_sih_quad") -> Airframe:
     text = str(path_or_name)
     is_name = isinstance(path_or_name, str) and "/" not in text and not text.endswith(".toml")
     path = airframes_dir() / f"{text}.toml" if is_name else Path(path_or_name)
-    try:
-        with path.open("rb") as fh:
-            data = tomllib.load(fh)
-    except FileNotFoundError as exc:
-        raise AirframeError(f"{path}: airframe file not found") from exc
-    except (OSError, tomllib.TOMLDecodeError) as exc:
-        raise AirframeError(f"{path}: cannot read airframe: {exc}") from exc
-    return _parse(data, str(path))
+    return _parse(read_toml(path, AirframeError, "airframe"), str(path))
 
 
 _SECTIONS: dict[str, type] = {

@@ -76,3 +76,18 @@ def test_the_wheel_maps_every_config_folder() -> None:
     assert folders == sorted(resources.KINDS)
     for kind in folders:
         assert f'"share/mpc-companion/configs/{kind}" = ["configs/{kind}/*.toml"]' in text, kind
+
+
+def test_read_toml_names_the_file_in_the_callers_error(tmp_path: Path) -> None:
+    class MyError(ValueError):
+        pass
+
+    good = tmp_path / "good.toml"
+    good.write_text("a = 1\n[t]\nb = 'x'\n")
+    assert resources.read_toml(good, MyError) == {"a": 1, "t": {"b": "x"}}
+    with pytest.raises(MyError, match=r"nowhere\.toml: airframe file not found"):
+        resources.read_toml(tmp_path / "nowhere.toml", MyError, "airframe")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("a = = 1")
+    with pytest.raises(MyError, match=r"bad\.toml: not valid TOML"):
+        resources.read_toml(bad, MyError)

@@ -22,11 +22,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+from mavlink_bridge.resources import read_toml
 
 
 class ScenarioError(ValueError):
@@ -249,15 +250,7 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<scenario>") -> BallC
 
 def load_scenario(path: str | Path) -> BallCatchScenario:
     """Read and validate a scenario file."""
-    p = Path(path)
-    try:
-        with open(p, "rb") as f:
-            data = tomllib.load(f)
-    except FileNotFoundError as exc:
-        raise ScenarioError(f"{p}: scenario file not found") from exc
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{p}: not valid TOML: {exc}") from exc
-    return parse_scenario(data, str(p))
+    return parse_scenario(read_toml(path, ScenarioError, "scenario"), str(Path(path)))
 
 
 __all__ = [
