@@ -30,8 +30,25 @@ class ModelConfigError(ValueError):
     """A prediction-model parameter is invalid."""
 
 
+class StateSpaceSize:
+    """``nx`` and ``nu`` of a discrete model x⁺ = A x + B u + ... (mixed into the models' dataclasses)."""
+
+    A: np.ndarray
+    B: np.ndarray
+
+    @property
+    def nx(self) -> int:
+        """Number of states (rows of A)."""
+        return int(self.A.shape[0])
+
+    @property
+    def nu(self) -> int:
+        """Number of inputs (columns of B)."""
+        return int(self.B.shape[1])
+
+
 @dataclass(frozen=True, eq=False)
-class PredictionModel:
+class PredictionModel(StateSpaceSize):
     """x_{k+1} = A x_k + B u_k + d (+ E w for a disturbance acceleration w), sampled at dt_s."""
 
     A: np.ndarray
@@ -53,16 +70,6 @@ class PredictionModel:
             )
         if len(self.state_names) != nx or len(self.input_names) != nu:
             raise ModelConfigError("one name per state and per input")
-
-    @property
-    def nx(self) -> int:
-        """Number of states."""
-        return int(self.A.shape[0])
-
-    @property
-    def nu(self) -> int:
-        """Number of inputs."""
-        return int(self.B.shape[1])
 
     def step(self, x: np.ndarray, u: np.ndarray, disturbance_ned_m_s2: np.ndarray | None = None) -> np.ndarray:
         """One discrete step (used by tests and the benchmark as the linear plant)."""
@@ -145,11 +152,11 @@ class PredictionModel:
 class ModelConfig:
     """Config table ``[model]``: which prediction model (see :func:`translational_model`)."""
 
-    attitude_lag: bool = False
-    lag_n0: float = 150.0
-    lag_d1: float = 27.5
-    lag_d0: float = 150.0
-    drag_per_s: float = 0.0
+    attitude_lag: bool
+    lag_n0: float
+    lag_d1: float
+    lag_d0: float
+    drag_per_s: float
 
     def build(self, dt_s: float) -> PredictionModel:
         """The discrete model at ``dt_s``."""
@@ -171,12 +178,12 @@ class TrackingWeights:
     ``acceleration_rate`` is the MPC's input-rate weight S (the LQR ignores it).
     """
 
-    position: tuple[float, float, float] = (8.0, 8.0, 10.0)
-    velocity: tuple[float, float, float] = (1.0, 1.0, 1.0)
-    tilt_acceleration: tuple[float, float] = (0.05, 0.05)
-    tilt_jerk: tuple[float, float] = (0.001, 0.001)
-    acceleration: tuple[float, float, float] = (1.0, 1.0, 1.0)
-    acceleration_rate: tuple[float, float, float] = (0.5, 0.5, 0.5)
+    position: tuple[float, float, float]
+    velocity: tuple[float, float, float]
+    tilt_acceleration: tuple[float, float]
+    tilt_jerk: tuple[float, float]
+    acceleration: tuple[float, float, float]
+    acceleration_rate: tuple[float, float, float]
 
     def __post_init__(self) -> None:
         for name in ("position", "velocity", "tilt_acceleration", "tilt_jerk", "acceleration_rate"):
@@ -308,6 +315,7 @@ __all__ = [
     "ModelConfig",
     "ModelConfigError",
     "PredictionModel",
+    "StateSpaceSize",
     "TrackingWeights",
     "dlqr",
     "tilt_acceleration",

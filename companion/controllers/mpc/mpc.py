@@ -19,8 +19,8 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -32,50 +32,53 @@ from companion.controllers.attitude_map import (
     usable_hover_thrust,
 )
 from companion.controllers.base import (
-    SETPOINT_KINDS,
     ControlContext,
     ControllerBase,
-    ControllerConfigError,
     ControlOutput,
     acceleration_setpoint,
+    check_config,
 )
 from companion.controllers.model import ModelConfig, PredictionModel, TrackingWeights, dlqr
 from companion.controllers.mpc.mpc_qp import MpcPlan, MpcQp, PlannedFromResult
-from companion.controllers.qp_solvers import SOLVERS, QpResult, QpSolver, make_solver, reset_quietly
+from companion.controllers.qp_solvers import QpResult, QpSolver, make_solver, reset_quietly
 from companion.references import PreviewGrid, PreviewPiece, evaluate_preview
 
 _LOG = logging.getLogger(__name__)
 
-DEFAULT_SOLVER = "daqp"
+@dataclass(frozen=True)
+class QpTrackingConfig:
+    """The keys the linear MPC and the tube MPC share (``mpc.toml``, ``tube_mpc.toml``); ``NAME`` prefixes errors."""
+
+    NAME: ClassVar[str] = "mpc"
+
+    horizon_steps: int
+    dt_s: float
+    solver: str
+    solver_settings: Mapping[str, Any]
+    setpoint: str
+    max_plan_shift_steps: int
+    slack_linear_weight: float
+    slack_quadratic_weight: float
+    model: ModelConfig
+    weights: TrackingWeights
+    limits: MotionLimits
+    attitude: AttitudeLimits
+
+    def __post_init__(self) -> None:
+        check_config(
+            self.NAME,
+            step_s=("dt_s", self.dt_s),
+            setpoint=self.setpoint,
+            solver=self.solver,
+            horizon_steps=self.horizon_steps,
+        )
 
 
 @dataclass(frozen=True)
-class MpcConfig:
+class MpcConfig(QpTrackingConfig):
     """``configs/controllers/mpc.toml``."""
 
-    horizon_steps: int = 20
-    dt_s: float = 0.02
-    solver: str = DEFAULT_SOLVER
-    solver_settings: Mapping[str, Any] = field(default_factory=dict)
-    setpoint: str = "attitude"
-    max_plan_shift_steps: int = 10
-    slack_linear_weight: float = 1e4
-    slack_quadratic_weight: float = 1e2
-    log_full_cost: bool = False
-    model: ModelConfig = field(default_factory=ModelConfig)
-    weights: TrackingWeights = field(default_factory=TrackingWeights)
-    limits: MotionLimits = field(default_factory=MotionLimits)
-    attitude: AttitudeLimits = field(default_factory=AttitudeLimits)
-
-    def __post_init__(self) -> None:
-        if self.horizon_steps < 1:
-            raise ControllerConfigError(f"mpc.horizon_steps must be >= 1, got {self.horizon_steps}")
-        if not (math.isfinite(self.dt_s) and self.dt_s > 0.0):
-            raise ControllerConfigError(f"mpc.dt_s must be > 0, got {self.dt_s}")
-        if self.solver not in SOLVERS:
-            raise ControllerConfigError(f"mpc.solver: unknown QP solver {self.solver!r}; known: {sorted(SOLVERS)}")
-        if self.setpoint not in SETPOINT_KINDS:
-            raise ControllerConfigError(f"mpc.setpoint must be one of {SETPOINT_KINDS}, got {self.setpoint!r}")
+    log_full_cost: bool
 
 
 class MpcController(PlannedFromResult, ControllerBase[MpcConfig]):
@@ -262,4 +265,4 @@ class MpcController(PlannedFromResult, ControllerBase[MpcConfig]):
             return self._hover(f"{reason}:hover", ctx.time_s, yaw, hover, cfg.setpoint)
 
 
-__all__ = ["DEFAULT_SOLVER", "MpcConfig", "MpcController"]
+__all__ = ["MpcConfig", "MpcController", "QpTrackingConfig"]

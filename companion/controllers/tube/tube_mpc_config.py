@@ -9,14 +9,11 @@ file: the linear MPC's keys plus ``[tube]``. The controller is :mod:`companion.c
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import dataclass
+from typing import ClassVar
 
-from companion.controllers.attitude_map import DEFAULT_HOVER_THRUST, AttitudeLimits, MotionLimits
-from companion.controllers.base import SETPOINT_KINDS, ControllerConfigError
-from companion.controllers.model import ModelConfig, TrackingWeights
-from companion.controllers.qp_solvers import SOLVERS
+from companion.controllers.base import ControllerConfigError
+from companion.controllers.mpc.mpc import QpTrackingConfig
 from mavlink_bridge.types import Vec3
 
 
@@ -24,15 +21,15 @@ from mavlink_bridge.types import Vec3
 class TubeConfig:
     """Config table ``[tube]``: the disturbance bound, the ancillary gain and the tube policy."""
 
-    disturbance_accel_m_s2: Vec3 = (0.5, 0.5, 0.5)
-    model_mismatch_accel_m_s2: Vec3 = (0.5, 0.5, 0.5)
-    gain_position: Vec3 = (50.0, 50.0, 50.0)
-    gain_velocity: Vec3 = (5.0, 5.0, 5.0)
-    gain_input: Vec3 = (1.0, 1.0, 1.0)
-    epsilon: float = 1e-3
-    reinit_scale: float = 1.0
-    use_disturbance_estimate: bool = True
-    design_hover_thrust: float = DEFAULT_HOVER_THRUST
+    disturbance_accel_m_s2: Vec3
+    model_mismatch_accel_m_s2: Vec3
+    gain_position: Vec3
+    gain_velocity: Vec3
+    gain_input: Vec3
+    epsilon: float
+    reinit_scale: float
+    use_disturbance_estimate: bool
+    design_hover_thrust: float
 
     def __post_init__(self) -> None:
         for name in ("disturbance_accel_m_s2", "model_mismatch_accel_m_s2", "gain_position", "gain_velocity"):
@@ -51,32 +48,15 @@ class TubeConfig:
 
 
 @dataclass(frozen=True)
-class TubeMpcConfig:
+class TubeMpcConfig(QpTrackingConfig):
     """``configs/controllers/tube_mpc.toml`` (the MPC's keys plus ``[tube]``)."""
 
-    horizon_steps: int = 20
-    dt_s: float = 0.02
-    solver: str = "daqp"
-    solver_settings: Mapping[str, Any] = field(default_factory=dict)
-    setpoint: str = "attitude"
-    max_plan_shift_steps: int = 10
-    slack_linear_weight: float = 1e4
-    slack_quadratic_weight: float = 1e2
-    model: ModelConfig = field(default_factory=ModelConfig)
-    weights: TrackingWeights = field(default_factory=TrackingWeights)
-    limits: MotionLimits = field(default_factory=MotionLimits)
-    attitude: AttitudeLimits = field(default_factory=AttitudeLimits)
-    tube: TubeConfig = field(default_factory=TubeConfig)
+    NAME: ClassVar[str] = "tube_mpc"
+
+    tube: TubeConfig
 
     def __post_init__(self) -> None:
-        if self.horizon_steps < 1:
-            raise ControllerConfigError(f"tube_mpc.horizon_steps must be >= 1, got {self.horizon_steps}")
-        if not (math.isfinite(self.dt_s) and self.dt_s > 0.0):
-            raise ControllerConfigError(f"tube_mpc.dt_s must be > 0, got {self.dt_s}")
-        if self.solver not in SOLVERS:
-            raise ControllerConfigError(f"tube_mpc.solver: unknown QP solver {self.solver!r}; known: {sorted(SOLVERS)}")
-        if self.setpoint not in SETPOINT_KINDS:
-            raise ControllerConfigError(f"tube_mpc.setpoint must be one of {SETPOINT_KINDS}, got {self.setpoint!r}")
+        super().__post_init__()
         if self.model.attitude_lag:
             raise ControllerConfigError("tube_mpc.model.attitude_lag must be false: the tube is per [p, v] axis")
 
