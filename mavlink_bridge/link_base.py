@@ -52,6 +52,9 @@ class LinkStats:
     rx_filtered: int = 0
     tx_messages: int = 0
     tx_errors: int = 0
+    # In-process seconds in pymavlink's pack() / parse_buffer() (a share of a loop's compute floor).
+    encode_s: float = 0.0
+    decode_s: float = 0.0
     bad_reasons: dict[RxReason, int] = field(default_factory=dict)
     tx_reasons: dict[TxReason, int] = field(default_factory=dict)
     recent_bad: deque[str] = field(default_factory=lambda: deque(maxlen=RECENT_BAD_KEPT))
@@ -149,7 +152,9 @@ class CodecLink:
     def send(self, msg: MAVLinkMessage) -> None:
         """Pack (sign if enabled) and send one message (or queue it while batching)."""
         try:
+            started = time.perf_counter()
             data = msg.pack(self.codec)
+            self.stats.encode_s += time.perf_counter() - started
             if self._batch is None:
                 self._write(data)
             else:
@@ -273,6 +278,7 @@ class CodecLink:
                 self._bad(RxReason.BAD_PREFIX, "datagram without a MAVLink start byte")
                 return
         codec = self.codec
+        started = time.perf_counter()
         try:
             msgs = codec.parse_buffer(data)
         except Exception as exc:  # pymavlink raises many types on garbage; never let one escape
@@ -280,6 +286,7 @@ class CodecLink:
             msgs = None
             if self.datagrams:
                 _reset_parser(codec)
+        stats.decode_s += time.perf_counter() - started
         for msg in msgs or ():
             kind = msg.get_type()
             if kind == BAD_DATA_TYPE:

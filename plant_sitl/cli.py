@@ -24,6 +24,7 @@ from mavlink_bridge.signing import parse_key_hex
 from mavlink_bridge.types import GeoPoint
 from plant_sitl.parameters.params import ParamError
 from plant_sitl.physics.airframe import AirframeError, available_airframes, load_airframe
+from plant_sitl.server.run_timing import RunTiming, write_report
 from plant_sitl.server.runner import LOCKSTEP_SPIN_S, RunConfig, run
 from plant_sitl.server.streams import Profile
 from plant_sitl.server.vehicle import DEFAULT_HOME, SitlVehicle, VehicleConfig
@@ -85,6 +86,9 @@ def build_parser() -> argparse.ArgumentParser:
         "the vehicle starts unsigned and a SETUP_SIGNING provisions it",
     )  # fmt: skip
     p.add_argument("--physics-dt", type=float, default=0.001, help="physics step (s), default 1 ms")
+    p.add_argument("--timing-report", type=Path, default=None, metavar="PATH",
+                   help="at exit, write what the loop measured (real-time physics rate and chunk lateness, "
+                        "in-process kernel and MAVLink pack/parse seconds) as JSON")
     p.add_argument("-v", "--verbose", action="store_true")
     return p
 
@@ -165,11 +169,27 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"{_signing_note(vehicle)}",
         flush=True,
     )
+    timing = RunTiming()
     try:
-        run(vehicle, run_config, stop)
+        run(vehicle, run_config, stop, timing)
     finally:
+        if args.timing_report is not None:
+            _write_timing(args.timing_report, vehicle, timing)
         vehicle.close()
     return 0
+
+
+def _write_timing(path: Path, vehicle: SitlVehicle, timing: RunTiming) -> None:
+    dt = vehicle.config.physics_dt_s
+    report = timing.report(
+        physics_dt_s=dt, kernel_s=vehicle.kernel_s, kernel_steps=round(vehicle.time_s / dt), sim_time_s=vehicle.time_s,
+        encode_s=sum(link.stats.encode_s for link in vehicle.links),
+        decode_s=sum(link.stats.decode_s for link in vehicle.links),
+    )
+    try:
+        write_report(path, report)
+    except OSError as exc:
+        print(f"plant-sitl: cannot write the timing report {path}: {exc}", file=sys.stderr)
 
 
 if __name__ == "__main__":

@@ -16,18 +16,24 @@ under a flood the loop still reaches ``advance_to`` on schedule and the flood ge
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import threading
 import time
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
 from mavlink_bridge.link import AdaptiveSpin, Link
+from plant_sitl.server.run_timing import RunTiming
 
 log = logging.getLogger(__name__)
 
 REQUEST_RESEND_S = 0.25
-FREE_RUN_CHUNK_S = 0.004
+# Free run: a chunk counts as due this much before its wall deadline (a select timeout may end a few
+# microseconds early; waking again for them would cost a loop iteration), and a late vehicle catches
+# up at most this many chunks (50 ms) before it reads its links again.
+DEADLINE_SLACK_S = 2e-5
+MAX_CATCH_UP_CHUNKS = 12
 # A lockstep companion answers a step request within a few hundred microseconds: spin that long
 # rather than sleep (wake-ups dominated the loop: 70 s demo mission 3.5 s wall sleeping, 2.2 s
 # spinning on this 2-core VM); after it, sleep in select so a stalled companion costs no CPU.
@@ -48,6 +54,17 @@ class SteppableVehicle(Protocol):
 
     def wait_input(self, timeout_s: float, spin: AdaptiveSpin | None = None) -> None:
         """Sleep until a link with budget left is readable, or timeout_s (never past the next budget tick)."""
+
+    @property
+    def chunk_s(self) -> float:
+        """The control period the vehicle integrates in (simulated seconds)."""
+
+    @property
+    def steps_per_chunk(self) -> int:
+        """Physics steps per chunk."""
+
+    def batched(self) -> contextlib.AbstractContextManager[Any]:
+        """Sends inside the block leave as one datagram per link."""
 
     def advance_to(self, time_s: float) -> None:
         """Integrate to time_s, handling control and telemetry on the way."""
@@ -88,15 +105,22 @@ class RunConfig:
             raise ValueError(f"grant timeout must be > 0, got {self.grant_timeout_s}")
 
 
-def run(vehicle: SteppableVehicle, config: RunConfig, stop: threading.Event | None = None) -> None:
-    """Run until duration_s of simulated time has passed or `stop` is set."""
+def run(
+    vehicle: SteppableVehicle, config: RunConfig, stop: threading.Event | None = None, timing: RunTiming | None = None
+) -> None:
+    """Run until duration_s of simulated time has passed or `stop` is set; `timing` collects what it measured."""
     stop = stop or threading.Event()
+    timing = timing or RunTiming()
     spin = AdaptiveSpin(config.spin_s)
     engaged = False
     ever_engaged = False
+    requested = False  # a step request for the current time is already out (sent with the last chunk)
     wall0, sim0 = time.monotonic(), vehicle.time_s
     next_flush = time.monotonic() + 0.5
+    chunk_s = vehicle.chunk_s
+    free_since: float | None = None
     while not stop.is_set():
+        timing.loop_iterations += 1
         if config.duration_s is not None and vehicle.time_s >= config.duration_s - 1e-9:
             break
         now = time.monotonic()
@@ -104,19 +128,33 @@ def run(vehicle: SteppableVehicle, config: RunConfig, stop: threading.Event | No
             vehicle.flush_log()
             next_flush = now + 0.5
         if config.lockstep and (engaged or not ever_engaged):
-            granted = _wait_for_grant(vehicle, config, stop, spin, waiting_for_first=not ever_engaged)
+            if free_since is not None:
+                timing.realtime_wall_s += now - free_since
+                free_since = None
+            granted = _wait_for_grant(vehicle, config, stop, spin, waiting_for_first=not ever_engaged,
+                                      requested=requested)
+            requested = False
             if granted is not None:
                 if not engaged:
                     log.info("lockstep engaged at t=%.3f s", vehicle.time_s)
                 engaged = ever_engaged = True
-                vehicle.advance_to(max(vehicle.time_s, granted / 1e9))
+                # The telemetry for the granted time and the next step request leave in one datagram
+                # per link: the companion wakes once per step, not twice.
+                with vehicle.batched():
+                    vehicle.advance_to(max(vehicle.time_s, granted / 1e9))
+                    if config.duration_s is None or vehicle.time_s < config.duration_s - 1e-9:
+                        vehicle.send_step_request()
+                        requested = True
                 continue
             if ever_engaged:
                 engaged = False
                 vehicle.announce(4, "Lockstep client silent: free-running")
                 wall0, sim0 = time.monotonic(), vehicle.time_s
             continue
-        # Free run (also the fallback of a lockstep vehicle whose client went silent).
+        # Free run (also the fallback of a lockstep vehicle whose client went silent): sleep until the
+        # next chunk is due or a datagram arrives, then integrate whole chunks on the control-period grid.
+        if free_since is None:
+            free_since = now
         vehicle.poll()
         if config.lockstep:
             granted = vehicle.take_grant()
@@ -124,13 +162,21 @@ def run(vehicle: SteppableVehicle, config: RunConfig, stop: threading.Event | No
                 engaged = True
                 vehicle.announce(6, "Lockstep client back: lockstep resumed")
                 continue
-        target = sim0 + (time.monotonic() - wall0) * config.speed_factor
-        if target > vehicle.time_s:
-            vehicle.advance_to(min(target, vehicle.time_s + 0.05))
-            if config.lockstep:
-                vehicle.send_step_request()
+        now = time.monotonic()
+        behind_s = sim0 + (now - wall0) * config.speed_factor - vehicle.time_s  # simulated time now due
+        if behind_s >= chunk_s - DEADLINE_SLACK_S * config.speed_factor:
+            n_chunks = max(1, min(MAX_CATCH_UP_CHUNKS, int(behind_s / chunk_s + 1e-9)))
+            for k in range(n_chunks):
+                timing.chunk_late((behind_s - (k + 1) * chunk_s) / config.speed_factor, vehicle.steps_per_chunk)
+            with vehicle.batched():
+                vehicle.advance_to(vehicle.time_s + n_chunks * chunk_s)
+                if config.lockstep:
+                    vehicle.send_step_request()
         else:
-            vehicle.wait_input(min(FREE_RUN_CHUNK_S, (vehicle.time_s - target) / config.speed_factor + 1e-4))
+            timing.waits += 1
+            vehicle.wait_input((chunk_s - behind_s) / config.speed_factor)
+    if free_since is not None:
+        timing.realtime_wall_s += time.monotonic() - free_since
     vehicle.flush_log()
 
 
@@ -141,8 +187,10 @@ def _wait_for_grant(
     spin: AdaptiveSpin,
     *,
     waiting_for_first: bool,
+    requested: bool = False,
 ) -> int | None:
-    vehicle.send_step_request()
+    if not requested:
+        vehicle.send_step_request()
     deadline = time.monotonic() + config.grant_timeout_s
     resend_at = time.monotonic() + REQUEST_RESEND_S
     while not stop.is_set():

@@ -14,6 +14,7 @@ import contextlib
 import logging
 import math
 from collections.abc import Sequence
+from time import perf_counter
 from typing import Any
 
 from mavlink_bridge import lockstep
@@ -43,6 +44,7 @@ from plant_sitl.server.telemetry_messages import VehicleSnapshot, build
 from plant_sitl.server.vehicle_commands import VehicleCommands
 from plant_sitl.server.vehicle_config import DEFAULT_HOME, VehicleConfig
 from plant_sitl.server.vehicle_counters import VehicleCounters, VehicleFault
+from plant_sitl.server.vehicle_log import log_chunk
 from plant_sitl.server.vehicle_params import VehicleParams
 
 log = logging.getLogger(__name__)
@@ -94,6 +96,7 @@ class SitlVehicle(VehicleParams, VehicleCommands):
         self._ball = BallSim(self.params, self.flight_log)  # SIM_BALL_*: thrown ball + mocap feed (seed 002)
         self._log_every = max(1, round(1.0 / (config.log_rate_hz * config.control_period_s)))
         self._chunks = 0
+        self.kernel_s = 0.0  # in-process time of the C plant's advance calls (the compute floor's share)
         self.lockstep = False  # set by the runner's owner: no 10 Hz TIMESYNC stream beside step requests
         self.signing = SigningSetup(signing_state(config.signing_key, config.signing_key_file), self.links, self.own,
                                     self.announce, lambda: self.commander.armed, lambda: self.time_s)
@@ -105,7 +108,18 @@ class SitlVehicle(VehicleParams, VehicleCommands):
         """Simulated time since boot."""
         return self.plant.time_s
 
-    def _batched(self) -> contextlib.ExitStack:
+    @property
+    def chunk_s(self) -> float:
+        """The control period the vehicle integrates in."""
+        return self._steps_per_chunk * self.config.physics_dt_s
+
+    @property
+    def steps_per_chunk(self) -> int:
+        """Physics steps per control period."""
+        return self._steps_per_chunk
+
+    def batched(self) -> contextlib.ExitStack:
+        """Sends inside the block leave as one datagram per link (nested blocks join the outer one)."""
         stack = contextlib.ExitStack()
         for link in self.links:
             stack.enter_context(link.batched())
@@ -113,7 +127,7 @@ class SitlVehicle(VehicleParams, VehicleCommands):
 
     def advance_to(self, time_s: float) -> None:
         """Integrate to time_s in control periods, with control, telemetry and logs on the way."""
-        with self._batched():
+        with self.batched():
             self._advance_to(time_s)
 
     def _advance_to(self, time_s: float) -> None:
@@ -159,7 +173,9 @@ class SitlVehicle(VehicleParams, VehicleCommands):
                 self._send_all([self.mission_server.set_current(event.seq)])
         self.control.mission_events.clear()
         self._output = out
+        started = perf_counter()
         self.plant.advance(n_steps, out.command, self.environment.inputs(t))
+        self.kernel_s += perf_counter() - started
         self._ball.step(self.time_s)
         self.environment.battery.update(n_steps * self.config.physics_dt_s, truth.rotor_speeds_rad_s)
         # Telemetry for the end of this chunk reports the state at the end of it.
@@ -293,46 +309,8 @@ class SitlVehicle(VehicleParams, VehicleCommands):
                 link.send(msg)
 
     def _log_chunk(self, truth: PlantState) -> None:
-        if self.flight_log is None or self._chunks % self._log_every:
-            return
-        out = self._output
-        est = self._estimate
-        self.flight_log.write(
-            "/vehicle/truth",
-            truth.time_s,
-            {
-                "position_ned_m": truth.position_ned_m,
-                "velocity_ned_m_s": truth.velocity_ned_m_s,
-                "attitude_wxyz": truth.attitude_wxyz,
-                "body_rates_frd_rad_s": truth.body_rates_frd_rad_s,
-                "rotor_speeds_rad_s": truth.rotor_speeds_rad_s,
-                "motor_commands": truth.motor_commands,
-                "on_ground": truth.on_ground,
-            },
-        )
-        self.flight_log.write(
-            "/vehicle/estimate",
-            truth.time_s,
-            {
-                "position_ned_m": est.position_ned_m,
-                "velocity_ned_m_s": est.velocity_ned_m_s,
-                "attitude_wxyz": est.attitude_wxyz,
-            },
-        )
-        if out is not None:
-            self.flight_log.write(
-                "/vehicle/inner_loop_command",
-                truth.time_s,
-                {
-                    "kind": int(out.command.kind),
-                    "attitude_wxyz": out.command.attitude_wxyz,
-                    "body_rates_frd_rad_s": out.command.body_rates_frd_rad_s,
-                    "thrust_normalized": out.command.thrust_normalized,
-                    "armed": out.command.armed,
-                    "mode": self.commander.mode.value,
-                    "landed_state": int(out.landed_state),
-                },
-            )
+        if self.flight_log is not None and not self._chunks % self._log_every:
+            log_chunk(self.flight_log, truth, self._estimate, self._output, self.commander.mode.value)
 
     def flush_log(self) -> None:
         """Flush the flight log to disk."""
@@ -351,7 +329,7 @@ class SitlVehicle(VehicleParams, VehicleCommands):
     # Ingress ---------------------------------------------------------------------------------
     def poll(self) -> None:
         """Drain every link and act on what arrived (replies go out batched per link)."""
-        with self._batched():
+        with self.batched():
             self._poll()
 
     def _poll(self) -> None:
