@@ -5,7 +5,7 @@ Subcommands::
     companion fly --mission FILE --connect URL [--controller NAME] [--lockstep] [--report DIR]
     companion demo [--report DIR]          # what `make demo` runs: SITL + MPC mission over UDP
     companion run SCRIPT.py --connect URL  # a mission script using companion.runtime.script_api
-    companion bench [mpc|plant|loop|latency|tube_step|tube_mpc_paper|lbmpc|lbmpc_step|all] [--seeds N] [--report DIR]
+    companion bench [mpc|plant|loop|idle|latency|tube_step|tube_mpc_paper|lbmpc|lbmpc_step|all] [--seeds N]
     companion bench reliability [--fuzz-inputs N] [--soak-minutes N] [--out DIR] ...  # its own options, see --help
     companion bench lbmpc [--scenario ground_effect|step_response|mislearning|ball_catching|all] [--seed N]
     companion sign-setup --connect URL (--key-file F | --generate F)  # MAVLink 2 signing (SETUP_SIGNING)
@@ -86,7 +86,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench = sub.add_parser("bench", help="benchmarks (printed tables; numbers for the README)")
     bench.add_argument(
         "which", nargs="?", default="all",
-        choices=("all", "mpc", "plant", "loop", "latency", "tube_step", "tube_mpc_paper", "lbmpc", "lbmpc_step",
+        choices=("all", "mpc", "plant", "loop", "idle", "latency", "tube_step", "tube_mpc_paper", "lbmpc", "lbmpc_step",
                  "reliability"),
     )  # fmt: skip
     bench.add_argument("--quick", action="store_true", help="fewer repetitions")

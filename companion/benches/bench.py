@@ -5,6 +5,8 @@
               separate process: the companion never imports the plant).
 * ``loop``    closed loop over UDP in lockstep: the 60 s demo mission, MPC 50 Hz, physics
               1 kHz; wall time and real-time factor; two runs with one seed must match.
+* ``idle``    real time: CPU share of an idle vehicle and of one hovering in Hold with a GCS client, its physics
+              rate and 4 ms chunk lateness (companion.benches.bench_idle).
 * ``latency`` real time (speed factor 1): telemetry-to-setpoint latency p50/p99.
 * ``tube_step`` tube MPC step time on its scenario and the offline set computation (companion.benches.bench_tube_step).
 * ``tube_mpc_paper`` seed 003's comparison (companion.experiments.tube_mpc_003.bench_tube): 5 controllers x the
@@ -140,6 +142,11 @@ def bench(
             ],
         )
         print(json.dumps(r))
+    if which in ("all", "idle"):
+        from companion.benches import bench_idle
+
+        _print_table("real-time plant-sitl cost (companion.benches.bench_idle)",
+                     bench_idle.format_report(bench_idle.run(5.0 if quick else 10.0)))
     if which in ("all", "latency"):
         for busy_poll in (True, False):
             r = bench_latency(5.0 if quick else 10.0, busy_poll=busy_poll)
