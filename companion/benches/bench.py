@@ -21,12 +21,15 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
+import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from companion.benches.loop_floor import floor_breakdown, format_rows, read_vehicle_timing
 from companion.commands_fly import fly_mission
 from companion.controller_configs import configs_dir
 from companion.reports.report import flight_metrics
@@ -38,13 +41,17 @@ def bench_loop(seed: int = 7) -> dict[str, Any]:
     """Two lockstep runs of the demo mission with the same seed."""
     mission = load_mission(configs_dir() / "missions" / "tube_mpc_paper.toml")
     runs = []
+    floors = []
     for _ in range(2):
-        with start_sitl(lockstep=True, params={"SIM_SEED": seed}, gcs=True) as sitl:
+        timing = Path(tempfile.mkdtemp(prefix="bench-loop-")) / "timing.json"
+        with start_sitl(lockstep=True, params={"SIM_SEED": seed}, gcs=True,
+                        extra_args=["--timing-report", str(timing)]) as sitl:
             flight, stats = fly_mission(sitl.companion_url, mission, lockstep=True, progress=False)
             rss = sitl.peak_rss_mb()
         m = flight_metrics(flight, stats)
         m["vehicle_peak_rss_mb"] = rss
         runs.append(m)
+        floors.append(floor_breakdown(flight, stats, read_vehicle_timing(timing)))
     a, b = runs
     keys = ("rmse_m", "max_error_m", "overshoot_percent", "samples", "fallbacks")
     identical = all(a[k] == b[k] or (a[k] != a[k] and b[k] != b[k]) for k in keys)
@@ -57,6 +64,8 @@ def bench_loop(seed: int = 7) -> dict[str, Any]:
         "identical_metrics": identical,
         "vehicle_peak_rss_mb": [r["vehicle_peak_rss_mb"] for r in runs],
         "result": [r["result"] for r in runs],
+        "floor": floors,
+        "load_avg_1m": os.getloadavg()[0],
     }
 
 
@@ -139,6 +148,8 @@ def bench(
                 ("RMSE", ", ".join(f"{x:.4f} m" for x in r["rmse_m"])),
                 ("same seed -> identical metrics", str(r["identical_metrics"])),
                 ("vehicle process peak RSS", ", ".join(f"{x:.0f} MB" for x in r["vehicle_peak_rss_mb"])),
+                *format_rows(r["floor"]),
+                ("load average (1 min) after the runs", f"{r['load_avg_1m']:.2f}"),
             ],
         )
         print(json.dumps(r))

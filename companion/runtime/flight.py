@@ -128,6 +128,7 @@ class Flight:
         self._takeoff_sent = False
         self._land_accepted = False
         self.fallbacks = 0
+        self.compute_s = {"estimator": 0.0, "controller": 0.0}  # in-process seconds (the loop's compute floor)
 
     # Helpers ---------------------------------------------------------------------------------
     def _enter(self, phase: Phase, now_s: float) -> None:
@@ -329,7 +330,10 @@ class Flight:
         applied = self._last_accel
         if applied is not None and self._applied_input == "attitude" and self._last_thrust is not None:
             applied = realised_acceleration_ned(self._last_thrust, self.hover_thrust, measured.attitude_wxyz)
-        return self._estimator.update(now_s, measured, applied)
+        start = self._wall()
+        estimate = self._estimator.update(now_s, measured, applied)
+        self.compute_s["estimator"] += self._wall() - start
+        return estimate
 
     def _stream_hold(self, now_s: float, state: VehicleState, *, arm: bool = False) -> TickInfo:
         if self._hold_reference is None or (self.phase is Phase.PRIME and now_s == self._phase_started_s):
@@ -357,13 +361,7 @@ class Flight:
         i = self._segment_index
         if i == 0 or self._controllers[i] is not self._controllers[i - 1]:
             self._controllers[i].reset()
-        log.info(
-            "segment %d: %s on %s for %.1f s",
-            self._segment_index,
-            seg.controller,
-            seg.trajectory["name"],
-            seg.duration_s,
-        )
+        log.info("segment %d: %s on %s for %.1f s", i, seg.controller, seg.trajectory["name"], seg.duration_s)
 
     def _track(self, now_s: float, state: VehicleState, mode: FlightMode) -> TickInfo:
         status = self.vehicle.status
@@ -421,6 +419,7 @@ class Flight:
         start = self._wall()
         out = controller.step(ctx)
         step_time = self._wall() - start
+        self.compute_s["controller"] += step_time
         self._last_accel = out.acceleration_ned_m_s2 if applied else None
         sp = out.setpoint
         self._last_thrust = sp.thrust_normalized if isinstance(sp, AttitudeSetpoint) else None

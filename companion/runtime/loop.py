@@ -50,6 +50,8 @@ class LoopStats:
     latency_s: list[float] = field(default_factory=list)
     stream_stopped: str | None = None
     link_lost: str | None = None
+    encode_s: float = 0.0  # in-process seconds in the link's pack() / parse_buffer() over the flight
+    decode_s: float = 0.0
 
     @property
     def real_time_factor(self) -> float:
@@ -106,6 +108,7 @@ def run_lockstep(
             flight.abort(f"mission exceeded {max_time_s:.0f} s", t)
     stats.wall_time_s = time.perf_counter() - wall0
     stats.stream_stopped = streamer.stop_reason if streamer.stopped else None
+    stats.encode_s, stats.decode_s = vehicle.link.stats.encode_s, vehicle.link.stats.decode_s
     return stats
 
 
@@ -171,6 +174,7 @@ def run_realtime(
             flight.abort(f"mission exceeded {max_time_s:.0f} s", t)
     stats.wall_time_s = time.perf_counter() - wall0
     stats.stream_stopped = streamer.stop_reason if streamer.stopped else None
+    stats.encode_s, stats.decode_s = vehicle.link.stats.encode_s, vehicle.link.stats.decode_s
     return stats
 
 

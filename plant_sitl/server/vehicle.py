@@ -96,7 +96,8 @@ class SitlVehicle(VehicleParams, VehicleCommands):
         self._ball = BallSim(self.params, self.flight_log)  # SIM_BALL_*: thrown ball + mocap feed (seed 002)
         self._log_every = max(1, round(1.0 / (config.log_rate_hz * config.control_period_s)))
         self._chunks = 0
-        self.kernel_s = 0.0  # in-process time of the C plant's advance calls (the compute floor's share)
+        # In-process seconds: the C plant's advance calls (the compute floor's share), whole advance_to / poll calls.
+        self.kernel_s = self.advance_s = self.poll_s = 0.0
         self.lockstep = False  # set by the runner's owner: no 10 Hz TIMESYNC stream beside step requests
         self.signing = SigningSetup(signing_state(config.signing_key, config.signing_key_file), self.links, self.own,
                                     self.announce, lambda: self.commander.armed, lambda: self.time_s)
@@ -127,8 +128,10 @@ class SitlVehicle(VehicleParams, VehicleCommands):
 
     def advance_to(self, time_s: float) -> None:
         """Integrate to time_s in control periods, with control, telemetry and logs on the way."""
+        started = perf_counter()
         with self.batched():
             self._advance_to(time_s)
+        self.advance_s += perf_counter() - started
 
     def _advance_to(self, time_s: float) -> None:
         n_total = round((time_s - self.time_s) / self.config.physics_dt_s)
@@ -329,8 +332,10 @@ class SitlVehicle(VehicleParams, VehicleCommands):
     # Ingress ---------------------------------------------------------------------------------
     def poll(self) -> None:
         """Drain every link and act on what arrived (replies go out batched per link)."""
+        started = perf_counter()
         with self.batched():
             self._poll()
+        self.poll_s += perf_counter() - started
 
     def _poll(self) -> None:
         # Each link reads at most its budget per tick, links taking turns (mavlink_bridge.ingress):
