@@ -68,6 +68,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--no-busy-poll", action="store_true",
         help="real time: sleep until telemetry arrives (saves a core; telemetry-to-setpoint p99 ~4 ms instead of ~1.5)",
     )  # fmt: skip
+    fly.add_argument("--rt-priority", type=int, default=None, metavar="N",
+                     help="fly under SCHED_FIFO priority N (sleeps instead of busy-polling; mavlink_bridge.realtime)")
     add_signing_arguments(fly)
 
     demo = sub.add_parser("demo", help="start plant-sitl in lockstep and fly the default mission with MPC")
@@ -96,6 +98,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--scenario", default="all", help="lbmpc: ground_effect, step_response, mislearning, ball_catching or all"
     )
     bench.add_argument("--seed", type=int, default=None, help="lbmpc: SIM_SEED of every flight")
+    bench.add_argument("--rt-priority", type=int, default=None, metavar="N",
+                       help="loop, latency, idle: run vehicle and companion under SCHED_FIFO priority N, sleeping")
 
     from companion.identification.identify import add_identify_parser
 
@@ -141,6 +145,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 report=args.report,
                 scenario=args.scenario,
                 seed=args.seed,
+                rt_priority=args.rt_priority,
             )
         if args.command == "identify":
             from companion.identification.identify import identify_command

@@ -14,6 +14,7 @@ from companion.runtime.flight_logging import CompanionLog
 from companion.runtime.loop import LoopStats, ProgressBar, run_lockstep, run_realtime
 from companion.runtime.mission_config import Mission, load_mission
 from companion.runtime.signing import require_signed_vehicle, signing_from_args
+from mavlink_bridge.realtime import realtime_priority
 from mavlink_bridge.signing import SigningState
 from mavlink_bridge.vehicle_link import VehicleLink
 
@@ -31,12 +32,15 @@ def fly_mission(
     progress: bool | None = None,
     busy_poll: bool = True,
     signing: SigningState | None = None,
+    rt_priority: int | None = None,
 ) -> tuple[Flight, LoopStats]:
     """Connect, fly, close; raises LinkError if the vehicle never appears.
 
     ``busy_poll`` (real time only): poll the link instead of sleeping, one core's worth of CPU
     for the lowest telemetry-to-setpoint latency (see :func:`companion.runtime.loop.run_realtime`).
     ``signing``: sign all traffic and require a signing vehicle (:mod:`companion.runtime.signing`).
+    ``rt_priority``: fly under SCHED_FIFO at this priority (:mod:`mavlink_bridge.realtime`), sleeping
+    in select instead of spinning or busy-polling; the previous policy comes back afterwards.
     """
     vehicle = VehicleLink.connect(url, lockstep=lockstep, signing=signing)
     flight_log: CompanionLog | None = None
@@ -55,10 +59,13 @@ def fly_mission(
         require_signed_vehicle(vehicle)
         bar = ProgressBar(mission.tracking_duration_s, enabled=progress)
         try:
-            if lockstep:
-                stats = run_lockstep(vehicle, flight, rate_hz=rate_hz, progress=bar)
-            else:
-                stats = run_realtime(vehicle, flight, rate_hz=rate_hz, progress=bar, busy_poll=busy_poll)
+            with realtime_priority(rt_priority):
+                if lockstep:
+                    spin = {} if rt_priority is None else {"spin_s": 0.0}
+                    stats = run_lockstep(vehicle, flight, rate_hz=rate_hz, progress=bar, **spin)
+                else:
+                    stats = run_realtime(vehicle, flight, rate_hz=rate_hz, progress=bar,
+                                         busy_poll=busy_poll and rt_priority is None)
         finally:
             bar.close()
         return flight, stats
@@ -84,6 +91,7 @@ def fly(args: argparse.Namespace) -> int:
         vehicle_timeout_s=args.vehicle_timeout,
         busy_poll=not args.no_busy_poll,
         signing=signing,
+        rt_priority=args.rt_priority,
     )
     metrics = flight_metrics(flight, stats)
     name = args.controller or mission.segments[0].controller

@@ -20,6 +20,7 @@ from pathlib import Path
 
 from mavlink_bridge.errors import LinkError
 from mavlink_bridge.link import Link, PeerPolicy, UdpLink
+from mavlink_bridge.realtime import set_realtime_priority
 from mavlink_bridge.signing import parse_key_hex
 from mavlink_bridge.types import GeoPoint
 from plant_sitl.parameters.params import ParamError
@@ -66,8 +67,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--speed-factor", type=float, default=1.0, help="real-time multiple (PX4_SIM_SPEED_FACTOR)")
     p.add_argument("--lockstep", action="store_true", help="advance only when the lockstep companion grants time")
     p.add_argument("--grant-timeout", type=float, default=0.5, help="wall seconds without a grant before free-running")
-    p.add_argument("--lockstep-spin-us", type=float, default=LOCKSTEP_SPIN_S * 1e6,
-                   help="lockstep: poll for the grant this many microseconds before sleeping (0: always sleep)")
+    p.add_argument("--lockstep-spin-us", type=float, default=None,
+                   help=f"lockstep: poll for the grant this many microseconds before sleeping (0: always sleep; "
+                        f"default {LOCKSTEP_SPIN_S * 1e6:g}, 0 with --rt-priority)")
+    p.add_argument("--rt-priority", type=int, default=None, metavar="N",
+                   help="run under SCHED_FIFO at priority N (1-99) like PX4 on Linux: woken at once by a datagram or "
+                        "a deadline on a busy machine (mavlink_bridge.realtime); lockstep then sleeps, never spins")
     p.add_argument("--duration", type=float, default=None, help="stop after this much simulated time (s)")
     p.add_argument("--api-bind", type=_host_port, default=None, help="API link local HOST:PORT (0.0.0.0:14580+i)")
     p.add_argument("--api-remote", type=_host_port, default=None, help="API link peer (default 127.0.0.1:14540+i)")
@@ -114,6 +119,12 @@ def _open_links(args: argparse.Namespace) -> list[tuple[Link, Profile]]:
     return links
 
 
+def _spin_s(args: argparse.Namespace) -> float:
+    if args.lockstep_spin_us is not None:
+        return float(args.lockstep_spin_us) * 1e-6
+    return 0.0 if args.rt_priority is not None else LOCKSTEP_SPIN_S
+
+
 def _signing_note(vehicle: SitlVehicle) -> str:
     state = vehicle.signing.state
     if state is None:
@@ -140,7 +151,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             instance=args.instance,
         )
         run_config = RunConfig(lockstep=args.lockstep, speed_factor=args.speed_factor, duration_s=args.duration,
-                               grant_timeout_s=args.grant_timeout, spin_s=args.lockstep_spin_us * 1e-6)
+                               grant_timeout_s=args.grant_timeout, spin_s=_spin_s(args))
     except (AirframeError, ParamError, ValueError) as exc:
         print(f"plant-sitl: {exc}", file=sys.stderr)
         return 2
@@ -159,6 +170,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     if run_config.speed_factor != 1.0 and "COM_OF_LOSS_T" not in dict(args.param):
         vehicle.params.set("COM_OF_LOSS_T", min(60.0, vehicle.params.get("COM_OF_LOSS_T") * run_config.speed_factor))
     vehicle.lockstep = run_config.lockstep
+    if args.rt_priority is not None:
+        try:
+            set_realtime_priority(args.rt_priority)
+        except (OSError, ValueError) as exc:
+            print(f"plant-sitl: --rt-priority: {exc}", file=sys.stderr)
+            vehicle.close()
+            return 2
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     signal.signal(signal.SIGINT, lambda *_: stop.set())

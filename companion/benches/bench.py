@@ -37,16 +37,21 @@ from companion.runtime.mission_config import load_mission, parse_mission
 from companion.runtime.sitl_process import start_sitl
 
 
-def bench_loop(seed: int = 7) -> dict[str, Any]:
-    """Two lockstep runs of the demo mission with the same seed."""
+def _rt_args(rt_priority: int | None) -> list[str]:
+    return [] if rt_priority is None else ["--rt-priority", str(rt_priority)]
+
+
+def bench_loop(seed: int = 7, rt_priority: int | None = None) -> dict[str, Any]:
+    """Two lockstep runs of the demo mission with the same seed (both processes SCHED_FIFO if rt_priority)."""
     mission = load_mission(configs_dir() / "missions" / "tube_mpc_paper.toml")
     runs = []
     floors = []
     for _ in range(2):
         timing = Path(tempfile.mkdtemp(prefix="bench-loop-")) / "timing.json"
         with start_sitl(lockstep=True, params={"SIM_SEED": seed}, gcs=True,
-                        extra_args=["--timing-report", str(timing)]) as sitl:
-            flight, stats = fly_mission(sitl.companion_url, mission, lockstep=True, progress=False)
+                        extra_args=["--timing-report", str(timing), *_rt_args(rt_priority)]) as sitl:
+            flight, stats = fly_mission(sitl.companion_url, mission, lockstep=True, progress=False,
+                                        rt_priority=rt_priority)
             rss = sitl.peak_rss_mb()
         m = flight_metrics(flight, stats)
         m["vehicle_peak_rss_mb"] = rss
@@ -69,7 +74,9 @@ def bench_loop(seed: int = 7) -> dict[str, Any]:
     }
 
 
-def bench_latency(duration_s: float = 10.0, *, busy_poll: bool = True) -> dict[str, Any]:
+def bench_latency(
+    duration_s: float = 10.0, *, busy_poll: bool = True, rt_priority: int | None = None
+) -> dict[str, Any]:
     """Real-time flight: how long from fresh telemetry to the setpoint leaving."""
     mission = parse_mission(
         {
@@ -78,8 +85,9 @@ def bench_latency(duration_s: float = 10.0, *, busy_poll: bool = True) -> dict[s
         },
         "<latency bench>",
     )
-    with start_sitl(lockstep=False, speed_factor=1.0) as sitl:
-        flight, stats = fly_mission(sitl.companion_url, mission, lockstep=False, progress=False, busy_poll=busy_poll)
+    with start_sitl(lockstep=False, speed_factor=1.0, extra_args=_rt_args(rt_priority)) as sitl:
+        flight, stats = fly_mission(sitl.companion_url, mission, lockstep=False, progress=False, busy_poll=busy_poll,
+                                    rt_priority=rt_priority)
     m = flight_metrics(flight, stats)
     return {"latency": m["latency"], "deadline_misses": m["deadline_misses"], "result": m["result"],
             "error": m["error"], "rmse_m": m["rmse_m"]}
@@ -101,6 +109,7 @@ def bench(
     scenario: str = "all",
     seed: int | None = None,
     argv: Sequence[str] = (),
+    rt_priority: int | None = None,
 ) -> int:
     """Run the selected benchmarks and print their tables."""
     status = 0
@@ -138,9 +147,10 @@ def bench(
         print("\n== MPC step vs bare solver (companion.benches.bench_mpc)")
         bench_mpc.main(["--quick"] if quick else [])
     if which in ("all", "loop"):
-        r = bench_loop()
+        r = bench_loop(rt_priority=rt_priority)
         _print_table(
-            "closed loop, lockstep over UDP (60 s tube-MPC paper mission, MPC 50 Hz, physics 1 kHz)",
+            "closed loop, lockstep over UDP (60 s tube-MPC paper mission, MPC 50 Hz, physics 1 kHz"
+            + (f", SCHED_FIFO {rt_priority})" if rt_priority is not None else ")"),
             [
                 ("wall time per run", ", ".join(f"{w:.2f} s" for w in r["wall_time_s"])),
                 ("simulated time", ", ".join(f"{s:.1f} s" for s in r["sim_time_s"])),
@@ -157,12 +167,13 @@ def bench(
         from companion.benches import bench_idle
 
         _print_table("real-time plant-sitl cost (companion.benches.bench_idle)",
-                     bench_idle.format_report(bench_idle.run(5.0 if quick else 10.0)))
+                     bench_idle.format_report(bench_idle.run(5.0 if quick else 10.0, rt_priority=rt_priority)))
     if which in ("all", "latency"):
-        for busy_poll in (True, False):
-            r = bench_latency(5.0 if quick else 10.0, busy_poll=busy_poll)
+        for busy_poll in (True, False) if rt_priority is None else (False,):
+            r = bench_latency(5.0 if quick else 10.0, busy_poll=busy_poll, rt_priority=rt_priority)
             lat = r["latency"]
             how = "busy poll (default)" if busy_poll else "sleeping in select (--no-busy-poll)"
+            how += f", SCHED_FIFO {rt_priority}" if rt_priority is not None else ""
             _print_table(
                 f"real time (speed factor 1): telemetry -> setpoint latency, {how}",
                 [
@@ -172,6 +183,7 @@ def bench(
                     ("ticks measured", str(lat["count"])),
                     ("deadline misses", str(r["deadline_misses"])),
                     ("result", f"{r['result']} {r['error'] or ''}"),
+                    ("load average (1 min)", f"{os.getloadavg()[0]:.2f}"),
                 ],
             )
     if which == "all":

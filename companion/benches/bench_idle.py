@@ -46,11 +46,15 @@ def cpu_share(sitl: SitlProcess, seconds: float, idle: Any = time.sleep) -> dict
     return {"cpu_percent": 100.0 * (c1 - c0) / (w1 - w0), "seconds": w1 - w0, "load_avg_1m": os.getloadavg()[0]}
 
 
-def run(seconds: float = 10.0, settle_s: float = 2.0) -> dict[str, Any]:
-    """Idle, then hovering in Hold with a GCS, in one vehicle process; its timing report at the end."""
+def run(seconds: float = 10.0, settle_s: float = 2.0, rt_priority: int | None = None) -> dict[str, Any]:
+    """Idle, then hovering in Hold with a GCS, in one vehicle process; its timing report at the end.
+
+    ``rt_priority``: the vehicle runs under SCHED_FIFO at that priority (``plant-sitl --rt-priority``).
+    """
     report_path = Path(tempfile.mkdtemp(prefix="bench-idle-")) / "timing.json"
-    result: dict[str, Any] = {}
-    with start_sitl(lockstep=False, gcs=True, extra_args=["--timing-report", str(report_path)]) as sitl:
+    result: dict[str, Any] = {"rt_priority": rt_priority}
+    rt = [] if rt_priority is None else ["--rt-priority", str(rt_priority)]
+    with start_sitl(lockstep=False, gcs=True, extra_args=["--timing-report", str(report_path), *rt]) as sitl:
         time.sleep(settle_s)
         result["idle"] = cpu_share(sitl, seconds)
         if sitl.gcs_remote_port is None:
