@@ -201,7 +201,7 @@ def _write_timing(path: Path, vehicle: SitlVehicle, timing: RunTiming) -> None:
     dt = vehicle.config.physics_dt_s
     report = timing.report(
         physics_dt_s=dt, kernel_s=vehicle.kernel_s, kernel_steps=round(vehicle.time_s / dt), sim_time_s=vehicle.time_s,
-        advance_s=vehicle.advance_s, poll_s=vehicle.poll_s,
+        advance_s=vehicle.advance_s, poll_s=vehicle.poll_s, telemetry_s=vehicle.telemetry_s,
         encode_s=sum(link.stats.encode_s for link in vehicle.links),
         decode_s=sum(link.stats.decode_s for link in vehicle.links),
     )

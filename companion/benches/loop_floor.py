@@ -53,6 +53,7 @@ def floor_breakdown(flight: Flight, stats: LoopStats, vehicle: dict[str, Any] | 
         "companion_controller_s": c_ctl,
         "companion_codec_s": stats.encode_s + stats.decode_s,
         "vehicle_other_python_s": v_busy - v_floor,
+        "vehicle_telemetry_s": float(v.get("telemetry_s", nan)) - v_enc,  # pack is in the floor
         "companion_other_tick_s": c_tick - (c_est + c_ctl),
         "waits_and_hops_s": wall - v_busy - c_tick - stats.decode_s,
     }
@@ -72,6 +73,7 @@ def format_rows(runs: list[dict[str, float]]) -> list[tuple[str, str]]:
         ("  companion controller steps", col("companion_controller_s", "{:.3f} s")),
         ("  companion pack+parse", col("companion_codec_s", "{:.3f} s")),
         ("rest: vehicle per-chunk Python", col("vehicle_other_python_s", "{:.3f} s")),
+        ("  of which telemetry: due, snapshot, build", col("vehicle_telemetry_s", "{:.3f} s")),
         ("rest: companion per-tick Python", col("companion_other_tick_s", "{:.3f} s")),
         ("rest: waits, wake-ups, socket hops", col("waits_and_hops_s", "{:.3f} s")),
     ]

@@ -76,7 +76,8 @@ class RunTiming:
         self.lateness.add(lateness_s)
 
     def report(self, *, physics_dt_s: float, kernel_s: float, encode_s: float, decode_s: float,
-               kernel_steps: int, sim_time_s: float, advance_s: float, poll_s: float) -> dict[str, Any]:
+               kernel_steps: int, sim_time_s: float, advance_s: float, poll_s: float,
+               telemetry_s: float) -> dict[str, Any]:
         """Everything as a JSON-ready dict."""
         wall = self.realtime_wall_s
         lat = self.lateness
@@ -90,6 +91,7 @@ class RunTiming:
             "decode_s": decode_s,
             "advance_s": advance_s,
             "poll_s": poll_s,
+            "telemetry_s": telemetry_s,
             "loop_iterations": self.loop_iterations,
             "waits": self.waits,
             "realtime": {

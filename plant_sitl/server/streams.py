@@ -95,15 +95,23 @@ class StreamScheduler:
             name: _Stream(1.0 / hz, 0.0) for name, hz in self._defaults.items() if hz > 0
         }
 
+        self._next_s = 0.0  # the earliest next_due_s of all streams (due() is called every 4 ms chunk)
+
     def due(self, now_s: float) -> list[str]:
         """Names due now; advances their schedule (no burst after a pause)."""
         out: list[str] = []
+        if now_s + 1e-9 < self._next_s:
+            return out
+        earliest = float("inf")
         for name, stream in self._streams.items():
             if now_s + 1e-9 >= stream.next_due_s:
                 out.append(name)
                 stream.next_due_s += stream.interval_s
                 if stream.next_due_s <= now_s:
                     stream.next_due_s = now_s + stream.interval_s
+            if stream.next_due_s < earliest:
+                earliest = stream.next_due_s
+        self._next_s = earliest
         return out
 
     def set_interval(self, name: str, interval_us: float, now_s: float) -> bool:
@@ -120,6 +128,7 @@ class StreamScheduler:
                 self._streams.pop(name, None)
         else:
             self._streams[name] = _Stream(interval_us * 1e-6, now_s)
+        self._next_s = 0.0  # look at every stream again on the next due()
         return True
 
     def interval_us(self, name: str) -> int:

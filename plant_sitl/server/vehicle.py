@@ -97,7 +97,7 @@ class SitlVehicle(VehicleParams, VehicleCommands):
         self._log_every = max(1, round(1.0 / (config.log_rate_hz * config.control_period_s)))
         self._chunks = 0
         # In-process seconds: the C plant's advance calls (the compute floor's share), whole advance_to / poll calls.
-        self.kernel_s = self.advance_s = self.poll_s = 0.0
+        self.kernel_s = self.advance_s = self.poll_s = self.telemetry_s = 0.0
         self.lockstep = False  # set by the runner's owner: no 10 Hz TIMESYNC stream beside step requests
         self.signing = SigningSetup(signing_state(config.signing_key, config.signing_key_file), self.links, self.own,
                                     self.announce, lambda: self.commander.armed, lambda: self.time_s)
@@ -248,8 +248,10 @@ class SitlVehicle(VehicleParams, VehicleCommands):
         return snap
 
     def _emit_telemetry(self) -> None:
+        started = perf_counter()
         now = self.time_s
         snap: VehicleSnapshot | None = None
+        built: dict[str, Any] = {}  # a stream due on both links is built once from the one snapshot
         for link, scheduler in zip(self.links, self._schedulers, strict=True):
             for name in scheduler.due(now):
                 if name == "TIMESYNC":
@@ -261,13 +263,17 @@ class SitlVehicle(VehicleParams, VehicleCommands):
                     link.send(self.mission_server.mission_current_message())
                     continue
                 snap = snap or self.snapshot()
-                try:
-                    msg = build(name, snap)
-                except (ValueError, OverflowError):  # a non-finite estimate must not stop telemetry
-                    self.counters.count(VehicleFault.TELEMETRY_BUILD)
-                    continue
+                if name in built:
+                    msg = built[name]
+                else:
+                    try:
+                        msg = built[name] = build(name, snap)
+                    except (ValueError, OverflowError):  # a non-finite estimate must not stop telemetry
+                        self.counters.count(VehicleFault.TELEMETRY_BUILD)
+                        continue
                 if msg is not None:
                     link.send(msg)
+        self.telemetry_s += perf_counter() - started  # building and packing what was due
         if self.commander.mode != self._mode_logged:
             self._mode_logged = self.commander.mode
             if self.flight_log is not None:
