@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import math
 import threading
 import time
 from dataclasses import dataclass
@@ -171,6 +172,8 @@ def run(
         behind_s = sim0 + (now - wall0) * config.speed_factor - vehicle.time_s  # simulated time now due
         if behind_s >= chunk_s - DEADLINE_SLACK_S * config.speed_factor:
             n_chunks = max(1, min(MAX_CATCH_UP_CHUNKS, int(behind_s / chunk_s + 1e-9)))
+            if config.duration_s is not None:  # a late catch-up must not run past the end
+                n_chunks = max(1, min(n_chunks, math.ceil((config.duration_s - vehicle.time_s) / chunk_s - 1e-9)))
             for k in range(n_chunks):
                 timing.chunk_late((behind_s - (k + 1) * chunk_s) / config.speed_factor, vehicle.steps_per_chunk)
             with vehicle.batched():
