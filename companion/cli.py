@@ -5,7 +5,7 @@ Subcommands::
     companion fly --mission FILE --connect URL [--controller NAME] [--lockstep] [--report DIR]
     companion demo [--report DIR]          # what `make demo` runs: SITL + MPC mission over UDP
     companion run SCRIPT.py --connect URL  # a mission script using companion.runtime.script_api
-    companion bench [mpc|plant|loop|latency|tube_step|tube_mpc_paper|lbmpc|lbmpc_step|all] [--seeds N] [--report DIR]
+    companion bench [mpc|plant|loop|idle|latency|tube_step|tube_mpc_paper|lbmpc|lbmpc_step|all] [--seeds N]
     companion bench reliability [--fuzz-inputs N] [--soak-minutes N] [--out DIR] ...  # its own options, see --help
     companion bench tcmpc_step [--quick]  # seed 000's onboard TCMPC sample time vs Table 4
     companion bench lbmpc [--scenario ground_effect|step_response|mislearning|ball_catching|all] [--seed N]
@@ -69,6 +69,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--no-busy-poll", action="store_true",
         help="real time: sleep until telemetry arrives (saves a core; telemetry-to-setpoint p99 ~4 ms instead of ~1.5)",
     )  # fmt: skip
+    fly.add_argument("--rt-priority", type=int, default=None, metavar="N",
+                     help="fly under SCHED_FIFO priority N (sleeps instead of busy-polling; mavlink_bridge.realtime)")
     add_signing_arguments(fly)
 
     demo = sub.add_parser("demo", help="start plant-sitl in lockstep and fly the default mission with MPC")
@@ -87,7 +89,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench = sub.add_parser("bench", help="benchmarks (printed tables; numbers for the README)")
     bench.add_argument(
         "which", nargs="?", default="all",
-        choices=("all", "mpc", "plant", "loop", "latency", "tube_step", "tube_mpc_paper", "lbmpc", "lbmpc_step",
+        choices=("all", "mpc", "plant", "loop", "idle", "latency", "tube_step", "tube_mpc_paper", "lbmpc", "lbmpc_step",
                  "reliability", "tcmpc_step"),
     )  # fmt: skip
     bench.add_argument("--quick", action="store_true", help="fewer repetitions")
@@ -97,6 +99,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--scenario", default="all", help="lbmpc: ground_effect, step_response, mislearning, ball_catching or all"
     )
     bench.add_argument("--seed", type=int, default=None, help="lbmpc: SIM_SEED of every flight")
+    bench.add_argument("--rt-priority", type=int, default=None, metavar="N",
+                       help="loop, latency, idle: run vehicle and companion under SCHED_FIFO priority N, sleeping")
 
     from companion.identification.identify import add_identify_parser
 
@@ -142,6 +146,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 report=args.report,
                 scenario=args.scenario,
                 seed=args.seed,
+                rt_priority=args.rt_priority,
             )
         if args.command == "identify":
             from companion.identification.identify import identify_command

@@ -20,10 +20,12 @@ from pathlib import Path
 
 from mavlink_bridge.errors import LinkError
 from mavlink_bridge.link import Link, PeerPolicy, UdpLink
+from mavlink_bridge.realtime import set_realtime_priority
 from mavlink_bridge.signing import parse_key_hex
 from mavlink_bridge.types import GeoPoint
 from plant_sitl.parameters.params import ParamError
 from plant_sitl.physics.airframe import AirframeError, available_airframes, load_airframe
+from plant_sitl.server.run_timing import RunTiming, write_report
 from plant_sitl.server.runner import LOCKSTEP_SPIN_S, RunConfig, run
 from plant_sitl.server.streams import Profile
 from plant_sitl.server.vehicle import DEFAULT_HOME, SitlVehicle, VehicleConfig
@@ -65,8 +67,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--speed-factor", type=float, default=1.0, help="real-time multiple (PX4_SIM_SPEED_FACTOR)")
     p.add_argument("--lockstep", action="store_true", help="advance only when the lockstep companion grants time")
     p.add_argument("--grant-timeout", type=float, default=0.5, help="wall seconds without a grant before free-running")
-    p.add_argument("--lockstep-spin-us", type=float, default=LOCKSTEP_SPIN_S * 1e6,
-                   help="lockstep: poll for the grant this many microseconds before sleeping (0: always sleep)")
+    p.add_argument("--lockstep-spin-us", type=float, default=None,
+                   help=f"lockstep: poll for the grant this many microseconds before sleeping (0: always sleep; "
+                        f"default {LOCKSTEP_SPIN_S * 1e6:g}, 0 with --rt-priority)")
+    p.add_argument("--rt-priority", type=int, default=None, metavar="N",
+                   help="run under SCHED_FIFO at priority N (1-99) like PX4 on Linux: woken at once by a datagram or "
+                        "a deadline on a busy machine (mavlink_bridge.realtime); lockstep then sleeps, never spins")
     p.add_argument("--duration", type=float, default=None, help="stop after this much simulated time (s)")
     p.add_argument("--api-bind", type=_host_port, default=None, help="API link local HOST:PORT (0.0.0.0:14580+i)")
     p.add_argument("--api-remote", type=_host_port, default=None, help="API link peer (default 127.0.0.1:14540+i)")
@@ -85,6 +91,9 @@ def build_parser() -> argparse.ArgumentParser:
         "the vehicle starts unsigned and a SETUP_SIGNING provisions it",
     )  # fmt: skip
     p.add_argument("--physics-dt", type=float, default=0.001, help="physics step (s), default 1 ms")
+    p.add_argument("--timing-report", type=Path, default=None, metavar="PATH",
+                   help="at exit, write what the loop measured (real-time physics rate and chunk lateness, "
+                        "in-process kernel and MAVLink pack/parse seconds) as JSON")
     p.add_argument("-v", "--verbose", action="store_true")
     return p
 
@@ -108,6 +117,12 @@ def _open_links(args: argparse.Namespace) -> list[tuple[Link, Profile]]:
                      peer_policy=PeerPolicy.FIRST_SENDER), Profile.NORMAL)
         )
     return links
+
+
+def _spin_s(args: argparse.Namespace) -> float:
+    if args.lockstep_spin_us is not None:
+        return float(args.lockstep_spin_us) * 1e-6
+    return 0.0 if args.rt_priority is not None else LOCKSTEP_SPIN_S
 
 
 def _signing_note(vehicle: SitlVehicle) -> str:
@@ -136,7 +151,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             instance=args.instance,
         )
         run_config = RunConfig(lockstep=args.lockstep, speed_factor=args.speed_factor, duration_s=args.duration,
-                               grant_timeout_s=args.grant_timeout, spin_s=args.lockstep_spin_us * 1e-6)
+                               grant_timeout_s=args.grant_timeout, spin_s=_spin_s(args))
     except (AirframeError, ParamError, ValueError) as exc:
         print(f"plant-sitl: {exc}", file=sys.stderr)
         return 2
@@ -155,6 +170,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     if run_config.speed_factor != 1.0 and "COM_OF_LOSS_T" not in dict(args.param):
         vehicle.params.set("COM_OF_LOSS_T", min(60.0, vehicle.params.get("COM_OF_LOSS_T") * run_config.speed_factor))
     vehicle.lockstep = run_config.lockstep
+    if args.rt_priority is not None:
+        try:
+            set_realtime_priority(args.rt_priority)
+        except (OSError, ValueError) as exc:
+            print(f"plant-sitl: --rt-priority: {exc}", file=sys.stderr)
+            vehicle.close()
+            return 2
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     signal.signal(signal.SIGINT, lambda *_: stop.set())
@@ -165,11 +187,28 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"{_signing_note(vehicle)}",
         flush=True,
     )
+    timing = RunTiming()
     try:
-        run(vehicle, run_config, stop)
+        run(vehicle, run_config, stop, timing)
     finally:
+        if args.timing_report is not None:
+            _write_timing(args.timing_report, vehicle, timing)
         vehicle.close()
     return 0
+
+
+def _write_timing(path: Path, vehicle: SitlVehicle, timing: RunTiming) -> None:
+    dt = vehicle.config.physics_dt_s
+    report = timing.report(
+        physics_dt_s=dt, kernel_s=vehicle.kernel_s, kernel_steps=round(vehicle.time_s / dt), sim_time_s=vehicle.time_s,
+        advance_s=vehicle.advance_s, poll_s=vehicle.poll_s, telemetry_s=vehicle.telemetry_s,
+        encode_s=sum(link.stats.encode_s for link in vehicle.links),
+        decode_s=sum(link.stats.decode_s for link in vehicle.links),
+    )
+    try:
+        write_report(path, report)
+    except OSError as exc:
+        print(f"plant-sitl: cannot write the timing report {path}: {exc}", file=sys.stderr)
 
 
 if __name__ == "__main__":

@@ -5,6 +5,8 @@
               separate process: the companion never imports the plant).
 * ``loop``    closed loop over UDP in lockstep: the 60 s demo mission, MPC 50 Hz, physics
               1 kHz; wall time and real-time factor; two runs with one seed must match.
+* ``idle``    real time: CPU share of an idle vehicle and of one hovering in Hold with a GCS client, its physics
+              rate and 4 ms chunk lateness (companion.benches.bench_idle).
 * ``latency`` real time (speed factor 1): telemetry-to-setpoint latency p50/p99.
 * ``tube_step`` tube MPC step time on its scenario and the offline set computation (companion.benches.bench_tube_step).
 * ``tube_mpc_paper`` seed 003's comparison (companion.experiments.tube_mpc_003.bench_tube): 5 controllers x the
@@ -21,12 +23,15 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
+import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from companion.benches.loop_floor import floor_breakdown, format_rows, read_vehicle_timing
 from companion.commands_fly import fly_mission
 from companion.controller_configs import configs_dir
 from companion.reports.report import flight_metrics
@@ -34,17 +39,26 @@ from companion.runtime.mission_config import load_mission, parse_mission
 from companion.runtime.sitl_process import start_sitl
 
 
-def bench_loop(seed: int = 7) -> dict[str, Any]:
-    """Two lockstep runs of the demo mission with the same seed."""
+def _rt_args(rt_priority: int | None) -> list[str]:
+    return [] if rt_priority is None else ["--rt-priority", str(rt_priority)]
+
+
+def bench_loop(seed: int = 7, rt_priority: int | None = None) -> dict[str, Any]:
+    """Two lockstep runs of the demo mission with the same seed (both processes SCHED_FIFO if rt_priority)."""
     mission = load_mission(configs_dir() / "missions" / "tube_mpc_paper.toml")
     runs = []
+    floors = []
     for _ in range(2):
-        with start_sitl(lockstep=True, params={"SIM_SEED": seed}, gcs=True) as sitl:
-            flight, stats = fly_mission(sitl.companion_url, mission, lockstep=True, progress=False)
+        timing = Path(tempfile.mkdtemp(prefix="bench-loop-")) / "timing.json"
+        with start_sitl(lockstep=True, params={"SIM_SEED": seed}, gcs=True,
+                        extra_args=["--timing-report", str(timing), *_rt_args(rt_priority)]) as sitl:
+            flight, stats = fly_mission(sitl.companion_url, mission, lockstep=True, progress=False,
+                                        rt_priority=rt_priority)
             rss = sitl.peak_rss_mb()
         m = flight_metrics(flight, stats)
         m["vehicle_peak_rss_mb"] = rss
         runs.append(m)
+        floors.append(floor_breakdown(flight, stats, read_vehicle_timing(timing)))
     a, b = runs
     keys = ("rmse_m", "max_error_m", "overshoot_percent", "samples", "fallbacks")
     identical = all(a[k] == b[k] or (a[k] != a[k] and b[k] != b[k]) for k in keys)
@@ -57,10 +71,14 @@ def bench_loop(seed: int = 7) -> dict[str, Any]:
         "identical_metrics": identical,
         "vehicle_peak_rss_mb": [r["vehicle_peak_rss_mb"] for r in runs],
         "result": [r["result"] for r in runs],
+        "floor": floors,
+        "load_avg_1m": os.getloadavg()[0],
     }
 
 
-def bench_latency(duration_s: float = 10.0, *, busy_poll: bool = True) -> dict[str, Any]:
+def bench_latency(
+    duration_s: float = 10.0, *, busy_poll: bool = True, rt_priority: int | None = None
+) -> dict[str, Any]:
     """Real-time flight: how long from fresh telemetry to the setpoint leaving."""
     mission = parse_mission(
         {
@@ -69,8 +87,9 @@ def bench_latency(duration_s: float = 10.0, *, busy_poll: bool = True) -> dict[s
         },
         "<latency bench>",
     )
-    with start_sitl(lockstep=False, speed_factor=1.0) as sitl:
-        flight, stats = fly_mission(sitl.companion_url, mission, lockstep=False, progress=False, busy_poll=busy_poll)
+    with start_sitl(lockstep=False, speed_factor=1.0, extra_args=_rt_args(rt_priority)) as sitl:
+        flight, stats = fly_mission(sitl.companion_url, mission, lockstep=False, progress=False, busy_poll=busy_poll,
+                                    rt_priority=rt_priority)
     m = flight_metrics(flight, stats)
     return {"latency": m["latency"], "deadline_misses": m["deadline_misses"], "result": m["result"],
             "error": m["error"], "rmse_m": m["rmse_m"]}
@@ -92,6 +111,7 @@ def bench(
     scenario: str = "all",
     seed: int | None = None,
     argv: Sequence[str] = (),
+    rt_priority: int | None = None,
 ) -> int:
     """Run the selected benchmarks and print their tables."""
     status = 0
@@ -134,9 +154,10 @@ def bench(
         print("\n== MPC step vs bare solver (companion.benches.bench_mpc)")
         bench_mpc.main(["--quick"] if quick else [])
     if which in ("all", "loop"):
-        r = bench_loop()
+        r = bench_loop(rt_priority=rt_priority)
         _print_table(
-            "closed loop, lockstep over UDP (60 s tube-MPC paper mission, MPC 50 Hz, physics 1 kHz)",
+            "closed loop, lockstep over UDP (60 s tube-MPC paper mission, MPC 50 Hz, physics 1 kHz"
+            + (f", SCHED_FIFO {rt_priority})" if rt_priority is not None else ")"),
             [
                 ("wall time per run", ", ".join(f"{w:.2f} s" for w in r["wall_time_s"])),
                 ("simulated time", ", ".join(f"{s:.1f} s" for s in r["sim_time_s"])),
@@ -144,14 +165,22 @@ def bench(
                 ("RMSE", ", ".join(f"{x:.4f} m" for x in r["rmse_m"])),
                 ("same seed -> identical metrics", str(r["identical_metrics"])),
                 ("vehicle process peak RSS", ", ".join(f"{x:.0f} MB" for x in r["vehicle_peak_rss_mb"])),
+                *format_rows(r["floor"]),
+                ("load average (1 min) after the runs", f"{r['load_avg_1m']:.2f}"),
             ],
         )
         print(json.dumps(r))
+    if which in ("all", "idle"):
+        from companion.benches import bench_idle
+
+        _print_table("real-time plant-sitl cost (companion.benches.bench_idle)",
+                     bench_idle.format_report(bench_idle.run(5.0 if quick else 10.0, rt_priority=rt_priority)))
     if which in ("all", "latency"):
-        for busy_poll in (True, False):
-            r = bench_latency(5.0 if quick else 10.0, busy_poll=busy_poll)
+        for busy_poll in (True, False) if rt_priority is None else (False,):
+            r = bench_latency(5.0 if quick else 10.0, busy_poll=busy_poll, rt_priority=rt_priority)
             lat = r["latency"]
             how = "busy poll (default)" if busy_poll else "sleeping in select (--no-busy-poll)"
+            how += f", SCHED_FIFO {rt_priority}" if rt_priority is not None else ""
             _print_table(
                 f"real time (speed factor 1): telemetry -> setpoint latency, {how}",
                 [
@@ -161,6 +190,7 @@ def bench(
                     ("ticks measured", str(lat["count"])),
                     ("deadline misses", str(r["deadline_misses"])),
                     ("result", f"{r['result']} {r['error'] or ''}"),
+                    ("load average (1 min)", f"{os.getloadavg()[0]:.2f}"),
                 ],
             )
     if which == "all":

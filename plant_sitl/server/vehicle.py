@@ -14,6 +14,7 @@ import contextlib
 import logging
 import math
 from collections.abc import Sequence
+from time import perf_counter
 from typing import Any
 
 from mavlink_bridge import lockstep
@@ -23,7 +24,7 @@ from mavlink_bridge.frames import yaw_of
 from mavlink_bridge.ingress import IngressScheduler
 from mavlink_bridge.link import AdaptiveSpin, Link
 from mavlink_bridge.mavlink import mavlink2
-from mavlink_bridge.types import Address, AttitudeSetpoint, FlightMode, LandedState, Setpoint
+from mavlink_bridge.types import Address, FlightMode, Setpoint
 from plant_sitl.onboard.commander import Commander
 from plant_sitl.onboard.flight_control import ControlOutput, FlightControl
 from plant_sitl.onboard.link_loss import DataLinkMonitor
@@ -50,6 +51,7 @@ from plant_sitl.server.vehicle_config import DEFAULT_HOME, VehicleConfig
 from plant_sitl.server.vehicle_counters import VehicleCounters, VehicleFault
 from plant_sitl.server.vehicle_log import log_chunk
 from plant_sitl.server.vehicle_params import VehicleParams
+from plant_sitl.server.vehicle_snapshot import build_snapshot
 
 log = logging.getLogger(__name__)
 M = mavlink2
@@ -109,6 +111,8 @@ class SitlVehicle(VehicleParams, VehicleCommands):
         self._ball = BallSim(self.params, self.flight_log)  # SIM_BALL_*: thrown ball + mocap feed (seed 002)
         self._log_every = max(1, round(1.0 / (config.log_rate_hz * config.control_period_s)))
         self._chunks = 0
+        # In-process seconds: the C plant's advance calls (the compute floor's share), whole advance_to / poll calls.
+        self.kernel_s = self.advance_s = self.poll_s = self.telemetry_s = 0.0
         self.lockstep = False  # set by the runner's owner: no 10 Hz TIMESYNC stream beside step requests
         self.signing = SigningSetup(signing_state(config.signing_key, config.signing_key_file), self.links, self.own,
                                     self.announce, lambda: self.commander.armed, lambda: self.time_s)
@@ -120,7 +124,18 @@ class SitlVehicle(VehicleParams, VehicleCommands):
         """Simulated time since boot."""
         return self.plant.time_s
 
-    def _batched(self) -> contextlib.ExitStack:
+    @property
+    def chunk_s(self) -> float:
+        """The control period the vehicle integrates in."""
+        return self._steps_per_chunk * self.config.physics_dt_s
+
+    @property
+    def steps_per_chunk(self) -> int:
+        """Physics steps per control period."""
+        return self._steps_per_chunk
+
+    def batched(self) -> contextlib.ExitStack:
+        """Sends inside the block leave as one datagram per link (nested blocks join the outer one)."""
         stack = contextlib.ExitStack()
         for link in self.links:
             stack.enter_context(link.batched())
@@ -128,8 +143,10 @@ class SitlVehicle(VehicleParams, VehicleCommands):
 
     def advance_to(self, time_s: float) -> None:
         """Integrate to time_s in control periods, with control, telemetry and logs on the way."""
-        with self._batched():
+        started = perf_counter()
+        with self.batched():
             self._advance_to(time_s)
+        self.advance_s += perf_counter() - started
 
     def _advance_to(self, time_s: float) -> None:
         n_total = round((time_s - self.time_s) / self.config.physics_dt_s)
@@ -182,7 +199,9 @@ class SitlVehicle(VehicleParams, VehicleCommands):
                 self._send_all([self.mission_server.mission_current_message()])
         self.control.mission_events.clear()
         self._output = out
+        started = perf_counter()
         self.plant.advance(n_steps, out.command, self.environment.inputs(t))
+        self.kernel_s += perf_counter() - started
         self._ball.step(self.time_s)
         self.environment.battery.update(n_steps * self.config.physics_dt_s, truth.rotor_speeds_rad_s)
         # Telemetry for the end of this chunk reports the state at the end of it.
@@ -212,54 +231,19 @@ class SitlVehicle(VehicleParams, VehicleCommands):
 
     # Telemetry -------------------------------------------------------------------------------
     def snapshot(self) -> VehicleSnapshot:
-        """What telemetry reports now (estimate with sensor noise)."""
-        if self._snapshot_cache is not None:
-            return self._snapshot_cache
-        est = self._estimate
-        out = self._output
-        c = self.commander
-        battery = self.environment.battery.status
-        if c.terminated:
-            status = M.MAV_STATE_FLIGHT_TERMINATION
-        elif c.armed:
-            status = M.MAV_STATE_CRITICAL if c.failsafe.value != "none" else M.MAV_STATE_ACTIVE
-        else:
-            status = M.MAV_STATE_STANDBY
-        landed_state = out.landed_state if out is not None else LandedState.ON_GROUND
-        snap = VehicleSnapshot(
-            time_s=self.time_s,
-            position_ned_m=est.position_ned_m,
-            velocity_ned_m_s=est.velocity_ned_m_s,
-            attitude_wxyz=est.attitude_wxyz,
-            body_rates_frd_rad_s=est.body_rates_frd_rad_s,
-            specific_force_frd_m_s2=est.specific_force_frd_m_s2,
-            armed=c.armed,
-            mode=c.mode,
-            landed_state=landed_state if c.armed else LandedState.ON_GROUND,
-            system_status=status,
-            can_arm=c.preflight_ok and not c.terminated,
-            battery_voltage_v=battery.voltage_v,
-            battery_remaining=battery.remaining_fraction,
-            battery_current_a=battery.current_a,
-            home=self.config.home,
-            attitude_target_wxyz=out.attitude_target_wxyz if out else (1.0, 0.0, 0.0, 0.0),
-            attitude_target_rates=out.rates_target_frd_rad_s if out else (0.0, 0.0, 0.0),
-            thrust_target=out.thrust_target if out else 0.0,
-            position_target_ned_m=out.position_target_ned_m if out else (math.nan,) * 3,
-            velocity_target_ned_m_s=out.velocity_target_ned_m_s if out else (math.nan,) * 3,
-            mission_seq=max(0, self.mission_server.current_seq),
-            mission_total=self.mission_server.count(),
-            uid=self.config.instance + 1,
-            offboard_rates_only=isinstance(self._offboard, AttitudeSetpoint) and self._offboard.attitude_wxyz is None,
-            gps_ok=self.gps_failure.receiving,
-            position_ok=self.gps_failure.position_valid(self.time_s),
-        )
-        self._snapshot_cache = snap
-        return snap
+        """What telemetry reports now (estimate with sensor noise); cached until the next chunk."""
+        if self._snapshot_cache is None:
+            self._snapshot_cache = build_snapshot(
+                self.time_s, self._estimate, self._output, self.commander, self.environment.battery.status,
+                self.config, self.mission_server, self._offboard, self.gps_failure,
+            )  # fmt: skip
+        return self._snapshot_cache
 
     def _emit_telemetry(self) -> None:
+        started = perf_counter()
         now = self.time_s
         snap: VehicleSnapshot | None = None
+        built: dict[str, Any] = {}  # a stream due on both links is built once from the one snapshot
         for link, scheduler in zip(self.links, self._schedulers, strict=True):
             for name in scheduler.due(now):
                 if name == "TIMESYNC":
@@ -274,13 +258,17 @@ class SitlVehicle(VehicleParams, VehicleCommands):
                         link.send(repeat)
                     continue
                 snap = snap or self.snapshot()
-                try:
-                    msg = build(name, snap)
-                except (ValueError, OverflowError):  # a non-finite estimate must not stop telemetry
-                    self.counters.count(VehicleFault.TELEMETRY_BUILD)
-                    continue
+                if name in built:
+                    msg = built[name]
+                else:
+                    try:
+                        msg = built[name] = build(name, snap)
+                    except (ValueError, OverflowError):  # a non-finite estimate must not stop telemetry
+                        self.counters.count(VehicleFault.TELEMETRY_BUILD)
+                        continue
                 if msg is not None:
                     link.send(msg)
+        self.telemetry_s += perf_counter() - started  # building and packing what was due
         if self.commander.mode != self._mode_logged:
             self._mode_logged = self.commander.mode
             if self.flight_log is not None:
@@ -341,8 +329,10 @@ class SitlVehicle(VehicleParams, VehicleCommands):
     # Ingress ---------------------------------------------------------------------------------
     def poll(self) -> None:
         """Drain every link and act on what arrived (replies go out batched per link)."""
-        with self._batched():
+        started = perf_counter()
+        with self.batched():
             self._poll()
+        self.poll_s += perf_counter() - started
 
     def _poll(self) -> None:
         # Each link reads at most its budget per tick, links taking turns (mavlink_bridge.ingress):
