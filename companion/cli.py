@@ -5,6 +5,7 @@ Subcommands::
     companion fly --mission FILE --connect URL [--controller NAME] [--lockstep] [--report DIR]
     companion demo [--report DIR]          # what `make demo` runs: SITL + MPC mission over UDP
     companion run SCRIPT.py --connect URL  # a mission script using companion.runtime.script_api
+    companion check FILE                   # validate a mission .toml or script .py without a vehicle
     companion bench [mpc|plant|loop|latency|tube_step|tube_mpc_paper|lbmpc|lbmpc_step|all] [--seeds N] [--report DIR]
     companion bench reliability [--fuzz-inputs N] [--soak-minutes N] [--out DIR] ...  # its own options, see --help
     companion bench lbmpc [--scenario ground_effect|step_response|mislearning|ball_catching|all] [--seed N]
@@ -15,14 +16,16 @@ Subcommands::
 folder (see :mod:`mavlink_bridge.resources`).
 
 Exit codes: 0 success; 1 the flight was aborted (refused command, timeout, link lost —
-the message says which); 2 bad arguments or configuration (named file and key); 3 the link
-could not be opened or the vehicle never appeared.
+the message says which); 2 bad arguments or configuration (named file and key), nothing flown;
+3 the link could not be opened or the vehicle never appeared; 130 stopped by SIGINT/SIGTERM
+(the vehicle was commanded to Hold or Land, see ``--on-interrupt``).
 """
 
 from __future__ import annotations
 
 import argparse
 import logging
+import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -30,11 +33,12 @@ from pathlib import Path
 from companion.controllers.base import ControllerConfigError
 from companion.references import TrajectoryConfigError
 from companion.runtime.mission_config import MissionError
+from companion.runtime.preflight import MAX_RATE_HZ, MIN_RATE_HZ, check_rate_hz
+from companion.runtime.safe_stop import ON_INTERRUPT
 from companion.runtime.signing import (
     add_sign_setup_parser,
     add_signing_arguments,
     sign_setup_command,
-    signing_from_args,
 )
 from mavlink_bridge import resources
 from mavlink_bridge.errors import BridgeError, LinkError, UrlError
@@ -45,47 +49,86 @@ log = logging.getLogger("companion")
 EXIT_OK, EXIT_ABORTED, EXIT_CONFIG, EXIT_LINK = 0, 1, 2, 3
 
 
+HELP = argparse.ArgumentDefaultsHelpFormatter  # every option's help ends with its default
+
+
+def rate_hz(text: str) -> float:
+    """Parse --rate-hz: a finite rate the loop and PX4 can both live with."""
+    try:
+        return check_rate_hz(float(text))
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from exc
+
+
+def positive_s(text: str) -> float:
+    """Parse a timeout: finite seconds > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a finite number of seconds > 0, got {text!r}")
+    return value
+
+
+def _flight_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--connect", default="udpin://0.0.0.0:14540", help="MAVSDK-style URL of the vehicle")
+    p.add_argument("--lockstep", action="store_true", help="the vehicle is a lockstep SITL")
+    p.add_argument("--rate-hz", type=rate_hz, default=50.0,
+                   help=f"control loop rate, {MIN_RATE_HZ:g}..{MAX_RATE_HZ:g} Hz")
+    p.add_argument("--on-interrupt", choices=ON_INTERRUPT, default="hold",
+                   help="what the vehicle is commanded on Ctrl-C / SIGTERM (or untrusted telemetry)")
+    p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                   help="progress bar on stderr (default: when stderr is a terminal)")
+    add_signing_arguments(p)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The companion argument parser."""
-    p = argparse.ArgumentParser(prog="companion", description="MPC companion computer for PX4 over MAVLink")
-    p.add_argument("-v", "--verbose", action="store_true")
+    p = argparse.ArgumentParser(prog="companion", description="MPC companion computer for PX4 over MAVLink",
+                                formatter_class=HELP)
+    p.add_argument("-v", "--verbose", action="store_true", help="log progress and phases (INFO) to stderr")
     p.add_argument(
         "--config-dir", type=Path, default=None,
         help=f"configs folder to use instead of the shipped one (same layout as configs/; or set ${resources.ENV_VAR})",
     )  # fmt: skip
-    sub = p.add_subparsers(dest="command", required=True)
+    sub = p.add_subparsers(dest="command", required=True, parser_class=argparse.ArgumentParser)
 
-    fly = sub.add_parser("fly", help="fly a mission file against a vehicle")
-    fly.add_argument("--mission", required=True, type=Path)
-    fly.add_argument("--connect", default="udpin://0.0.0.0:14540", help="MAVSDK-style URL")
+    def parser(name: str, text: str) -> argparse.ArgumentParser:
+        return sub.add_parser(name, help=text, description=text, formatter_class=HELP)  # type: ignore[no-any-return]
+
+    fly = parser("fly", "fly a mission file against a vehicle")
+    fly.add_argument("--mission", required=True, type=Path, help="mission TOML file (see configs/missions/)")
     fly.add_argument("--controller", default=None, help="override every segment's controller")
-    fly.add_argument("--estimator", default="kalman", choices=("kalman", "passthrough"))
-    fly.add_argument("--lockstep", action="store_true", help="the vehicle is a lockstep SITL")
-    fly.add_argument("--rate-hz", type=float, default=50.0)
+    fly.add_argument("--estimator", default="kalman", choices=("kalman", "passthrough"), help="state estimator")
     fly.add_argument("--report", type=Path, default=None, help="write metrics.json, log and plots here")
-    fly.add_argument("--vehicle-timeout", type=float, default=15.0, help="seconds to wait for the vehicle")
+    fly.add_argument("--vehicle-timeout", type=positive_s, default=15.0, help="seconds to wait for the vehicle")
     fly.add_argument(
         "--no-busy-poll", action="store_true",
         help="real time: sleep until telemetry arrives (saves a core; telemetry-to-setpoint p99 ~4 ms instead of ~1.5)",
     )  # fmt: skip
-    add_signing_arguments(fly)
+    _flight_options(fly)
 
-    demo = sub.add_parser("demo", help="start plant-sitl in lockstep and fly the default mission with MPC")
-    demo.add_argument("--report", type=Path, default=Path("runs/demo"))
-    demo.add_argument("--mission", type=Path, default=None)
-    demo.add_argument("--controller", default=None)
-    demo.add_argument("--airframe", default="px4_sih_quad")
-    demo.add_argument("--seed", type=int, default=1)
+    check = parser("check", "check a mission file or script without a vehicle (exit 0 ok, 2 not)")
+    check.add_argument("file", type=Path, help="mission .toml or mission script .py")
+    check.add_argument("--controller", default=None, help="check with this controller on every segment")
 
-    run = sub.add_parser("run", help="run a mission script (see companion.runtime.script_api)")
-    run.add_argument("script", type=Path)
-    run.add_argument("--connect", default="udpin://0.0.0.0:14540")
-    run.add_argument("--lockstep", action="store_true")
-    add_signing_arguments(run)
+    demo = parser("demo", "start plant-sitl in lockstep and fly the default mission with MPC")
+    demo.add_argument("--report", type=Path, default=Path("runs/demo"), help="run folder")
+    demo.add_argument("--mission", type=Path, default=None,
+                      help="mission file (default: configs/missions/tube_mpc_paper.toml)")
+    demo.add_argument("--controller", default=None, help="override the mission's controller")
+    demo.add_argument("--airframe", default="px4_sih_quad", help="plant-sitl airframe")
+    demo.add_argument("--seed", type=int, default=1, help="SIM_SEED of the vehicle")
 
-    bench = sub.add_parser("bench", help="benchmarks (printed tables; numbers for the README)")
+    run = parser("run", "run a mission script (see companion.runtime.script_api); dry-run checked first")
+    run.add_argument("script", type=Path, help="Python file with a main(drone) function")
+    run.add_argument("--report", type=Path, default=None, help="write metrics.json and plots of every drone.fly here")
+    _flight_options(run)
+
+    bench = parser("bench", "benchmarks (printed tables; numbers for the README)")
     bench.add_argument(
-        "which", nargs="?", default="all",
+        "which", nargs="?", default="all", help="which benchmark",
         choices=("all", "mpc", "plant", "loop", "latency", "tube_step", "tube_mpc_paper", "lbmpc", "lbmpc_step",
                  "reliability"),
     )  # fmt: skip
@@ -101,6 +144,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_identify_parser(sub)
     add_sign_setup_parser(sub)
+    for action in sub.choices.values():  # the parsers other modules add show their defaults too
+        action.formatter_class = HELP
     return p
 
 
@@ -128,9 +173,13 @@ def main(argv: Sequence[str] | None = None) -> int:
 
             return demo(args)
         if args.command == "run":
-            from companion.runtime.script_api import run_script
+            from companion.commands_fly import run
 
-            return run_script(args.script, args.connect, lockstep=args.lockstep, signing=signing_from_args(args))
+            return run(args)
+        if args.command == "check":
+            from companion.commands_fly import check
+
+            return check(args)
         if args.command == "bench":
             from companion.benches.bench import bench
 

@@ -1,8 +1,14 @@
-"""``companion fly``: one mission against whatever is at the URL (SITL or a real PX4)."""
+"""``companion fly`` / ``run`` / ``check``: missions and scripts against whatever is at the URL (SITL or a real PX4).
+
+Everything is checked before the link opens (:mod:`companion.runtime.preflight`, the script dry run of
+:mod:`companion.runtime.script_check`); SIGINT/SIGTERM during a flight put the vehicle in Hold or Land
+(:mod:`companion.runtime.safe_stop`), flush the log, print the partial result and exit 130.
+"""
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 from collections.abc import Mapping
 from pathlib import Path
@@ -12,7 +18,9 @@ from companion.reports.report import flight_metrics, results_table, write_run_fo
 from companion.runtime.flight import Flight
 from companion.runtime.flight_logging import CompanionLog
 from companion.runtime.loop import LoopStats, ProgressBar, run_lockstep, run_realtime
-from companion.runtime.mission_config import Mission, load_mission
+from companion.runtime.mission_config import Mission
+from companion.runtime.preflight import check_rate_hz, load_checked_mission, mission_summary
+from companion.runtime.safe_stop import EXIT_INTERRUPTED, Interrupted, StopSignals, command_safe_mode
 from companion.runtime.signing import require_signed_vehicle, signing_from_args
 from mavlink_bridge.signing import SigningState
 from mavlink_bridge.vehicle_link import VehicleLink
@@ -31,13 +39,18 @@ def fly_mission(
     progress: bool | None = None,
     busy_poll: bool = True,
     signing: SigningState | None = None,
+    stop: StopSignals | None = None,
+    on_interrupt: str = "hold",
 ) -> tuple[Flight, LoopStats]:
     """Connect, fly, close; raises LinkError if the vehicle never appears.
 
     ``busy_poll`` (real time only): poll the link instead of sleeping, one core's worth of CPU
     for the lowest telemetry-to-setpoint latency (see :func:`companion.runtime.loop.run_realtime`).
     ``signing``: sign all traffic and require a signing vehicle (:mod:`companion.runtime.signing`).
+    ``stop``: SIGINT/SIGTERM handlers; a signal in flight aborts between ticks, then the vehicle is
+    commanded to ``on_interrupt`` ("hold" or "land"), as it is after a telemetry-guard abort.
     """
+    check_rate_hz(rate_hz)
     vehicle = VehicleLink.connect(url, lockstep=lockstep, signing=signing)
     flight_log: CompanionLog | None = None
     try:
@@ -54,13 +67,25 @@ def fly_mission(
         vehicle.wait_for_vehicle(vehicle_timeout_s)
         require_signed_vehicle(vehicle)
         bar = ProgressBar(mission.tracking_duration_s, enabled=progress)
+
+        def tick_done(f: Flight, t: float) -> None:
+            bar(f, t)
+            if stop is not None and stop.requested is not None:
+                f.safe_stop_wanted = True
+                f.abort(f"interrupted by {stop.requested}")
+
+        loop_guard = stop.in_loop() if stop is not None else contextlib.nullcontext()
         try:
-            if lockstep:
-                stats = run_lockstep(vehicle, flight, rate_hz=rate_hz, progress=bar)
-            else:
-                stats = run_realtime(vehicle, flight, rate_hz=rate_hz, progress=bar, busy_poll=busy_poll)
+            with loop_guard:
+                if lockstep:
+                    stats = run_lockstep(vehicle, flight, rate_hz=rate_hz, progress=tick_done)
+                else:
+                    stats = run_realtime(vehicle, flight, rate_hz=rate_hz, progress=tick_done, busy_poll=busy_poll)
         finally:
             bar.close()
+        if flight.safe_stop_wanted:
+            outcome = command_safe_mode(vehicle, on_interrupt, lockstep=lockstep, rate_hz=rate_hz)
+            print(f"companion: {flight.error}; commanded {on_interrupt}: {outcome}", file=sys.stderr)
         return flight, stats
     finally:
         vehicle.close()
@@ -69,32 +94,92 @@ def fly_mission(
 
 
 def fly(args: argparse.Namespace) -> int:
-    """The subcommand; exit code 0 when the mission completed."""
-    mission = load_mission(args.mission)
+    """The subcommand; exit code 0 when the mission completed, 130 when interrupted."""
+    mission = load_checked_mission(args.mission, controller_override=args.controller)
     signing = signing_from_args(args)
     log_path = args.report / "companion.mcap" if args.report else None
-    flight, stats = fly_mission(
-        args.connect,
-        mission,
-        controller=args.controller,
-        estimator=args.estimator,
-        lockstep=args.lockstep,
-        rate_hz=args.rate_hz,
-        log_path=log_path,
-        vehicle_timeout_s=args.vehicle_timeout,
-        busy_poll=not args.no_busy_poll,
-        signing=signing,
-    )
-    metrics = flight_metrics(flight, stats)
+    with StopSignals() as stop:
+        try:
+            flight, stats = fly_mission(
+                args.connect,
+                mission,
+                controller=args.controller,
+                estimator=args.estimator,
+                lockstep=args.lockstep,
+                rate_hz=args.rate_hz,
+                log_path=log_path,
+                vehicle_timeout_s=args.vehicle_timeout,
+                busy_poll=not args.no_busy_poll,
+                signing=signing,
+                stop=stop,
+                on_interrupt=args.on_interrupt,
+            )
+        except Interrupted as exc:  # before the loop (connecting, waiting): nothing was flying yet
+            print(f"companion: interrupted by {exc.signal_name} before the mission started", file=sys.stderr)
+            return EXIT_INTERRUPTED
     name = args.controller or mission.segments[0].controller
-    print(results_table({name: metrics}))
-    if args.report:
-        write_run_folder(args.report, {name: flight}, {name: metrics})
-        print(f"run folder: {args.report}")
+    print_results(args.report, {name: (flight, stats)})
+    if stop.requested is not None:
+        print(f"companion: mission interrupted by {stop.requested} (partial result above)", file=sys.stderr)
+        return EXIT_INTERRUPTED
     if flight.error is not None:
         print(f"companion: mission aborted: {flight.error}", file=sys.stderr)
         return 1
     return 0
 
 
-__all__ = ["fly", "fly_mission"]
+def print_results(report: Path | None, runs: Mapping[str, tuple[Flight | Any, LoopStats]]) -> None:
+    """The results table (and the run folder) of one or more flights."""
+    metrics = {name: flight_metrics(f, st) for name, (f, st) in runs.items()}
+    print(results_table(metrics))
+    if report:
+        write_run_folder(report, {name: f for name, (f, _) in runs.items()}, metrics)
+        print(f"run folder: {report}")
+
+
+def run(args: argparse.Namespace) -> int:
+    """``companion run``: dry run, then the script; the results table of every ``drone.fly``."""
+    from companion.runtime.script_api import run_script
+
+    flights: list[tuple[Flight, LoopStats]] = []
+    with StopSignals() as stop:
+        try:
+            rc = run_script(args.script, args.connect, lockstep=args.lockstep, signing=signing_from_args(args),
+                            progress=args.progress, flights=flights, stop=stop, on_interrupt=args.on_interrupt)
+        except Interrupted as exc:
+            print(f"companion: interrupted by {exc.signal_name} outside a flight segment", file=sys.stderr)
+            rc = EXIT_INTERRUPTED
+    if flights:
+        print_results(args.report, {f"fly {i + 1}": run for i, run in enumerate(flights)})
+    if stop.requested is not None:
+        return EXIT_INTERRUPTED
+    if rc == 0:
+        print(f"result ok: {len(flights)} segment(s) flown")
+    return rc
+
+
+def check(args: argparse.Namespace) -> int:
+    """``companion check FILE``: the pre-flight checks of ``fly`` / ``run``, no vehicle; 0 ok, 2 not."""
+    from companion.runtime.script_api import load_script
+    from companion.runtime.script_check import ScriptCheckError, dry_run
+
+    path: Path = args.file
+    if path.suffix == ".py":
+        entry = load_script(path)
+        if isinstance(entry, str):
+            print(f"companion: {entry}", file=sys.stderr)
+            return 2
+        try:
+            drone = dry_run(path, entry)
+        except ScriptCheckError as exc:
+            print(f"companion: {exc}", file=sys.stderr)
+            return 2
+        print(f"{path}: ok — main(drone) makes {len(drone.calls)} call(s):")
+        print("\n".join(f"  {c}" for c in drone.calls))
+        return 0
+    mission = load_checked_mission(path, controller_override=args.controller)  # MissionError: exit 2 in cli
+    print("\n".join(mission_summary(mission)))
+    return 0
+
+
+__all__ = ["check", "fly", "fly_mission", "print_results", "run"]

@@ -37,6 +37,7 @@ from companion.runtime.flight_types import (
 )
 from companion.runtime.mission_config import Mission
 from companion.runtime.run_record import RunRecord
+from companion.runtime.telemetry_guard import TelemetryGuard
 from mavlink_bridge.commands import PendingCommand
 from mavlink_bridge.frames import yaw_of
 from mavlink_bridge.mavlink import message_id
@@ -128,6 +129,8 @@ class Flight:
         self._takeoff_sent = False
         self._land_accepted = False
         self.fallbacks = 0
+        self.guard = TelemetryGuard()
+        self.safe_stop_wanted = False  # an abort the vehicle should meet in Hold, not in a failsafe
 
     # Helpers ---------------------------------------------------------------------------------
     def _enter(self, phase: Phase, now_s: float) -> None:
@@ -222,7 +225,10 @@ class Flight:
             self._abort(v.link_lost_reason() or "vehicle link lost", now_s)
         if self._timed_out(now_s):
             self._abort(f"{self.phase.name} timed out after {PHASE_TIMEOUT_S[self.phase]:.0f} s", now_s)
-        state, status = v.state, v.status
+        state, status = self.guard.state(v.state, now_s), v.status  # telemetry_guard: no NaN, no time jump
+        if (why := self.guard.untrusted_reason(now_s)) and not self.done and self.phase is not Phase.WAIT_VEHICLE:
+            self.safe_stop_wanted = True
+            self._abort(why, now_s)
         if self.phase is Phase.WAIT_VEHICLE:
             health = v.telemetry.health
             if state is not None and status is not None and health is not None and health.is_armable:
@@ -297,6 +303,8 @@ class Flight:
             if self.mission.takeoff == "px4":
                 wanted["MIS_TAKEOFF_ALT"] = self.mission.takeoff_altitude_m
             self._pending_params = [v.set_param(k, x) for k, x in wanted.items()]
+            # An [[event]] on a parameter the vehicle lacks would be ignored in flight: read each one now.
+            self._pending_params += [v.get_param(n) for n in sorted({e.param for e in self.mission.events} - {*wanted})]
             self._pending_params.append(v.get_param("MPC_THR_HOVER"))
             self._rates_to_send = list(self.stream_rates_hz.items())
         # SET_MESSAGE_INTERVAL commands share one id, so the client would queue them and send the
@@ -357,13 +365,7 @@ class Flight:
         i = self._segment_index
         if i == 0 or self._controllers[i] is not self._controllers[i - 1]:
             self._controllers[i].reset()
-        log.info(
-            "segment %d: %s on %s for %.1f s",
-            self._segment_index,
-            seg.controller,
-            seg.trajectory["name"],
-            seg.duration_s,
-        )
+        log.info("segment %d: %s on %s for %.1f s", i, seg.controller, seg.trajectory["name"], seg.duration_s)
 
     def _track(self, now_s: float, state: VehicleState, mode: FlightMode) -> TickInfo:
         status = self.vehicle.status
@@ -430,7 +432,7 @@ class Flight:
         if record:
             self.record.append(
                 self.tracking_time_s,
-                self.vehicle.state or est.state,
+                self.guard.trusted_state or est.state,
                 ref,
                 out.setpoint,
                 solve_time_s=float(out.log.get("solve_time_s", math.nan)),

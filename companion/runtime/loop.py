@@ -147,7 +147,8 @@ def run_realtime(
             continue
         seen = count
         last_tick = woke
-        t = vehicle.telemetry.vehicle_time_s
+        tel = vehicle.telemetry  # a clock jump (spoofed or stray sample) is not the time (telemetry_guard)
+        t = flight.guard.vehicle_time(tel.vehicle_time_s, woke, tel.vehicle_reboots)
         if t is None:
             t = woke - wall0
         t0 = t if t0 is None else t0

@@ -234,6 +234,10 @@ def load_mission(path: str | Path) -> Mission:
             data = tomllib.load(f)
     except FileNotFoundError as exc:
         raise MissionError(f"{p}: mission file not found") from exc
+    except IsADirectoryError as exc:
+        raise MissionError(f"{p}: is a directory, not a mission file (give a .toml file)") from exc
+    except OSError as exc:
+        raise MissionError(f"{p}: cannot read the mission file: {exc.strerror or exc}") from exc
     except tomllib.TOMLDecodeError as exc:
         raise MissionError(f"{p}: not valid TOML: {exc}") from exc
     return parse_mission(data, str(p))

@@ -11,24 +11,30 @@ its ``main(drone)``::
         drone.fly("mpc", {"name": "circle", "radius_m": 1.0}, duration_s=15)
         drone.land()
 
-Blocking calls keep the link serviced; ``fly`` streams a fresh controller setpoint on every
-tick (never a stale one) and returns when the segment is done. Errors raise BridgeError
+Before the link opens, ``main(drone)`` runs once against a recording stand-in that checks every call
+(:mod:`companion.runtime.script_check`): a typo in a controller or trajectory name stops the run
+with the script's line, exit 2, nothing flown. Blocking calls keep the link serviced; ``fly``
+streams a fresh controller setpoint on every tick (never a stale one) and returns when the segment
+is done. Errors raise BridgeError
 subclasses (CommandRejected, CommandTimeout, LinkLost) with a clear message; ``run_script``
 turns them into a non-zero exit code.
 """
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
 import logging
 import sys
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 from companion.runtime.flight import Flight
-from companion.runtime.loop import LoopStats, run_lockstep, run_realtime
-from companion.runtime.mission_config import Mission, Segment
+from companion.runtime.loop import LoopStats, ProgressBar, run_lockstep, run_realtime
+from companion.runtime.mission_config import MissionError
+from companion.runtime.safe_stop import StopSignals, command_safe_mode
+from companion.runtime.script_check import ScriptCheckError, dry_run, script_mission
 from companion.runtime.signing import require_signed_vehicle
 from mavlink_bridge.commands import arm, disarm, land, takeoff
 from mavlink_bridge.commands import hold as hold_mode
@@ -43,10 +49,16 @@ log = logging.getLogger(__name__)
 class Drone:
     """What a mission script talks to."""
 
-    def __init__(self, vehicle: VehicleLink, *, lockstep: bool = False, rate_hz: float = 50.0) -> None:
+    dry_run = False  # True on the stand-in of the dry run (script_check.DryDrone)
+
+    def __init__(self, vehicle: VehicleLink, *, lockstep: bool = False, rate_hz: float = 50.0,
+                 progress: bool | None = None, stop: StopSignals | None = None, on_interrupt: str = "hold") -> None:
         self.vehicle = vehicle
         self.lockstep = lockstep
         self.rate_hz = rate_hz
+        self.progress = progress
+        self.stop = stop
+        self.on_interrupt = on_interrupt
         self.flights: list[tuple[Flight, LoopStats]] = []
 
     def wait_until_ready(self, timeout_s: float = 15.0) -> None:
@@ -124,15 +136,30 @@ class Drone:
     def fly(self, controller: str, trajectory: Mapping[str, Any], duration_s: float, *,
             origin: str = "start", controller_config: Mapping[str, Any] | None = None) -> Flight:
         """Prime, OFFBOARD, track ``trajectory`` with ``controller`` for ``duration_s``, then hold."""
-        mission = Mission(
-            name=f"script:{trajectory.get('name')}",
-            segments=(Segment(controller, duration_s, dict(trajectory), dict(controller_config or {}), origin),),
-            takeoff="none", land=False, hold_s=0.5,
-        )
+        try:  # checked in the dry run already; again here for scripts that call Drone directly
+            mission = script_mission(controller, trajectory, duration_s, origin, controller_config, "drone.fly")
+        except MissionError as exc:
+            raise BridgeError(f"not flown: {exc}") from exc
         flight = Flight(self.vehicle, mission, rate_hz=self.rate_hz)
         run = run_lockstep if self.lockstep else run_realtime
-        stats = run(self.vehicle, flight, rate_hz=self.rate_hz)
+        bar = ProgressBar(mission.tracking_duration_s, enabled=self.progress)
+        stop = self.stop
+
+        def tick_done(f: Flight, t: float) -> None:
+            bar(f, t)
+            if stop is not None and stop.requested is not None:
+                f.safe_stop_wanted = True
+                f.abort(f"interrupted by {stop.requested}")
+
+        try:
+            with stop.in_loop() if stop is not None else contextlib.nullcontext():
+                stats = run(self.vehicle, flight, rate_hz=self.rate_hz, progress=tick_done)
+        finally:
+            bar.close()
         self.flights.append((flight, stats))
+        if flight.safe_stop_wanted:
+            outcome = command_safe_mode(self.vehicle, self.on_interrupt, lockstep=self.lockstep, rate_hz=self.rate_hz)
+            raise BridgeError(f"flight aborted: {flight.error}; commanded {self.on_interrupt}: {outcome}")
         if flight.error is not None:
             raise BridgeError(f"flight aborted: {flight.error}")
         # Hand over to PX4's own Hold at once, instead of letting the offboard-loss failsafe fire.
@@ -151,37 +178,60 @@ class Drone:
             raise BridgeError("landing did not finish in time")
 
 
-def run_script(path: Path, url: str, *, lockstep: bool = False, signing: SigningState | None = None) -> int:
-    """Import ``path`` and call its ``main(drone)``; 0 on success, 1 on a flight error.
+def run_script(
+    path: Path, url: str, *, lockstep: bool = False, signing: SigningState | None = None,
+    progress: bool | None = None, flights: list[tuple[Flight, LoopStats]] | None = None,
+    stop: StopSignals | None = None, on_interrupt: str = "hold",
+) -> int:
+    """Dry-run then run ``path``'s ``main(drone)``; 0 on success, 1 on a flight error, 2 when the check fails.
 
     ``signing``: sign all traffic and require a signing vehicle (``--signing-key[-file]``).
+    ``flights``: filled with every ``drone.fly`` (flight, stats), for the results table.
     """
-    if not path.is_file():
-        print(f"companion: mission script {path} not found", file=sys.stderr)
+    entry = load_script(path)
+    if isinstance(entry, str):
+        print(f"companion: {entry}", file=sys.stderr)
         return 2
-    spec = importlib.util.spec_from_file_location("companion_mission_script", path)
-    if spec is None or spec.loader is None:
-        print(f"companion: cannot load {path}", file=sys.stderr)
-        return 2
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    entry = getattr(module, "main", None)
-    if not callable(entry):
-        print(f"companion: {path} has no main(drone) function", file=sys.stderr)
+    try:
+        dry_run(path, entry)
+    except ScriptCheckError as exc:
+        print(f"companion: {exc} (nothing flown)", file=sys.stderr)
         return 2
     with VehicleLink.connect(url, lockstep=lockstep, signing=signing) as vehicle:
+        drone = Drone(vehicle, lockstep=lockstep, progress=progress, stop=stop, on_interrupt=on_interrupt)
         try:
             if signing is not None:
                 vehicle.wait_for_vehicle(15.0)
                 require_signed_vehicle(vehicle)
-            entry(Drone(vehicle, lockstep=lockstep))
+            entry(drone)
         except LinkError as exc:
             print(f"companion: {exc}", file=sys.stderr)
             return 3
         except BridgeError as exc:
             print(f"companion: {exc}", file=sys.stderr)
             return 1
+        finally:
+            if flights is not None:
+                flights.extend(drone.flights)
     return 0
 
 
-__all__ = ["Drone", "run_script"]
+def load_script(path: Path) -> Callable[[Any], object] | str:
+    """The script's ``main``, or why it cannot be had (exceptions at import time included)."""
+    if not path.is_file():
+        return f"mission script {path} not found" + (" (it is a directory)" if path.is_dir() else "")
+    spec = importlib.util.spec_from_file_location("companion_mission_script", path)
+    if spec is None or spec.loader is None:
+        return f"cannot load {path}"
+    module = importlib.util.module_from_spec(spec)
+    try:
+        spec.loader.exec_module(module)
+    except Exception as exc:  # a syntax error or a failing import in the user's script
+        return f"{path}: the script failed to load: {type(exc).__name__}: {exc}"
+    entry = getattr(module, "main", None)
+    if not callable(entry):
+        return f"{path} has no main(drone) function"
+    return cast(Callable[[Any], object], entry)
+
+
+__all__ = ["Drone", "load_script", "run_script"]
