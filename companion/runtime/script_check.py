@@ -137,12 +137,10 @@ class DryDrone:
         self._record("disarm")
 
     def takeoff(self, altitude_m: float | None = None, timeout_s: float = 30.0) -> None:
-        """Checked: altitude and timeout; must be armed first (PX4 refuses NAV_TAKEOFF disarmed)."""
+        """Checked: altitude and timeout (arming is not required here: a ground station may have armed)."""
         if altitude_m is not None:
             self._number("drone.takeoff", "altitude_m", altitude_m, positive=True)
         self._number("drone.takeoff", "timeout_s", timeout_s, positive=True)
-        if not self.vehicle.armed:
-            raise ScriptCheckError(self._where("drone.takeoff before drone.arm(): PX4 would refuse it"))
         self.vehicle.altitude_m = 2.5 if altitude_m is None else float(altitude_m)
         self._record("takeoff")
 

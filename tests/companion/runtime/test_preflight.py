@@ -105,7 +105,7 @@ def test_script_typo_is_found_by_the_dry_run_with_its_line(tmp_path: Path, capsy
     ("body", "match"),
     [
         ("drone.arm(); drone.takeoff(altitude_m=float('nan'))", "altitude_m must be a finite number > 0"),
-        ("drone.takeoff(altitude_m=1.0)", "before drone.arm"),
+        ("drone.takeoff(altitude_m=0)", "altitude_m must be a finite number > 0"),
         ("drone.set_param('A_VERY_LONG_PARAMETER_NAME', 1)", "PX4 parameter name"),
         ("drone.set_param('SIM_WIND_N', float('inf'))", "SIM_WIND_N must be a finite number"),
         ("drone.fly('mpc', {'name': 'hover'}, duration_s=-1)", r"duration_s must be > 0"),
