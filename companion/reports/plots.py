@@ -39,9 +39,13 @@ def plot_paths_3d(paths: Mapping[str, np.ndarray], reference_ned_m: np.ndarray, 
     return path
 
 
-def plot_errors(time_s: Mapping[str, np.ndarray], errors_ned_m: Mapping[str, np.ndarray], path: Path) -> Path:
+def plot_errors(
+    time_s: Mapping[str, np.ndarray], errors_ned_m: Mapping[str, np.ndarray], path: Path,
+    title: str = "position error (measured - reference)",
+) -> Path:
     """Per-axis and total position error over time."""
     fig, axes = plt.subplots(4, 1, figsize=(9, 8), sharex=True)
+    fig.suptitle(title)
     labels = ("north", "east", "down")
     for name, err in errors_ned_m.items():
         t = time_s[name]
@@ -62,10 +66,12 @@ def plot_errors(time_s: Mapping[str, np.ndarray], errors_ned_m: Mapping[str, np.
 
 
 def plot_attitude(
-    time_s: np.ndarray, euler_rad: np.ndarray, euler_sp_rad: np.ndarray, thrust_sp: np.ndarray, path: Path
+    time_s: np.ndarray, euler_rad: np.ndarray, euler_sp_rad: np.ndarray, thrust_sp: np.ndarray, path: Path,
+    title: str = "attitude setpoint vs achieved, thrust setpoint",
 ) -> Path:
     """Roll/pitch/yaw setpoints vs achieved, and the thrust setpoint."""
     fig, axes = plt.subplots(4, 1, figsize=(9, 8), sharex=True)
+    fig.suptitle(title)
     for i, lab in enumerate(("roll", "pitch", "yaw")):
         axes[i].plot(time_s, np.degrees(euler_sp_rad[:, i]), lw=0.9, label="setpoint")
         axes[i].plot(time_s, np.degrees(euler_rad[:, i]), lw=0.9, label="achieved")
@@ -82,15 +88,26 @@ def plot_attitude(
     return path
 
 
-def plot_histogram(samples_us: Mapping[str, np.ndarray], path: Path, xlabel: str = "solve time [µs]") -> Path:
-    """Histogram of timing samples."""
+def plot_histogram(
+    samples_us: Mapping[str, np.ndarray], path: Path, xlabel: str = "solve time [µs]",
+    title: str = "controller solve time per tick (log scale)",
+) -> Path:
+    """Histogram of timing samples on log-spaced bins and a log time axis (the tail is what matters)."""
     fig, ax = plt.subplots(figsize=(7, 4))
-    plotted = False
-    for name, s in samples_us.items():
-        s = s[np.isfinite(s)]
-        if s.size:
-            ax.hist(s, bins=60, alpha=0.6, label=name)
-            plotted = True
+    finite = {name: s[np.isfinite(s) & (s > 0)] for name, s in samples_us.items()}
+    every = np.concatenate([s for s in finite.values() if s.size]) if any(s.size for s in finite.values()) else None
+    plotted = every is not None
+    if every is not None:
+        lo, hi = float(every.min()), float(every.max())
+        bins = np.geomspace(lo, hi * 1.0001 if hi > lo else lo * 1.1, 60).tolist()
+        for name, s in finite.items():
+            if s.size:
+                ax.hist(s, bins=bins, alpha=0.6, label=name)
+        ax.set_xscale("log")
+    else:
+        ax.text(0.5, 0.5, "no solve times: this controller has no solver", ha="center", va="center",
+                transform=ax.transAxes)
+    ax.set_title(title)
     ax.set_xlabel(xlabel)
     ax.set_ylabel("ticks")
     if plotted:  # controllers without a solver (PID, LQR) have no solve times

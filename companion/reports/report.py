@@ -12,6 +12,7 @@ import numpy as np
 
 from companion.reports.metrics import percentiles_us, tracking_metrics
 from companion.reports.plots import plot_attitude, plot_errors, plot_histogram, plot_paths_3d
+from companion.reports.verdict import judged_errors, verdict
 from companion.runtime.flight import Flight
 from companion.runtime.loop import LoopStats
 
@@ -51,12 +52,15 @@ def flight_metrics(flight: Flight, stats: LoopStats) -> dict[str, Any]:
         "real_time_factor": stats.real_time_factor,
         "latency": percentiles_us(stats.latency_s),
         "stream_stopped": stats.stream_stopped,
+        "telemetry_rejected": flight.guard.counts(),
     }
     if mission.wind_window is not None and tm.samples:
         w = mission.wind_window
         mask = (a["time_s"] >= w.start_s) & (a["time_s"] <= w.end_s)
         err = np.linalg.norm(a["position_ned_m"][mask] - a["reference_ned_m"][mask], axis=1)
         out["max_wind_error_m"] = float(err.max()) if err.size else math.nan
+    judged = judged_errors(a["time_s"], a["position_ned_m"], a["reference_ned_m"], mission.criteria.get("skip_s", 0.0))
+    out.update(verdict(mission, out, judged))
     return out
 
 
@@ -70,10 +74,10 @@ def _worst(values: list[float], *, nan_wins: bool) -> float:
 
 def _fmt(value: Any, unit: str = "", digits: int = 3) -> str:
     if value is None:
-        return "-"
+        return "—"
     if isinstance(value, float):
         if math.isnan(value):
-            return "n/a"
+            return "—"  # the reason is in the notes under the table
         return f"{value:.{digits}f}{unit}"
     return f"{value}{unit}"
 
@@ -83,6 +87,7 @@ def results_table(rows: Mapping[str, Mapping[str, Any]]) -> str:
     lines = [
         ("RMSE", lambda m: _fmt(m["rmse_m"], " m")),
         ("max error", lambda m: _fmt(m["max_error_m"], " m")),
+        ("judged RMSE", lambda m: _fmt(m.get("judged_rmse_m") if m.get("criteria") else None, " m")),
         ("max overshoot", lambda m: _fmt(m["overshoot_percent"], " %", 1)),
         ("settling time", lambda m: _fmt(m["settling_time_s"], " s", 2)),
         ("max wind error", lambda m: _fmt(m.get("max_wind_error_m"), " m")),
@@ -93,6 +98,7 @@ def results_table(rows: Mapping[str, Mapping[str, Any]]) -> str:
         ("fallbacks", lambda m: _fmt(m["fallbacks"])),
         ("deadline misses", lambda m: _fmt(m["deadline_misses"])),
         ("real-time factor", lambda m: _fmt(m["real_time_factor"], "x", 1)),
+        ("rejected telemetry", lambda m: _fmt(sum(m.get("telemetry_rejected", {}).values()))),
         ("result", lambda m: _fmt(m["result"])),
     ]
     names = list(rows)
@@ -101,7 +107,15 @@ def results_table(rows: Mapping[str, Mapping[str, Any]]) -> str:
     out.append("-" * len(out[0]))
     for label, get in lines:
         out.append(label.ljust(18) + "".join(get(rows[n]).rjust(width) for n in names))
+    for n in names:
+        for failure in rows[n].get("criteria_failed") or ():
+            out.append(f"{n}: FAIL {failure}")
+    notes = dict.fromkeys(note for n in names for note in rows[n].get("notes") or ())
+    if notes:
+        out.append("notes:")
+        out.extend(f"  {note}" for note in notes)
     return "\n".join(out)
+
 
 
 def write_run_folder(
@@ -131,6 +145,7 @@ def write_run_folder(
             {n: a["time_s"] for n, a in arrays.items()},
             {n: a["position_ned_m"] - a["reference_ned_m"] for n, a in arrays.items()},
             folder / "error.png",
+            f"{title}: position error (measured - reference)",
         )
     )
     written.append(
@@ -140,9 +155,11 @@ def write_run_folder(
             first["euler_setpoint_rad"],
             first["thrust_setpoint"],
             folder / "attitude_thrust.png",
+            f"{title}: attitude setpoint vs achieved, thrust setpoint",
         )
     )
-    written.append(plot_histogram({n: a["solve_time_s"] * 1e6 for n, a in arrays.items()}, folder / "solve_time.png"))
+    written.append(plot_histogram({n: a["solve_time_s"] * 1e6 for n, a in arrays.items()}, folder / "solve_time.png",
+                                  title=f"{title}: controller solve time per tick (log scale)"))
     return written
 
 

@@ -26,6 +26,15 @@ events set vehicle parameters (wind gusts, motor faults) during the flight::
     param = "SIM_WIND_N"
     value = 3.5
 
+    [criteria]                 # what "result ok" means for this mission (all optional)
+    skip_s = 2.0               # judge from this time after tracking starts (the start transient)
+    max_rmse_m = 0.15
+    max_error_m = 0.5
+    max_overshoot_percent = 20.0   # needs [metrics] step_windows
+    max_settling_time_s = 3.0      # needs [metrics] step_windows
+
+Without ``[criteria]`` "ok" only means the mission completed (the results say so).
+
 Unknown keys, wrong types and missing required keys raise :class:`MissionError` naming the file
 and the key.
 """
@@ -90,6 +99,7 @@ class Mission:
     step_windows: tuple[StepWindow, ...] = ()
     wind_window: StepWindow | None = None
     source: str = "<mission>"
+    criteria: Mapping[str, float] = field(default_factory=dict)
 
     @property
     def tracking_duration_s(self) -> float:
@@ -100,7 +110,8 @@ class Mission:
 _MISSION_KEYS = {"name", "takeoff", "takeoff_altitude_m", "prime_s", "hold_s", "land", "params", "description"}
 _SEGMENT_KEYS = {"controller", "duration_s", "trajectory", "controller_config", "origin"}
 _EVENT_KEYS = {"time_s", "param", "value"}
-_TOP_KEYS = {"mission", "segment", "event", "metrics"}
+_TOP_KEYS = {"mission", "segment", "event", "metrics", "criteria"}
+CRITERIA_KEYS = {"skip_s", "max_rmse_m", "max_error_m", "max_overshoot_percent", "max_settling_time_s"}
 _METRICS_KEYS = {"step_windows", "wind_window"}
 
 
@@ -210,6 +221,7 @@ def parse_mission(data: Mapping[str, Any], source: str = "<mission>") -> Mission
         raise MissionError(f"{source}: metrics.step_windows must be a list of [start_s, end_s], got {raw_windows!r}")
     windows = tuple(_window(source, "metrics.step_windows", w) for w in raw_windows)
     wind = _window(source, "metrics.wind_window", metrics["wind_window"]) if "wind_window" in metrics else None
+    criteria = _criteria(source, data.get("criteria", {}), sum(s.duration_s for s in segments), bool(windows))
     return Mission(
         name=name,
         segments=tuple(segments),
@@ -223,7 +235,19 @@ def parse_mission(data: Mapping[str, Any], source: str = "<mission>") -> Mission
         step_windows=windows,
         wind_window=wind,
         source=source,
+        criteria=criteria,
     )
+
+
+def _criteria(source: str, table: Any, tracked_s: float, has_windows: bool) -> dict[str, float]:
+    _check_keys(source, "criteria", table, CRITERIA_KEYS)
+    out = {k: _num(source, f"criteria.{k}", v, minimum=0.0) for k, v in table.items()}
+    if out.get("skip_s", 0.0) >= tracked_s:
+        raise MissionError(f"{source}: criteria.skip_s must be shorter than the tracked time ({tracked_s:g} s)")
+    for key in ("max_overshoot_percent", "max_settling_time_s"):
+        if key in out and not has_windows:
+            raise MissionError(f"{source}: criteria.{key} needs [metrics] step_windows to measure it")
+    return out
 
 
 def load_mission(path: str | Path) -> Mission:
@@ -243,4 +267,6 @@ def load_mission(path: str | Path) -> Mission:
     return parse_mission(data, str(p))
 
 
-__all__ = ["Mission", "MissionError", "ParamEvent", "Segment", "StepWindow", "load_mission", "parse_mission"]
+__all__ = [
+    "CRITERIA_KEYS", "Mission", "MissionError", "ParamEvent", "Segment", "StepWindow", "load_mission", "parse_mission",
+]

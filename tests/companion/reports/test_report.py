@@ -134,10 +134,10 @@ def test_results_table_layout() -> None:
     assert set(lines[1]) == {"-"}
     assert len({len(line) for line in lines}) == 1  # fixed width
     rows = {line[:18].strip(): line[18:].split() for line in lines[2:]}
-    assert rows["RMSE"] == ["0.123", "m", "n/a"]
+    assert rows["RMSE"] == ["0.123", "m", "—"]  # not measured: a dash, the reason goes in the notes
     assert rows["max overshoot"] == ["4.3", "%", "4.3", "%"]
-    assert rows["settling time"] == ["n/a", "n/a"]
-    assert rows["max wind error"] == ["-", "0.500", "m"]  # None (no wind window) vs a number
+    assert rows["settling time"] == ["—", "—"]
+    assert rows["max wind error"] == ["—", "0.500", "m"]  # None (no wind window) vs a number
     assert rows["solve p50"] == ["13", "us", "13", "us"]
     assert rows["fallbacks"] == ["2", "2"]
     assert rows["real-time factor"] == ["6.0x", "6.0x"]
