@@ -248,15 +248,18 @@ def identify(
 
 def add_identify_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """The ``identify`` subcommand's arguments."""
-    p = sub.add_parser("identify", help="fly step tests and write the LBMPC model (configs/models/NAME.toml)")
+    p = sub.add_parser("identify", help="fly step tests and write an LBMPC model file (in --report unless --out)")
     p.add_argument("--connect", default="udpin://0.0.0.0:14540", help="MAVSDK-style URL")
     p.add_argument("--lockstep", action="store_true", help="the vehicle is a lockstep SITL")
     p.add_argument("--sitl", action="store_true", help="start plant-sitl in lockstep and identify it")
     p.add_argument("--airframe", default="px4_sih_quad", help="plant-sitl airframe (with --sitl)")
     p.add_argument("--airframe-name", default=None, help="model name (default: --airframe with --sitl, else vehicle)")
-    p.add_argument("--out", type=Path, default=None, help="model file (default configs/models/NAME.toml)")
+    p.add_argument("--report", type=Path, default=Path("runs/identify"),
+                   help="run folder: the model is written here as NAME.toml unless --out is given")
+    p.add_argument("--out", type=Path, default=None,
+                   help="model file to write instead (e.g. configs/models/NAME.toml to replace the shipped one)")
     p.add_argument("--log", type=Path, default=None, help="write the commanded/measured samples as CSV")
-    p.add_argument("--rate-hz", type=float, default=40.0)
+    p.add_argument("--rate-hz", type=float, default=40.0, help="step-test loop rate, 10..250 Hz")
     p.add_argument("--step-deg", type=float, default=5.0, help="attitude step (1..10 deg)")
     p.add_argument("--thrust-step", type=float, default=0.05, help="thrust doublet amplitude (0.01..0.15)")
     p.add_argument("--takeoff-alt", type=float, default=2.0, help="identification altitude (m)")
@@ -280,7 +283,8 @@ def identify_command(args: argparse.Namespace) -> int:
     except IdentifyConfigError as exc:
         print(f"companion: {exc}", file=sys.stderr)
         return EXIT_CONFIG
-    out = args.out or default_model_path(configs_dir(), name)
+    # Never the tracked configs/models/NAME.toml by default: a run writes into its run folder.
+    out = args.out or args.report / f"{name}.toml"
     if args.sitl:
         if not (configs_dir() / "airframes" / f"{args.airframe}.toml").is_file():
             known = sorted(p.stem for p in (configs_dir() / "airframes").glob("*.toml"))
@@ -327,6 +331,9 @@ def identify_command(args: argparse.Namespace) -> int:
         print(f"companion: model not written to {out}: {exc}", file=sys.stderr)
         return EXIT_ABORTED
     print(f"wrote {out}")
+    if args.out is None:
+        shipped = default_model_path(configs_dir(), name)
+        print(f"(the shipped {shipped} is unchanged; pass --out {shipped} to replace it)")
     return EXIT_OK
 
 
