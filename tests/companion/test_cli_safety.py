@@ -212,8 +212,12 @@ def test_signal_during_tracking_leaves_the_vehicle_in_hold_and_the_log_complete(
     assert f"interrupted by {sig.name}" in err and f"commanded {action}: vehicle in {expected.value}" in err, err
     assert "result" in out and "aborted" in out  # the partial result table
     mode = watch.fresh_status_after(watch.gcs.clock())
-    assert mode == expected, f"vehicle in {mode} after the companion exited"
-    assert watch.gcs.status is not None and (watch.gcs.status.armed or action == "land")
+    st = watch.gcs.status
+    assert st is not None
+    if action == "hold":
+        assert mode == FlightMode.HOLD and st.armed, f"vehicle in {mode} (armed {st.armed}) after the companion exited"
+    else:  # still landing, or landed from 1 m and auto-disarmed already (PX4 then reports Hold on the ground)
+        assert mode == FlightMode.LAND or not st.armed, f"vehicle in {mode} (armed {st.armed}) after the exit"
     records = list(read_log(report / "companion.mcap"))  # readable to its end: the file was closed properly
     phases = [r for topic, _, r in records if topic == "/companion/phase"]
     assert phases[-1]["phase"] == "ABORT" and phases[-1]["error"] == f"interrupted by {sig.name}"
