@@ -35,6 +35,11 @@ def state_is_finite(state: VehicleState) -> bool:
     return all(math.isfinite(v) for v in values)
 
 
+def _worth_logging(count: int) -> bool:
+    """The first five of a kind, then every hundredth: a flood of spoofed samples must not flood the log."""
+    return count <= 5 or count % 100 == 0
+
+
 @dataclass(slots=True)
 class TelemetryGuard:
     """Rejects vehicle-clock jumps and non-finite states; counts both."""
@@ -48,6 +53,7 @@ class TelemetryGuard:
     trusted_state: VehicleState | None = None
     _untrusted_since_s: float | None = None
     _clock_resets: int = 0
+    _last_reported_s: float | None = None
     _jumped_now: bool = False
 
     def vehicle_time(self, reported_s: float | None, wall_s: float, clock_resets: int = 0) -> float | None:
@@ -61,16 +67,20 @@ class TelemetryGuard:
         self._clock_resets = clock_resets
         if reported_s is None or self.last_time_s is None or self.last_wall_s is None:
             if reported_s is not None and math.isfinite(reported_s):
-                self.last_time_s, self.last_wall_s = reported_s, wall_s
+                self.last_time_s, self.last_wall_s, self._last_reported_s = reported_s, wall_s, reported_s
             return reported_s
+        if reported_s == self._last_reported_s and not self._jumped_now:
+            return self.last_time_s  # no new stamped sample since the last tick (staleness is the link's business)
+        self._last_reported_s = reported_s
         expected = self.last_time_s + (wall_s - self.last_wall_s)
         if math.isfinite(reported_s) and abs(reported_s - expected) <= self.max_jump_s and not self._jumped_now:
             self.last_time_s, self.last_wall_s = max(reported_s, self.last_time_s), wall_s
             return self.last_time_s
         self.time_jumps += 1
         self._jumped_now = True
-        log.warning("vehicle time %.3f s rejected: expected %.3f s from the wall clock (jump %+.3f s)",
-                    reported_s, expected, reported_s - expected)
+        if _worth_logging(self.time_jumps):
+            log.warning("vehicle time %.3f s rejected (#%d): expected %.3f s from the wall clock (jump %+.3f s)",
+                        reported_s, self.time_jumps, expected, reported_s - expected)
         self.last_time_s, self.last_wall_s = expected, wall_s
         return expected
 
@@ -83,7 +93,8 @@ class TelemetryGuard:
             return self.trusted_state
         if not state_is_finite(reported):
             self.bad_states += 1
-            log.warning("non-finite vehicle state rejected: %s", reported)
+            if _worth_logging(self.bad_states):
+                log.warning("non-finite vehicle state rejected (#%d): %s", self.bad_states, reported)
             self._mark_untrusted(now_s)
             return self.trusted_state
         self.trusted_state = reported

@@ -1,4 +1,4 @@
-"""Issue 14, the user's side, with real processes: bad input flies nothing, Ctrl-C ends in Hold, spoofed time is refused.
+"""Issue 14, the user's side, real processes: bad input flies nothing, Ctrl-C ends in Hold, spoofed time refused.
 
 Each test runs the real ``companion`` console script against a real-time ``plant-sitl`` process and watches
 the vehicle from its GCS link (HEARTBEAT: armed flag and PX4 mode) for the whole run:
@@ -91,6 +91,17 @@ class Watch:
         out, err = proc.communicate(timeout=10)
         assert ok, f"companion did not exit within {timeout_s} s\n{out}\n{err}"
         return proc.returncode, out, err
+
+    def tracking_for(self, proc: subprocess.Popen[str], seconds: float) -> None:
+        """Until the vehicle has been in OFFBOARD for ``seconds`` (bounded); fails if ``proc`` exits first."""
+
+        def offboard() -> bool:
+            st = self.gcs.status
+            return (st is not None and st.mode == FlightMode.OFFBOARD) or proc.poll() is not None
+
+        assert self.until(offboard, 90.0) and proc.poll() is None, proc.communicate(timeout=10)
+        t0 = self.gcs.clock()
+        self.until(lambda: self.gcs.clock() - t0 > seconds, seconds + 1.0)
 
     def fresh_status_after(self, wall_s: float, timeout_s: float = 5.0) -> FlightMode:
         """Mode of the first HEARTBEAT received after ``wall_s`` (on the GCS link's clock)."""
@@ -197,11 +208,7 @@ def test_signal_during_tracking_leaves_the_vehicle_in_hold_and_the_log_complete(
     proc = popen("fly", "--mission", str(mission), "--connect", sitl.companion_url, "--report", str(report),
                  "--no-busy-poll", "--on-interrupt", action, "--vehicle-timeout", "20")
     try:
-        offboard = watch.until(lambda: watch.gcs.status is not None and watch.gcs.status.mode == FlightMode.OFFBOARD
-                               or proc.poll() is not None, 90.0)
-        assert offboard and proc.poll() is None, proc.communicate(timeout=10)
-        t_offboard = watch.gcs.clock()
-        watch.until(lambda: watch.gcs.clock() - t_offboard > 2.0, 3.0)  # a couple of seconds of tracking
+        watch.tracking_for(proc, 2.0)  # a couple of seconds of tracking
         proc.send_signal(sig)
         rc, out, err = watch.process(proc, 30.0)
     finally:
@@ -290,11 +297,7 @@ def test_spoofed_time_jump_is_rejected(rt_sitl: tuple[SitlProcess, Watch], tmp_p
     proc = popen("fly", "--mission", str(mission), "--connect", f"udpin://127.0.0.1:{relay.companion_port}",
                  "--report", str(report), "--no-busy-poll", "--vehicle-timeout", "20")
     try:
-        offboard = watch.until(lambda: watch.gcs.status is not None and watch.gcs.status.mode == FlightMode.OFFBOARD
-                               or proc.poll() is not None, 90.0)
-        assert offboard and proc.poll() is None, proc.communicate(timeout=10)
-        t_offboard = watch.gcs.clock()
-        watch.until(lambda: watch.gcs.clock() - t_offboard > 2.0, 3.0)
+        watch.tracking_for(proc, 2.0)
         relay.spoof_count = -1 if continuous else 1
         relay.spoof_ahead_s = 84.0
         rc, out, err = watch.process(proc, 60.0)
@@ -314,6 +317,6 @@ def test_spoofed_time_jump_is_rejected(rt_sitl: tuple[SitlProcess, Watch], tmp_p
         assert metrics["sim_time_s"] < duration_s + 20.0
     else:
         assert rc == 1, out + err
-        assert "telemetry untrusted" in err and "commanded hold: vehicle in HOLD" in err, err
+        assert "telemetry untrusted" in err and "commanded hold: vehicle in hold" in err, err
         assert metrics["result"] == "aborted"
         assert watch.fresh_status_after(watch.gcs.clock()) == FlightMode.HOLD

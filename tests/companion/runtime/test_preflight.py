@@ -185,3 +185,12 @@ def test_guard_rejects_nan_states_and_gives_up_after_max_untrusted_s() -> None:
     reason = g.untrusted_reason(1.7)
     assert reason is not None and "5 non-finite states" in reason
     assert g.state(_state(1.8), 1.8) == _state(1.8) and g.untrusted_reason(1.9) is None
+
+
+def test_guard_leaves_a_stale_clock_alone() -> None:
+    """No new stamped sample for a while is the link's liveness business, not a clock jump."""
+    g = TelemetryGuard(max_jump_s=0.5)
+    assert g.vehicle_time(5.0, 50.0) == 5.0
+    assert g.vehicle_time(5.0, 50.9) == 5.0  # same sample, 0.9 s later
+    assert g.vehicle_time(5.92, 50.92) == pytest.approx(5.92)
+    assert g.time_jumps == 0
