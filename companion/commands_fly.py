@@ -118,23 +118,27 @@ def fly(args: argparse.Namespace) -> int:
             print(f"companion: interrupted by {exc.signal_name} before the mission started", file=sys.stderr)
             return EXIT_INTERRUPTED
     name = args.controller or mission.segments[0].controller
-    print_results(args.report, {name: (flight, stats)})
+    metrics = print_results(args.report, {name: (flight, stats)})[name]
     if stop.requested is not None:
         print(f"companion: mission interrupted by {stop.requested} (partial result above)", file=sys.stderr)
         return EXIT_INTERRUPTED
     if flight.error is not None:
         print(f"companion: mission aborted: {flight.error}", file=sys.stderr)
         return 1
+    if metrics["result"] == "fail":
+        print(f"companion: mission failed its criteria: {'; '.join(metrics['criteria_failed'])}", file=sys.stderr)
+        return 1
     return 0
 
 
-def print_results(report: Path | None, runs: Mapping[str, tuple[Flight | Any, LoopStats]]) -> None:
-    """The results table (and the run folder) of one or more flights."""
+def print_results(report: Path | None, runs: Mapping[str, tuple[Flight, LoopStats]]) -> dict[str, dict[str, Any]]:
+    """Print the results table (and write the run folder) of one or more flights; their metrics."""
     metrics = {name: flight_metrics(f, st) for name, (f, st) in runs.items()}
     print(results_table(metrics))
     if report:
         write_run_folder(report, {name: f for name, (f, _) in runs.items()}, metrics)
         print(f"run folder: {report}")
+    return metrics
 
 
 def run(args: argparse.Namespace) -> int:

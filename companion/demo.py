@@ -15,7 +15,7 @@ from pathlib import Path
 from companion.commands_fly import fly_mission
 from companion.controller_configs import configs_dir
 from companion.reports.report import flight_metrics, results_table, write_run_folder
-from companion.runtime.mission_config import load_mission
+from companion.runtime.preflight import load_checked_mission
 from companion.runtime.sitl_process import start_sitl
 from mavlink_bridge.errors import LinkError
 
@@ -25,7 +25,7 @@ DEFAULT_MISSION = "tube_mpc_paper"
 def demo(args: argparse.Namespace) -> int:
     """Run the demo; exit code 0 when the mission completed."""
     mission_path = args.mission or configs_dir() / "missions" / f"{DEFAULT_MISSION}.toml"
-    mission = load_mission(mission_path)
+    mission = load_checked_mission(mission_path, controller_override=args.controller)
     folder: Path = args.report
     folder.mkdir(parents=True, exist_ok=True)
     controller = args.controller or mission.segments[0].controller
@@ -51,6 +51,9 @@ def demo(args: argparse.Namespace) -> int:
     print(f"run folder: {folder} ({', '.join(p.name for p in files)}, companion.mcap, vehicle.mcap)")
     if flight.error is not None:
         print(f"companion: mission aborted: {flight.error}", file=sys.stderr)
+        return 1
+    if metrics["result"] == "fail":
+        print(f"companion: mission failed its criteria: {'; '.join(metrics['criteria_failed'])}", file=sys.stderr)
         return 1
     return 0
 

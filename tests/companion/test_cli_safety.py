@@ -320,3 +320,31 @@ def test_spoofed_time_jump_is_rejected(rt_sitl: tuple[SitlProcess, Watch], tmp_p
         assert "telemetry untrusted" in err and "commanded hold: vehicle in hold" in err, err
         assert metrics["result"] == "aborted"
         assert watch.fresh_status_after(watch.gcs.clock()) == FlightMode.HOLD
+
+
+# companion run: the same results as fly, without -v ---------------------------------------------
+HOVER_SCRIPT = """
+def main(drone):
+    drone.wait_until_ready()
+    drone.arm()
+    drone.takeoff(altitude_m=1.0)
+    drone.fly("pid", {"name": "hover"}, duration_s=2.0)
+    drone.land()
+"""
+
+
+def test_run_prints_the_results_table_without_verbose(tmp_path: Path) -> None:
+    script = tmp_path / "hover.py"
+    script.write_text(HOVER_SCRIPT)
+    report = tmp_path / "run"
+    with start_sitl(lockstep=True, params={"SIM_SEED": 2}) as sitl:
+        r = subprocess.run([COMPANION, "run", str(script), "--connect", sitl.companion_url, "--lockstep",
+                            "--report", str(report)], capture_output=True, text=True, timeout=120,
+                           stdin=subprocess.DEVNULL)
+    assert r.returncode == 0, r.stdout + r.stderr
+    lines = r.stdout.splitlines()
+    assert lines[0].split() == ["metric", "fly", "1"]
+    rows = {line[:18].strip(): line[18:].split() for line in lines[2:] if len(line) > 18}
+    assert rows["result"] == ["ok"] and rows["RMSE"][1] == "m"
+    assert "result ok: 1 segment(s) flown" in r.stdout
+    assert json.loads((report / "metrics.json").read_text())["fly 1"]["samples"] == pytest.approx(100, abs=2)
