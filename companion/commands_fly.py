@@ -86,6 +86,10 @@ def fly_mission(
         if flight.safe_stop_wanted:
             outcome = command_safe_mode(vehicle, on_interrupt, lockstep=lockstep, rate_hz=rate_hz)
             print(f"companion: {flight.error}; commanded {on_interrupt}: {outcome}", file=sys.stderr)
+            if flight_log is not None:  # the last record: what the vehicle was left doing
+                t = vehicle.telemetry.vehicle_time_s
+                flight_log.log.write("/companion/safe_stop", stats.sim_time_s if t is None else t,
+                                     {"reason": flight.error, "action": on_interrupt, "outcome": outcome})
         return flight, stats
     finally:
         vehicle.close()
@@ -114,8 +118,9 @@ def fly(args: argparse.Namespace) -> int:
                 stop=stop,
                 on_interrupt=args.on_interrupt,
             )
-        except Interrupted as exc:  # before the loop (connecting, waiting): nothing was flying yet
-            print(f"companion: interrupted by {exc.signal_name} before the mission started", file=sys.stderr)
+        except Interrupted as exc:  # before the loop (nothing flying yet), or a second signal while stopping
+            print(f"companion: interrupted by {exc.signal_name} outside the control loop (before the mission, or a "
+                  "second signal while stopping): no mode was commanded", file=sys.stderr)
             return EXIT_INTERRUPTED
     name = args.controller or mission.segments[0].controller
     metrics = print_results(args.report, {name: (flight, stats)})[name]

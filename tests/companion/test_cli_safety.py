@@ -228,6 +228,8 @@ def test_signal_during_tracking_leaves_the_vehicle_in_hold_and_the_log_complete(
     records = list(read_log(report / "companion.mcap"))  # readable to its end: the file was closed properly
     phases = [r for topic, _, r in records if topic == "/companion/phase"]
     assert phases[-1]["phase"] == "ABORT" and phases[-1]["error"] == f"interrupted by {sig.name}"
+    last_topic, _, last = records[-1]
+    assert last_topic == "/companion/safe_stop" and last["outcome"] == f"vehicle in {expected.value}", last
     assert any(p["phase"] == "TRACK" for p in phases)
     metrics = json.loads((report / "metrics.json").read_text())["pid"]
     assert metrics["result"] == "aborted" and metrics["samples"] > 50
@@ -348,3 +350,32 @@ def test_run_prints_the_results_table_without_verbose(tmp_path: Path) -> None:
     assert rows["result"] == ["ok"] and rows["RMSE"][1] == "m"
     assert "result ok: 1 segment(s) flown" in r.stdout
     assert json.loads((report / "metrics.json").read_text())["fly 1"]["samples"] == pytest.approx(100, abs=2)
+
+
+LONG_SCRIPT = """
+def main(drone):
+    drone.wait_until_ready()
+    drone.arm()
+    drone.takeoff(altitude_m=1.0)
+    drone.fly("pid", {"name": "circle", "radius_m": 0.5, "angular_speed_rad_s": 0.8}, duration_s=30.0)
+    drone.land()
+"""
+
+
+def test_sigint_during_a_script_leaves_the_vehicle_in_hold(rt_sitl: tuple[SitlProcess, Watch], tmp_path: Path) -> None:
+    sitl, watch = rt_sitl
+    script = tmp_path / "long.py"
+    script.write_text(LONG_SCRIPT)
+    proc = popen("run", str(script), "--connect", sitl.companion_url)
+    try:
+        watch.tracking_for(proc, 2.0)
+        proc.send_signal(signal.SIGINT)
+        rc, out, err = watch.process(proc, 30.0)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert rc == 130, out + err
+    assert "Traceback" not in err, err
+    assert "interrupted by SIGINT; commanded hold: vehicle in hold" in err, err
+    assert out.splitlines()[0].split() == ["metric", "fly", "1"] and "aborted" in out
+    assert watch.fresh_status_after(watch.gcs.clock()) == FlightMode.HOLD
