@@ -16,6 +16,7 @@ All waits are bounded; the relay and the processes stop by themselves at the end
 from __future__ import annotations
 
 import json
+import math
 import select
 import signal
 import socket
@@ -249,6 +250,7 @@ class SpoofingRelay:
         self.codec = new_codec(1, 1)  # claims to be the autopilot
         self.spoof_ahead_s: float | None = None
         self.spoof_count = 0  # how many to send; -1: until stopped
+        self.spoof_nan = False  # spoof a NaN position (at the real time) instead of a time jump
         self.sent_spoofs = 0
         self._latest_ms = 0
         self._parser = new_codec(255, 0)
@@ -269,7 +271,9 @@ class SpoofingRelay:
                     self.vside.sendto(data, self.vehicle)
             if self.spoof_ahead_s is not None and self._latest_ms and self.sent_spoofs != self.spoof_count:
                 t_ms = self._latest_ms + int(self.spoof_ahead_s * 1000)
-                frame = M.MAVLink_local_position_ned_message(t_ms, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0).pack(self.codec)
+                x = math.nan if self.spoof_nan else 0.0
+                t_ms = self._latest_ms if self.spoof_nan else t_ms
+                frame = M.MAVLink_local_position_ned_message(t_ms, x, 0.0, -1.0, 0.0, 0.0, 0.0).pack(self.codec)
                 self.cside.sendto(frame, ("127.0.0.1", self.companion_port))
                 self.sent_spoofs += 1
 
@@ -379,3 +383,32 @@ def test_sigint_during_a_script_leaves_the_vehicle_in_hold(rt_sitl: tuple[SitlPr
     assert "interrupted by SIGINT; commanded hold: vehicle in hold" in err, err
     assert out.splitlines()[0].split() == ["metric", "fly", "1"] and "aborted" in out
     assert watch.fresh_status_after(watch.gcs.clock()) == FlightMode.HOLD
+
+
+def test_spoofed_nan_position_is_never_flown(rt_sitl: tuple[SitlProcess, Watch], tmp_path: Path) -> None:
+    """A burst of NaN positions (1 s at ~100 Hz, between the real 50 Hz ones): rejected and counted; the run
+    either rides it out on the last trusted state or, if no trusted state came for 0.5 s, ends in Hold."""
+    sitl, watch = rt_sitl
+    mission = tmp_path / "nan.toml"
+    mission.write_text(mission_text(6.0))
+    report = tmp_path / "run"
+    relay = SpoofingRelay(int(sitl.companion_url.rsplit(":", 1)[1]), sitl.api_port)
+    proc = popen("fly", "--mission", str(mission), "--connect", f"udpin://127.0.0.1:{relay.companion_port}",
+                 "--report", str(report), "--no-busy-poll", "--vehicle-timeout", "20")
+    try:
+        watch.tracking_for(proc, 1.0)
+        relay.spoof_nan, relay.spoof_count, relay.spoof_ahead_s = True, 100, 0.0
+        rc, _out, err = watch.process(proc, 60.0)
+    finally:
+        relay.close()
+        if proc.poll() is None:
+            proc.kill()
+    assert relay.sent_spoofs == 100
+    assert "Traceback" not in err, err
+    metrics = json.loads((report / "metrics.json").read_text())["pid"]
+    assert metrics["telemetry_rejected"]["non_finite_states"] >= 1, metrics
+    assert metrics["rmse_m"] is not None and math.isfinite(metrics["rmse_m"])  # no NaN reached the record
+    if rc == 0:
+        assert metrics["result"] == "ok"
+    else:
+        assert rc == 1 and "telemetry untrusted" in err and "commanded hold: vehicle in hold" in err, err
