@@ -114,6 +114,7 @@ def fly(args: argparse.Namespace) -> int:
                 log_path=log_path,
                 vehicle_timeout_s=args.vehicle_timeout,
                 busy_poll=not args.no_busy_poll,
+                progress=args.progress,
                 signing=signing,
                 stop=stop,
                 on_interrupt=args.on_interrupt,
@@ -154,7 +155,8 @@ def run(args: argparse.Namespace) -> int:
     with StopSignals() as stop:
         try:
             rc = run_script(args.script, args.connect, lockstep=args.lockstep, signing=signing_from_args(args),
-                            progress=args.progress, flights=flights, stop=stop, on_interrupt=args.on_interrupt)
+                            progress=args.progress, flights=flights, stop=stop, on_interrupt=args.on_interrupt,
+                            rate_hz=args.rate_hz)
         except Interrupted as exc:
             print(f"companion: interrupted by {exc.signal_name} outside a flight segment", file=sys.stderr)
             rc = EXIT_INTERRUPTED

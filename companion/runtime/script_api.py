@@ -181,7 +181,7 @@ class Drone:
 def run_script(
     path: Path, url: str, *, lockstep: bool = False, signing: SigningState | None = None,
     progress: bool | None = None, flights: list[tuple[Flight, LoopStats]] | None = None,
-    stop: StopSignals | None = None, on_interrupt: str = "hold",
+    stop: StopSignals | None = None, on_interrupt: str = "hold", rate_hz: float = 50.0,
 ) -> int:
     """Dry-run then run ``path``'s ``main(drone)``; 0 on success, 1 on a flight error, 2 when the check fails.
 
@@ -198,7 +198,8 @@ def run_script(
         print(f"companion: {exc} (nothing flown)", file=sys.stderr)
         return 2
     with VehicleLink.connect(url, lockstep=lockstep, signing=signing) as vehicle:
-        drone = Drone(vehicle, lockstep=lockstep, progress=progress, stop=stop, on_interrupt=on_interrupt)
+        drone = Drone(vehicle, lockstep=lockstep, rate_hz=rate_hz, progress=progress, stop=stop,
+                      on_interrupt=on_interrupt)
         try:
             if signing is not None:
                 vehicle.wait_for_vehicle(15.0)
