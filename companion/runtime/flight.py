@@ -27,6 +27,7 @@ from companion.controllers import make_controller
 from companion.controllers.base import ControlContext, Controller, ControllerConfigError
 from companion.estimators import EstimatorConfigError, make_estimator
 from companion.references import Hover, Trajectory
+from companion.runtime.flight_params import mission_parameter_requests
 from companion.runtime.flight_types import (
     APPLIED_INPUTS,
     PHASE_TIMEOUT_S,
@@ -37,6 +38,7 @@ from companion.runtime.flight_types import (
 )
 from companion.runtime.mission_config import Mission
 from companion.runtime.run_record import RunRecord
+from companion.runtime.telemetry_guard import TelemetryGuard
 from mavlink_bridge.commands import PendingCommand
 from mavlink_bridge.frames import yaw_of
 from mavlink_bridge.mavlink import message_id
@@ -129,6 +131,8 @@ class Flight:
         self._land_accepted = False
         self.fallbacks = 0
         self.compute_s = {"estimator": 0.0, "controller": 0.0}  # in-process seconds (the loop's compute floor)
+        self.guard = TelemetryGuard()
+        self.safe_stop_wanted = False  # an abort the vehicle should meet in Hold, not in a failsafe
 
     # Helpers ---------------------------------------------------------------------------------
     def _enter(self, phase: Phase, now_s: float) -> None:
@@ -223,7 +227,10 @@ class Flight:
             self._abort(v.link_lost_reason() or "vehicle link lost", now_s)
         if self._timed_out(now_s):
             self._abort(f"{self.phase.name} timed out after {PHASE_TIMEOUT_S[self.phase]:.0f} s", now_s)
-        state, status = v.state, v.status
+        state, status = self.guard.state(v.state, now_s), v.status  # telemetry_guard: no NaN, no time jump
+        if (why := self.guard.untrusted_reason(now_s)) and not self.done and self.phase is not Phase.WAIT_VEHICLE:
+            self.safe_stop_wanted = True
+            self._abort(why, now_s)
         if self.phase is Phase.WAIT_VEHICLE:
             health = v.telemetry.health
             if state is not None and status is not None and health is not None and health.is_armable:
@@ -294,11 +301,7 @@ class Flight:
     def _set_params(self, now_s: float) -> TickInfo:
         v = self.vehicle
         if not self._pending_params:
-            wanted: dict[str, float] = dict(self.mission.params)
-            if self.mission.takeoff == "px4":
-                wanted["MIS_TAKEOFF_ALT"] = self.mission.takeoff_altitude_m
-            self._pending_params = [v.set_param(k, x) for k, x in wanted.items()]
-            self._pending_params.append(v.get_param("MPC_THR_HOVER"))
+            self._pending_params = mission_parameter_requests(v, self.mission)  # MPC_THR_HOVER last
             self._rates_to_send = list(self.stream_rates_hz.items())
         # SET_MESSAGE_INTERVAL commands share one id, so the client would queue them and send the
         # next on the previous ACK, between two lockstep steps (racing the vehicle: same seed,
@@ -429,7 +432,7 @@ class Flight:
         if record:
             self.record.append(
                 self.tracking_time_s,
-                self.vehicle.state or est.state,
+                self.guard.trusted_state or est.state,
                 ref,
                 out.setpoint,
                 solve_time_s=float(out.log.get("solve_time_s", math.nan)),
