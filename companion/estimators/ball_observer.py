@@ -23,10 +23,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import scipy.linalg
 
+from companion.config_schema import shipped_config
+from companion.estimators.base import EstimatorConfigError
 from mavlink_bridge.types import Vec3
 
 GRAVITY_M_S2 = 9.80665
@@ -37,11 +40,17 @@ AIR_DENSITY_KG_M3 = 1.204
 class BallModel:
     """The observer's ball: gravity and quadratic drag (no Magnus, no buoyancy, as in seed 002)."""
 
-    mass_kg: float = 0.006
-    diameter_m: float = 0.033
-    drag_coefficient: float = 0.5
-    air_density_kg_m3: float = AIR_DENSITY_KG_M3
-    gravity_m_s2: float = GRAVITY_M_S2
+    mass_kg: float
+    diameter_m: float
+    drag_coefficient: float
+    air_density_kg_m3: float
+    gravity_m_s2: float
+
+    @staticmethod
+    def shipped(**overrides: Any) -> BallModel:
+        """``configs/estimators/ball_observer.toml``'s ``[model]`` with ``overrides``."""
+        error = EstimatorConfigError
+        return shipped_config(BallModel, "estimators", "ball_observer", "model", error=error, **overrides)
 
     @property
     def drag_per_m(self) -> float:
@@ -71,12 +80,17 @@ class ObserverConfig:
         max_gap_s: A larger gap between samples starts a new track.
     """
 
-    model: BallModel = BallModel()
-    noise_std_m: float = 0.001
-    accel_std_m_s2: float = 0.5
-    nominal_dt_s: float = 1.0 / 120.0
-    min_measurements: int = 20
-    max_gap_s: float = 0.1
+    model: BallModel
+    noise_std_m: float
+    accel_std_m_s2: float
+    nominal_dt_s: float
+    min_measurements: int
+    max_gap_s: float
+
+    @staticmethod
+    def shipped(**overrides: Any) -> ObserverConfig:
+        """``configs/estimators/ball_observer.toml`` (the one source of the defaults) with ``overrides``."""
+        return shipped_config(ObserverConfig, "estimators", "ball_observer", error=EstimatorConfigError, **overrides)
 
     def gain(self) -> tuple[float, float]:
         """The fixed correction gain (l_p, l_v): steady-state Kalman gain of one axis."""
@@ -115,7 +129,7 @@ class BallObserver:
     """Luenberger observer of the ball's position and velocity from position measurements."""
 
     def __init__(self, config: ObserverConfig | None = None) -> None:
-        self.config = config or ObserverConfig()
+        self.config = config or ObserverConfig.shipped()
         self._l_p, self._l_v = self.config.gain()
         self._g = self.config.model.gravity_m_s2
         self._k = self.config.model.drag_per_m

@@ -106,7 +106,7 @@ class BallInterceptor:
 
     def __init__(self, config: InterceptConfig | None = None, model: BallModel | None = None) -> None:
         self.config = config or InterceptConfig()
-        self.model = model or BallModel()
+        self.model = model or BallModel.shipped()
         self.predictions = 0
         self.misses = 0
         self.reset()

@@ -79,8 +79,8 @@ class BallCatcher:
         self.feed = feed
         hover_down = -scenario.hover_altitude_m
         self.hover_ned_m: Vec3 = (0.0, 0.0, hover_down)
-        model = BallModel(drag_coefficient=scenario.observer.drag_coefficient)
-        self.observer = BallObserver(ObserverConfig(model=model, noise_std_m=max(scenario.ball.noise_m, 1e-4),
+        model = BallModel.shipped(drag_coefficient=scenario.observer.drag_coefficient)
+        self.observer = BallObserver(ObserverConfig.shipped(model=model, noise_std_m=max(scenario.ball.noise_m, 1e-4),
                                                     accel_std_m_s2=scenario.observer.accel_std_m_s2,
                                                     min_measurements=scenario.observer.min_measurements))
         self.interceptor = BallInterceptor(

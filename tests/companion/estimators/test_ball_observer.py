@@ -38,7 +38,7 @@ def noisy(samples: list[tuple[float, Any, Any]], seed: int) -> list[tuple[float,
 
 
 def test_the_fixed_gain_gives_stable_error_dynamics() -> None:
-    cfg = ObserverConfig()
+    cfg = ObserverConfig.shipped()
     l_p, l_v = cfg.gain()
     dt = cfg.nominal_dt_s
     a = np.array([[1.0, dt], [0.0, 1.0]])
@@ -49,7 +49,7 @@ def test_the_fixed_gain_gives_stable_error_dynamics() -> None:
 
 def test_model_matches_the_plant_without_drag_and_with_drag() -> None:
     b = BallProperties()
-    assert BallModel().drag_per_m == pytest.approx(b.drag_per_m)
+    assert BallModel.shipped().drag_per_m == pytest.approx(b.drag_per_m)
     p, v = (0.0, 0.0, -1.0), (2.0, 1.0, -5.0)
     q, w = p, v
     for _ in range(120):  # 1 s in the observer's 1/120 s steps vs the plant's RK4
@@ -70,7 +70,7 @@ def test_velocity_is_initialised_by_a_finite_difference() -> None:
 
 
 def test_ready_after_min_measurements() -> None:
-    obs = BallObserver(ObserverConfig(min_measurements=20))
+    obs = BallObserver(ObserverConfig.shipped(min_measurements=20))
     _, samples = truth_samples(1, 0)
     for i, (t, p, _) in enumerate(samples[:20]):
         est = obs.update(t, p)
@@ -91,7 +91,7 @@ def test_converges_on_noisy_data(index: int) -> None:
 
 def test_prediction_after_20_samples_is_within_a_few_centimetres() -> None:
     errors = []
-    model = BallModel()
+    model = BallModel.shipped()
     for index in range(20):
         th, samples = truth_samples(4, index)
         obs = BallObserver()
@@ -109,7 +109,7 @@ def test_prediction_after_20_samples_is_within_a_few_centimetres() -> None:
 
 def test_magnus_is_corrected_by_the_measurements() -> None:
     """The observer neglects Magnus (as the paper); late predictions still converge on the truth."""
-    model = BallModel()
+    model = BallModel.shipped()
     th, samples = truth_samples(6, 1, c_l=0.2)
     assert th.lift_coefficient > 0.1
     obs = BallObserver()

@@ -9,7 +9,7 @@ import pytest
 from companion.estimators.ball_observer import GRAVITY_M_S2, BallEstimate, BallModel
 from companion.references.ball_intercept import BallInterceptor, InterceptConfig, predict_crossing
 
-NO_DRAG = BallModel(drag_coefficient=0.0)
+NO_DRAG = BallModel.shipped(drag_coefficient=0.0)
 G = GRAVITY_M_S2
 
 
@@ -41,14 +41,15 @@ def test_no_drag_crossing_matches_the_parabola(p: tuple[float, float, float], v:
 def test_drag_brings_the_crossing_closer() -> None:
     p, v = (0.0, 0.0, -1.3), (2.5, 0.0, -5.0)
     free = predict_crossing(estimate(p, v), -0.6, NO_DRAG)
-    drag = predict_crossing(estimate(p, v), -0.6, BallModel())
+    drag = predict_crossing(estimate(p, v), -0.6, BallModel.shipped())
     assert free is not None and drag is not None
     assert drag.position_ned_m[0] < free.position_ned_m[0] - 0.05
 
 
 def test_no_crossing_when_already_below_and_falling_or_beyond_the_horizon() -> None:
-    assert predict_crossing(estimate((0.0, 0.0, -0.3), (1.0, 0.0, 3.0)), -0.6, BallModel()) is None
-    assert predict_crossing(estimate((0.0, 0.0, -30.0), (0.0, 0.0, 0.0)), -0.6, BallModel(), max_horizon_s=1.0) is None
+    assert predict_crossing(estimate((0.0, 0.0, -0.3), (1.0, 0.0, 3.0)), -0.6, BallModel.shipped()) is None
+    far = estimate((0.0, 0.0, -30.0), (0.0, 0.0, 0.0))
+    assert predict_crossing(far, -0.6, BallModel.shipped(), max_horizon_s=1.0) is None
 
 
 def test_interceptor_waits_for_a_ready_estimate_then_smooths() -> None:
