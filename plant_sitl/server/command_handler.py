@@ -29,6 +29,8 @@ from plant_sitl.onboard.commander import ACCEPTED, DENIED, TEMPORARILY_REJECTED,
 M = mavlink2
 FORCE_MAGIC = 21196
 RETRANSMIT_WINDOW_S = 3.0
+TEXT_INTERVAL_S = 1.0  # at most one STATUSTEXT per category per second of vehicle time
+_KNOWN_COMMANDS = frozenset(M.enums["MAV_CMD"])
 _FAILED = M.MAV_RESULT_FAILED
 
 
@@ -110,6 +112,8 @@ class CommandHandler:
         self.executed = 0
         self.duplicates = 0
         self.ignored = 0
+        self.texts_suppressed = 0  # command STATUSTEXTs held back by the per-category rate limit
+        self._last_text: dict[tuple[str, int], float] = {}  # keys: closed categories (see _say)
 
     def handle(self, msg: Any, now_s: float, link_index: int) -> Any | None:
         """Execute (or recognise a retransmission of) a command; return its COMMAND_ACK or None."""
@@ -142,14 +146,33 @@ class CommandHandler:
             return self._ack(msg, command, last.result)
         decision = self._execute(command, params, is_int, msg, link_index)
         if decision.text:
-            severity = M.MAV_SEVERITY_INFO if decision.accepted else M.MAV_SEVERITY_CRITICAL
-            self.announce(severity, decision.text)
+            self._say(command, decision, now_s)
         self._last[sender] = _LastCommand(command, params, confirmation, decision.result, now_s)
         self._last.move_to_end(sender)
         while len(self._last) > 64:
             self._last.popitem(last=False)
         self.executed += 1
         return self._ack(msg, command, decision.result)
+
+    def _say(self, command: int, decision: Decision, now_s: float) -> None:
+        """The decision's STATUSTEXT, at most once per TEXT_INTERVAL_S per closed category.
+
+        Refusals share one category per MAV_RESULT (their reason is also in the COMMAND_ACK's
+        result), an accepted command's text one per command id of the dialect: a stream of
+        refused commands, whatever their ids and values, gives at most one text per second per
+        result (issue 12: STATUSTEXT <= 1/s per category). PX4 rate-limits its command feedback
+        the same way (``mavlink_log_*`` / events with a fixed id).
+        """
+        if decision.accepted:
+            key: tuple[str, int] = ("accepted", command if command in _KNOWN_COMMANDS else -1)
+            severity = M.MAV_SEVERITY_INFO
+        else:
+            key, severity = ("refused", int(decision.result)), M.MAV_SEVERITY_CRITICAL
+        if now_s - self._last_text.get(key, -math.inf) < TEXT_INTERVAL_S:
+            self.texts_suppressed += 1
+            return
+        self._last_text[key] = now_s
+        self.announce(severity, decision.text)
 
     def _ack(self, msg: Any, command: int, result: int) -> Any:
         return M.MAVLink_command_ack_message(command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent())

@@ -278,12 +278,12 @@ class SitlVehicle(VehicleParams, VehicleCommands):
         if self.flight_log is not None:
             self.flight_log.write("/vehicle/event", self.time_s, {"severity": severity, "text": text})
 
-    def _announce_limited(self, key: str, text: str) -> None:
+    def _announce_limited(self, key: str, text: str, severity: int = M.MAV_SEVERITY_WARNING) -> None:
         """STATUSTEXT at most once per simulated second per key; key by a closed category (an Enum)."""
         last = self._last_text.get(key, -math.inf)
         if self.time_s - last >= 1.0:
             self._last_text[key] = self.time_s
-            self.announce(M.MAV_SEVERITY_WARNING, text)
+            self.announce(severity, text)
 
     def _send_all(self, msgs: Sequence[Any]) -> None:
         for msg in msgs:

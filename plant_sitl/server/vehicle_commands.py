@@ -11,6 +11,7 @@ MIS_DIST_1WP, MIS_DIST_WPS) before they replace the stored one; a refusal is als
 from __future__ import annotations
 
 import math
+import re
 from typing import TYPE_CHECKING
 
 from mavlink_bridge import lockstep
@@ -40,6 +41,12 @@ if TYPE_CHECKING:
     from plant_sitl.server.vehicle_config import VehicleConfig
 
 M = mavlink2
+_VALUE = re.compile(r"[-+]?(?:\d[\d.]*(?:e[-+]?\d+)?|nan|inf)", re.IGNORECASE)
+
+
+def _refusal_kind(text: str) -> str:
+    """A mission refusal's rate-limit key: its text with every value replaced (the checks' fixed templates)."""
+    return "mission: " + _VALUE.sub("#", text)
 
 
 class VehicleCommands:
@@ -68,6 +75,10 @@ class VehicleCommands:
 
     def announce(self, severity: int, text: str) -> None:
         """STATUSTEXT (SitlVehicle)."""
+        raise NotImplementedError
+
+    def _announce_limited(self, key: str, text: str, severity: int = M.MAV_SEVERITY_WARNING) -> None:
+        """STATUSTEXT at most once per second per closed category (SitlVehicle)."""
         raise NotImplementedError
 
     def cmd_arm(self, arm: bool, forced: bool) -> Decision:
@@ -199,8 +210,8 @@ class VehicleCommands:
         """MissionServer plan_checker: PX4 feasibility checks against home; a refusal is announced."""
         limits = FeasibilityLimits(self._param("MIS_DIST_1WP"), self._param("MIS_DIST_WPS"))
         refusal = check_plan(items, mission_type, self.config.home, limits)
-        if refusal is not None:
-            self.announce(M.MAV_SEVERITY_CRITICAL, refusal.text)
+        if refusal is not None:  # 1/s per kind of refusal: a stream of bad uploads is not a text flood
+            self._announce_limited(_refusal_kind(refusal.text), refusal.text, M.MAV_SEVERITY_CRITICAL)
         return refusal
 
     def _mission_changed(self, mission_type: int) -> None:

@@ -60,11 +60,11 @@ def test_arming_in_offboard_without_a_signal_is_refused_with_a_statustext(rig: S
     rig.run(1.5)  # stream stops; disarmed, so no failsafe: still OFFBOARD
     assert rig.mode() == FlightMode.OFFBOARD
     start = rig.now
-    for force in (False, True):  # a forced arm from MAVLink still runs the checks (facts §3)
-        ack = rig.command(commands.arm(force=force))
-        assert ack.result == TEMP_REJECTED and not rig.vehicle.commander.armed
-    assert any("No offboard signal" in t for t in rig.statustexts(start))
-    assert "No offboard signal" in ack.text
+    acks = [rig.command(commands.arm(force=force)) for force in (False, True)]  # forced still checks (facts §3)
+    assert all(a.result == TEMP_REJECTED for a in acks) and not rig.vehicle.commander.armed
+    assert "No offboard signal" in acks[0].text
+    # The same refusal again within a second: ACKed, its STATUSTEXT held back (<= 1/s per category, issue 12).
+    assert [t for t in rig.statustexts(start) if "No offboard signal" in t] == ["Arming denied: No offboard signal"]
     rig.run(0.3, HOVER)  # the stream is back: arming works
     assert rig.command(commands.arm(), HOVER).accepted
 
