@@ -11,7 +11,8 @@ process on loopback ports (real time) and watches it from a separate observer pr
 2. **floods** — ``--flood-rate`` datagrams/s (default 50 k) on the API port, then on the GCS port,
    from ``--flood-procs`` sender processes per port; the achieved rate is measured and printed.
 3. **proxy flight** — the companion's own ``fly_mission`` through a proxy with ``--loss``,
-   ``--dup`` and ``--reorder``; then a flight while the GCS port is flooded.
+   ``--dup`` and ``--reorder``; then a flight over the API link while the GCS port is flooded, and
+   one over the GCS link while the API port is flooded.
 4. **soak** — ``--soak-minutes`` of mixed fuzz + flood traffic, RSS sampled.
 
 Throughout: vehicle crashes, tracebacks in its stderr, HEARTBEAT mode/arming transitions (no
@@ -149,8 +150,10 @@ def run(cfg: BenchConfig, phases: Sequence[str], *, progress: bool = True) -> di
         step(f"proxy flight: loss {cfg.proxy_loss}, dup {cfg.proxy_dup}, reorder {cfg.proxy_reorder}")
         results["proxy_flight"] = flight_phase(cfg, flood_gcs=False)
         if cfg.flight_under_flood:
-            step("flight with the GCS port flooded")
+            step("flight over the API link with the GCS port flooded")
             results["flood_flight"] = flight_phase(cfg, flood_gcs=True)
+            step("flight over the GCS link with the API port flooded")
+            results["flood_flight_api"] = flight_phase(cfg, flood_api=True)
     if "soak" in phases and cfg.soak_minutes > 0:
         step(f"soak: {cfg.soak_minutes:g} min")
         results["soak"] = soak_phase(cfg)

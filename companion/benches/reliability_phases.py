@@ -170,25 +170,39 @@ def flood_phase(cfg: BenchConfig) -> dict[str, Any]:
             "health": health, "transitions": _transitions(stats)}  # fmt: skip
 
 
-def flight_phase(cfg: BenchConfig, *, flood_gcs: bool) -> dict[str, Any]:
-    """A companion flight over the lossy proxy (API link), the GCS link watched (and flooded if asked)."""
+def flight_phase(cfg: BenchConfig, *, flood_gcs: bool = False, flood_api: bool = False) -> dict[str, Any]:
+    """A companion flight through the proxy, the other link watched (and flooded if asked).
+
+    Normally the companion flies over the API link and the GCS link is watched (``flood_gcs``: and
+    flooded). With ``flood_api`` the roles swap: the companion flies over the GCS link (PX4's GCS
+    port streams ATTITUDE and LOCAL_POSITION_NED at 50 Hz too) while the API port is flooded, so
+    "a flood on either port leaves a flight over the other link" is measured both ways.
+    """
+    if flood_gcs and flood_api:
+        raise ValueError("flood one port per flight: the companion flies over the other")
     with watched_vehicle() as v:
-        listener = Listener(_ports(v, ("gcs",)), signing_key=None)
-        ready = listener.wait_ready(READY_TIMEOUT_S)
         s = v.sitl
-        assert s.gcs_port is not None
+        assert s.gcs_port is not None and s.gcs_remote_port is not None
+        watched = "api" if flood_api else "gcs"
+        listener = Listener(_ports(v, (watched,)), signing_key=None)
+        ready = listener.wait_ready(READY_TIMEOUT_S)
         t_start = v.sample_now()
-        flood = _flood(cfg, s.gcs_port, cfg.seed * 100 + 50, 600.0) if flood_gcs else None
-        loss, dup, reorder = (0.0, 0.0, 0.0) if flood_gcs else (cfg.proxy_loss, cfg.proxy_dup, cfg.proxy_reorder)
-        flight = proxy_flight(s.api_port, v.api_remote_port, loss=loss, dup=dup, reorder=reorder, seed=cfg.seed,
+        flooded_port = s.api_port if flood_api else s.gcs_port
+        flood = _flood(cfg, flooded_port, cfg.seed * 100 + 50, 600.0) if flood_gcs or flood_api else None
+        impaired = flood is None
+        loss, dup, reorder = (cfg.proxy_loss, cfg.proxy_dup, cfg.proxy_reorder) if impaired else (0.0, 0.0, 0.0)
+        fly_port, fly_remote = (s.gcs_port, s.gcs_remote_port) if flood_api else (s.api_port, v.api_remote_port)
+        flight = proxy_flight(fly_port, fly_remote, loss=loss, dup=dup, reorder=reorder, seed=cfg.seed,
                               duration_s=cfg.flight_s)  # fmt: skip
         if flood is not None:
             flood.stop()
         achieved = _achieved(flood.collect(30.0)) if flood is not None else None
         rss = v.rss_between(t_start, v.sample_now())
         stats, health = _finish(v, listener, ready)
-    return {"flight": flight, "gcs_flood": achieved, "gcs": _windows(stats, flight["t0"], flight["t1"]),
-            "rss": rss, "health": health,
+    return {"flight": flight, "flown_over": "gcs" if flood_api else "api",
+            "flooded_port": "api" if flood_api else ("gcs" if flood_gcs else None),
+            "gcs_flood": achieved, "flood": achieved, "watched": watched,
+            "gcs": _windows(stats, flight["t0"], flight["t1"]), "rss": rss, "health": health,
             "transitions": _transitions(stats)}  # fmt: skip
 
 

@@ -32,7 +32,7 @@ _HOLD_S = 0.05
 
 
 def _proxy(bind_port: int, vehicle_port: int, companion_port: int, probabilities: tuple[float, float, float],
-           seed: int, stop: Any, results: Any) -> None:  # fmt: skip
+           seed: int, stop: Any, ready: Any, results: Any) -> None:  # fmt: skip
     loss, dup, reorder = probabilities
     rng = random.Random(seed)
     vside = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -44,6 +44,7 @@ def _proxy(bind_port: int, vehicle_port: int, companion_port: int, probabilities
     counts = {d: {"in": 0, "dropped": 0, "duplicated": 0, "reordered": 0, "out": 0}
               for d in ("to_companion", "to_vehicle")}  # fmt: skip
     held: dict[str, tuple[float, bytes, socket.socket, tuple[str, int]]] = {}
+    ready.set()
 
     def out(sock: socket.socket, data: bytes, addr: tuple[str, int], direction: str) -> None:
         try:
@@ -98,10 +99,21 @@ class LossyProxy:
                 raise ValueError(f"proxy {name} probability must be in [0, 1], got {p}")
         ctx = mp.get_context("spawn")
         self._stop = ctx.Event()
+        self._ready = ctx.Event()
         self._results: Any = ctx.Queue()
         self._proc = ctx.Process(target=_proxy, args=(bind_port, vehicle_port, companion_port, (loss, dup, reorder),
-                                                      seed, self._stop, self._results), daemon=True)  # fmt: skip
+                                                      seed, self._stop, self._ready, self._results),
+                                 daemon=True)  # fmt: skip
         self._proc.start()
+
+    def wait_ready(self, timeout_s: float) -> bool:
+        """True once the proxy has bound its sockets (bounded wait).
+
+        A spawned process imports the bench's modules first: on a loaded 2-core machine that took
+        longer than the companion's 15 s HEARTBEAT wait, and the flight failed before the proxy
+        forwarded anything ("heard no heartbeat at all"), which measured the bench, not the link.
+        """
+        return bool(self._ready.wait(timeout_s))
 
     def stop(self, timeout_s: float = 10.0) -> dict[str, Any]:
         """Stop the proxy; its counts per direction ({} if it died)."""
@@ -137,8 +149,8 @@ def proxy_flight(
     companion_port = free_udp_port()
     proxy = LossyProxy(vehicle_sends_to_port, vehicle_api_port, companion_port, loss=loss, dup=dup, reorder=reorder,
                        seed=seed)  # fmt: skip
+    out: dict[str, Any] = {"loss": loss, "dup": dup, "reorder": reorder, "proxy_ready": proxy.wait_ready(60.0)}
     t0 = time.monotonic()
-    out: dict[str, Any] = {"loss": loss, "dup": dup, "reorder": reorder}
     try:
         flight, stats = fly_mission(f"udpin://127.0.0.1:{companion_port}", short_mission(duration_s), lockstep=False,
                                     progress=False, busy_poll=False)  # fmt: skip

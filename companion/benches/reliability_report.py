@@ -44,8 +44,8 @@ def _per_minute(samples: list[list[float]]) -> str:
 
 
 def _phases(results: dict[str, Any]) -> list[dict[str, Any]]:
-    out = [results[k] for k in ("fuzz", "fuzz_signed", "floods", "proxy_flight", "flood_flight", "soak")
-           if results.get(k)]  # fmt: skip
+    keys = ("fuzz", "fuzz_signed", "floods", "proxy_flight", "flood_flight", "flood_flight_api", "soak")
+    out = [results[k] for k in keys if results.get(k)]
     return out
 
 
@@ -115,20 +115,23 @@ def summary_rows(results: dict[str, Any]) -> list[tuple[str, str]]:
                 (f"flood {name.upper()}: STATUSTEXT", f"max {_max_rate(f['during'])}/s in one category during, "
                                                        f"{_max_rate(f['after'])}/s after"),
             ]  # fmt: skip
-    for key, label in (("proxy_flight", "proxy flight"), ("flood_flight", "flight, GCS port flooded")):
+    for key, label in (("proxy_flight", "proxy flight"), ("flood_flight", "flight over API, GCS port flooded"),
+                       ("flood_flight_api", "flight over GCS, API port flooded")):
         p = results.get(key)
         if not p:
             continue
         fr = p["flight"]
+        flood_rate = (p.get("flood") or p.get("gcs_flood") or {}).get("rate_per_s")
         how = (f"loss {fr['loss']:.0%}, dup {fr['dup']:.0%}, reorder {fr['reorder']:.0%}" if key == "proxy_flight"
-               else f"flood {_f((p.get('gcs_flood') or {}).get('rate_per_s'), '{:,.0f}')}/s")  # fmt: skip
+               else f"flood {_f(flood_rate, '{:,.0f}')}/s")  # fmt: skip
         rows.append((label, f"{how}: {'completed' if fr['completed'] else 'NOT completed'} ({fr['result']}), "
                             f"RMSE {_f(fr.get('rmse_m'), '{:.3f}', ' m')}, "
                             f"max {_f(fr.get('max_error_m'), '{:.3f}', ' m')}"
                             + (f", error: {fr['error']}" if fr.get("error") else "")))  # fmt: skip
         if key == "proxy_flight":
             rows.append(("proxy counts", str(fr.get("proxy"))))
-        rows.append((f"{label}: GCS link", _link(p["gcs"].get("gcs"))))
+        watched = p.get("watched", "gcs")
+        rows.append((f"{label}: {watched.upper()} link", _link(p["gcs"].get(watched))))
     sk = results.get("soak")
     if sk:
         rows += [
