@@ -5,6 +5,12 @@ The vehicle sends its telemetry for time ``t``, then a step request (TIMESYNC ``
 tick, publishes its setpoint, and only then calls :meth:`LockstepClient.grant` with the time it
 wants to be woken at (``t + controller period``). The grant must advance time by more than 0 and
 at most :data:`~mavlink_bridge.lockstep.MAX_GRANT_NS`, or the vehicle ignores it.
+
+A request for the time this client granted last is a re-sent one whose grant was lost (UDP under a
+flood: the kernel drops what a full socket buffer cannot hold; the vehicle re-sends its request
+every ``REQUEST_RESEND_ENGAGED_S``): it is answered at once with the same grant (``regrants``),
+without running the controller again, so a lost grant costs one re-send interval, not the
+vehicle's 0.5 s grant timeout.
 """
 
 from __future__ import annotations
@@ -40,6 +46,8 @@ class LockstepClient:
         self.grants = 0
         self.refused_grants = 0
         self.clamped_grants = 0
+        self.regrants = 0
+        self._granted: tuple[int, int] | None = None  # (request ns, granted ns) of the last grant
 
     def handle(self, msg: Any) -> bool:
         """Feed a received message; returns True if it was a step request from the vehicle."""
@@ -48,6 +56,10 @@ class LockstepClient:
         request = lockstep.as_step_request(msg)
         if request is None:
             return False
+        if self._granted is not None and request.time_ns == self._granted[0]:
+            self.link.send(lockstep.grant(request.time_ns, self._granted[1] / lockstep.NS_PER_S))
+            self.regrants += 1  # the vehicle did not get our grant: the same answer again
+            return True
         self.pending_request = request
         self.last_request = request
         self.requests += 1
@@ -76,6 +88,7 @@ class LockstepClient:
         self.link.send(lockstep.grant(request.time_ns, next_ns / lockstep.NS_PER_S))
         self.pending_request = None
         self.last_grant_ns = next_ns
+        self._granted = (request.time_ns, next_ns)
         self.grants += 1
         return True
 

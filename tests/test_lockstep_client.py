@@ -111,3 +111,20 @@ def test_wait_for_request_feeds_telemetry_and_stops_at_the_request() -> None:
 def test_wait_for_request_is_bounded_on_a_dry_link() -> None:
     client, _, _ = rig()
     assert client.wait_for_request(5.0, clock=FakeClock()) is None  # a frozen clock cannot hang it
+
+
+def test_a_re_sent_request_whose_grant_was_lost_gets_the_same_grant_at_once() -> None:
+    client, vehicle, link = rig()
+    vehicle.request_step(0.26)
+    drain(client, link)
+    assert client.grant(0.28)
+    vehicle.link.recv_all()  # the grant is lost (a flooded socket buffer)
+    vehicle.request_step(0.26)  # the vehicle re-sends the same request
+    drain(client, link)
+    assert client.pending_request is None  # no second controller tick for the same time
+    assert client.regrants == 1 and client.grants == 1
+    vehicle.step()
+    assert vehicle.grants_ns == [280_000_000] and vehicle.pending_request_ns is None
+    vehicle.request_step(0.28)  # the next request is a new one again
+    drain(client, link)
+    assert client.pending_request is not None and client.pending_request.time_s == 0.28

@@ -27,6 +27,10 @@ from mavlink_bridge.link import AdaptiveSpin, Link
 log = logging.getLogger(__name__)
 
 REQUEST_RESEND_S = 0.25
+# Engaged, a grant comes within a controller tick: a request or grant lost to a flood (the kernel
+# drops what a full socket buffer cannot hold) is re-requested this often rather than costing the
+# whole grant timeout; the client answers a repeated request with the same grant.
+REQUEST_RESEND_ENGAGED_S = 0.05
 FREE_RUN_CHUNK_S = 0.004
 # A lockstep companion answers a step request within a few hundred microseconds: spin that long
 # rather than sleep (wake-ups dominated the loop: 70 s demo mission 3.5 s wall sleeping, 2.2 s
@@ -144,7 +148,7 @@ def _wait_for_grant(
 ) -> int | None:
     vehicle.send_step_request()
     deadline = time.monotonic() + config.grant_timeout_s
-    resend_at = time.monotonic() + REQUEST_RESEND_S
+    resend_at = time.monotonic() + (REQUEST_RESEND_S if waiting_for_first else REQUEST_RESEND_ENGAGED_S)
     while not stop.is_set():
         vehicle.poll()
         granted = vehicle.take_grant()
@@ -159,9 +163,13 @@ def _wait_for_grant(
                 resend_at = now + REQUEST_RESEND_S
         elif now >= deadline:
             return None
-        timeout = min(0.05, max(1e-4, (resend_at if waiting_for_first else deadline) - now))
+        elif now >= resend_at:
+            vehicle.send_step_request()  # same time, same request: the grant may have been lost
+            resend_at = now + REQUEST_RESEND_ENGAGED_S
+        wake = resend_at if waiting_for_first else min(resend_at, deadline)
+        timeout = min(0.05, max(1e-4, wake - now))
         vehicle.wait_input(timeout, None if waiting_for_first else spin)
     return None
 
 
-__all__ = ["LOCKSTEP_SPIN_S", "RunConfig", "SteppableVehicle", "run"]
+__all__ = ["LOCKSTEP_SPIN_S", "REQUEST_RESEND_ENGAGED_S", "RunConfig", "SteppableVehicle", "run"]
