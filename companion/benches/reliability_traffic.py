@@ -161,11 +161,23 @@ class Workers:
         """Ask every worker to finish now (they still report what they sent)."""
         self._stop.set()
 
-    def collect(self, timeout_s: float) -> list[Any]:
-        """Each worker's result, waiting at most timeout_s in all; a missing one is left out."""
+    def collect(self, timeout_s: float, grace_s: float = 15.0) -> list[Any]:
+        """Each worker's result, waiting at most timeout_s in all; a missing one is left out.
+
+        At the deadline the workers still running are asked to stop and get ``grace_s`` to report
+        what they sent (a fuzz run paced slower than planned on a loaded machine used to be killed
+        at the deadline and lose all its counts); only then is a worker killed.
+        """
         out: list[Any] = []
         deadline = time.monotonic() + timeout_s
-        while len(out) < len(self._procs) and time.monotonic() < deadline:
+        stopped = False
+        while len(out) < len(self._procs):
+            if time.monotonic() >= deadline:
+                if stopped:
+                    break
+                self._stop.set()
+                stopped = True
+                deadline = time.monotonic() + grace_s
             try:
                 out.append(self._queue.get(timeout=0.5))
             except Exception:  # queue.Empty: still running, or a worker died without reporting
