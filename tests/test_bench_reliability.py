@@ -22,6 +22,9 @@ from companion.benches.reliability_traffic import flood_datagrams
 from mavlink_bridge.fuzz import CATEGORIES
 
 FUZZ_INPUTS = 20_000
+# The module fixture starts 4 vehicles, observers and senders: ~40-50 s at load 8-16 on 2 cores, and
+# once over the suite's 120 s per-test limit while a bench soak ran beside it. A bound, not a timing.
+pytestmark = pytest.mark.timeout(300)
 
 
 @pytest.fixture(scope="module")

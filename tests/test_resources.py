@@ -72,7 +72,8 @@ def test_nothing_found_names_every_place_tried(tmp_path: Path, monkeypatch: pyte
 def test_the_wheel_maps_every_config_folder() -> None:
     """pyproject's data-files lists each folder of configs/ (a new folder would silently miss the wheel)."""
     text = (REPO / "pyproject.toml").read_text(encoding="utf-8")
-    folders = sorted(p.name for p in (REPO / "configs").iterdir() if p.is_dir())
+    # configs/results/ holds committed bench result files (the README's tables), not configuration: not shipped.
+    folders = sorted(p.name for p in (REPO / "configs").iterdir() if p.is_dir() and p.name != "results")
     assert folders == sorted(resources.KINDS)
     for kind in folders:
         assert f'"share/mpc-companion/configs/{kind}" = ["configs/{kind}/*.toml"]' in text, kind
