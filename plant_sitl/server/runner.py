@@ -40,6 +40,10 @@ REQUEST_RESEND_S = 0.25
 # up at most this many chunks (50 ms) before it reads its links again.
 DEADLINE_SLACK_S = 2e-5
 MAX_CATCH_UP_CHUNKS = 12
+# Engaged, a grant comes within a controller tick: a request or grant lost to a flood (the kernel
+# drops what a full socket buffer cannot hold) is re-requested this often rather than costing the
+# whole grant timeout; the client answers a repeated request with the same grant.
+REQUEST_RESEND_ENGAGED_S = 0.05
 # A lockstep companion answers a step request within a few hundred microseconds: spin that long
 # rather than sleep (wake-ups dominated the loop: 70 s demo mission 3.5 s wall sleeping, 2.2 s
 # spinning on this 2-core VM); after it, sleep in select so a stalled companion costs no CPU.
@@ -200,7 +204,7 @@ def _wait_for_grant(
     if not requested:
         vehicle.send_step_request()
     deadline = time.monotonic() + config.grant_timeout_s
-    resend_at = time.monotonic() + REQUEST_RESEND_S
+    resend_at = time.monotonic() + (REQUEST_RESEND_S if waiting_for_first else REQUEST_RESEND_ENGAGED_S)
     # Wait first, then read: the companion answers only after the request just sent, and a wait on
     # input that is already there returns at once (an empty poll per step cost ~5 % of the vehicle's loop).
     while not stop.is_set():
@@ -216,10 +220,14 @@ def _wait_for_grant(
                 resend_at = now + REQUEST_RESEND_S
         elif now >= deadline:
             return None
-        timeout = min(0.05, max(1e-4, (resend_at if waiting_for_first else deadline) - now))
+        elif now >= resend_at:
+            vehicle.send_step_request()  # same time, same request: the grant may have been lost
+            resend_at = now + REQUEST_RESEND_ENGAGED_S
+        wake = resend_at if waiting_for_first else min(resend_at, deadline)
+        timeout = min(0.05, max(1e-4, wake - now))
         vehicle.wait_input(timeout, None if waiting_for_first else spin)
         vehicle.poll()
     return None
 
 
-__all__ = ["LOCKSTEP_SPIN_S", "RunConfig", "SteppableVehicle", "run"]
+__all__ = ["LOCKSTEP_SPIN_S", "REQUEST_RESEND_ENGAGED_S", "RunConfig", "SteppableVehicle", "run"]
