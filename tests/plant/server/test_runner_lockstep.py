@@ -9,6 +9,7 @@ asserted: the grant timeout is long (5 s), so only a missing re-request can trip
 
 from __future__ import annotations
 
+import contextlib
 import threading
 import time
 from collections import Counter
@@ -20,6 +21,9 @@ from plant_sitl.server.runner import RunConfig, run
 
 class LossyGrantVehicle:
     """A SteppableVehicle whose companion answers every request, but the first grant of each step is lost."""
+
+    chunk_s = 0.004
+    steps_per_chunk = 4
 
     def __init__(self) -> None:
         self.links: list[object] = []
@@ -37,6 +41,9 @@ class LossyGrantVehicle:
 
     def wait_input(self, timeout_s: float, spin: AdaptiveSpin | None = None) -> None:
         time.sleep(min(timeout_s, 0.002))
+
+    def batched(self) -> contextlib.AbstractContextManager[None]:
+        return contextlib.nullcontext()
 
     def advance_to(self, time_s: float) -> None:
         self.t = time_s
