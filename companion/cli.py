@@ -6,6 +6,7 @@ Subcommands::
     companion demo [--report DIR]          # what `make demo` runs: SITL + MPC mission over UDP
     companion run SCRIPT.py --connect URL  # a mission script using companion.runtime.script_api
     companion bench [mpc|plant|loop|latency|tube_step|tube_mpc_paper|lbmpc|lbmpc_step|all] [--seeds N] [--report DIR]
+                    [--jobs N] [--scheduler tcp://HOST:8786|local]   # the campaigns: flights on all cores or a cluster
     companion bench reliability [--fuzz-inputs N] [--soak-minutes N] [--out DIR] ...  # its own options, see --help
     companion bench lbmpc [--scenario ground_effect|step_response|mislearning|ball_catching|all] [--seed N]
     companion sign-setup --connect URL (--key-file F | --generate F)  # MAVLink 2 signing (SETUP_SIGNING)
@@ -96,6 +97,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--scenario", default="all", help="lbmpc: ground_effect, step_response, mislearning, ball_catching or all"
     )
     bench.add_argument("--seed", type=int, default=None, help="lbmpc: SIM_SEED of every flight")
+    from companion.experiments.campaign_options import add_campaign_arguments
+
+    add_campaign_arguments(bench)  # tube_mpc_paper, lbmpc: --jobs N, --scheduler ADDRESS
 
     from companion.identification.identify import add_identify_parser
 
@@ -141,6 +145,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 report=args.report,
                 scenario=args.scenario,
                 seed=args.seed,
+                jobs=args.jobs,
+                scheduler=args.scheduler,
             )
         if args.command == "identify":
             from companion.identification.identify import identify_command

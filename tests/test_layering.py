@@ -47,6 +47,7 @@ LIBRARY_OWNERS: dict[str, frozenset[str]] = {
     "scipy.spatial.transform": frozenset({"mavlink_bridge/frames.py"}),
     "matplotlib": frozenset({"companion/reports/plots.py"}),
     "rotorpy": frozenset({"plant_sitl/bench_plant.py"}),  # the plant benchmark's yardstick only
+    "distributed": frozenset({"companion/experiments/dask_campaign.py"}),  # campaigns on a Dask cluster
 }
 
 # outside libraries every module may import (the numerical base of the whole stack)

@@ -7,13 +7,16 @@
               1 kHz; wall time and real-time factor; two runs with one seed must match.
 * ``latency`` real time (speed factor 1): telemetry-to-setpoint latency p50/p99.
 * ``tube_step`` tube MPC step time on its scenario and the offline set computation (companion.benches.bench_tube_step).
-* ``tube_mpc_paper`` seed 003's comparison (companion.experiments.tube_mpc_003.bench_tube): 5 controllers x the
+* ``tube_mpc_paper`` seed 003's comparison (companion.experiments.tube_mpc_003.bench_tube): 6 controllers x the
   scenario's seeds over UDP in lockstep, ~1 min; not part of ``all``.
 * ``lbmpc_step`` one LBMPC tick (dual EKF + QP) p50/p99 (companion.benches.bench_lbmpc_step).
 * ``reliability`` issue 12's attack run as a bench (companion.benches.reliability): fuzz, floods, a lossy proxy
   flight, ``--soak-minutes``; its own options; ``all`` runs it ``--quick`` without the soak.
 * ``lbmpc``   seed 002's experiments over UDP in lockstep (companion.experiments.lbmpc_002.bench_lbmpc): ground effect,
   step response, mis-learning (~1 min), ball catching; ``--scenario`` picks one; not part of ``all``.
+
+The two campaigns (``tube_mpc_paper``, ``lbmpc``) take ``--jobs N`` (flights at a time, default one per core) and
+``--scheduler tcp://HOST:8786`` (a Dask cluster) or ``--scheduler local`` (:mod:`companion.experiments.runner`).
 """
 
 from __future__ import annotations
@@ -89,9 +92,11 @@ def bench(
     report: Path | None = None,
     scenario: str = "all",
     seed: int | None = None,
+    jobs: int | None = None,
+    scheduler: str | None = None,
     argv: Sequence[str] = (),
 ) -> int:
-    """Run the selected benchmarks and print their tables."""
+    """Run the selected benchmarks and print their tables (``jobs`` / ``scheduler``: the campaigns' executor)."""
     status = 0
     if which == "reliability":
         from companion.benches import reliability
@@ -102,6 +107,7 @@ def bench(
 
         argv = ["--scenario", scenario, "--report", str(report or Path("runs/bench_lbmpc"))]
         argv += (["--seed", str(seed)] if seed is not None else []) + (["--quick"] if quick else [])
+        argv += (["--jobs", str(jobs)] if jobs is not None else []) + (["--scheduler", scheduler] if scheduler else [])
         return bench_lbmpc.main(argv)
     if which in ("all", "lbmpc_step"):
         from companion.benches import bench_lbmpc_step
@@ -109,9 +115,16 @@ def bench(
         print("\n== LBMPC step, dual EKF + QP (companion.benches.bench_lbmpc_step)")
         status |= bench_lbmpc_step.main(["--steps", "2000" if quick else "4000"])
     if which == "tube_mpc_paper":
+        from companion.experiments.runner import CampaignError
         from companion.experiments.tube_mpc_003 import bench_tube
 
-        summary = bench_tube.run(seeds=seeds, report=report or Path("runs/bench_tube_mpc_paper"))
+        try:
+            summary = bench_tube.run(
+                seeds=seeds, report=report or Path("runs/bench_tube_mpc_paper"), jobs=jobs, scheduler=scheduler
+            )
+        except CampaignError as exc:
+            print(f"companion bench tube_mpc_paper: error: {exc}", file=sys.stderr)
+            return 2
         return 0 if all(not r["errors"] for r in summary["results"].values()) else 1
     if which in ("all", "tube_step"):
         from companion.benches import bench_tube_step

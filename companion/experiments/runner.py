@@ -1,10 +1,22 @@
-"""The experiments' flight runner: many independent lockstep flights, ``jobs`` at a time, one progress line.
+"""The experiments' flight runner: many independent lockstep flights on all cores or on a Dask cluster.
 
 A flight is each bench's ``fly_run``: plant-sitl in lockstep over UDP (:func:`companion.runtime.sitl_process.
-start_sitl`) and the companion's :class:`~companion.runtime.flight.Flight` stepped by
-:func:`companion.runtime.loop.run_lockstep`. Flights share nothing, so :func:`run_flights` runs them in forked worker
-processes (each flight is two processes taking turns, so two jobs keep a 2-core machine busy), or in this process
-with ``jobs = 1``; the results come back in task order either way, so a table does not depend on ``jobs``.
+start_sitl`, its own process on its own free loopback ports) and the companion's
+:class:`~companion.runtime.flight.Flight` stepped by :func:`companion.runtime.loop.run_lockstep`. Flights share
+nothing, so :func:`run_flights` runs them
+
+* ``jobs`` at a time in forked worker processes (``--jobs N``, default: the cores this process may use,
+  :func:`~companion.experiments.campaign_options.default_jobs`; each flight is two processes taking turns, so one
+  flight per core keeps the machine busy), or in this process with ``jobs = 1``;
+* or on a Dask distributed cluster (``--scheduler tcp://HOST:8786``, :mod:`companion.experiments.dask_campaign`),
+  ``--scheduler local`` for an embedded local cluster of ``jobs`` single-threaded workers.
+
+Without ``--scheduler`` the default is the local process pool, not an embedded Dask cluster: on one machine the pool
+does the same work without a scheduler, nanny and worker processes to start (a few seconds and ~100 MB each) and
+without opening TCP ports; Dask is worth its cost only when the flights go to other machines.
+The results come back in task order whatever the executor, and a lockstep flight depends only on its task (the
+seed), so a table does not depend on ``jobs`` or the executor (only the timings do;
+:func:`companion.experiments.digest.results_digest` prints a digest of everything else to compare runs).
 
 The work function is a module-level function (workers receive it by reference) called as
 ``work(*task, report)``, where ``report(fraction)`` tells the progress line how far the flight is.
@@ -19,6 +31,16 @@ import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from typing import Any, TypeVar
+
+from companion.experiments.campaign_options import (
+    LOCAL_SCHEDULER,
+    CampaignError,
+    add_campaign_arguments,
+    check_jobs,
+    check_scheduler,
+    default_jobs,
+    describe_executor,
+)
 
 R = TypeVar("R")
 
@@ -75,12 +97,32 @@ def run_flights(
     tasks: Sequence[tuple[Any, ...]],
     names: Sequence[str],
     *,
-    jobs: int,
+    jobs: int | None = None,
+    scheduler: str | None = None,
     progress: bool | None = None,
 ) -> list[R]:
-    """``work(*task, report)`` for every task, ``jobs`` at a time; the results in task order."""
+    """``work(*task, report)`` for every task; the results in task order.
+
+    ``jobs`` at a time in local processes (None: :func:`default_jobs`), or on the Dask cluster at ``scheduler``
+    (``local``: an embedded one of ``jobs`` workers). A bad ``jobs`` or ``scheduler``, or a scheduler that does not
+    answer, is a :class:`CampaignError`; a flight that raises raises here (the other flights are cancelled).
+    """
     if len(names) != len(tasks):
         raise ValueError(f"run_flights: {len(tasks)} tasks but {len(names)} names")
+    jobs = default_jobs() if jobs is None else check_jobs(jobs)
+    if scheduler is not None:
+        from companion.experiments.dask_campaign import run_on_dask
+
+        bar = ProgressBar(names, progress)
+
+        def done(i: int) -> None:
+            bar.draw(bar.finish(i))
+
+        try:
+            return run_on_dask(work, tasks, done, address=check_scheduler(scheduler), jobs=jobs)
+        finally:
+            bar.close()
+    jobs = min(jobs, max(len(tasks), 1))
     bar = ProgressBar(names, progress)
     out: dict[int, R] = {}
     try:
@@ -117,4 +159,14 @@ def run_flights(
     return [out[i] for i in range(len(tasks))]
 
 
-__all__ = ["ProgressBar", "run_flights"]
+__all__ = [
+    "LOCAL_SCHEDULER",
+    "CampaignError",
+    "ProgressBar",
+    "add_campaign_arguments",
+    "check_jobs",
+    "check_scheduler",
+    "default_jobs",
+    "describe_executor",
+    "run_flights",
+]

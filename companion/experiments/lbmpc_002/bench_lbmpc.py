@@ -10,28 +10,32 @@ Scenarios (``configs/scenarios/lbmpc_*.toml``, :mod:`companion.experiments.lbmpc
 
 Every (scenario, controller) is one flight over UDP in lockstep against ``plant-sitl`` on the Pelican
 airframe with the ground effect on (:mod:`companion.experiments.lbmpc_002.bench_lbmpc_flight`); flights run
-``jobs`` at a time in worker processes (each flight is two processes taking turns, so two keep a 2-core machine busy).
+``jobs`` at a time in worker processes (default: one per core; each flight is two processes taking turns) or on a
+Dask cluster (``scheduler``, :mod:`companion.experiments.runner`), with the same numbers either way (the closing line
+prints :func:`companion.experiments.digest.results_digest` of the flights).
 Metrics: :mod:`companion.experiments.lbmpc_002.bench_lbmpc_metrics`; tables, JSON and PNGs:
 :mod:`companion.experiments.lbmpc_002.bench_lbmpc_report`.
 
-Run: ``companion bench lbmpc [--scenario NAME|all] [--report DIR] [--seed N]`` or
+Run: ``companion bench lbmpc [--scenario NAME|all] [--report DIR] [--seed N] [--jobs N] [--scheduler ADDRESS]`` or
 ``python -m companion.experiments.lbmpc_002.bench_lbmpc --help``.
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
 from companion.controller_configs import configs_dir
+from companion.experiments.digest import results_digest
 from companion.experiments.lbmpc_002.bench_lbmpc_flight import LbmpcRun, fly_run
 from companion.experiments.lbmpc_002.bench_lbmpc_metrics import analyse
 from companion.experiments.lbmpc_002.bench_lbmpc_report import format_ball_table, format_table, write_report
 from companion.experiments.lbmpc_002.bench_lbmpc_scenario import LbmpcScenario, load_lbmpc_scenario
-from companion.experiments.runner import run_flights
+from companion.experiments.runner import CampaignError, add_campaign_arguments, describe_executor, run_flights
 
 SCENARIOS = {
     "ground_effect": "lbmpc_ground_effect",
@@ -40,18 +44,21 @@ SCENARIOS = {
 }
 BALL_SCENARIO = "lbmpc_ball_catching"
 CHOICES = (*SCENARIOS, "ball_catching", "all")
-DEFAULT_JOBS = 2
 
 def _flight(source: str, label: str, seed: int, report: Callable[[float], None]) -> LbmpcRun:
     return fly_run(load_lbmpc_scenario(source), label, seed, report)
 
 
-def fly_all(tasks: list[tuple[LbmpcScenario, str, int]], jobs: int, progress: bool | None) -> list[LbmpcRun]:
-    """Fly every (scenario, label, seed), ``jobs`` at a time (:func:`companion.experiments.runner.run_flights`)."""
+def fly_all(
+    tasks: list[tuple[LbmpcScenario, str, int]],
+    jobs: int | None,
+    progress: bool | None,
+    scheduler: str | None = None,
+) -> list[LbmpcRun]:
+    """Fly every (scenario, label, seed) (:func:`companion.experiments.runner.run_flights`)."""
     names = [f"{lb.kind}/{label}" for lb, label, _ in tasks]
-    return run_flights(
-        _flight, [(lb.source, label, seed) for lb, label, seed in tasks], names, jobs=jobs, progress=progress
-    )
+    args = [(lb.source, label, seed) for lb, label, seed in tasks]
+    return run_flights(_flight, args, names, jobs=jobs, scheduler=scheduler, progress=progress)
 
 
 def run(
@@ -59,13 +66,15 @@ def run(
     *,
     report: Path | None = None,
     seed: int | None = None,
-    jobs: int = DEFAULT_JOBS,
+    jobs: int | None = None,
+    scheduler: str | None = None,
     throws: int | None = None,
     progress: bool | None = None,
 ) -> dict[str, Any]:
     """Fly the selected scenarios, print their tables, write the report folder; returns the summaries.
 
     ``which`` is a name of :data:`CHOICES` or several; the report folder gets one subfolder per scenario.
+    ``jobs`` / ``scheduler``: where the flights run (:func:`companion.experiments.runner.run_flights`).
     """
     chosen = {which} if isinstance(which, str) else set(which)
     unknown = sorted(chosen - set(CHOICES))
@@ -77,7 +86,7 @@ def run(
     scenarios = [load_lbmpc_scenario(SCENARIOS[n]) for n in names]
     tasks = [(lb, label, lb.scenario.first_seed if seed is None else seed) for lb in scenarios for label in lb.labels]
     wall0 = time.perf_counter()
-    runs = fly_all(tasks, jobs, progress) if tasks else []
+    runs = fly_all(tasks, jobs, progress, scheduler) if tasks else []
     summaries: dict[str, Any] = {}
     for name, lb in zip(names, scenarios, strict=True):
         mine = {r.label: r for r in runs if r.scenario == lb.name}
@@ -89,7 +98,8 @@ def run(
         summaries[name] = summary
     if tasks:
         wall = time.perf_counter() - wall0
-        print(f"\nwall time {wall:.1f} s for {len(tasks)} flights ({jobs} at a time)")
+        print(f"\nwall time {wall:.1f} s for {len(tasks)} flights ({describe_executor(jobs, scheduler)})")
+        print(f"results digest (all but the timings): {results_digest(runs)}")
     if "ball_catching" in chosen:
         summaries["ball_catching"] = _ball_catching(report, throws)
     return summaries
@@ -126,7 +136,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the seed 002 bench.
 
     ``python -m companion.experiments.lbmpc_002.bench_lbmpc [--scenario S] [--report DIR] [--seed N] [--jobs J]
-    [--throws N]``.
+    [--scheduler tcp://HOST:8786|local] [--throws N]``; exit 2 when the scheduler does not answer.
     """
     p = argparse.ArgumentParser(prog="companion bench lbmpc", description=__doc__.splitlines()[0])
     p.add_argument(
@@ -137,20 +147,25 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     p.add_argument("--report", type=Path, default=Path("runs/bench_lbmpc"), help="output folder")
     p.add_argument("--seed", type=int, default=None, help="SIM_SEED of every flight (default: the scenario's)")
-    p.add_argument("--jobs", type=int, default=DEFAULT_JOBS, help="flights at a time")
+    add_campaign_arguments(p)
     p.add_argument("--throws", type=int, default=None, help="ball catching: throws (default: the scenario's)")
     p.add_argument("--quick", action="store_true", help="ball catching: 10 throws")
     p.add_argument("--no-progress", action="store_true")
     args = p.parse_args(list(argv) if argv is not None else None)
     throws = args.throws if args.throws is not None else (10 if args.quick else None)
-    summaries = run(
-        args.scenario,
-        report=args.report,
-        seed=args.seed,
-        jobs=args.jobs,
-        throws=throws,
-        progress=False if args.no_progress else None,
-    )
+    try:
+        summaries = run(
+            args.scenario,
+            report=args.report,
+            seed=args.seed,
+            jobs=args.jobs,
+            scheduler=args.scheduler,
+            throws=throws,
+            progress=False if args.no_progress else None,
+        )
+    except CampaignError as exc:
+        print(f"companion bench lbmpc: error: {exc}", file=sys.stderr)
+        return 2
     errors = [s for s in summaries.values() if s.get("errors") or s.get("error")]
     return 1 if errors else 0
 

@@ -7,8 +7,10 @@ For every disturbance seed and every controller of the scenario (``configs/scena
 :class:`~mavlink_bridge.vehicle_link.VehicleLink`, the mission run by
 :func:`~companion.runtime.loop.run_lockstep` — the path ``companion fly --lockstep`` takes, plus a tick hook
 that keeps each tick's ``ControlOutput.log`` entries the record does not (u0 and the tube's x̄).
-Flights run ``jobs`` at a time in worker processes (each flight is two processes taking turns, so
-two flights keep a 2-core machine busy); the numbers do not depend on it, the timings do a little.
+Flights run ``jobs`` at a time in worker processes (default: one per core; each flight is two processes taking
+turns) or on a Dask cluster (``scheduler``, :mod:`companion.experiments.runner`); the numbers do not depend on
+the executor, the timings do: the closing lines print a digest of all results but the timings
+(:func:`companion.experiments.digest.results_digest`) to compare campaigns by.
 
 Prints one table next to the paper's numbers (:mod:`companion.experiments.tube_mpc_003.bench_tube_report`; metric
 definitions in :mod:`companion.experiments.tube_mpc_003.bench_tube_metrics`) and writes ``results.json``,
@@ -31,7 +33,14 @@ import numpy as np
 from companion.controller_configs import controller_config
 from companion.controllers import make_controller
 from companion.controllers.base import ControllerConfigError
-from companion.experiments.runner import run_flights
+from companion.experiments.digest import results_digest
+from companion.experiments.runner import (
+    CampaignError,
+    add_campaign_arguments,
+    default_jobs,
+    describe_executor,
+    run_flights,
+)
 from companion.experiments.scenario_config import Scenario, load_scenario
 from companion.experiments.tube_mpc_003.bench_tube_metrics import RunData, controller_box, run_metrics
 from companion.experiments.tube_mpc_003.bench_tube_report import format_table, summarise, write_report
@@ -44,7 +53,6 @@ from mavlink_bridge.errors import BridgeError
 from mavlink_bridge.vehicle_link import VehicleLink
 
 DEFAULT_SCENARIO = "tube_mpc_paper"
-DEFAULT_JOBS = 2
 # Wall seconds either side of the lockstep waits for the other before giving up (the vehicle free-runs, the
 # companion aborts): the loop's 0.5 s detects a dead vehicle fast, but a bench on a busy 2-core machine can
 # starve a process that long, and a free-running vehicle makes the flight depend on the machine's load.
@@ -165,12 +173,18 @@ def run(
     *,
     seeds: int | None = None,
     report: Path | None = None,
-    jobs: int = DEFAULT_JOBS,
+    jobs: int | None = None,
+    scheduler: str | None = None,
     controllers: Sequence[str] | None = None,
     progress: bool | None = None,
     vehicle_params: Mapping[str, float] | None = None,
 ) -> dict[str, Any]:
-    """Fly every (controller, seed), print the table, write the report folder; returns the summary."""
+    """Fly every (controller, seed), print the table, write the report folder; returns the summary.
+
+    ``jobs`` flights at a time in local processes (default: one per core), or on the Dask cluster at ``scheduler``
+    (``"local"``: an embedded one of ``jobs`` workers); a bad value of either is a
+    :class:`~companion.experiments.runner.CampaignError` before anything flies.
+    """
     params = dict(vehicle_params or {})
     scenario = load_scenario(scenario_name)
     labels = list(controllers) if controllers else [c.label for c in scenario.controllers]
@@ -187,14 +201,19 @@ def run(
         [(scenario.source, label, seed, params) for label, seed in tasks],
         [f"{label} seed {seed}" for label, seed in tasks],
         jobs=jobs,
+        scheduler=scheduler,
         progress=progress,
     )
-    summary = summarise(scenario, results, time.perf_counter() - wall0, jobs)
+    summary = summarise(scenario, results, time.perf_counter() - wall0, default_jobs() if jobs is None else jobs)
+    summary["executor"] = describe_executor(jobs, scheduler)
+    summary["results_digest"] = results_digest(results)
     print(format_table(summary))
     if report is not None:
         files = write_report(report, summary, [r for r, _ in results])
         print(f"report: {report} ({', '.join(p.name for p in files)})")
-    print(f"wall time {summary['wall_time_s']:.1f} s for {len(tasks)} flights ({jobs} at a time)")
+    wall = summary["wall_time_s"]
+    print(f"wall time {wall:.1f} s for {len(tasks)} flights ({summary['executor']}), {len(tasks) / wall:.3f} flights/s")
+    print(f"results digest (all but the timings): {summary['results_digest']}")
     return summary
 
 
@@ -232,7 +251,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the seed 003 bench.
 
     ``python -m companion.experiments.tube_mpc_003.bench_tube [SCENARIO] [--seeds N] [--report DIR] [--jobs J]
-    [--controllers a,b]``.
+    [--scheduler tcp://HOST:8786|local] [--controllers a,b]``.
     """
     p = argparse.ArgumentParser(
         prog="companion.experiments.tube_mpc_003.bench_tube", description=__doc__.splitlines()[0]
@@ -240,7 +259,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("scenario", nargs="?", default=DEFAULT_SCENARIO, help="name in configs/scenarios or a path")
     p.add_argument("--seeds", type=int, default=None, help="disturbance seeds (default: the scenario's)")
     p.add_argument("--report", type=Path, default=Path(f"runs/bench_{DEFAULT_SCENARIO}"), help="output folder")
-    p.add_argument("--jobs", type=int, default=DEFAULT_JOBS, help="flights at a time")
+    add_campaign_arguments(p)
     p.add_argument("--controllers", default=None, help="comma-separated labels (default: all of the scenario)")
     p.add_argument("--no-progress", action="store_true")
     p.add_argument(
@@ -262,11 +281,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             seeds=args.seeds,
             report=args.report,
             jobs=args.jobs,
+            scheduler=args.scheduler,
             controllers=labels,
             progress=False if args.no_progress else None,
             vehicle_params=params,
         )
-    except (MissionError, ControllerConfigError, KeyError) as exc:
+    except (MissionError, ControllerConfigError, CampaignError, KeyError) as exc:
         message = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
         print(f"companion.experiments.tube_mpc_003.bench_tube: error: {message}", file=sys.stderr)
         return 2
