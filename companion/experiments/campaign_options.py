@@ -71,8 +71,9 @@ def add_campaign_arguments(parser: argparse.ArgumentParser) -> None:
     )  # fmt: skip
     parser.add_argument(
         "--scheduler", type=_scheduler_arg, default=None, metavar="ADDRESS",
-        help="run the flights on a Dask cluster: tcp://HOST:8786 (workers need this project installed; start them "
-        "with --nthreads 1), or 'local' for an embedded local cluster (default: the local process pool)",
+        help="run the flights on a Dask cluster: tcp://HOST:8786 (workers need this project installed; a "
+        "worker runs --nthreads flights at a time), or 'local' for an embedded local cluster "
+        "(default: the local process pool)",
     )  # fmt: skip
 
 

@@ -4,9 +4,10 @@ The only module that imports ``distributed`` (tests/test_layering.py LIBRARY_OWN
 ``work(*task, report)`` submitted to the scheduler (docs: distributed.Client.submit, as_completed); the worker that
 runs it starts its own ``plant-sitl`` on its own free loopback ports, exactly as a local worker process does, so
 the flight and its numbers do not depend on where it ran. Workers must have this project installed (they import
-the work function by reference) and should run one flight per thread and one thread per process
-(``dask worker tcp://HOST:8786 --nworkers N --nthreads 1``): the companion's side of a flight is Python, and two
-flights in the threads of one worker process would share one interpreter lock.
+the work function by reference). A task runs its flight in a forked child of the worker
+(:func:`~companion.experiments.forked_call.call_in_child`), not in the worker's thread, so the flight shares its
+interpreter lock with neither the worker's event loop nor another flight; a worker's ``--nthreads`` is its flights
+at a time (``dask worker tcp://HOST:8786 --nthreads CORES``).
 
 ``local`` starts an embedded :class:`distributed.LocalCluster` of ``jobs`` single-threaded worker processes on
 127.0.0.1 (no dashboard) for the duration of the campaign: the Dask path without a cluster.
@@ -27,10 +28,11 @@ from typing import Any, TypeVar
 from distributed import Client, LocalCluster, as_completed
 
 from companion.experiments.campaign_options import LOCAL_SCHEDULER, CampaignError
+from companion.experiments.forked_call import call_in_child
 
 R = TypeVar("R")
 CONNECT_TIMEOUT_S = 10.0
-WORKER_TIMEOUT_S = 60.0
+WORKER_TIMEOUT_S = 120.0
 
 
 def _no_report(fraction: float) -> None:
@@ -38,7 +40,8 @@ def _no_report(fraction: float) -> None:
 
 
 def _in_dask_task(work: Callable[..., R], task: tuple[Any, ...]) -> R:
-    return work(*task, _no_report)
+    """The flight in a forked child of the worker (:mod:`companion.experiments.forked_call`: not in its thread)."""
+    return call_in_child(work, *task, _no_report)
 
 
 @contextlib.contextmanager
@@ -70,7 +73,7 @@ def _client(address: str, jobs: int) -> Any:
         except (OSError, TimeoutError) as exc:
             raise CampaignError(
                 f"--scheduler {address}: no Dask worker joined within {WORKER_TIMEOUT_S:.0f} s "
-                f"(start one with: dask worker {address} --nthreads 1)"
+                f"(start one with: dask worker {address})"
             ) from exc
         yield client
 
@@ -95,7 +98,7 @@ def run_on_dask(
             for i, task in enumerate(tasks)
         }
         try:
-            for future in as_completed(futures):
+            for future in as_completed(futures, loop=client.loop):
                 i = futures[future]
                 out[i] = future.result()
                 done(i)
