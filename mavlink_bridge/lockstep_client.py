@@ -5,6 +5,11 @@ The vehicle sends its telemetry for time ``t``, then a step request (TIMESYNC ``
 tick, publishes its setpoint, and only then calls :meth:`LockstepClient.grant` with the time it
 wants to be woken at (``t + controller period``). The grant must advance time by more than 0 and
 at most :data:`~mavlink_bridge.lockstep.MAX_GRANT_NS`, or the vehicle ignores it.
+
+A request for a time before the last grant is stale and ignored (counted in ``stale_requests``): while it waits
+at t = 0 the vehicle re-sends its first request every 0.25 s, and a companion that starts slowly finds several
+copies queued. Taking a copy after the first grant ran a second tick at t = 0, so the flight depended on how
+slowly the companion had started (a loaded machine): the same seed gave different numbers.
 """
 
 from __future__ import annotations
@@ -40,6 +45,7 @@ class LockstepClient:
         self.grants = 0
         self.refused_grants = 0
         self.clamped_grants = 0
+        self.stale_requests = 0
 
     def handle(self, msg: Any) -> bool:
         """Feed a received message; returns True if it was a step request from the vehicle."""
@@ -48,6 +54,9 @@ class LockstepClient:
         request = lockstep.as_step_request(msg)
         if request is None:
             return False
+        if self.last_grant_ns is not None and request.time_ns < self.last_grant_ns:
+            self.stale_requests += 1  # a re-sent copy of a request already granted
+            return True
         self.pending_request = request
         self.last_request = request
         self.requests += 1

@@ -38,6 +38,20 @@ def test_request_then_grant_round_trip() -> None:
     assert client.pending_request is None and client.grants == 1
 
 
+def test_a_re_sent_copy_of_a_granted_request_is_stale_not_a_second_tick() -> None:
+    client, vehicle, link = rig()
+    for _ in range(3):  # the vehicle re-sends its first request while the companion starts up
+        vehicle.request_step(0.0)
+    assert client.wait_for_request(1.0) is not None and client.pending_request.time_s == 0.0
+    assert client.grant(0.02)
+    vehicle.step()
+    vehicle.request_step(0.02)
+    request = client.wait_for_request(1.0)  # two queued copies of t = 0 come first: skipped
+    assert request is not None and request.time_s == 0.02
+    assert client.stale_requests == 2 and client.refused_grants == 0
+    assert client.grant(0.04) and client.grants == 2
+
+
 def test_setpoint_reaches_the_vehicle_before_the_grant() -> None:
     ours, theirs = make_pair()
     clock = FakeClock()
