@@ -39,7 +39,7 @@ def test_request_then_grant_round_trip() -> None:
 
 
 def test_a_re_sent_copy_of_a_granted_request_is_stale_not_a_second_tick() -> None:
-    client, vehicle, link = rig()
+    client, vehicle, _ = rig()
     for _ in range(3):  # the vehicle re-sends its first request while the companion starts up
         vehicle.request_step(0.0)
     assert client.wait_for_request(1.0) is not None and client.pending_request.time_s == 0.0
