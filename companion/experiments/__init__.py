@@ -9,7 +9,11 @@ The shared layer:
 * :mod:`~companion.experiments.statistics` — mean ± 95 % confidence interval over seeds and the paired test that
   decides whether an ordering may be stated.
 * :mod:`~companion.experiments.runner` — many independent flights (plant-sitl in lockstep over UDP, each bench's
-  ``fly_run``), ``jobs`` at a time in worker processes, one progress line, results in task order.
+  ``fly_run``), ``--jobs`` at a time in worker processes (default one per core) or on a Dask cluster
+  (``--scheduler``: :mod:`~companion.experiments.dask_campaign`, each flight in a forked child of its worker,
+  :mod:`~companion.experiments.forked_call`), one progress line, results in task order; the options are checked by
+  :mod:`~companion.experiments.campaign_options`, and :mod:`~companion.experiments.digest` hashes a campaign's
+  results without the timings, so two executors can be compared.
 * :mod:`~companion.experiments.report` — ``results.json`` (strict JSON) and the table of every bench's run folder.
 * Metrics: :mod:`companion.reports.metrics` (tracking RMSE, overshoot, settling) plus each paper's own
   (``bench_tube_metrics.py``, ``bench_lbmpc_metrics.py``).
