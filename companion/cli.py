@@ -7,6 +7,7 @@ Subcommands::
     companion run SCRIPT.py --connect URL  # a mission script using companion.runtime.script_api
     companion check FILE                   # validate a mission .toml or script .py without a vehicle
     companion bench [mpc|plant|loop|idle|latency|tube_step|tube_mpc_paper|lbmpc|lbmpc_step|all] [--seeds N]
+                    [--jobs N] [--scheduler tcp://HOST:8786|local]   # the campaigns: flights on all cores or a cluster
     companion bench reliability [--fuzz-inputs N] [--soak-minutes N] [--out DIR] ...  # its own options, see --help
     companion bench tcmpc_step [--quick]  # seed 000's onboard TCMPC sample time vs Table 4
     companion bench lbmpc [--scenario ground_effect|step_response|mislearning|ball_catching|all] [--seed N]
@@ -144,6 +145,9 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--seed", type=int, default=None, help="lbmpc: SIM_SEED of every flight")
     bench.add_argument("--rt-priority", type=int, default=None, metavar="N",
                        help="loop, latency, idle: run vehicle and companion under SCHED_FIFO priority N, sleeping")
+    from companion.experiments.campaign_options import add_campaign_arguments
+
+    add_campaign_arguments(bench)  # tube_mpc_paper, lbmpc: --jobs N, --scheduler ADDRESS
 
     from companion.identification.identify import add_identify_parser
 
@@ -196,6 +200,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 scenario=args.scenario,
                 seed=args.seed,
                 rt_priority=args.rt_priority,
+                jobs=args.jobs,
+                scheduler=args.scheduler,
             )
         if args.command == "identify":
             from companion.identification.identify import identify_command

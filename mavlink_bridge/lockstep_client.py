@@ -11,6 +11,11 @@ flood: the kernel drops what a full socket buffer cannot hold; the vehicle re-se
 every ``REQUEST_RESEND_ENGAGED_S``): it is answered at once with the same grant (``regrants``),
 without running the controller again, so a lost grant costs one re-send interval, not the
 vehicle's 0.5 s grant timeout.
+
+A request for a time before the last grant is stale and ignored (counted in ``stale_requests``): while it waits
+at t = 0 the vehicle re-sends its first request every 0.25 s, and a companion that starts slowly finds several
+copies queued. Taking a copy after the first grant ran a second tick at t = 0, so the flight depended on how
+slowly the companion had started (a loaded machine): the same seed gave different numbers.
 """
 
 from __future__ import annotations
@@ -48,6 +53,7 @@ class LockstepClient:
         self.clamped_grants = 0
         self.regrants = 0
         self._granted: tuple[int, int] | None = None  # (request ns, granted ns) of the last grant
+        self.stale_requests = 0
 
     def handle(self, msg: Any) -> bool:
         """Feed a received message; returns True if it was a step request from the vehicle."""
@@ -59,6 +65,9 @@ class LockstepClient:
         if self._granted is not None and request.time_ns == self._granted[0]:
             self.link.send(lockstep.grant(request.time_ns, self._granted[1] / lockstep.NS_PER_S))
             self.regrants += 1  # the vehicle did not get our grant: the same answer again
+            return True
+        if self.last_grant_ns is not None and request.time_ns < self.last_grant_ns:
+            self.stale_requests += 1  # a re-sent copy of a request already granted
             return True
         self.pending_request = request
         self.last_request = request

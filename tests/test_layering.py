@@ -48,6 +48,7 @@ LIBRARY_OWNERS: dict[str, frozenset[str]] = {
     "matplotlib": frozenset({"companion/reports/plots.py"}),
     "deap": frozenset({"companion/controllers/fractional/ga.py"}),
     "rotorpy": frozenset({"plant_sitl/bench_plant.py"}),  # the plant benchmark's yardstick only
+    "distributed": frozenset({"companion/experiments/dask_campaign.py"}),  # campaigns on a Dask cluster
 }
 
 # outside libraries every module may import (the numerical base of the whole stack)

@@ -9,7 +9,7 @@
               rate and 4 ms chunk lateness (companion.benches.bench_idle).
 * ``latency`` real time (speed factor 1): telemetry-to-setpoint latency p50/p99.
 * ``tube_step`` tube MPC step time on its scenario and the offline set computation (companion.benches.bench_tube_step).
-* ``tube_mpc_paper`` seed 003's comparison (companion.experiments.tube_mpc_003.bench_tube): 5 controllers x the
+* ``tube_mpc_paper`` seed 003's comparison (companion.experiments.tube_mpc_003.bench_tube): 6 controllers x the
   scenario's seeds over UDP in lockstep, ~1 min; not part of ``all``.
 * ``tcmpc_step`` seed 000's onboard attitude TCMPC sample p50/p99 beside bare Hildreth and DAQP on the same QPs
   and Table 4's figures (companion.benches.bench_tcmpc_step; plant side ``python -m plant_sitl.bench_tcmpc``).
@@ -18,6 +18,9 @@
   flight, ``--soak-minutes``; its own options; ``all`` runs it ``--quick`` without the soak.
 * ``lbmpc``   seed 002's experiments over UDP in lockstep (companion.experiments.lbmpc_002.bench_lbmpc): ground effect,
   step response, mis-learning (~1 min), ball catching; ``--scenario`` picks one; not part of ``all``.
+
+The two campaigns (``tube_mpc_paper``, ``lbmpc``) take ``--jobs N`` (flights at a time, default one per core) and
+``--scheduler tcp://HOST:8786`` (a Dask cluster) or ``--scheduler local`` (:mod:`companion.experiments.runner`).
 """
 
 from __future__ import annotations
@@ -110,10 +113,12 @@ def bench(
     report: Path | None = None,
     scenario: str = "all",
     seed: int | None = None,
+    jobs: int | None = None,
+    scheduler: str | None = None,
     argv: Sequence[str] = (),
     rt_priority: int | None = None,
 ) -> int:
-    """Run the selected benchmarks and print their tables."""
+    """Run the selected benchmarks and print their tables (``jobs`` / ``scheduler``: the campaigns' executor)."""
     status = 0
     if which == "reliability":
         from companion.benches import reliability
@@ -124,6 +129,7 @@ def bench(
 
         argv = ["--scenario", scenario, "--report", str(report or Path("runs/bench_lbmpc"))]
         argv += (["--seed", str(seed)] if seed is not None else []) + (["--quick"] if quick else [])
+        argv += (["--jobs", str(jobs)] if jobs is not None else []) + (["--scheduler", scheduler] if scheduler else [])
         return bench_lbmpc.main(argv)
     if which in ("all", "lbmpc_step"):
         from companion.benches import bench_lbmpc_step
@@ -131,9 +137,16 @@ def bench(
         print("\n== LBMPC step, dual EKF + QP (companion.benches.bench_lbmpc_step)")
         status |= bench_lbmpc_step.main(["--steps", "2000" if quick else "4000"])
     if which == "tube_mpc_paper":
+        from companion.experiments.runner import CampaignError
         from companion.experiments.tube_mpc_003 import bench_tube
 
-        summary = bench_tube.run(seeds=seeds, report=report or Path("runs/bench_tube_mpc_paper"))
+        try:
+            summary = bench_tube.run(
+                seeds=seeds, report=report or Path("runs/bench_tube_mpc_paper"), jobs=jobs, scheduler=scheduler
+            )
+        except CampaignError as exc:
+            print(f"companion bench tube_mpc_paper: error: {exc}", file=sys.stderr)
+            return 2
         return 0 if all(not r["errors"] for r in summary["results"].values()) else 1
     if which in ("all", "tcmpc_step"):
         from companion.benches import bench_tcmpc_step
