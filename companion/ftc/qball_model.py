@@ -86,6 +86,8 @@ class QballParams:
 _TOP = {"name", "description", "geometry", "mass_kg", "inertia_kg_m2", "arm_length_m", "control_rate_hz"}
 _MOTOR = {"gain_n", "bandwidth_rad_s", "max_thrust_n", "yaw_torque_per_thrust_m"}
 _DRAG = {"linear_n_s_m", "rotational_n_m_s_rad"}
+_PLANT_ONLY = {"propeller", "ground_effect", "battery", "inner_loop"}
+"""Tables only the SITL plant reads (plant_sitl.physics.airframe): checked to be tables, otherwise ignored here."""
 
 
 def qball_airframe_path() -> Path:
@@ -131,8 +133,10 @@ def _table(data: dict[str, Any], name: str, allowed: set[str], where: str) -> di
 def parse_qball_airframe(data: dict[str, Any], where: str = "<qball airframe>") -> QballParams:
     """Build :class:`QballParams` from a parsed qball_x4-style TOML table; errors name the key."""
     for key in data:
-        if key not in _TOP | {"motor_first_order", "drag"}:
+        if key not in _TOP | {"motor_first_order", "drag"} | _PLANT_ONLY:
             raise QballModelError(f"{where}: unknown key {key!r}")
+        if key in _PLANT_ONLY and not isinstance(data[key], dict):
+            raise QballModelError(f"{where}: key {key!r} must be a table")
     if data.get("geometry") != "+":
         raise QballModelError(f"{where}: key 'geometry' must be \"+\" (seed 004 §2.3), got {data.get('geometry')!r}")
     motor = _table(data, "motor_first_order", _MOTOR, where)

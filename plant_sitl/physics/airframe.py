@@ -18,6 +18,17 @@ Thrust model: a motor command ``u_i`` in [0, 1] sets the rotor-speed setpoint
 ``THR_MDL_FAC = 0`` (the SITL default): the mixer assumes thrust linear in the motor output, and here it is.
 Hence :attr:`Airframe.hover_thrust_normalized` ``= m g / (4 k_f w_max^2)`` is what the vehicle reports as
 ``MPC_THR_HOVER``.
+
+Motor model, :attr:`Airframe.motor_model`: ``"rotor_speed"`` (a ``[rotor]`` table: the first-order lag
+``motor_time_constant_s`` acts on the rotor speed, PX4 SIH-like) or ``"thrust"`` (a ``[motor_first_order]`` +
+``[propeller]`` pair: seed 004 eq 7, ``T_i = K w_b / (s + w_b) u_i``, the lag acts on the thrust itself).
+The ``[motor_first_order]`` table is shared with ``companion/ftc/qball_model.py`` (configs/airframes/qball_x4.toml):
+``gain_n`` K [N per unit PWM], ``bandwidth_rad_s`` w_b, ``max_thrust_n`` T_max, ``yaw_torque_per_thrust_m``
+K_psi (tau_i = K_psi T_i, seed 004 section 2.3). The plant's normalized command is ``u = u_pwm / u_pwm,max`` with
+``u_pwm,max = T_max / K``, so the static thrust is ``T_max u`` and the kernel's ``k_f = T_max / w_max^2``,
+``k_m = K_psi k_f``, ``tau = 1 / w_b``; ``[propeller]`` gives the rotor speed scale w_max (telemetry, battery,
+gyroscopic torque), the rotor inertia and radius (ground effect). ``control_rate_hz`` (optional) is the rate of the
+kernel's onboard inner loop; without it the loop runs every physics step.
 """
 
 from __future__ import annotations
@@ -55,6 +66,30 @@ class RotorParams:
     rotor_inertia_kg_m2: float
     max_rotor_speed_rad_s: float
     motor_time_constant_s: float
+    rotor_radius_m: float
+
+
+@dataclass(frozen=True, slots=True)
+class MotorFirstOrderParams:
+    """Seed 004 eq 7 motor ``T = K w_b / (s + w_b) u`` and eq 8's ``tau_i = K_psi T_i`` (the file's table)."""
+
+    gain_n: float
+    bandwidth_rad_s: float
+    max_thrust_n: float
+    yaw_torque_per_thrust_m: float
+
+    @property
+    def max_pwm(self) -> float:
+        """The PWM input that gives T_max at steady state (plant command u = 1)."""
+        return self.max_thrust_n / self.gain_n
+
+
+@dataclass(frozen=True, slots=True)
+class PropellerParams:
+    """What the plant needs beside eq 7 for a first-order-thrust airframe (not in the seed's model)."""
+
+    max_rotor_speed_rad_s: float
+    rotor_inertia_kg_m2: float
     rotor_radius_m: float
 
 
@@ -108,6 +143,12 @@ class Airframe:
     gravity_m_s2: float = GRAVITY_M_S2
     geometry: str = "x"
     """Rotor geometry, "x" or "+" (see the module docstring)."""
+    motor_model: str = "rotor_speed"
+    """``"rotor_speed"`` or ``"thrust"``: what the first-order motor lag acts on (see the module docstring)."""
+    motor_first_order: MotorFirstOrderParams | None = None
+    """The seed 004 eq 7 motor the rotor was derived from (``motor_model == "thrust"``), else None."""
+    control_rate_hz: float | None = None
+    """Onboard inner-loop rate; None: every physics step."""
 
     @property
     def max_rotor_thrust_n(self) -> float:
@@ -171,6 +212,39 @@ class Airframe:
         return ge.max_gain if den <= 1.0 / ge.max_gain else 1.0 / den
 
 
+_UNIT_PER_MAX_ROLL = {"x": math.sqrt(2.0), "+": 2.0}
+"""One unit of mixer roll torque over the airframe's maximum roll torque (see mixer_torque_per_unit)."""
+
+
+def mixer_torque_per_unit(airframe: Airframe) -> Vec3:
+    """Body torque [N m] per unit of the kernel mixer's normalized roll, pitch and yaw torque (linear range).
+
+    The X mix gives each rotor +-sqrt(1/2) per unit roll/pitch at +-(L/sqrt 2), the + mix +-1 to the two rotors
+    at +-L on the axis, and both +-1 per unit yaw: one unit is ``2 L T_max`` about x and y (X:
+    ``sqrt(2) * max_roll_torque_n_m``, +: ``2 * max_roll_torque_n_m``) and ``4 Q_max = 2 * max_yaw_torque_n_m``
+    about z.
+    """
+    roll = _UNIT_PER_MAX_ROLL[airframe.geometry] * airframe.max_roll_torque_n_m
+    return (roll, roll, 2.0 * airframe.max_yaw_torque_n_m)
+
+
+def inner_loop_divider_for(airframe: Airframe, dt_s: float) -> int:
+    """Physics steps per inner-loop update: the airframe's ``control_rate_hz`` (1 without one).
+
+    Raises:
+        ValueError: the rate is not a whole fraction of the physics rate ``1 / dt_s``.
+    """
+    if airframe.control_rate_hz is None:
+        return 1
+    ratio = 1.0 / (airframe.control_rate_hz * dt_s)
+    if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-9:
+        raise ValueError(
+            f"airframe {airframe.name!r}: control_rate_hz {airframe.control_rate_hz} is not the physics rate "
+            f"{1.0 / dt_s:g} Hz divided by a whole number"
+        )
+    return round(ratio)
+
+
 def airframes_dir() -> Path:
     """The repository's ``configs/airframes`` directory, found upwards from this package."""
     here = Path(__file__).resolve().parent
@@ -224,13 +298,27 @@ _NON_NEGATIVE = {
 }
 
 
+MOTOR_MODELS = ("rotor_speed", "thrust")
+_FIRST_ORDER = {"motor_first_order": MotorFirstOrderParams, "propeller": PropellerParams}
+
+
 def _parse(data: dict[str, Any], source: str) -> Airframe:
-    allowed = set(_TOP_LEVEL) | set(_SECTIONS) | {"inner_loop", "geometry"}
+    allowed = set(_TOP_LEVEL) | set(_SECTIONS) | set(_FIRST_ORDER) | {"inner_loop", "geometry", "control_rate_hz"}
     for key in data:
         if key not in allowed:
             raise AirframeError(f"{source}: unknown key {key!r}")
     top = {k: _value(data, k, _type_of(Airframe, k), source, "") for k in _TOP_LEVEL}
+    first_order = None
+    if "motor_first_order" in data:
+        if "rotor" in data:
+            raise AirframeError(f"{source}: give a [rotor] or a [motor_first_order] table, not both")
+        first_order = _section(MotorFirstOrderParams, data["motor_first_order"], source, "motor_first_order")
+        data = {**data, "rotor": _rotor_of(first_order, _section(PropellerParams, data.get("propeller"), source,
+                                                                 "propeller"))}
+    elif "propeller" in data:
+        raise AirframeError(f"{source}: a [propeller] table needs a [motor_first_order] table")
     sections = {name: _section(cls, data.get(name), source, name) for name, cls in _SECTIONS.items()}
+    rate = _value(data, "control_rate_hz", "float", source, "") if "control_rate_hz" in data else None
     inner = data.get("inner_loop", {})
     if not isinstance(inner, dict):
         raise AirframeError(f"{source}: key 'inner_loop' must be a table")
@@ -242,9 +330,23 @@ def _parse(data: dict[str, Any], source: str) -> Airframe:
     if geometry not in GEOMETRIES:
         choices = ", ".join(repr(g) for g in GEOMETRIES)
         raise AirframeError(f"{source}: key 'geometry' must be one of {choices}, got {geometry!r}")
-    airframe = Airframe(inner_loop=gains, geometry=geometry, **top, **sections)
+    airframe = Airframe(inner_loop=gains, geometry=geometry, **top, **sections, control_rate_hz=rate,
+                        motor_model="thrust" if first_order else "rotor_speed", motor_first_order=first_order)
     _check_physical(airframe, source)
     return airframe
+
+
+def _rotor_of(motor: MotorFirstOrderParams, prop: PropellerParams) -> dict[str, float]:
+    """The [rotor] table equivalent to eq 7's motor: static thrust T_max u = k_f w^2, tau_i = K_psi T_i, tau = 1/w_b."""
+    w2 = prop.max_rotor_speed_rad_s**2
+    return {
+        "thrust_coefficient_n_s2": motor.max_thrust_n / w2,
+        "torque_coefficient_n_m_s2": motor.yaw_torque_per_thrust_m * motor.max_thrust_n / w2,
+        "rotor_inertia_kg_m2": prop.rotor_inertia_kg_m2,
+        "max_rotor_speed_rad_s": prop.max_rotor_speed_rad_s,
+        "motor_time_constant_s": 1.0 / motor.bandwidth_rad_s,
+        "rotor_radius_m": prop.rotor_radius_m,
+    }
 
 
 def _type_of(cls: type, name: str) -> str:

@@ -21,13 +21,21 @@ from __future__ import annotations
 import ctypes
 import math
 
-from plant_sitl.onboard.allocation import COLUMN_NORMS_SQ, mix_matrix
 from plant_sitl.onboard.inner_loops.cfo_mcc import CfoMccGains
 from plant_sitl.onboard.inner_loops.px4_cascade import InnerLoopGains, kernel_gain_values
 from plant_sitl.physics import kernel_types
-from plant_sitl.physics.airframe import ROTOR_SPIN, Airframe
+from plant_sitl.physics.airframe import Airframe, inner_loop_divider_for, mixer_torque_per_unit
 from plant_sitl.physics.kernel_abi import LIB as _LIB
-from plant_sitl.physics.kernel_abi import KernelError, _CfoGains, _Gains, _Inputs, _Mixer, _PlantParams, _State
+from plant_sitl.physics.kernel_abi import (
+    KernelError,
+    _CfoGains,
+    _Gains,
+    _Inputs,
+    _Mixer,
+    _PlantParams,
+    _State,
+    fill_plant_params,
+)
 from plant_sitl.physics.kernel_types import (
     CALM,
     CfoMccStatus,
@@ -46,23 +54,13 @@ from plant_sitl.physics.kernel_types import (
 _KIND_TORQUE = 2
 _KIND_MOTORS = 3
 """Kernel setpoint kinds for a plug-in loop's output (C ``KIND_TORQUE``, ``KIND_MOTORS``)."""
-_UNIT_PER_MAX_ROLL = {"x": math.sqrt(2.0), "+": 2.0}
-"""One unit of mixer roll torque over the airframe's maximum roll torque (see mixer_torque_per_unit)."""
 
 _GROUND_DAMPING_TIME_S = 0.05
 """Time constant of horizontal-velocity and yaw-rate damping while resting on the ground (skid friction)."""
-
-
-def mixer_torque_per_unit(airframe: Airframe) -> Vec3:
-    """Body torque [N m] per unit of the kernel mixer's normalized roll, pitch and yaw torque (linear range).
-
-    The X mix gives each rotor +-sqrt(1/2) per unit roll/pitch at +-(L/sqrt 2), the + mix +-1 to the two rotors
-    at +-L on the axis, and both +-1 per unit yaw: one unit is ``2 L T_max`` about x and y (X:
-    ``sqrt(2) * max_roll_torque_n_m``, +: ``2 * max_roll_torque_n_m``) and ``4 Q_max = 2 * max_yaw_torque_n_m``
-    about z.
-    """
-    roll = _UNIT_PER_MAX_ROLL[airframe.geometry] * airframe.max_roll_torque_n_m
-    return (roll, roll, 2.0 * airframe.max_yaw_torque_n_m)
+PROPELLER_DAMAGE_TORQUE_EXPONENT = 1.25
+"""A propeller that lost a fraction d of its thrust coefficient keeps (1 - d) ** 1.25 of its drag torque
+coefficient: a blade shortened to radius r R at the same rotor speed has T ~ R^4 and Q ~ R^5 (constant C_T, C_Q),
+so k_f scales by r^4 = 1 - d and k_m by r^5 [chosen: seed 004 section 4.2 describes the damage, not its model]."""
 
 
 def _vec3(a: ctypes.Array[ctypes.c_double]) -> Vec3:
@@ -76,14 +74,18 @@ def _vec4(a: ctypes.Array[ctypes.c_double]) -> Vec4:
 class Quadrotor:
     """One simulated quadrotor: physics + PX4-like inner loop, advanced in fixed steps by the C kernel."""
 
-    def __init__(self, airframe: Airframe, dt_s: float = 0.001, inner_loop_divider: int = 1) -> None:
+    def __init__(self, airframe: Airframe, dt_s: float = 0.001, inner_loop_divider: int | None = None) -> None:
         """Create the vehicle resting at the origin, disarmed.
 
+        ``inner_loop_divider`` None: :func:`inner_loop_divider_for` the airframe (its ``control_rate_hz``).
+
         Raises:
-            ValueError: ``dt_s`` not positive or ``inner_loop_divider`` < 1.
+            ValueError: ``dt_s`` not positive, ``inner_loop_divider`` < 1, or a control rate the step cannot make.
         """
         if not dt_s > 0.0 or not math.isfinite(dt_s):
             raise ValueError(f"dt_s must be positive, got {dt_s}")
+        if inner_loop_divider is None:
+            inner_loop_divider = inner_loop_divider_for(airframe, dt_s)
         if inner_loop_divider < 1:
             raise ValueError(f"inner_loop_divider must be >= 1, got {inner_loop_divider}")
         self._airframe = airframe
@@ -109,6 +111,8 @@ class Quadrotor:
         self._last_env: EnvironmentInputs | None = None
         self._fill_params(airframe)
         self._inputs.motor_effectiveness[:] = (1.0, 1.0, 1.0, 1.0)
+        self._inputs.rotor_thrust_scale[:] = (1.0, 1.0, 1.0, 1.0)
+        self._inputs.rotor_torque_scale[:] = (1.0, 1.0, 1.0, 1.0)
         self.set_gains(airframe.inner_loop)
         self._cfo_c.inner_loop = int(InnerLoop.PX4)
         self._cfo_c.inertia_kg_m2[:] = airframe.inertia_kg_m2
@@ -167,28 +171,7 @@ class Quadrotor:
         return _vec4(self._inputs.motor_effectiveness)
 
     def _fill_params(self, a: Airframe) -> None:
-        p = self._params
-        p.mass_kg = a.mass_kg
-        p.inertia_kg_m2[:] = a.inertia_kg_m2
-        p.rotor_x_m[:] = [xy[0] for xy in a.rotor_positions_frd_m]
-        p.rotor_y_m[:] = [xy[1] for xy in a.rotor_positions_frd_m]
-        p.spin[:] = ROTOR_SPIN
-        p.thrust_coeff = a.rotor.thrust_coefficient_n_s2
-        p.torque_coeff = a.rotor.torque_coefficient_n_m_s2
-        p.rotor_inertia = a.rotor.rotor_inertia_kg_m2
-        p.max_rotor_speed = a.rotor.max_rotor_speed_rad_s
-        p.motor_time_constant_s = a.rotor.motor_time_constant_s
-        p.drag_linear[:] = a.drag.linear_n_s_m
-        p.drag_rotational[:] = a.drag.rotational_n_m_s_rad
-        p.rotor_radius_m = a.rotor.rotor_radius_m
-        p.rotor_plane_height_m = a.ground_effect.rotor_plane_height_m
-        p.ground_effect_coeff = a.ground_effect.coefficient
-        p.ground_effect_max_gain = a.ground_effect.max_gain
-        p.gravity = a.gravity_m_s2
-        p.ground_damping_time_s = _GROUND_DAMPING_TIME_S
-        for i, row in enumerate(mix_matrix(a.geometry)):
-            self._mixer.mix[i][:] = row
-        self._mixer.col_norm_sq[:] = COLUMN_NORMS_SQ
+        fill_plant_params(self._params, self._mixer, a, _GROUND_DAMPING_TIME_S)
 
     def set_airframe(self, airframe: Airframe) -> None:
         """Use new physical parameters from the next step on (SIH_* PARAM_SET); the state is kept."""
@@ -284,6 +267,30 @@ class Quadrotor:
         if not 0.0 <= alpha <= 1.0:
             raise ValueError(f"motor effectiveness must be in [0, 1], got {alpha}")
         self._inputs.motor_effectiveness[index] = float(alpha)
+
+    def set_propeller_damage(self, index: int, damage: float) -> None:
+        """Rotor ``index``'s propeller lost the fraction ``damage`` in [0, 1] of its thrust coefficient (0 = healthy).
+
+        Unlike :meth:`set_motor_effectiveness` the motor still follows its command (same rotor speed, so the
+        controller must speed the rotor up to restore the lift and the speed limit w_max bounds it, seed 004
+        section 4.2): ``k_f -> (1 - d) k_f`` and ``k_m -> (1 - d) ** PROPELLER_DAMAGE_TORQUE_EXPONENT k_m``.
+
+        Raises:
+            IndexError: ``index`` not in 0..3.
+            ValueError: ``damage`` outside [0, 1].
+        """
+        if not 0 <= index < 4:
+            raise IndexError(f"motor index must be 0..3, got {index}")
+        if not 0.0 <= damage <= 1.0:
+            raise ValueError(f"propeller damage must be in [0, 1], got {damage}")
+        left = 1.0 - float(damage)
+        self._inputs.rotor_thrust_scale[index] = left
+        self._inputs.rotor_torque_scale[index] = left**PROPELLER_DAMAGE_TORQUE_EXPONENT
+
+    @property
+    def propeller_damage(self) -> Vec4:
+        """Fraction of each rotor's thrust coefficient lost (0 healthy)."""
+        return _vec4(tuple(1.0 - k for k in self._inputs.rotor_thrust_scale))  # type: ignore[arg-type]
 
     def reset(
         self,
@@ -428,4 +435,11 @@ class Quadrotor:
         )
 
 
-__all__ = ["KernelError", "Quadrotor", "mixer_torque_per_unit", *kernel_types.__all__]
+__all__ = [
+    "PROPELLER_DAMAGE_TORQUE_EXPONENT",
+    "KernelError",
+    "Quadrotor",
+    "inner_loop_divider_for",
+    "mixer_torque_per_unit",
+    *kernel_types.__all__,
+]

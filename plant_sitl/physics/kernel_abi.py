@@ -13,7 +13,13 @@ import ctypes
 import importlib.machinery
 from pathlib import Path
 
-_ABI_VERSION = 3
+from plant_sitl.onboard.allocation import COLUMN_NORMS_SQ, mix_matrix
+from plant_sitl.physics.airframe import ROTOR_SPIN, Airframe
+
+_ABI_VERSION = 4
+
+_MOTOR_MODEL = {"rotor_speed": 0, "thrust": 1}
+"""Airframe.motor_model -> C MOTOR_SPEED_LAG / MOTOR_THRUST_LAG (kernel.h)."""
 
 _D3 = ctypes.c_double * 3
 _D4 = ctypes.c_double * 4
@@ -35,6 +41,7 @@ class _PlantParams(ctypes.Structure):
         ("rotor_radius_m", ctypes.c_double), ("rotor_plane_height_m", ctypes.c_double),
         ("ground_effect_coeff", ctypes.c_double), ("ground_effect_max_gain", ctypes.c_double),
         ("gravity", ctypes.c_double), ("ground_damping_time_s", ctypes.c_double),
+        ("motor_model", ctypes.c_int32), ("reserved", ctypes.c_int32),
     ]  # fmt: skip
 
 
@@ -60,6 +67,7 @@ class _Inputs(ctypes.Structure):
         ("q_sp", _D4), ("rates_sp", _D3), ("yaw_rate_ff", ctypes.c_double), ("thrust", ctypes.c_double),
         ("wind_ned", _D3), ("force_dist_ned", _D3), ("torque_dist_frd", _D3),
         ("motor_effectiveness", _D4), ("torque_sp", _D3), ("motor_sp", _D4),
+        ("rotor_thrust_scale", _D4), ("rotor_torque_scale", _D4),
     ]  # fmt: skip
 
 
@@ -78,6 +86,28 @@ class _State(ctypes.Structure):
         ("hod_v", _D3 * 3), ("cfo_z", _D3 * 3), ("cfo_u", _D3), ("cfo_u_applied", _D3), ("torque_alloc", _D3),
         ("cfo_valid", ctypes.c_double), ("law_last", ctypes.c_double),
     ]  # fmt: skip
+
+
+def fill_plant_params(p: _PlantParams, mixer: _Mixer, a: Airframe, ground_damping_time_s: float) -> None:
+    """Write an airframe into the C PlantParams and Mixer."""
+    r = a.rotor
+    p.mass_kg, p.gravity, p.ground_damping_time_s = a.mass_kg, a.gravity_m_s2, ground_damping_time_s
+    p.inertia_kg_m2[:] = a.inertia_kg_m2
+    p.rotor_x_m[:] = [xy[0] for xy in a.rotor_positions_frd_m]
+    p.rotor_y_m[:] = [xy[1] for xy in a.rotor_positions_frd_m]
+    p.spin[:] = ROTOR_SPIN
+    p.thrust_coeff, p.torque_coeff = r.thrust_coefficient_n_s2, r.torque_coefficient_n_m_s2
+    p.rotor_inertia, p.max_rotor_speed = r.rotor_inertia_kg_m2, r.max_rotor_speed_rad_s
+    p.motor_time_constant_s, p.rotor_radius_m = r.motor_time_constant_s, r.rotor_radius_m
+    p.motor_model = _MOTOR_MODEL[a.motor_model]
+    p.drag_linear[:] = a.drag.linear_n_s_m
+    p.drag_rotational[:] = a.drag.rotational_n_m_s_rad
+    ge = a.ground_effect
+    p.rotor_plane_height_m, p.ground_effect_coeff, p.ground_effect_max_gain = (
+        ge.rotor_plane_height_m, ge.coefficient, ge.max_gain)
+    for i, row in enumerate(mix_matrix(a.geometry)):
+        mixer.mix[i][:] = row
+    mixer.col_norm_sq[:] = COLUMN_NORMS_SQ
 
 
 def _load_library() -> ctypes.CDLL:
@@ -113,4 +143,4 @@ def _load_library() -> ctypes.CDLL:
 LIB = _load_library()
 
 
-__all__ = ["LIB", "KernelError"]
+__all__ = ["LIB", "KernelError", "fill_plant_params"]

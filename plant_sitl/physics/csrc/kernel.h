@@ -25,7 +25,7 @@
 #include <math.h>
 #include <stdint.h>
 
-#define KERNEL_ABI_VERSION 3
+#define KERNEL_ABI_VERSION 4
 #define SQRT1_2 0.70710678118654752440
 #define MINIMUM_YAW_MARGIN 0.15 /* PX4 ControlAllocationSequentialDesaturation.hpp */
 #define I_FACTOR_RATE_RAD_S 6.98131700797731814 /* radians(400): PX4 RateControl::updateIntegral */
@@ -43,6 +43,9 @@
 enum { KIND_ATTITUDE = 0, KIND_BODY_RATES = 1, KIND_TORQUE = 2, KIND_MOTORS = 3 };
 enum { LOOP_PX4 = 0, LOOP_CFO_MCC = 1 };
 enum { LAW_NONE = 0, LAW_PX4_RATE = 1, LAW_CFO_MCC = 2, LAW_EXTERNAL = 3 }; /* which law produced the last torque */
+/* Rotor model (PlantParams.motor_model): the first-order lag acts on the rotor speed (PX4 SIH-like, static thrust
+ * k_f w^2 linear in u) or on the thrust itself (seed 004 eq 7, T = K w/(s + w) u: the lag acts on w^2). */
+enum { MOTOR_SPEED_LAG = 0, MOTOR_THRUST_LAG = 1 };
 
 typedef struct {
     double mass_kg;
@@ -63,6 +66,8 @@ typedef struct {
     double ground_effect_max_gain;
     double gravity;
     double ground_damping_time_s;
+    int32_t motor_model;         /* MOTOR_SPEED_LAG or MOTOR_THRUST_LAG */
+    int32_t reserved;
 } PlantParams;
 
 typedef struct {
@@ -104,6 +109,8 @@ typedef struct {
     double motor_effectiveness[4]; /* alpha_i in [0, 1], 0 = failed motor */
     double torque_sp[3];        /* KIND_TORQUE: normalized mixer torque (roll, pitch, yaw) */
     double motor_sp[4];         /* KIND_MOTORS: motor commands u_i in [0, 1] */
+    double rotor_thrust_scale[4]; /* k_f,i / k_f in [0, 1]: propeller damage (1 = healthy propeller) */
+    double rotor_torque_scale[4]; /* k_m,i / k_m in [0, 1]: the same damage's drag torque */
 } Inputs;
 
 typedef struct {

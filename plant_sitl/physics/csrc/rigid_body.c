@@ -2,9 +2,14 @@
  * rigid_body.c -- physics of one step (NED world, FRD body, Hamilton quaternion w,x,y,z rotating FRD->NED):
  *
  *   rotor speed setpoint   w_sp,i = w_max * sqrt(alpha_i * u_i)      (THR_MDL_FAC = 0: static thrust linear in u;
- *                                                                     alpha_i = loss of effectiveness, seed 004 eq 65)
- *   rotor dynamics         dw_i/dt = (w_sp,i - w_i) / tau            (seed 004 eq 7), exact exponential discretisation
- *   rotor forces           T_i = k_f w_i^2 * g_IGE,  Q_i = k_m w_i^2  (seed 000 eq 3, 001 eq 11, 004 eq 8-9)
+ *                                                                     alpha_i = loss of effectiveness, seed 004 eq 65:
+ *                                                                     u_i -> alpha_i u_i)
+ *   rotor dynamics         MOTOR_SPEED_LAG:  dw_i/dt = (w_sp,i - w_i) / tau          (first-order motor lag)
+ *                          MOTOR_THRUST_LAG: d(w_i^2)/dt = (w_sp,i^2 - w_i^2) / tau  (seed 004 eq 7: the thrust
+ *                                            k_f w^2 is T = K w_b/(s + w_b) u with tau = 1/w_b; w is reported)
+ *                          both discretised exactly for a zero-order-held command (decay exp(-dt / tau))
+ *   rotor forces           T_i = s_T,i k_f w_i^2 * g_IGE,  Q_i = s_Q,i k_m w_i^2  (seed 000 eq 3, 001 eq 11,
+ *                          004 eq 8-9; s_T, s_Q = propeller damage scales, 1 healthy, see kernel.py)
  *   ground effect          g_IGE = 1 / (1 - k (R / 4h)^2), clamped    (Cheeseman-Bennett; seed 002 measured +6 %)
  *   translational          m dv/dt = m g e_z + R(q) (F_rotor + F_drag) + F_dist,
  *                          F_drag = -diag(k_v) R(q)^T (v - v_wind)    (air-relative, seed 003 D, seed 004 eq 1)
@@ -73,15 +78,27 @@ void physics_step(State *s, const PlantParams *p, const Inputs *in, double dt, d
     for (int i = 0; i < 4; i++) {
         double alpha = clampd(in->motor_effectiveness[i], 0.0, 1.0);
         if (!isfinite(in->motor_effectiveness[i])) alpha = 1.0;
-        double w_sp = p->max_rotor_speed * sqrt(alpha * clampd(s->motor_cmd[i], 0.0, 1.0));
-        s->rotor[i] = w_sp + (s->rotor[i] - w_sp) * motor_decay;
-        double w2 = s->rotor[i] * s->rotor[i];
-        double t = p->thrust_coeff * w2 * gain;
+        double u = alpha * clampd(s->motor_cmd[i], 0.0, 1.0);
+        double w2;
+        if (p->motor_model == MOTOR_THRUST_LAG) {
+            double w2_sp = p->max_rotor_speed * p->max_rotor_speed * u;
+            w2 = w2_sp + (s->rotor[i] * s->rotor[i] - w2_sp) * motor_decay;
+            if (!(w2 > 0.0)) w2 = 0.0;
+            s->rotor[i] = sqrt(w2);
+        } else {
+            double w_sp = p->max_rotor_speed * sqrt(u);
+            s->rotor[i] = w_sp + (s->rotor[i] - w_sp) * motor_decay;
+            w2 = s->rotor[i] * s->rotor[i];
+        }
+        /* 1.0 for a healthy propeller: k_f * 1.0 is k_f exactly, so a fault-free run is unchanged bit for bit */
+        double kt = isfinite(in->rotor_thrust_scale[i]) ? clampd(in->rotor_thrust_scale[i], 0.0, 1.0) : 1.0;
+        double kq = isfinite(in->rotor_torque_scale[i]) ? clampd(in->rotor_torque_scale[i], 0.0, 1.0) : 1.0;
+        double t = p->thrust_coeff * kt * w2 * gain;
         thrust_sum += t;
         /* r x (0, 0, -T) = (-y T, x T, 0); drag torque along body z with the spin sign */
         f.m_rotor_frd[0] += -p->rotor_y_m[i] * t;
         f.m_rotor_frd[1] += p->rotor_x_m[i] * t;
-        f.m_rotor_frd[2] += p->spin[i] * p->torque_coeff * w2;
+        f.m_rotor_frd[2] += p->spin[i] * (p->torque_coeff * kq) * w2;
         omega_r += -p->spin[i] * s->rotor[i]; /* CCW (spin +) rotor momentum points up = -z FRD */
     }
     f.f_rotor_frd[2] = -thrust_sum;

@@ -48,6 +48,7 @@ def test_airframe_file_holds_the_quoted_qball_values() -> None:
         (lambda d: d["motor_first_order"].__setitem__("bandwidth_rad_s", "fast"), "bandwidth_rad_s"),
         (lambda d: d["drag"].__setitem__("linear_n_s_m", [0.1, 0.1]), "linear_n_s_m"),
         (lambda d: d.pop("drag"), "drag"),
+        (lambda d: d.__setitem__("battery", 3), "battery"),  # a plant-only key must still be a table
     ],
 )
 def test_bad_airframe_is_a_named_error(edit, needle: str) -> None:
@@ -55,6 +56,13 @@ def test_bad_airframe_is_a_named_error(edit, needle: str) -> None:
     edit(data)
     with pytest.raises(QballModelError, match=needle):
         parse_qball_airframe(data, "test.toml")
+
+
+def test_plant_only_tables_are_ignored_by_the_companion_model() -> None:
+    data = _raw()
+    assert {"propeller", "ground_effect", "battery"} <= data.keys()  # the plant flies the same file
+    bare = {k: v for k, v in data.items() if k not in ("propeller", "ground_effect", "battery")}
+    assert parse_qball_airframe(bare, "bare.toml") == parse_qball_airframe(data, "full.toml")
 
 
 def test_missing_file_is_a_named_error(tmp_path) -> None:
