@@ -147,6 +147,22 @@ def _by_name_parameters() -> list[ParamSpec]:
         _i("SIM_MOT_FAIL_IDX", -1, -1, 3, "", "Motor that fails at SIM_MOT_FAIL_T (-1: none)"),
         _f("SIM_MOT_FAIL_T", -1.0, -1, 36000, "s", "Time of the scheduled motor failure (-1: none)"),
         _f("SIM_MOT_FAIL_EFF", 0.0, 0, 1, "norm", "Effectiveness left to the motor after the scheduled failure"),
+        # Actuator faults of seed 004 (plant_sitl/physics/actuator_faults.py): SIM_MOT{i}_EFF above is alpha_i.
+        _f("SIM_THR_EFF", 1.0, 0, 1, "norm", "Total-thrust effectiveness: multiplies every motor's (1 healthy)"),
+        _f("SIM_PROP0_DMG", 0.0, 0, 1, "norm", "Propeller 0 damage: thrust coefficient fraction lost (0 healthy)"),
+        _f("SIM_PROP1_DMG", 0.0, 0, 1, "norm", "Propeller 1 damage: thrust coefficient fraction lost (0 healthy)"),
+        _f("SIM_PROP2_DMG", 0.0, 0, 1, "norm", "Propeller 2 damage: thrust coefficient fraction lost (0 healthy)"),
+        _f("SIM_PROP3_DMG", 0.0, 0, 1, "norm", "Propeller 3 damage: thrust coefficient fraction lost (0 healthy)"),
+        _f("SIM_FLT_T", -1.0, -1, 36000, "s", "Onset time of the timed fault, simulated s since boot (-1: none)"),
+        _e(
+            "SIM_FLT_KIND",
+            0,
+            {0: "None", 1: "Motor loss of effectiveness", 2: "Total thrust loss", 3: "Propeller damage",
+             4: "Motor failure"},
+            "Kind of the timed fault",
+        ),
+        _i("SIM_FLT_MOT", 0, 0, 3, "", "Motor (PX4 index) of the timed fault; unused for a total thrust loss"),
+        _f("SIM_FLT_LOSS", 0.0, 0, 1, "norm", "Fraction lost at the timed fault's onset (effectiveness or thrust)"),
         # Simulator: model options.
         _f("SIM_GE_COEF", -1.0, -1, 10, "", "Ground effect coefficient (-1: airframe default, 0: off)"),
         # The airframe file's physical values (PX4 SIH names); the vehicle sets the defaults from the file.

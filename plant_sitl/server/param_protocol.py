@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 import struct
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from mavlink_bridge.mavlink import MAVLinkMessage, mavlink2
@@ -87,6 +88,8 @@ class ParamServer:
         self.own = own
         self.stats = ParamServerStats()
         self.last_refusal: str | None = None
+        self.on_refused: Callable[[str, str], None] | None = None
+        """Called with (parameter name, reason) for a refused PARAM_SET of a known parameter."""
         self._dump_next: int | None = None
 
     @property
@@ -191,22 +194,24 @@ class ParamServer:
         param_type = msg.param_type  # type: ignore[attr-defined]
         if isinstance(param_type, bool) or not isinstance(param_type, int) or param_type != spec.type:
             reason = f"PARAM_SET {name}: type {param_type!r} does not match {spec.type.name} ({int(spec.type)})"
-            return self._refuse("type_mismatch", reason) + echo
+            return self._refuse("type_mismatch", reason, name) + echo
         try:
             value = decode_param_value(spec.type, msg.param_value)  # type: ignore[attr-defined]
         except (OverflowError, TypeError, ValueError):
-            return self._refuse("bad_value", f"PARAM_SET {name}: undecodable value {msg.param_value!r}") + echo  # type: ignore[attr-defined]
+            return self._refuse("bad_value", f"PARAM_SET {name}: undecodable value {msg.param_value!r}", name) + echo  # type: ignore[attr-defined]
         if isinstance(value, float) and not math.isfinite(value):
-            return self._refuse("bad_value", f"PARAM_SET {name} = {value}: not a finite number") + echo
+            return self._refuse("bad_value", f"PARAM_SET {name} = {value}: not a finite number", name) + echo
         try:
             self.table.set(name, value)
         except ParamError as exc:
-            return self._refuse("refused", f"PARAM_SET {exc}") + echo
+            return self._refuse("refused", f"PARAM_SET {exc}", name) + echo
         self.stats.sets_accepted += 1
         changed = self.value_message(name)
         return [changed] if changed is not None else []
 
-    def _refuse(self, category: str, reason: str) -> list[MAVLinkMessage]:
+    def _refuse(self, category: str, reason: str, name: str = "") -> list[MAVLinkMessage]:
+        if name and self.on_refused is not None:
+            self.on_refused(name, reason)  # the vehicle may tell the GCS why (fault parameters: a STATUSTEXT)
         self.stats.sets_refused += 1
         self.stats.refusals[category] = self.stats.refusals.get(category, 0) + 1
         self.last_refusal = reason

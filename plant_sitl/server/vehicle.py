@@ -48,6 +48,7 @@ from plant_sitl.server.telemetry_messages import VehicleSnapshot, build
 from plant_sitl.server.vehicle_commands import VehicleCommands
 from plant_sitl.server.vehicle_config import DEFAULT_HOME, VehicleConfig
 from plant_sitl.server.vehicle_counters import VehicleCounters, VehicleFault
+from plant_sitl.server.vehicle_faults import VehicleFaults
 from plant_sitl.server.vehicle_log import log_chunk
 from plant_sitl.server.vehicle_params import VehicleParams
 
@@ -83,6 +84,7 @@ class SitlVehicle(VehicleParams, VehicleCommands):
         self.data_link = DataLinkMonitor(self._param, self.announce)  # NAV_DLL_ACT / COM_DL_LOSS_T
         self.gps_failure = GpsFailure(self.announce)  # INJECT_FAILURE GPS off -> position invalid -> descend
         self.param_server = ParamServer(self.params, self.own)
+        self.faults = VehicleFaults(self)  # SIM_* actuator faults -> plant, timed faults, onset records
         self.ftp = FtpServer(self.own, vehicle_files(self.params, self.own))  # MAVLink FTP, read only
         self.mission_server = MissionServer(self.own, plan_checker=self._check_mission_plan)
         self.mission_server.on_change(self._mission_changed)
@@ -104,7 +106,6 @@ class SitlVehicle(VehicleParams, VehicleCommands):
         self._text_id = 0
         self._param_dump_link = 0
         self._mode_logged: FlightMode | None = None
-        self._motor_failure_done = False
         self.flight_log = FlightLog(config.log_path, source="plant-sitl") if config.log_path else None
         self._ball = BallSim(self.params, self.flight_log)  # SIM_BALL_*: thrown ball + mocap feed (seed 002)
         self._log_every = max(1, round(1.0 / (config.log_rate_hz * config.control_period_s)))
@@ -149,7 +150,7 @@ class SitlVehicle(VehicleParams, VehicleCommands):
         if self._control_dirty:
             self.control.reload_params()
             self._control_dirty = False
-        self._scheduled_faults(t)
+        self.faults.update(t)
         truth = self.plant.snapshot()
         est = self._estimate
         landed = self.control.landed
@@ -201,14 +202,6 @@ class SitlVehicle(VehicleParams, VehicleCommands):
         if self._param_broadcast:  # one chunk (>= PX4's 5 ms) after the change; MAVSDK's param subscriptions see it
             self._send_all([self.param_server.value_message(n) for n in sorted(self._param_broadcast)])
             self._param_broadcast.clear()
-
-    def _scheduled_faults(self, t: float) -> None:
-        index = int(self._param("SIM_MOT_FAIL_IDX"))
-        at = self._param("SIM_MOT_FAIL_T")
-        if index >= 0 and at >= 0 and t >= at and not self._motor_failure_done:
-            self._motor_failure_done = True
-            self.params.set(f"SIM_MOT{index}_EFF", self._param("SIM_MOT_FAIL_EFF"))
-            self.announce(M.MAV_SEVERITY_CRITICAL, f"Motor {index} failure (scheduled)")
 
     # Telemetry -------------------------------------------------------------------------------
     def snapshot(self) -> VehicleSnapshot:

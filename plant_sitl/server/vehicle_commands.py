@@ -43,6 +43,7 @@ if TYPE_CHECKING:
     from plant_sitl.server.streams import StreamScheduler
     from plant_sitl.server.telemetry_messages import VehicleSnapshot
     from plant_sitl.server.vehicle_config import VehicleConfig
+    from plant_sitl.server.vehicle_faults import VehicleFaults
 
 M = mavlink2
 MAV_RESULT_CANCELLED = 6  # common.xml MAV_RESULT; not in pymavlink 2.4.50's dialect
@@ -59,6 +60,7 @@ class VehicleCommands:
     mission_result: MissionResult
     manual_input: ManualControlInput
     gps_failure: GpsFailure
+    faults: VehicleFaults
     links: list[Link]
     _schedulers: list[StreamScheduler]
     _estimate: PlantState
@@ -179,19 +181,7 @@ class VehicleCommands:
             return self.gps_failure.inject(failure_type, instance, self.time_s)
         if unit != M.FAILURE_UNIT_SYSTEM_MOTOR:
             return Decision(M.MAV_RESULT_UNSUPPORTED, f"Failure unit {unit} not simulated")
-        if failure_type == M.FAILURE_TYPE_OK:
-            effectiveness = 1.0
-        elif failure_type == M.FAILURE_TYPE_OFF:
-            effectiveness = 0.0
-        else:
-            return Decision(M.MAV_RESULT_UNSUPPORTED, f"Failure type {failure_type} not simulated for motors")
-        motors = range(4) if instance == 0 else [instance - 1]
-        if any(not 0 <= m < 4 for m in motors):
-            return Decision(DENIED, f"No motor instance {instance}")
-        for m in motors:
-            self.params.set(f"SIM_MOT{m}_EFF", effectiveness)
-        self.announce(M.MAV_SEVERITY_CRITICAL, f"Injected motor failure type {failure_type} on instance {instance}")
-        return Decision(ACCEPTED)
+        return self.faults.inject_motor(failure_type, instance)
 
     def cmd_set_message_interval(self, link_index: int, msg_id: int, interval_us: float) -> Decision:
         """SET_MESSAGE_INTERVAL on the link the command came from."""

@@ -2,9 +2,9 @@
 
 A mixin of :class:`plant_sitl.server.vehicle.SitlVehicle` (like :mod:`plant_sitl.server.vehicle_commands`): the
 airframe file gives the defaults of its PX4 inner-loop gains and SIH_* values, ``--param`` / scenario overrides
-win, and a change in flight reaches the plant at once (inner-loop gains, airframe, motor effectiveness, inner-loop
-choice) or marks the environment or the onboard controllers for a rebuild at the next chunk (PX4 modules re-read
-their parameters on ``parameter_update``).
+win, and a change in flight reaches the plant at once (inner-loop gains, airframe, inner-loop choice, actuator
+faults through :mod:`plant_sitl.server.vehicle_faults`) or marks the environment or the onboard controllers for a
+rebuild at the next chunk (PX4 modules re-read their parameters on ``parameter_update``).
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING
 from plant_sitl.onboard.inner_loops.registry import INNER_LOOPS, plugin, plugin_of_param
 from plant_sitl.parameters.airframe_params import AIRFRAME_PARAMS, airframe_defaults, effective_airframe
 from plant_sitl.physics.sim_config import ENVIRONMENT_PARAMS
+from plant_sitl.server.vehicle_faults import HANDLED_PARAMS as FAULT_HANDLED_PARAMS
 
 if TYPE_CHECKING:
     from mavlink_bridge.flight_log import FlightLog
@@ -21,6 +22,7 @@ if TYPE_CHECKING:
     from plant_sitl.physics.airframe import Airframe
     from plant_sitl.physics.kernel import Quadrotor
     from plant_sitl.server.vehicle_config import VehicleConfig
+    from plant_sitl.server.vehicle_faults import VehicleFaults
 
 
 class VehicleParams:
@@ -31,6 +33,7 @@ class VehicleParams:
     airframe: Airframe
     physics_airframe: Airframe
     plant: Quadrotor
+    faults: VehicleFaults
     flight_log: FlightLog | None
     _env_dirty: bool
     _control_dirty: bool
@@ -54,12 +57,10 @@ class VehicleParams:
             t.on_change(name, self._param_changed)
 
     def _apply_plant_params(self) -> None:
-        """Push every inner loop's group, the SIM_INNER_LOOP choice and motor effectiveness into the plant."""
+        """Push every inner loop's group and the SIM_INNER_LOOP choice into the plant (faults: VehicleFaults)."""
         for loop in INNER_LOOPS:
             loop.configure(self.plant, loop.group.from_params(self._param))
         self._select_inner_loop(int(self.params.get("SIM_INNER_LOOP")))
-        for i in range(4):
-            self.plant.set_motor_effectiveness(i, float(self.params.get(f"SIM_MOT{i}_EFF")))
 
     def _select_inner_loop(self, value: int) -> None:
         loop = plugin(value)
@@ -78,8 +79,8 @@ class VehicleParams:
             self.plant.set_airframe(self.physics_airframe)
         elif name == "SIM_INNER_LOOP":
             self._select_inner_loop(int(value))  # type: ignore[call-overload]
-        elif name.startswith("SIM_MOT") and name.endswith("_EFF") and name[7:8].isdigit():
-            self.plant.set_motor_effectiveness(int(name[7]), float(value))  # type: ignore[arg-type]
+        elif name in FAULT_HANDLED_PARAMS:
+            self.faults.param_changed(name)
         else:
             self._control_dirty = True
         self._param_broadcast.add(name)

@@ -261,6 +261,6 @@ def test_every_parameter_named_in_plant_sitl_code_is_in_the_default_table() -> N
         for path in Path(plant_sitl.__file__).parent.rglob("*.py")
         for name in _BY_NAME.findall(path.read_text(encoding="utf-8"))
     }
-    assert {"commander.py", "flight_control.py", "vehicle.py", "sim_config.py"} <= {module for module, _ in uses}
+    assert {"commander.py", "flight_control.py", "vehicle_faults.py", "sim_config.py"} <= {module for module, _ in uses}
     missing = sorted((module, name) for module, name in uses if name not in table)
     assert not missing, f"named in code but not in default_px4_parameters(): {missing}"
