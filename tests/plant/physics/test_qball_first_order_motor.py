@@ -12,8 +12,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from plant_sitl.physics.airframe import AirframeError, airframes_dir, load_airframe
+from plant_sitl.physics.airframe import ROTOR_SPIN, AirframeError, airframes_dir, load_airframe
 from plant_sitl.physics.kernel import (
+    PROPELLER_DAMAGE_TORQUE_EXPONENT,
     ExternalLoopOutput,
     InnerLoopCommand,
     PlantState,
@@ -132,3 +133,44 @@ def test_steady_thrust_with_effectiveness_alpha_is_alpha_times_the_healthy_thrus
     healthy = a.max_rotor_thrust_n * u
     assert thrusts[motor] == pytest.approx(alpha * healthy, rel=1e-9, abs=1e-12)
     assert all(t == pytest.approx(healthy, rel=1e-9) for i, t in enumerate(thrusts) if i != motor)
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    motor=st.integers(0, 3),
+    damage=st.floats(0.0, 1.0),
+    u=st.floats(0.05, 1.0),
+    airframe=st.sampled_from(["qball_x4", "px4_sih_quad"]),
+)
+def test_a_damaged_propeller_keeps_its_speed_and_scales_thrust_by_1_minus_d_and_torque_by_its_power(
+    motor: int, damage: float, u: float, airframe: str
+) -> None:
+    # Propeller damage d: the rotor still reaches its commanded speed; k_f -> (1 - d) k_f, k_m -> (1 - d)^1.25 k_m.
+    # One 1 ms step from rest with the rotors at their steady speed: the specific force is -sum T / m and the body
+    # rates are M / I dt (drag and gyroscopic terms start at zero; tolerance covers their growth over the step).
+    a = load_airframe(airframe)
+    quad = Quadrotor(a)
+    w_ss = a.rotor.max_rotor_speed_rad_s * math.sqrt(u)
+    quad.reset((0.0, 0.0, -10.0), 0.0, rotor_speeds_rad_s=w_ss)
+    quad.set_external_loop(_FixedMotors((u,) * 4))
+    quad.set_propeller_damage(motor, damage)
+    assert quad.propeller_damage[motor] == pytest.approx(damage)
+    quad.advance(1, ARMED)
+    s = quad.snapshot()
+    assert s.rotor_speeds_rad_s == pytest.approx((w_ss,) * 4, rel=1e-12)  # the motor is not what was damaged
+    t_healthy, q_healthy = a.rotor.thrust_coefficient_n_s2 * w_ss**2, a.rotor.torque_coefficient_n_m_s2 * w_ss**2
+    thrust = [t_healthy * ((1.0 - damage) if i == motor else 1.0) for i in range(4)]
+    torque_scale = (1.0 - damage) ** PROPELLER_DAMAGE_TORQUE_EXPONENT
+    moment = (
+        sum(-xy[1] * t for xy, t in zip(a.rotor_positions_frd_m, thrust, strict=True)),
+        sum(xy[0] * t for xy, t in zip(a.rotor_positions_frd_m, thrust, strict=True)),
+        ROTOR_SPIN[motor] * q_healthy * (torque_scale - 1.0),
+    )
+    drag_n = a.drag.linear_n_s_m[2] * a.gravity_m_s2 * quad.dt_s  # air drag after falling for one step, at most
+    assert -s.specific_force_frd_m_s2[2] * a.mass_kg == pytest.approx(sum(thrust), rel=1e-3, abs=drag_n)
+    expected_rates = [m / j * quad.dt_s for m, j in zip(moment, a.inertia_kg_m2, strict=True)]
+    assert s.body_rates_frd_rad_s == pytest.approx(expected_rates, rel=1e-2, abs=1e-7)
+    with pytest.raises(ValueError, match="propeller damage"):
+        quad.set_propeller_damage(motor, 1.5)
+    with pytest.raises(IndexError):
+        quad.set_propeller_damage(4, 0.1)
