@@ -174,7 +174,7 @@ def _by_name_parameters() -> list[ParamSpec]:
         _f("SIH_Q_MAX", 0.1, 1e-6, 50, "N m", "Maximum reaction torque of one rotor"),
         _f("SIH_KDV", 1.0, 0, 100, "N s/m", "Linear drag on the air-relative velocity (all axes)"),
         _f("SIH_KDW", 0.025, 0, 10, "N m s/rad", "Rotational drag (all axes)"),
-        _f("SIH_T_TAU", 0.05, 0.001, 1, "s", "Motor (rotor speed) time constant"),
+        _f("SIH_T_TAU", 0.05, 0.001, 1, "s", "Motor time constant (of the rotor speed, or the thrust: motor_model)"),
         _f("SIM_MASS_SCALE", 1.0, 0.5, 2.0, "", "True mass / airframe mass (model uncertainty; 1: nominal)"),
         _e("SIM_NOISE_EN", 1, _OFF_ON, "Sensor noise (SIH-like Gaussian IMU noise)"),
         _i("SIM_SEED", 1234, 0, 2_000_000_000, "", "Seed of every random process in the simulation"),
