@@ -141,13 +141,29 @@ def _by_name_parameters() -> list[ParamSpec]:
         _f("SIM_DIST_OMG", 0.0, 0, 1000, "rad/s", "Angular frequency omega of the periodic disturbance term"),
         _f("SIM_DIST_SIG", 0.0, 0, 100, "", "Standard deviation s of the Gaussian disturbance term"),
         # Simulator: faults.
-        _f("SIM_MOT0_EFF", 1.0, 0, 1, "norm", "Effectiveness of motor 0 (1 healthy, 0 failed)"),
-        _f("SIM_MOT1_EFF", 1.0, 0, 1, "norm", "Effectiveness of motor 1 (1 healthy, 0 failed)"),
-        _f("SIM_MOT2_EFF", 1.0, 0, 1, "norm", "Effectiveness of motor 2 (1 healthy, 0 failed)"),
-        _f("SIM_MOT3_EFF", 1.0, 0, 1, "norm", "Effectiveness of motor 3 (1 healthy, 0 failed)"),
+        _f("SIM_MOT0_EFF", 1.0, 0, 1, "norm", "Motor 0 effectiveness alpha: u -> alpha u (seed 004 eq 65; 0 failed)"),
+        _f("SIM_MOT1_EFF", 1.0, 0, 1, "norm", "Motor 1 effectiveness alpha: u -> alpha u (seed 004 eq 65; 0 failed)"),
+        _f("SIM_MOT2_EFF", 1.0, 0, 1, "norm", "Motor 2 effectiveness alpha: u -> alpha u (seed 004 eq 65; 0 failed)"),
+        _f("SIM_MOT3_EFF", 1.0, 0, 1, "norm", "Motor 3 effectiveness alpha: u -> alpha u (seed 004 eq 65; 0 failed)"),
         _i("SIM_MOT_FAIL_IDX", -1, -1, 3, "", "Motor that fails at SIM_MOT_FAIL_T (-1: none)"),
         _f("SIM_MOT_FAIL_T", -1.0, -1, 36000, "s", "Time of the scheduled motor failure (-1: none)"),
         _f("SIM_MOT_FAIL_EFF", 0.0, 0, 1, "norm", "Effectiveness left to the motor after the scheduled failure"),
+        # Actuator faults of seed 004 (plant_sitl/physics/actuator_faults.py): SIM_MOT{i}_EFF above is alpha_i.
+        _f("SIM_THR_EFF", 1.0, 0, 1, "norm", "Total-thrust effectiveness: multiplies every motor's (1 healthy)"),
+        _f("SIM_PROP0_DMG", 0.0, 0, 1, "norm", "Propeller 0 damage: thrust coefficient fraction lost (0 healthy)"),
+        _f("SIM_PROP1_DMG", 0.0, 0, 1, "norm", "Propeller 1 damage: thrust coefficient fraction lost (0 healthy)"),
+        _f("SIM_PROP2_DMG", 0.0, 0, 1, "norm", "Propeller 2 damage: thrust coefficient fraction lost (0 healthy)"),
+        _f("SIM_PROP3_DMG", 0.0, 0, 1, "norm", "Propeller 3 damage: thrust coefficient fraction lost (0 healthy)"),
+        _f("SIM_FLT_T", -1.0, -1, 36000, "s", "Onset time of the timed fault, simulated s since boot (-1: none)"),
+        _e(
+            "SIM_FLT_KIND",
+            0,
+            {0: "None", 1: "Motor loss of effectiveness", 2: "Total thrust loss", 3: "Propeller damage",
+             4: "Motor failure"},
+            "Kind of the timed fault",
+        ),
+        _i("SIM_FLT_MOT", 0, 0, 3, "", "Motor (PX4 index) of the timed fault; unused for a total thrust loss"),
+        _f("SIM_FLT_LOSS", 0.0, 0, 1, "norm", "Fraction lost at the timed fault's onset (effectiveness or thrust)"),
         # Simulator: model options and the airframe file's physical values (PX4 SIH names; the vehicle sets the
         # defaults from the file): the airframe parameter group.
         *AirframeParams.specs(),
