@@ -39,7 +39,9 @@ class AirframeParams(ParamGroup):
         "SIH_KDV", 1.0, 0, 100, "N s/m", "Linear drag on the air-relative velocity (all axes)"
     )
     drag_rotational_n_m_s_rad: float = real("SIH_KDW", 0.025, 0, 10, "N m s/rad", "Rotational drag (all axes)")
-    motor_time_constant_s: float = real("SIH_T_TAU", 0.05, 0.001, 1, "s", "Motor time constant (rotor speed, or thrust: motor_model)")
+    motor_time_constant_s: float = real(
+        "SIH_T_TAU", 0.05, 0.001, 1, "s", "Motor time constant (rotor speed, or thrust: motor_model)"
+    )
     mass_scale: float = real(
         "SIM_MASS_SCALE", 1.0, 0.5, 2.0, "", "True mass / airframe mass (model uncertainty; 1: nominal)"
     )

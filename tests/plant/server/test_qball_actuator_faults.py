@@ -162,6 +162,7 @@ def test_bad_fault_values_are_refused_with_a_reason_and_change_nothing(make_rig)
            (M.FAILURE_UNIT_SYSTEM_MOTOR, 1, math.inf, M.MAV_RESULT_DENIED),
            (M.FAILURE_UNIT_SYSTEM_MOTOR, M.FAILURE_TYPE_SLOW, 1, M.MAV_RESULT_UNSUPPORTED)]  # fmt: skip
     for unit, failure_type, instance, result in bad:
+        rig.run(1.05)  # refusal texts are limited to 1/s per MAV_RESULT (issue 12): one refusal per second here
         since = rig.now
         assert _raw_inject(rig, unit, failure_type, instance) == result, (unit, failure_type, instance)
         assert rig.statustexts(since), "refused without a reason"
