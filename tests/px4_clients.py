@@ -33,6 +33,7 @@ class RawGcs:
         )
         self.heartbeat = heartbeat
         self.messages: list[tuple[float, Any]] = []
+        self.last_heartbeat_sent: float | None = None  # wall time of our latest HEARTBEAT
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="raw-gcs", daemon=True)
@@ -45,6 +46,7 @@ class RawGcs:
             if self.heartbeat and now >= next_hb:
                 self.send(M.MAVLink_heartbeat_message(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0,
                                                       M.MAV_STATE_ACTIVE, 3))
+                self.last_heartbeat_sent = now
                 next_hb = now + 1.0
             msgs = self.link.recv_all()
             if msgs:

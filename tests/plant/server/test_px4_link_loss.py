@@ -38,6 +38,13 @@ def _fly_up(gcs: RawGcs) -> None:
              and gcs.of_type("GLOBAL_POSITION_INT")[-1].relative_alt > 2000, 15.0 / SPEED + 5.0, "Hold at 2.5 m")
 
 
+def _vehicle_time_after(gcs: RawGcs, wall_s: float) -> float:
+    """The vehicle's boot time (s) in the first ATTITUDE received at or after wall time ``wall_s``."""
+    gcs.wait(lambda: bool(gcs.of_type("ATTITUDE", wall_s)), 2.0, f"an ATTITUDE after wall time {wall_s}")
+    attitudes = gcs.of_type("ATTITUDE", wall_s)
+    return float(attitudes[0].time_boot_ms) / 1000.0  # type: ignore[attr-defined]
+
+
 def _text_time(gcs: RawGcs, text: str) -> float | None:
     return gcs.first_time("STATUSTEXT", lambda m: text in str(m.text))
 
@@ -50,11 +57,15 @@ def test_gcs_heartbeat_loss_runs_nav_dll_act_return_after_com_dl_loss_t() -> Non
         try:
             _fly_up(gcs)
             gcs.heartbeat = False
-            silent_from = time.monotonic()
+            time.sleep(0.05)  # let a heartbeat already being sent go out, so last_heartbeat_sent is the last one
+            last_beat = gcs.last_heartbeat_sent
+            assert last_beat is not None
             gcs.wait(lambda: _text_time(gcs, "Connection to ground station lost") is not None, 5.0 / SPEED + 3.0,
                      "'Connection to ground station lost'")
-            lost_after_s = ((_text_time(gcs, "Connection to ground station lost") or 0.0) - silent_from) * SPEED
-            assert 4.0 < lost_after_s < 7.0, lost_after_s  # COM_DL_LOSS_T 5 s of vehicle time (+ the last beat's age)
+            lost_wall = _text_time(gcs, "Connection to ground station lost") or 0.0
+            # In vehicle time (ATTITUDE time_boot_ms), which a loaded machine cannot stretch as it does wall time.
+            lost_after_s = _vehicle_time_after(gcs, lost_wall) - _vehicle_time_after(gcs, last_beat)
+            assert 4.8 < lost_after_s < 5.5, lost_after_s  # COM_DL_LOSS_T = 5 s after the last GCS heartbeat
             gcs.wait(lambda: _mode(gcs) == RTL_MODE, 2.0 / SPEED + 2.0, "Return (NAV_DLL_ACT 2)")
             assert any("GCS connection lost" in t for t in gcs.texts())
             gcs.heartbeat = True
