@@ -22,6 +22,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from companion.benches.proc_stats import cpu_time_s
 from companion.runtime.script_api import Drone
 from companion.runtime.sitl_process import SitlProcess, start_sitl
 from mavlink_bridge.vehicle_link import VehicleLink
@@ -31,9 +32,11 @@ GCS_COMPONENT_ID = 190  # MAV_COMP_ID_MISSIONPLANNER
 
 
 def _cpu_s(pid: int) -> float:
-    """CPU time (utime + stime) of a process in seconds (``/proc/<pid>/stat`` fields 14 and 15)."""
-    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    """CPU time (utime + stime) of the vehicle in seconds; its process must still be running."""
+    seconds = cpu_time_s(pid)
+    if seconds is None:
+        raise RuntimeError(f"vehicle process {pid} is gone: no CPU time to read")
+    return seconds
 
 
 def cpu_share(sitl: SitlProcess, seconds: float, idle: Any = time.sleep) -> dict[str, Any]:

@@ -28,7 +28,6 @@ from __future__ import annotations
 import argparse
 import itertools
 import math
-import os
 import resource
 import socket
 import subprocess
@@ -39,6 +38,7 @@ from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from companion.benches.proc_stats import cpu_time_s
 from companion.runtime.sitl_process import SitlProcess, start_sitl
 from mavlink_bridge.link import PeerPolicy, UdpLink
 from mavlink_bridge.mavlink import mavlink2 as M
@@ -268,12 +268,9 @@ def _measure(
 
 
 def _cpu_s(pid: int) -> float:
-    """User + system CPU seconds of a process (Linux /proc), NaN where unknown."""
-    try:
-        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-    except (OSError, ValueError, IndexError):
-        return math.nan
+    """User + system CPU seconds of a process, NaN where unknown."""
+    seconds = cpu_time_s(pid)
+    return math.nan if seconds is None else seconds
 
 
 def _read_until(links: dict[str, UdpLink], rates: dict[str, LinkRate], end: float) -> None:

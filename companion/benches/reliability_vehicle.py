@@ -19,27 +19,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from companion.benches.proc_stats import cpu_time_s, vm_rss_kb
 from companion.runtime.sitl_process import SitlProcess, start_sitl
-
-
-def vm_rss_kb(pid: int) -> int | None:
-    """Resident set size of a process in kB (Linux), None if it is gone."""
-    try:
-        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1])
-    except (OSError, ValueError, IndexError):
-        return None
-    return None
-
-
-def cpu_time_s(pid: int) -> float | None:
-    """User + system CPU seconds a process has used (``/proc/PID/stat`` fields 14 and 15)."""
-    try:
-        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-    except (OSError, ValueError, IndexError):
-        return None
 
 
 def udp_socket_drops(port: int) -> int | None:
