@@ -100,16 +100,8 @@ def run_lockstep(
             _publish(streamer, info, t, stats)
             stats.tick_time_s.append(time.perf_counter() - start)
             vehicle.lockstep.grant(t + period)
-        stats.ticks += 1
-        stats.sim_time_s = t - t0
-        if progress is not None:
-            progress(flight, t)
-        if t - t0 > max_time_s:
-            flight.abort(f"mission exceeded {max_time_s:.0f} s", t)
-    stats.wall_time_s = time.perf_counter() - wall0
-    stats.stream_stopped = streamer.stop_reason if streamer.stopped else None
-    stats.encode_s, stats.decode_s = vehicle.link.stats.encode_s, vehicle.link.stats.decode_s
-    return stats
+        _count_tick(stats, flight, t, t0, max_time_s, progress)
+    return _finish(stats, streamer, vehicle, wall0)
 
 
 def run_realtime(
@@ -167,12 +159,24 @@ def run_realtime(
         stats.tick_time_s.append(done - woke)
         if sent and fresh:
             stats.latency_s.append(done - woke)
-        stats.ticks += 1
-        stats.sim_time_s = t - t0
-        if progress is not None:
-            progress(flight, t)
-        if t - t0 > max_time_s:
-            flight.abort(f"mission exceeded {max_time_s:.0f} s", t)
+        _count_tick(stats, flight, t, t0, max_time_s, progress)
+    return _finish(stats, streamer, vehicle, wall0)
+
+
+def _count_tick(
+    stats: LoopStats, flight: Flight, t: float, t0: float, max_time_s: float, progress: ProgressFn | None
+) -> None:
+    """After a tick: count it, report progress, abort a mission that ran past ``max_time_s``."""
+    stats.ticks += 1
+    stats.sim_time_s = t - t0
+    if progress is not None:
+        progress(flight, t)
+    if t - t0 > max_time_s:
+        flight.abort(f"mission exceeded {max_time_s:.0f} s", t)
+
+
+def _finish(stats: LoopStats, streamer: SetpointStreamer, vehicle: VehicleLink, wall0: float) -> LoopStats:
+    """The loop's closing figures: wall time, why the stream stopped, the link's codec time."""
     stats.wall_time_s = time.perf_counter() - wall0
     stats.stream_stopped = streamer.stop_reason if streamer.stopped else None
     stats.encode_s, stats.decode_s = vehicle.link.stats.encode_s, vehicle.link.stats.decode_s
