@@ -165,8 +165,8 @@ class Workers:
         """Each worker's result, waiting at most timeout_s in all; a missing one is left out.
 
         At the deadline the workers still running are asked to stop and get ``grace_s`` to report
-        what they sent (a fuzz run paced slower than planned on a loaded machine used to be killed
-        at the deadline and lose all its counts); only then is a worker killed.
+        what they sent, so a fuzz run paced slower than planned on a loaded machine keeps its counts;
+        only then is a worker killed.
         """
         out: list[Any] = []
         deadline = time.monotonic() + timeout_s
