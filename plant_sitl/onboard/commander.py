@@ -46,6 +46,9 @@ _MODES_ALLOWED = frozenset(
         FlightMode.LAND,
         FlightMode.RTL,
         FlightMode.MISSION,
+        FlightMode.STABILIZED,  # the stick modes of plant_sitl.onboard.manual_attitude
+        FlightMode.MANUAL,
+        FlightMode.ACRO,
     }
 )
 

@@ -3,7 +3,8 @@
 PX4's split (commander picks the mode; navigator makes trajectory setpoints in AUTO modes;
 ``mc_pos_control`` turns them into attitude + thrust; offboard setpoints bypass the navigator,
 and attitude/rate setpoints bypass the position controller too, ``mavlink_receiver.cpp``).
-The land detector runs on the same tick. Nothing here raises: a missing setpoint in OFFBOARD
+Stabilized / Acro sticks (:mod:`.manual_attitude`) bypass both, as attitude setpoints do. The land detector
+runs on the same tick. Nothing here raises: a missing setpoint in OFFBOARD
 holds position (the commander's failsafe takes over after COM_OF_LOSS_T).
 """
 
@@ -15,6 +16,7 @@ from dataclasses import dataclass
 
 from mavlink_bridge.types import AttitudeSetpoint, FlightMode, LandedState, PositionTarget, Quat, Setpoint, Vec3
 from plant_sitl.onboard.land_detector import LandDetector, LandDetectorParams
+from plant_sitl.onboard.manual_attitude import STICK_ATTITUDE_MODES, StickAttitude
 from plant_sitl.onboard.manual_control import MANUAL_MODES, ManualControlInput, ManualFlight
 from plant_sitl.onboard.navigator import (
     Hold,
@@ -69,7 +71,8 @@ class FlightControl:
         self.mission_items: tuple[MissionItem, ...] = ()
         self.mission_start_index = 0
         self.mission_events: list[MissionEvent] = []
-        self.manual: ManualControlInput | None = None  # sticks of POSCTL / ALTCTL (set by the vehicle)
+        self.manual: ManualControlInput | None = None  # sticks of the manual modes (set by the vehicle)
+        self._stick_attitude: StickAttitude | None = None  # STABILIZED / MANUAL / ACRO
 
     def reload_params(self) -> None:
         """Re-read gains and limits after a parameter change."""
@@ -113,6 +116,10 @@ class FlightControl:
         else:
             nav = Hold(p)
         nav.start(state, time_s)
+        self._stick_attitude = None
+        if mode in STICK_ATTITUDE_MODES and self.manual is not None:
+            self._stick_attitude = StickAttitude(self.manual, self._param)
+            self._stick_attitude.start(state.yaw_rad, time_s)
         if isinstance(nav, MissionExecutor) and self.mission_start_index:
             nav.set_current(self.mission_start_index, state, time_s)
         self._nav = nav
@@ -142,6 +149,9 @@ class FlightControl:
         pos_sp: TrajectorySetpoint | None = None
         if mode == FlightMode.OFFBOARD and isinstance(offboard, AttitudeSetpoint):
             out = self._attitude_offboard(offboard, armed)
+        elif self._stick_attitude is not None:
+            stick_sp = self._stick_attitude.update(mode, time_s, state.yaw_rad, landed=self.landed)
+            out = self._attitude_offboard(stick_sp, armed)
         else:
             if mode == FlightMode.OFFBOARD and isinstance(offboard, PositionTarget):
                 pos_sp = TrajectorySetpoint.from_position_target(offboard)

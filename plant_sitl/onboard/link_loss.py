@@ -7,9 +7,11 @@
   6 Disarm (``fromNavDllOrRclActParam``). Return and Land first hold COM_FAIL_ACT_T, as every PX4 failsafe
   (:meth:`plant_sitl.onboard.commander.Commander.start_failsafe`). In Land the loss is ignored
   (``data_link_loss_ignored``).
+* COM_DLL_EXCEPT (bitmask, PX4 ``failsafe.cpp`` ``DatalinkLossExceptionBits``): bit 0 Mission, bit 1 Hold,
+  bit 2 Offboard. In a mode whose bit is set the loss is still reported but NAV_DLL_ACT is not run.
 * The action is not undone when the link comes back (PX4 clears it on a mode change or disarm).
 
-Not modelled: COM_DLL_EXCEPT (exceptions for Mission/Hold/Offboard) and the high-latency link.
+Not modelled: the high-latency link.
 """
 
 from __future__ import annotations
@@ -22,13 +24,15 @@ from plant_sitl.onboard.commander import Commander, Failsafe
 
 _M = mavlink2
 _DLL_ACTIONS = {1: "hold", 2: "return", 3: "land", 5: "terminate", 6: "disarm"}
+# COM_DLL_EXCEPT bits (PX4 DatalinkLossExceptionBits): the modes in which the loss does not run NAV_DLL_ACT.
+DLL_EXCEPTION_BITS = {FlightMode.MISSION: 1 << 0, FlightMode.HOLD: 1 << 1, FlightMode.OFFBOARD: 1 << 2}
 
 
 class DataLinkMonitor:
     """GCS heartbeat watchdog; :meth:`update` starts the NAV_DLL_ACT failsafe on the commander.
 
     Args:
-        param: Reads a parameter by PX4 name (COM_DL_LOSS_T, NAV_DLL_ACT).
+        param: Reads a parameter by PX4 name (COM_DL_LOSS_T, NAV_DLL_ACT, COM_DLL_EXCEPT).
         announce: Called with (severity, text) for STATUSTEXT.
     """
 
@@ -59,7 +63,9 @@ class DataLinkMonitor:
         action = _DLL_ACTIONS.get(int(self._param("NAV_DLL_ACT")))
         if action is None or not commander.armed or commander.mode == FlightMode.LAND:
             return
+        if int(self._param("COM_DLL_EXCEPT")) & DLL_EXCEPTION_BITS.get(commander.mode, 0):
+            return  # the loss is ignored in this mode (COM_DLL_EXCEPT)
         commander.start_failsafe(Failsafe.DATA_LINK_LOSS, action, now_s, "GCS connection lost")
 
 
-__all__ = ["DataLinkMonitor"]
+__all__ = ["DLL_EXCEPTION_BITS", "DataLinkMonitor"]

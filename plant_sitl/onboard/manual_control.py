@@ -35,7 +35,10 @@ from plant_sitl.onboard.position_control import GRAVITY_M_S2, NAN3, NavState, Tr
 
 _M = mavlink2
 NAN = math.nan
-MANUAL_MODES = frozenset({FlightMode.POSCTL, FlightMode.ALTCTL})
+MANUAL_MODES = frozenset({FlightMode.POSCTL, FlightMode.ALTCTL})  # flown by ManualFlight
+# Every mode that needs a manual-control source (PX4 mode_req_manual_control): these two and the stick-attitude
+# modes of plant_sitl.onboard.manual_attitude.
+NEEDS_MANUAL_CONTROL = MANUAL_MODES | {FlightMode.STABILIZED, FlightMode.MANUAL, FlightMode.ACRO}
 _RCL_ACTIONS = {0: "hold", 1: "hold", 2: "return", 3: "land", 5: "terminate", 6: "disarm"}
 _LOCK_SPEED_M_S = 0.3
 
@@ -90,9 +93,9 @@ class ManualControlInput:
         return self.sticks if self.alive(now_s) else None
 
     def update(self, now_s: float, commander: Commander) -> None:
-        """Manual control loss in POSCTL/ALTCTL: NAV_RCL_ACT through the commander's failsafe (once per loss)."""
+        """Manual control loss in a mode that needs it: NAV_RCL_ACT through the commander's failsafe (once per loss)."""
         alive = self.alive(now_s)
-        if self._was_alive and not alive and commander.armed and commander.mode in MANUAL_MODES:
+        if self._was_alive and not alive and commander.armed and commander.mode in NEEDS_MANUAL_CONTROL:
             self._announce(_M.MAV_SEVERITY_CRITICAL, "Manual control lost")
             action = _RCL_ACTIONS.get(int(self.param("NAV_RCL_ACT")), "return")
             commander.start_failsafe(Failsafe.MANUAL_CONTROL_LOSS, action, now_s, "manual control lost")
@@ -161,4 +164,4 @@ class ManualFlight(NavMode):
                                   self._yaw, yaw_rate)
 
 
-__all__ = ["MANUAL_MODES", "ManualControlInput", "ManualFlight", "Sticks"]
+__all__ = ["MANUAL_MODES", "NEEDS_MANUAL_CONTROL", "ManualControlInput", "ManualFlight", "Sticks"]

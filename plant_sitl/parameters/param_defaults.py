@@ -91,12 +91,18 @@ def _by_name_parameters() -> list[ParamSpec]:
             "GCS connection loss action",
         ),
         _i("COM_DL_LOSS_T", 10, 5, 300, "s", "GCS heartbeat loss timeout before NAV_DLL_ACT"),
+        _i("COM_DLL_EXCEPT", 0, 0, 7, "", "Modes without NAV_DLL_ACT (bit 0 Mission, 1 Hold, 2 Offboard)"),
         _f("COM_RC_LOSS_T", 0.5, 0, 35, "s", "Manual control (MANUAL_CONTROL) loss timeout before NAV_RCL_ACT"),
         # Manual (stick) modes of mc_pos_control (plant_sitl.onboard.manual_control).
         _f("MPC_VEL_MANUAL", 10.0, 3, 20, "m/s", "Maximum horizontal velocity in Position mode (full stick)"),
         _f("MPC_MAN_TILT_MAX", 35.0, 0, 90, "deg", "Maximum tilt in Altitude mode (full stick)"),
         _f("MPC_MAN_Y_MAX", 150.0, 0, 400, "deg/s", "Maximum yaw rate in manual modes (full stick)"),
         _f("MPC_HOLD_DZ", 0.1, 0, 1, "norm", "Stick dead zone of Position and Altitude mode"),
+        # Stabilized / Acro (plant_sitl.onboard.manual_attitude).
+        _e("MPC_THR_CURVE", 0, {0: "Rescale to hover thrust", 1: "No rescale"}, "Stabilized mode throttle curve"),
+        _f("MC_ACRO_R_MAX", 100.0, 0, 1800, "deg/s", "Maximum roll rate in Acro mode (full stick)"),
+        _f("MC_ACRO_P_MAX", 100.0, 0, 1800, "deg/s", "Maximum pitch rate in Acro mode (full stick)"),
+        _f("MC_ACRO_Y_MAX", 100.0, 0, 1800, "deg/s", "Maximum yaw rate in Acro mode (full stick)"),
         _f("COM_DISARM_LAND", 2.0, -1, 60, "s", "Auto-disarm delay after landing (<= 0 disables)"),
         _f("COM_DISARM_PRFLT", 10.0, -1, 60, "s", "Auto-disarm if no takeoff this long after arming (<= 0 disables)"),
         _f("COM_FAIL_ACT_T", 5.0, 0, 25, "s", "Hold this long after a failsafe triggers, then act (0: at once)"),

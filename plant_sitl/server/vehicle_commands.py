@@ -20,7 +20,7 @@ from mavlink_bridge.geo import geo_to_ned
 from mavlink_bridge.mavlink import mavlink2
 from mavlink_bridge.types import FlightMode, GeoPoint
 from plant_sitl.onboard.commander import ACCEPTED, DENIED, TEMPORARILY_REJECTED, Decision
-from plant_sitl.onboard.manual_control import MANUAL_MODES
+from plant_sitl.onboard.manual_control import NEEDS_MANUAL_CONTROL
 from plant_sitl.onboard.position_control import NavState
 from plant_sitl.onboard.takeoff_altitude import resolve_takeoff_altitude
 from plant_sitl.server.mission_feasibility import FeasibilityLimits, MissionRefusal, check_plan
@@ -54,6 +54,10 @@ _VALUE = re.compile(r"[-+]?(?:\d[\d.]*(?:e[-+]?\d+)?|nan|inf)", re.IGNORECASE)
 def _refusal_kind(text: str) -> str:
     """A mission refusal's rate-limit key: its text with every value replaced (the checks' fixed templates)."""
     return "mission: " + _VALUE.sub("#", text)
+
+
+_MODE_NAMES = {FlightMode.POSCTL: "Position", FlightMode.ALTCTL: "Altitude", FlightMode.STABILIZED: "Stabilized",
+               FlightMode.MANUAL: "Manual", FlightMode.ACRO: "Acro"}
 
 
 class VehicleCommands:
@@ -106,8 +110,8 @@ class VehicleCommands:
             # PX4 mode_req_mission / auto_mission_missing.
             return Decision(TEMPORARILY_REJECTED, "Switching to Mission is not possible: No valid mission")
         entering_takeoff = mode == FlightMode.TAKEOFF and self.commander.mode != FlightMode.TAKEOFF
-        if mode in MANUAL_MODES and not self.manual_input.alive(self.time_s):  # PX4 mode_req_manual_control
-            name = "Position" if mode == FlightMode.POSCTL else "Altitude"
+        if mode in NEEDS_MANUAL_CONTROL and not self.manual_input.alive(self.time_s):  # PX4 mode_req_manual_control
+            name = _MODE_NAMES.get(mode, mode.value)
             return Decision(TEMPORARILY_REJECTED,
                             f"Switching to {name} is currently not possible: No manual control input")
         decision = self.commander.request_mode(mode, self.time_s)

@@ -324,9 +324,6 @@ def test_mode_requests() -> None:
     c = Vehicle().commander
     assert c.request_mode(FlightMode.TAKEOFF, 0.0).result == TEMPORARILY_REJECTED  # disarmed
     for unsupported in (
-        FlightMode.MANUAL,
-        FlightMode.STABILIZED,
-        FlightMode.ACRO,
         FlightMode.READY,
         FlightMode.UNKNOWN,
     ):

@@ -8,6 +8,7 @@ sticks, and losing the source in POSCTL starts the NAV_RCL_ACT failsafe.
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 
@@ -28,14 +29,46 @@ def _sticks(x: int = 0, y: int = 0, z: int = 500, r: int = 0):  # type: ignore[n
     return send
 
 
-def test_posctl_and_altctl_are_refused_without_manual_control(rig: SimRig) -> None:
+def test_the_stick_modes_are_refused_without_manual_control(rig: SimRig) -> None:
     assert rig.command(commands.arm()).accepted
-    for mode in (FlightMode.POSCTL, FlightMode.ALTCTL):
+    for mode in (FlightMode.POSCTL, FlightMode.ALTCTL, FlightMode.STABILIZED, FlightMode.MANUAL, FlightMode.ACRO):
         ack = rig.command(commands.set_mode(mode, armed=True))
         assert ack.result == TEMP_REJECTED and rig.mode() == FlightMode.HOLD
     assert any("No manual control input" in t for t in rig.statustexts())
     rig.run(0.3, _sticks())
     assert rig.set_mode(FlightMode.POSCTL, _sticks()).accepted
+
+
+def _roll_deg(rig: SimRig) -> float:
+    w, x, y, z = rig.truth.attitude_wxyz
+    return math.degrees(math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y)))
+
+
+def test_stabilized_sticks_set_the_tilt_and_the_throttle_curve_the_thrust(rig: SimRig) -> None:
+    rig.takeoff(5.0)
+    rig.run(0.3, _sticks())
+    assert rig.set_mode(FlightMode.STABILIZED, _sticks()).accepted
+    rig.run(1.0, _sticks(y=500))  # half roll right: 0.5 * MPC_MAN_TILT_MAX (35 deg)
+    assert abs(_roll_deg(rig) - 17.5) < 2.5, _roll_deg(rig)
+    assert rig.truth.velocity_ned_m_s[1] > 1.0  # tilted right: accelerates east (no position hold)
+    rig.run(1.5, _sticks())  # centred: level again, the vehicle drifts on (Stabilized holds no position)
+    assert abs(_roll_deg(rig)) < 2.0 and rig.truth.velocity_ned_m_s[1] > 0.5
+    climb_before = -rig.truth.velocity_ned_m_s[2]
+    rig.run(1.0, _sticks(z=1000))  # full throttle: MPC_THR_MAX, well above hover
+    assert -rig.truth.velocity_ned_m_s[2] > climb_before + 3.0
+    assert rig.mode() == FlightMode.STABILIZED
+
+
+def test_acro_sticks_are_body_rates(rig: SimRig) -> None:
+    rig.takeoff(8.0)
+    rig.run(0.3, _sticks())
+    assert rig.set_mode(FlightMode.ACRO, _sticks()).accepted
+    rig.run(0.4, _sticks(y=300, z=560))  # 0.3 * MC_ACRO_R_MAX (100 deg/s) = 30 deg/s roll rate
+    assert abs(math.degrees(rig.truth.body_rates_frd_rad_s[0]) - 30.0) < 5.0, rig.truth.body_rates_frd_rad_s
+    roll = _roll_deg(rig)
+    rig.run(0.3, _sticks(z=560))  # centred: the rate goes to zero and the attitude stays where it was
+    assert abs(math.degrees(rig.truth.body_rates_frd_rad_s[0])) < 3.0 and abs(_roll_deg(rig) - roll) < 4.0
+    assert rig.mode() == FlightMode.ACRO
 
 
 def test_com_rc_in_mode_4_ignores_mavlink_sticks(make_rig) -> None:  # type: ignore[no-untyped-def]

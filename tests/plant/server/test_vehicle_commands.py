@@ -93,7 +93,7 @@ def test_auto_disarm_without_takeoff_after_com_disarm_prflt(make_rig) -> None:  
 @pytest.mark.parametrize(
     ("main", "sub", "result", "mode"),
     [
-        (1, 0, TEMP_REJECTED, None),  # MANUAL: needs a pilot
+        (1, 0, TEMP_REJECTED, None),  # MANUAL: no manual control input (test_px4_manual_control)
         (2, 0, TEMP_REJECTED, None),  # ALTCTL: no manual control input (test_px4_manual_control)
         (3, 0, TEMP_REJECTED, None),  # POSCTL: likewise
         (4, 0, TEMP_REJECTED, None),  # AUTO with sub 0 -> Mission (PX4 commander), but no mission uploaded
@@ -104,9 +104,9 @@ def test_auto_disarm_without_takeoff_after_com_disarm_prflt(make_rig) -> None:  
         (4, 5, ACCEPTED, FlightMode.RTL),
         (4, 6, ACCEPTED, FlightMode.LAND),
         (4, 8, TEMP_REJECTED, None),  # FOLLOW_TARGET: not simulated
-        (5, 0, TEMP_REJECTED, None),  # ACRO
+        (5, 0, TEMP_REJECTED, None),  # ACRO: likewise
         (6, 0, TEMP_REJECTED, None),  # OFFBOARD without a stream
-        (7, 0, TEMP_REJECTED, None),  # STABILIZED
+        (7, 0, TEMP_REJECTED, None),  # STABILIZED: likewise
         (8, 0, TEMP_REJECTED, None),  # RATTITUDE (legacy)
         (99, 0, TEMP_REJECTED, None),
     ],
