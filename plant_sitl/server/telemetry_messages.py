@@ -19,6 +19,7 @@ from mavlink_bridge.geo import ned_to_geo
 from mavlink_bridge.mavlink import MAV_SYS_STATUS_PREARM_CHECK, mavlink2
 from mavlink_bridge.px4_mode import base_mode_of, custom_mode_of
 from mavlink_bridge.types import IDENTITY_WXYZ, ZERO3, FlightMode, GeoPoint, LandedState, Quat, Vec3
+from plant_sitl.onboard.sensor_failures import SensorReadings, true_readings
 
 M = mavlink2
 NAN3 = (math.nan, math.nan, math.nan)
@@ -90,6 +91,7 @@ class VehicleSnapshot:
     offboard_rates_only: bool = False
     gps_ok: bool = True  # GPS receiving (plant_sitl.onboard.sensor_failures)
     position_ok: bool = True  # EKF2 horizontal position valid
+    sensors: SensorReadings | None = None  # what failed sensors deliver; None: all nominal (read the estimate)
     extras: dict[str, float] = field(default_factory=dict)
 
 
@@ -161,9 +163,19 @@ def _global_position(s: VehicleSnapshot) -> Any:
     )
 
 
+def _readings(s: VehicleSnapshot) -> SensorReadings:
+    if s.sensors is not None:
+        return s.sensors
+    return true_readings(s.position_ned_m, s.velocity_ned_m_s, s.attitude_wxyz, s.body_rates_frd_rad_s,
+                         s.specific_force_frd_m_s2, s.home)
+
+
 def _gps_raw(s: VehicleSnapshot) -> Any:
-    g = ned_to_geo(s.position_ned_m, s.home)
-    speed = math.hypot(s.velocity_ned_m_s[0], s.velocity_ned_m_s[1])
+    if s.sensors is None:
+        g, (vn, ve, _) = ned_to_geo(s.position_ned_m, s.home), s.velocity_ned_m_s
+    else:
+        g, (vn, ve, _) = s.sensors.gps_geo, s.sensors.gps_velocity_ned_m_s
+    speed = math.hypot(vn, ve)
     return M.MAVLink_gps_raw_int_message(
         _us(s.time_s), M.GPS_FIX_TYPE_3D_FIX if s.gps_ok else M.GPS_FIX_TYPE_NO_FIX, int(round(g.latitude_deg * 1e7)),
         int(round(g.longitude_deg * 1e7)), int(round(g.altitude_amsl_m * 1000)), 70, 90, int(speed * 100), 65535,
@@ -181,6 +193,8 @@ def _home_position(s: VehicleSnapshot) -> Any:
 
 def _sys_status(s: VehicleSnapshot) -> Any:
     health = _SENSORS | (MAV_SYS_STATUS_PREARM_CHECK if s.can_arm else 0)
+    if s.sensors is not None:
+        health &= ~s.sensors.unhealthy_bits
     health &= ~((0 if s.gps_ok else M.MAV_SYS_STATUS_SENSOR_GPS)
                 | (0 if s.position_ok else M.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL | MAV_SYS_STATUS_PREARM_CHECK))
     present = _SENSORS | MAV_SYS_STATUS_PREARM_CHECK
@@ -223,12 +237,11 @@ def _position_target(s: VehicleSnapshot) -> Any:
 
 
 def _highres_imu(s: VehicleSnapshot) -> Any:
-    ax, ay, az = s.specific_force_frd_m_s2
-    p, q, r = s.body_rates_frd_rad_s
-    alt = s.home.altitude_amsl_m - s.position_ned_m[2]
-    pressure = 1013.25 * (1.0 - 2.25577e-5 * alt) ** 5.25588
+    r = _readings(s)
+    (ax, ay, az), (p, q, rr), (mx, my, mz) = r.accel_frd_m_s2, r.gyro_frd_rad_s, r.mag_frd_gauss
     return M.MAVLink_highres_imu_message(
-        _us(s.time_s), ax, ay, az, p, q, r, 0.21, 0.0, 0.42, pressure, 0.0, alt, 20.0, 0x1FFF,
+        _us(s.time_s), ax, ay, az, p, q, rr, mx, my, mz, r.pressure_hpa, 0.0, r.pressure_altitude_m, r.temperature_c,
+        r.fields_updated,
     )
 
 

@@ -31,7 +31,7 @@ from plant_sitl.onboard.link_loss import DataLinkMonitor
 from plant_sitl.onboard.manual_control import ManualControlInput
 from plant_sitl.onboard.navigator import MissionEventKind
 from plant_sitl.onboard.position_control import NavState
-from plant_sitl.onboard.sensor_failures import GpsFailure
+from plant_sitl.onboard.sensor_failures import SensorFailures
 from plant_sitl.parameters.param_defaults import default_table
 from plant_sitl.physics.airframe import Airframe, load_airframe
 from plant_sitl.physics.ball import BallSim
@@ -84,7 +84,7 @@ class SitlVehicle(VehicleParams, VehicleCommands):
         self.commander = Commander(self._param, self.announce)
         self.commands = CommandHandler(self.own, self, self.announce)
         self.data_link = DataLinkMonitor(self._param, self.announce)  # NAV_DLL_ACT / COM_DL_LOSS_T
-        self.gps_failure = GpsFailure(self.announce)  # INJECT_FAILURE GPS off -> position invalid -> descend
+        self.sensor_failures = SensorFailures(self.announce)  # INJECT_FAILURE of the sensors and its failsafes
         self.param_server = ParamServer(self.params, self.own)
         self.faults = VehicleFaults(self)  # SIM_* actuator faults -> plant, timed faults, onset records
         self.ftp = FtpServer(self.own, vehicle_files(self.params, self.own))  # MAVLink FTP, read only
@@ -174,7 +174,7 @@ class SitlVehicle(VehicleParams, VehicleCommands):
         self.commander.update(t, landed)
         self.data_link.update(t, self.commander)
         self.manual_input.update(t, self.commander)
-        self.gps_failure.update(t, self.commander)
+        self.sensor_failures.update(t, self.commander, est.position_ned_m, landed=landed)
         nav = NavState(t, est.position_ned_m, est.velocity_ned_m_s, yaw_of(est.attitude_wxyz), landed)
         out = self.control.update(
             mode=self.commander.mode,
@@ -228,7 +228,7 @@ class SitlVehicle(VehicleParams, VehicleCommands):
         if self._snapshot_cache is None:
             self._snapshot_cache = build_snapshot(
                 self.time_s, self._estimate, self._output, self.commander, self.environment.battery.status,
-                self.config, self.mission_server, self._offboard, self.gps_failure,
+                self.config, self.mission_server, self._offboard, self.sensor_failures,
             )  # fmt: skip
         return self._snapshot_cache
 

@@ -35,7 +35,7 @@ if TYPE_CHECKING:
     from plant_sitl.onboard.commander import Commander
     from plant_sitl.onboard.flight_control import FlightControl
     from plant_sitl.onboard.manual_control import ManualControlInput
-    from plant_sitl.onboard.sensor_failures import GpsFailure
+    from plant_sitl.onboard.sensor_failures import SensorFailures
     from plant_sitl.parameters.params import ParameterTable
     from plant_sitl.physics.kernel import PlantState
     from plant_sitl.server.mission_items import MissionItem
@@ -70,7 +70,7 @@ class VehicleCommands:
     mission_server: MissionServer
     mission_result: MissionResult
     manual_input: ManualControlInput
-    gps_failure: GpsFailure
+    sensor_failures: SensorFailures
     faults: VehicleFaults
     links: list[Link]
     _schedulers: list[StreamScheduler]
@@ -189,14 +189,12 @@ class VehicleCommands:
         return self.commander.terminate()
 
     def cmd_inject_failure(self, unit: int, failure_type: int, instance: int) -> Decision:
-        """INJECT_FAILURE for motors and the GPS (PX4 failure_injector), behind SYS_FAILURE_EN."""
+        """INJECT_FAILURE for motors and the sensors (PX4 failure_injector), behind SYS_FAILURE_EN."""
         if int(self._param("SYS_FAILURE_EN")) != 1:
             return Decision(DENIED, "Failure injection disabled (SYS_FAILURE_EN = 0)")
-        if unit == M.FAILURE_UNIT_SENSOR_GPS:
-            return self.gps_failure.inject(failure_type, instance, self.time_s)
-        if unit != M.FAILURE_UNIT_SYSTEM_MOTOR:
-            return Decision(M.MAV_RESULT_UNSUPPORTED, f"Failure unit {unit} not simulated")
-        return self.faults.inject_motor(failure_type, instance)
+        if unit == M.FAILURE_UNIT_SYSTEM_MOTOR:
+            return self.faults.inject_motor(failure_type, instance)
+        return self.sensor_failures.inject(unit, failure_type, instance, self.time_s)
 
     def cmd_set_message_interval(self, link_index: int, msg_id: int, interval_us: float) -> Decision:
         """SET_MESSAGE_INTERVAL on the link the command came from."""

@@ -14,7 +14,7 @@ from mavlink_bridge.mavlink import mavlink2
 from mavlink_bridge.types import AttitudeSetpoint, LandedState, Setpoint
 from plant_sitl.onboard.commander import Commander
 from plant_sitl.onboard.flight_control import ControlOutput
-from plant_sitl.onboard.sensor_failures import GpsFailure
+from plant_sitl.onboard.sensor_failures import SensorFailures, true_readings
 from plant_sitl.physics.battery import BatteryStatus
 from plant_sitl.physics.kernel import PlantState
 from plant_sitl.server.mission_protocol import MissionServer
@@ -42,10 +42,15 @@ def build_snapshot(
     config: VehicleConfig,
     mission_server: MissionServer,
     offboard: Setpoint | None,
-    gps_failure: GpsFailure,
+    sensor_failures: SensorFailures,
 ) -> VehicleSnapshot:
     """One consistent telemetry view of the vehicle at ``time_s``."""
     c = commander
+    sensors = None  # nominal sensors: the telemetry builders read the estimate itself
+    if not sensor_failures.nominal:
+        sensors = sensor_failures.readings(
+            true_readings(est.position_ned_m, est.velocity_ned_m_s, est.attitude_wxyz, est.body_rates_frd_rad_s,
+                          est.specific_force_frd_m_s2, config.home), time_s)
     landed_state = out.landed_state if out is not None else LandedState.ON_GROUND
     return VehicleSnapshot(
         time_s=time_s,
@@ -72,8 +77,9 @@ def build_snapshot(
         mission_total=mission_server.count(),
         uid=config.instance + 1,
         offboard_rates_only=isinstance(offboard, AttitudeSetpoint) and offboard.attitude_wxyz is None,
-        gps_ok=gps_failure.receiving,
-        position_ok=gps_failure.position_valid(time_s),
+        gps_ok=sensor_failures.receiving,
+        position_ok=sensor_failures.position_valid(time_s),
+        sensors=sensors,
     )
 
 

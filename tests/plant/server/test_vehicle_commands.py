@@ -328,8 +328,8 @@ def test_inject_failure_needs_sys_failure_en_then_a_motor_fails(rig: SimRig) -> 
 
 def test_inject_failure_unsupported_units_and_types(make_rig) -> None:  # type: ignore[no-untyped-def]
     rig = make_rig({"SYS_FAILURE_EN": 1})
-    baro = commands.inject_failure(commands.FailureUnit.SENSOR_BARO, commands.FailureType.OFF)
-    assert rig.command(baro).result == UNSUPPORTED  # GPS off is simulated (test_px4_failure_injection)
+    flow = commands.inject_failure(commands.FailureUnit.SENSOR_OPTICAL_FLOW, commands.FailureType.OFF)
+    assert rig.command(flow).result == UNSUPPORTED  # no such sensor (the sensors: test_px4_failure_injection)
     stuck = commands.inject_failure(commands.FailureUnit.SYSTEM_MOTOR, commands.FailureType.STUCK, 1)
     assert rig.command(stuck).result == UNSUPPORTED
     bad_instance = commands.inject_failure(commands.FailureUnit.SYSTEM_MOTOR, commands.FailureType.OFF, 9)
