@@ -251,6 +251,9 @@ class SensorFailures:
     # Failsafes ---------------------------------------------------------------------------------------
     def update(self, now_s: float, commander: Commander, position_ned_m: Vec3, *, landed: bool) -> None:
         """GPS fusion and position validity, arming checks, the fall-backs and failsafes (once per failure)."""
+        if self._unfused_since_s is None and not self._blocked_arming and not self._reported and self.nominal:
+            self._imu_failsafe_done = self._position_failsafe_done = False
+            return  # nothing injected and nothing left to undo: the per-chunk fast path
         if self._gps_fused(position_ned_m):
             self._unfused_since_s, self._position_failsafe_done = None, False
         elif self._unfused_since_s is None:

@@ -76,8 +76,12 @@ class SteppableVehicle(Protocol):
     def batched(self) -> contextlib.AbstractContextManager[Any]:
         """Sends inside the block leave as one datagram per link."""
 
-    def advance_to(self, time_s: float) -> None:
+    def advance_to(self, time_s: float, *, defer_secondary: bool = False) -> None:
         """Integrate to time_s, handling control and telemetry on the way."""
+
+    def flush_deferred(self) -> None:
+        """Send the telemetry deferred by ``advance_to(..., defer_secondary=True)``."""
+        ...
 
     def send_step_request(self) -> int:
         """Send the lockstep request at the current time; returns its time in ns."""
@@ -151,10 +155,12 @@ def run(
                 # The telemetry for the granted time and the next step request leave in one datagram
                 # per link: the companion wakes once per step, not twice.
                 with vehicle.batched():
-                    vehicle.advance_to(max(vehicle.time_s, granted / 1e9))
+                    vehicle.advance_to(max(vehicle.time_s, granted / 1e9), defer_secondary=True)
                     if config.duration_s is None or vehicle.time_s < config.duration_s - 1e-9:
                         vehicle.send_step_request()
                         requested = True
+                # The other links' (the GCS's) telemetry of the step, built and sent while the client computes.
+                vehicle.flush_deferred()
                 continue
             if ever_engaged:
                 engaged = False

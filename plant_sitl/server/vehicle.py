@@ -44,7 +44,9 @@ from plant_sitl.server.mission_protocol import MissionServer
 from plant_sitl.server.mission_result import MissionResult
 from plant_sitl.server.param_protocol import ParamServer
 from plant_sitl.server.signing_setup import SigningSetup, signing_state
+from plant_sitl.server.statustext import StatusTextEncoder
 from plant_sitl.server.streams import Profile, StreamScheduler
+from plant_sitl.server.telemetry_emitter import TelemetryEmitter
 from plant_sitl.server.telemetry_messages import VehicleSnapshot, build
 from plant_sitl.server.vehicle_commands import VehicleCommands
 from plant_sitl.server.vehicle_config import DEFAULT_HOME, VehicleConfig
@@ -57,7 +59,6 @@ from plant_sitl.server.vehicle_snapshot import build_snapshot
 log = logging.getLogger(__name__)
 M = mavlink2
 
-_STATUSTEXT_LEN = 50
 
 
 class SitlVehicle(VehicleParams, VehicleCommands):
@@ -91,6 +92,8 @@ class SitlVehicle(VehicleParams, VehicleCommands):
         self.mission_server = MissionServer(self.own, plan_checker=self._check_mission_plan)
         self.mission_server.on_change(self._mission_changed)
         self.mission_result = MissionResult()  # PX4 mission_result: MISSION_CURRENT.mission_state, reached repeats
+        self.telemetry = TelemetryEmitter(self.links, self._schedulers, self.mission_server, self.mission_result,
+                                          lambda: self.counters.count(VehicleFault.TELEMETRY_BUILD))
         self.mission_server.mission_state = lambda: self.mission_result.mission_state(
             self.mission_server.count(), self.commander.mode)
         self.control = FlightControl(self._param)
@@ -105,7 +108,7 @@ class SitlVehicle(VehicleParams, VehicleCommands):
         self._pending_request_ns: int | None = None
         self._grant_ns: int | None = None
         self._last_text: dict[str, float] = {}
-        self._text_id = 0
+        self._statustext = StatusTextEncoder()
         self._param_dump_link = 0
         self._mode_logged: FlightMode | None = None
         self.flight_log = FlightLog(config.log_path, source="plant-sitl") if config.log_path else None
@@ -113,7 +116,7 @@ class SitlVehicle(VehicleParams, VehicleCommands):
         self._log_every = max(1, round(1.0 / (config.log_rate_hz * config.control_period_s)))
         self._chunks = 0
         # In-process seconds: the C plant's advance calls (the compute floor's share), whole advance_to / poll calls.
-        self.kernel_s = self.advance_s = self.poll_s = self.telemetry_s = 0.0
+        self.kernel_s = self.advance_s = self.poll_s = 0.0
         self.lockstep = False  # set by the runner's owner: no 10 Hz TIMESYNC stream beside step requests
         self.signing = SigningSetup(signing_state(config.signing_key, config.signing_key_file), self.links, self.own,
                                     self.announce, lambda: self.commander.armed, lambda: self.time_s)
@@ -135,6 +138,11 @@ class SitlVehicle(VehicleParams, VehicleCommands):
         """Physics steps per control period."""
         return self._steps_per_chunk
 
+    @property
+    def telemetry_s(self) -> float:
+        """In-process seconds spent building and packing telemetry."""
+        return self.telemetry.seconds
+
     def batched(self) -> contextlib.ExitStack:
         """Sends inside the block leave as one datagram per link (nested blocks join the outer one)."""
         stack = contextlib.ExitStack()
@@ -142,12 +150,24 @@ class SitlVehicle(VehicleParams, VehicleCommands):
             stack.enter_context(link.batched())
         return stack
 
-    def advance_to(self, time_s: float) -> None:
-        """Integrate to time_s in control periods, with control, telemetry and logs on the way."""
+    def advance_to(self, time_s: float, *, defer_secondary: bool = False) -> None:
+        """Integrate to time_s in control periods, with control, telemetry and logs on the way.
+
+        ``defer_secondary``: the telemetry due on every link but the first is built and sent later, by
+        :meth:`flush_deferred` (lockstep: after the step reply, while the client computes its step). The
+        messages and their vehicle times are the same; only the wall time they leave at differs.
+        """
         started = perf_counter()
+        if defer_secondary:
+            self.telemetry.start_deferring()
         with self.batched():
             self._advance_to(time_s)
         self.advance_s += perf_counter() - started
+
+    def flush_deferred(self) -> None:
+        """Send the telemetry :meth:`advance_to` deferred, one datagram per link (:mod:`.telemetry_emitter`)."""
+        with self.batched():
+            self.advance_s += self.telemetry.flush_deferred()
 
     def _advance_to(self, time_s: float) -> None:
         n_total = round((time_s - self.time_s) / self.config.physics_dt_s)
@@ -233,35 +253,9 @@ class SitlVehicle(VehicleParams, VehicleCommands):
         return self._snapshot_cache
 
     def _emit_telemetry(self) -> None:
-        started = perf_counter()
         now = self.time_s
-        snap: VehicleSnapshot | None = None
-        built: dict[str, Any] = {}  # a stream due on both links is built once from the one snapshot
-        for link, scheduler in zip(self.links, self._schedulers, strict=True):
-            for name in scheduler.due(now):
-                if name == "TIMESYNC":
-                    # PX4 sends TIMESYNC requests at 10 Hz; in lockstep the step request plays that role.
-                    if not self.lockstep:
-                        link.send(lockstep.step_request(now))
-                    continue
-                if name == "MISSION_CURRENT":
-                    link.send(self.mission_server.mission_current_message())
-                    repeat = self.mission_result.repeat_reached(id(link))  # PX4 repeats the last reached 10x
-                    if repeat is not None and self.mission_server.count():
-                        link.send(repeat)
-                    continue
-                snap = snap or self.snapshot()
-                if name in built:
-                    msg = built[name]
-                else:
-                    try:
-                        msg = built[name] = build(name, snap)
-                    except (ValueError, OverflowError):  # a non-finite estimate must not stop telemetry
-                        self.counters.count(VehicleFault.TELEMETRY_BUILD)
-                        continue
-                if msg is not None:
-                    link.send(msg)
-        self.telemetry_s += perf_counter() - started  # building and packing what was due
+        self.telemetry.lockstep = self.lockstep
+        self.telemetry.emit(now, self.snapshot)
         if self.commander.mode != self._mode_logged:
             self._mode_logged = self.commander.mode
             if self.flight_log is not None:
@@ -275,17 +269,7 @@ class SitlVehicle(VehicleParams, VehicleCommands):
 
     def announce(self, severity: int, text: str) -> None:
         """STATUSTEXT on every link (and in the log); texts over 50 bytes go out in id/chunk_seq chunks."""
-        data = text.encode("utf-8", "replace")
-        if len(data) <= _STATUSTEXT_LEN:
-            msgs = [M.MAVLink_statustext_message(severity, data, 0, 0)]
-        else:
-            # MAVLink 2 long STATUSTEXT: same non-zero id, chunk_seq from 0; a NUL ends it, so a last chunk of
-            # exactly 50 bytes is followed by an empty one.
-            self._text_id = self._text_id % 0xFFFF + 1
-            chunks = [data[i : i + _STATUSTEXT_LEN] for i in range(0, len(data), _STATUSTEXT_LEN)]
-            if len(chunks[-1]) == _STATUSTEXT_LEN:
-                chunks.append(b"")
-            msgs = [M.MAVLink_statustext_message(severity, c, self._text_id, i) for i, c in enumerate(chunks)]
+        msgs = self._statustext.messages(severity, text)
         self._send_all(msgs)
         log.info("STATUSTEXT %d: %s", severity, text)
         if self.flight_log is not None:

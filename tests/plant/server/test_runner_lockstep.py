@@ -45,8 +45,11 @@ class LossyGrantVehicle:
     def batched(self) -> contextlib.AbstractContextManager[None]:
         return contextlib.nullcontext()
 
-    def advance_to(self, time_s: float) -> None:
+    def advance_to(self, time_s: float, *, defer_secondary: bool = False) -> None:
         self.t = time_s
+
+    def flush_deferred(self) -> None:
+        pass
 
     def send_step_request(self) -> int:
         ns = lockstep.time_to_ns(self.t)
