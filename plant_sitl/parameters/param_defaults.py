@@ -19,6 +19,7 @@ from plant_sitl.parameters.group import ParamGroup, collect_specs
 from plant_sitl.parameters.param_spec import ParamSpec, ParamType
 from plant_sitl.parameters.params import ParameterTable
 from plant_sitl.parameters.px4_groups import PX4_GROUPS
+from plant_sitl.physics.attitude_rig import AttitudeRigParams
 
 
 def _f(name: str, default: float, lo: float, hi: float, unit: str, description: str) -> ParamSpec:
@@ -167,6 +168,7 @@ def _by_name_parameters() -> list[ParamSpec]:
         # Simulator: model options and the airframe file's physical values (PX4 SIH names; the vehicle sets the
         # defaults from the file): the airframe parameter group.
         *AirframeParams.specs(),
+        *AttitudeRigParams.specs(),  # SIM_ATT_RIG: seed 000's attitude rig (Fig 14) and its fan
         _e("SIM_NOISE_EN", 1, _OFF_ON, "Sensor noise (SIH-like Gaussian IMU noise)"),
         _i("SIM_SEED", 1234, 0, 2_000_000_000, "", "Seed of every random process in the simulation"),
         # Thrown ball of seed 002's ball catching and its motion-capture feed over zenoh (plant_sitl/physics/ball.py).

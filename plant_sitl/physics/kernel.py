@@ -97,15 +97,11 @@ class Quadrotor:
         self._mixer = _Mixer()
         self._inputs = _Inputs()
         self._state = _State()
-        self._p_state = ctypes.byref(self._state)
-        self._p_params = ctypes.byref(self._params)
-        self._p_gains = ctypes.byref(self._gains_c)
-        self._p_cfo = ctypes.byref(self._cfo_c)
+        self._p_state, self._p_params = ctypes.byref(self._state), ctypes.byref(self._params)
+        self._p_gains, self._p_cfo = ctypes.byref(self._gains_c), ctypes.byref(self._cfo_c)
         self._p_mixer = ctypes.byref(self._mixer)
         self._external: ExternalInnerLoop | None = None
-        self._external_period = 1
-        self._external_phase = 0
-        self._external_dirty = False
+        self._external_period, self._external_phase, self._external_dirty = 1, 0, False
         self._p_inputs = ctypes.byref(self._inputs)
         self._last_command: InnerLoopCommand | None = None
         self._last_env: EnvironmentInputs | None = None
@@ -206,6 +202,16 @@ class Quadrotor:
             ValueError: ``loop`` is not an :class:`InnerLoop`.
         """
         self._cfo_c.inner_loop = int(InnerLoop(loop))
+
+    @property
+    def attitude_rig(self) -> bool:
+        """Pinned at the centre of mass, free in roll, pitch and yaw only (SIM_ATT_RIG, seed 000 Fig 14)."""
+        return bool(self._params.attitude_rig)
+
+    def set_attitude_rig(self, enabled: bool) -> None:
+        """Pin the vehicle where it is from the next step on (rigid_body.c: no translation, ground, ground effect)."""
+        self._params.attitude_rig = 1 if enabled else 0
+        self._state.vel[:] = (0.0, 0.0, 0.0)
 
     @property
     def external_loop(self) -> ExternalInnerLoop | None:

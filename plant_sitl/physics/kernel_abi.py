@@ -41,7 +41,7 @@ class _PlantParams(ctypes.Structure):
         ("rotor_radius_m", ctypes.c_double), ("rotor_plane_height_m", ctypes.c_double),
         ("ground_effect_coeff", ctypes.c_double), ("ground_effect_max_gain", ctypes.c_double),
         ("gravity", ctypes.c_double), ("ground_damping_time_s", ctypes.c_double),
-        ("motor_model", ctypes.c_int32), ("reserved", ctypes.c_int32),
+        ("motor_model", ctypes.c_int32), ("attitude_rig", ctypes.c_int32),
     ]  # fmt: skip
 
 

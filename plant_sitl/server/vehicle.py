@@ -34,6 +34,7 @@ from plant_sitl.onboard.position_control import NavState
 from plant_sitl.onboard.sensor_failures import GpsFailure
 from plant_sitl.parameters.param_defaults import default_table
 from plant_sitl.physics.airframe import Airframe, load_airframe
+from plant_sitl.physics.attitude_rig import AttitudeRig
 from plant_sitl.physics.ball import BallSim
 from plant_sitl.physics.environment import Environment
 from plant_sitl.physics.kernel import PlantState, Quadrotor
@@ -81,6 +82,7 @@ class SitlVehicle(VehicleParams, VehicleCommands):
         self._apply_plant_params()
         self._steps_per_chunk = round(config.control_period_s / config.physics_dt_s)
         self.environment = Environment(environment_config(self.params.get), self.airframe)
+        self.rig: AttitudeRig = self._rig_changed()  # SIM_ATT_RIG (seed 000 Fig 14) and its fan
         self.commander = Commander(self._param, self.announce)
         self.commands = CommandHandler(self.own, self, self.announce)
         self.data_link = DataLinkMonitor(self._param, self.announce)  # NAV_DLL_ACT / COM_DL_LOSS_T
@@ -163,6 +165,7 @@ class SitlVehicle(VehicleParams, VehicleCommands):
         t = self.time_s
         if self._env_dirty:
             self.environment = Environment(environment_config(self.params.get), self.airframe)
+            self.rig = self._rig_changed()
             self._env_dirty = False
         if self._control_dirty:
             self.control.reload_params()
@@ -201,7 +204,10 @@ class SitlVehicle(VehicleParams, VehicleCommands):
         self.control.mission_events.clear()
         self._output = out
         started = perf_counter()
-        self.plant.advance(n_steps, out.command, self.environment.inputs(t))
+        env = self.environment.inputs(t)
+        if self.plant.attitude_rig:
+            env = self.rig.inputs(env, t, truth.attitude_wxyz)
+        self.plant.advance(n_steps, out.command, env)
         self.kernel_s += perf_counter() - started
         self._ball.step(self.time_s)
         self.environment.battery.update(n_steps * self.config.physics_dt_s, truth.rotor_speeds_rad_s)

@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING
 
 from plant_sitl.onboard.inner_loops.registry import INNER_LOOPS, plugin, plugin_of_param
 from plant_sitl.parameters.airframe_params import AIRFRAME_PARAMS, airframe_defaults, effective_airframe
+from plant_sitl.physics.attitude_rig import RIG_PARAMS, AttitudeRig, AttitudeRigParams
 from plant_sitl.physics.sim_config import ENVIRONMENT_PARAMS
 from plant_sitl.server.vehicle_faults import HANDLED_PARAMS as FAULT_HANDLED_PARAMS
 
@@ -36,6 +37,7 @@ class VehicleParams:
     faults: VehicleFaults
     flight_log: FlightLog | None
     _env_dirty: bool
+    rig: AttitudeRig
     _control_dirty: bool
     _param_broadcast: set[str]
 
@@ -66,6 +68,12 @@ class VehicleParams:
         loop = plugin(value)
         loop.select(self.plant, loop.group.from_params(self._param))
 
+    def _rig_changed(self) -> AttitudeRig:
+        """SIM_ATT_RIG / SIM_RIG_* / SIM_FAN_*: pin or free the vehicle and rebuild the fan (seeded by SIM_SEED)."""
+        rig = AttitudeRigParams.from_params(self._param)
+        self.plant.set_attitude_rig(rig.enabled)
+        return AttitudeRig(rig, self.physics_airframe, int(self.params.get("SIM_SEED")))
+
     def _param(self, name: str) -> float:
         return float(self.params.get(name))
 
@@ -77,6 +85,8 @@ class VehicleParams:
         elif name in AIRFRAME_PARAMS:
             self.physics_airframe = effective_airframe(self.airframe, self._param)
             self.plant.set_airframe(self.physics_airframe)
+        elif name in RIG_PARAMS:
+            self.rig = self._rig_changed()
         elif name == "SIM_INNER_LOOP":
             self._select_inner_loop(int(value))  # type: ignore[call-overload]
         elif name in FAULT_HANDLED_PARAMS:

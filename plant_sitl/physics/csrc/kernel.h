@@ -67,7 +67,8 @@ typedef struct {
     double gravity;
     double ground_damping_time_s;
     int32_t motor_model;         /* MOTOR_SPEED_LAG or MOTOR_THRUST_LAG */
-    int32_t reserved;
+    int32_t attitude_rig;        /* 1: pinned at the centre of mass, free in roll, pitch, yaw only (SIM_ATT_RIG,
+                                    seed 000 Fig 14): no translation, no ground plane, no ground effect */
 } PlantParams;
 
 typedef struct {

@@ -18,6 +18,10 @@
  *   integration            classical RK4 on (p, v, q, w), rotor forces held over the step, q renormalised
  *   ground                 plane z_ned = 0: clamp, remove downward velocity, damp horizontal velocity and rates,
  *                          level the attitude keeping yaw, report contact.
+ *   attitude rig           attitude_rig = 1 (SIM_ATT_RIG, seed 000 Fig 14): the vehicle turns about a pivot at its
+ *                          centre of mass, so p and v stay where they are (dp/dt = dv/dt = 0, v = 0), the rotational
+ *                          equation above is unchanged; no ground plane and no ground effect (the stand holds the
+ *                          rotors clear of the floor) [chosen].
  */
 #include "kernel_math.h"
 
@@ -43,6 +47,7 @@ static void derivative(const double x[13], const PlantParams *p, const Inputs *i
     dx[3] = (fn[0] + in->force_dist_ned[0]) * inv_m;
     dx[4] = (fn[1] + in->force_dist_ned[1]) * inv_m;
     dx[5] = (fn[2] + in->force_dist_ned[2]) * inv_m + p->gravity;
+    if (p->attitude_rig) for (int i = 0; i < 6; i++) dx[i] = 0.0; /* the rig's pivot carries every force */
     /* q_dot = 1/2 q (x) (0, w) */
     dx[6] = 0.5 * (-q[1] * w[0] - q[2] * w[1] - q[3] * w[2]);
     dx[7] = 0.5 * (q[0] * w[0] + q[2] * w[2] - q[3] * w[1]);
@@ -73,7 +78,7 @@ void physics_step(State *s, const PlantParams *p, const Inputs *in, double dt, d
     /* (b) rotor dynamics, exact for a zero-order-held setpoint */
     StepForces f = {{0, 0, 0}, {0, 0, 0}, 0};
     double h_ige = p->rotor_plane_height_m - s->pos[2];
-    double gain = ground_effect_gain(p, h_ige);
+    double gain = p->attitude_rig ? 1.0 : ground_effect_gain(p, h_ige);
     double thrust_sum = 0, omega_r = 0;
     for (int i = 0; i < 4; i++) {
         double alpha = clampd(in->motor_effectiveness[i], 0.0, 1.0);
@@ -122,8 +127,11 @@ void physics_step(State *s, const PlantParams *p, const Inputs *in, double dt, d
     for (int i = 0; i < 3; i++) { s->pos[i] = x[i]; s->vel[i] = x[3 + i]; s->w[i] = x[10 + i]; }
     for (int i = 0; i < 4; i++) s->q[i] = x[6 + i];
 
-    /* (d) ground plane z_ned = 0: the skids rest on it */
-    if (s->pos[2] >= 0.0) {
+    /* (d) ground plane z_ned = 0: the skids rest on it (not on the attitude rig, which holds the vehicle clear) */
+    if (p->attitude_rig) {
+        s->vel[0] = 0.0; s->vel[1] = 0.0; s->vel[2] = 0.0;
+        s->contact = 0.0;
+    } else if (s->pos[2] >= 0.0) {
         s->pos[2] = 0.0;
         if (s->vel[2] > 0.0) s->vel[2] = 0.0;
         s->vel[0] *= ground_decay;
