@@ -27,6 +27,10 @@ move to 1e-10 (tests/plant/onboard/test_tcmpc.py) at ~5x the time. ``companion b
 p50 ~25-35 us, p99 of the per-sample fastest of 15 replays ~56 us on this 2-CPU machine (the paper: 45 us per
 control signal on an ARM A53, Table 4).
 
+``TCMPC_CONSTR = 0`` flies the paper's "normal MPC without constraints" (Figs 15-16) [reading: the same
+re-linearised model, horizons and weights, every bound of eq 12-13 dropped, U1 the setpoint's thrust unlimited]:
+the QP's bounds go to 1e9, so Hildreth returns the unconstrained optimum ``-E^-1 F`` and the clip never acts.
+
 U1 (the collective) is not in the attitude QP [reading, see :mod:`.tcmpc_model`]: the setpoint's thrust
 (SET_ATTITUDE_TARGET, like the PX4 loop) is the U1 target, clipped to [0, 12 N] and rate-limited to 0.5 N per
 sample, which is U1's separable QP exactly. Output: normalized mixer torques ``(L U2, L U3, U4) /
@@ -53,7 +57,7 @@ from plant_sitl.onboard.inner_loops.tcmpc_model import (
     continuous_model,
     discretise,
 )
-from plant_sitl.parameters.group import ParamGroup, check_finite, check_ranges, real
+from plant_sitl.parameters.group import ParamGroup, check_finite, check_ranges, choice, real
 from plant_sitl.physics.airframe import ROTOR_SPIN, Airframe
 from plant_sitl.physics.kernel import Quadrotor, mixer_torque_per_unit
 from plant_sitl.physics.kernel_types import ExternalLoopOutput, InnerLoopCommand, PlantState
@@ -86,6 +90,10 @@ class TcmpcAttitudeParams(ParamGroup):
     tcmpc_ang_max: float = real("TCMPC_ANG_MAX", 45.0, 1, 90, "deg", "TCMPC: |roll|, |pitch| (eq 13)", math.pi / 180)
     tcmpc_rate_max: float = real("TCMPC_RATE_MAX", 0.75, 0.01, 20, "rad/s", "TCMPC: |p|, |q| bound (eq 13)")
     tcmpc_yrate_max: float = real("TCMPC_YRATE_MAX", 1.0, 0.01, 20, "rad/s", "TCMPC: |r| bound (eq 13)")
+    tcmpc_constrained: bool = choice(
+        "TCMPC_CONSTR", 1, {0: "Unconstrained MPC (seed 000 Figs 15-16)", 1: "Constrained (TCMPC)"},
+        "TCMPC: eq 12-13 constraints on, or the paper's unconstrained MPC baseline", as_bool=True,
+    )
 
     def __post_init__(self) -> None:
         check_finite(self)
@@ -155,11 +163,15 @@ class TcmpcAttitudeLoop:
         nc = self._predictor.h.control
         self.solver.iterations = max(1, round(p.tcmpc_qp_iter))
         self.solver.tolerance = p.tcmpc_qp_tol
-        self._u_max = np.array([p.tcmpc_u2_max, p.tcmpc_u2_max, p.tcmpc_u4_max])
-        self._du_max = np.tile([p.tcmpc_du2_max, p.tcmpc_du2_max, p.tcmpc_du4_max], nc)
+        # TCMPC_CONSTR 0: the same model and QP with every bound at 1e9, so none is ever active (Hildreth returns
+        # the unconstrained optimum at 0 sweeps) and the box clip never acts: the paper's "normal MPC" [reading]
+        big = 1.0 if p.tcmpc_constrained else 1e9
+        self._u_max = big * np.array([p.tcmpc_u2_max, p.tcmpc_u2_max, p.tcmpc_u4_max])
+        self._du_max = big * np.tile([p.tcmpc_du2_max, p.tcmpc_du2_max, p.tcmpc_du4_max], nc)
         self._r_bar = np.diag(np.tile([p.tcmpc_w_roll, p.tcmpc_w_pitch, p.tcmpc_w_yaw], nc))
         ny = self._predictor.h.output_constrained
         y_max = [p.tcmpc_ang_max, p.tcmpc_rate_max, p.tcmpc_ang_max, p.tcmpc_rate_max, p.tcmpc_yrate_max]
+        y_max = [big * v for v in y_max]
         self._y_max = np.tile(y_max, ny)
         self._c.set_weights_and_bounds(self._r_bar.diagonal()[:3], self._u_max, self._du_max[:3], np.array(y_max))
 
@@ -261,6 +273,9 @@ class TcmpcAttitudeLoop:
         """U1 [N]: the setpoint's thrust clipped to [0, U1_max] and moved at most DU1_MAX per sample."""
         p = self.params
         target = thrust_normalized * self._max_collective_n if math.isfinite(thrust_normalized) else self.u1_prev_n
+        if not p.tcmpc_constrained:  # the unconstrained MPC flies the setpoint's collective as it comes
+            self.u1_prev_n = min(max(target, 0.0), self._max_collective_n)
+            return self.u1_prev_n
         target = min(max(target, 0.0), p.tcmpc_u1_max)
         step = min(max(target - self.u1_prev_n, -p.tcmpc_du1_max), p.tcmpc_du1_max)
         self.u1_prev_n = min(max(self.u1_prev_n + step, 0.0), p.tcmpc_u1_max)
