@@ -9,7 +9,9 @@ gust, and times on every 20 ms sample:
   of 15 runs of each sample from the same loop memory (its cost without the shared machine's preemptions);
 * ``c_sample``: the C part alone (eq 4-13 + Hildreth, ``onboard/csrc/tcmpc.c``);
 * ``numpy_step``: the numpy reference of the same sample (:meth:`TcmpcAttitudeLoop.qp` + HildrethSolver);
-* ``hildreth``: the bare 10-sweep Hildreth solve of the sample's QP (cold start, C sweeps + ctypes).
+* ``hildreth``: the bare 10-sweep Hildreth solve of the sample's QP (cold start, C sweeps + ctypes);
+* ``empc_step``, ``aempc_step``: the whole sample of the baselines of SIM_INNER_LOOP 8 (:mod:`.explicit_mpc`) on the
+  same states and setpoints (their explicit gains: measure, one matrix-vector product, output).
 
 It prints one JSON line of p50/p99 [us] and, with ``--dump``, writes the QPs (E, F, M, gamma) and Hildreth's
 answers (10 sweeps cold, and the move the loop flew, warm-started) for the companion side, which solves them
@@ -30,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from mavlink_bridge.frames import euler_to_quat, quat_to_euler
+from plant_sitl.onboard.inner_loops.explicit_mpc import AEMPC, ExplicitMpcLoop, ExplicitMpcParams
 from plant_sitl.onboard.inner_loops.hildreth import HildrethSolver
 from plant_sitl.onboard.inner_loops.tcmpc_attitude import TcmpcAttitudeLoop, TcmpcAttitudeParams
 from plant_sitl.physics.airframe import load_airframe
@@ -57,7 +60,12 @@ def run(seconds: float = 12.0, dump: Path | None = None, replays: int = 15) -> d
     inner = loop.update
     times: dict[str, list[float]] = {
         "step": [], "step_min_of_replays": [], "c_sample": [], "numpy_step": [], "hildreth": [],
+        "empc_step": [], "aempc_step": [],
     }  # fmt: skip
+    baselines = {
+        "empc_step": ExplicitMpcLoop(airframe, ExplicitMpcParams()),
+        "aempc_step": ExplicitMpcLoop(airframe, ExplicitMpcParams(mode=AEMPC)),
+    }
     qps: list[tuple[np.ndarray, ...]] = []
     flown: list[np.ndarray] = []
     cold: list[np.ndarray] = []
@@ -99,6 +107,10 @@ def run(seconds: float = 12.0, dump: Path | None = None, replays: int = 15) -> d
         c.sample(x, dx, omega_r, target, u_prev, 10, 0.0)
         times["c_sample"].append(time.perf_counter() - t0)
         c.lam[:] = lam
+        for name, baseline in baselines.items():
+            t0 = time.perf_counter()
+            baseline.update(truth, command, dt_s)
+            times[name].append(time.perf_counter() - t0)
         return out
 
     loop.update = timed  # type: ignore[method-assign]

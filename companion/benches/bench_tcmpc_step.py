@@ -7,7 +7,10 @@ and dumps the QPs. This side solves the same QPs with DAQP (the exact dual activ
 ``companion/controllers/qp_solvers.py``), times it, and reports Hildreth's distance to DAQP's optimum after 10
 sweeps (cold start, and the move the loop flew warm-started). Paper figures [paper Table 4, "iteration time"
 per control signal on an ARM A53]: TCMPC 45 us, AEMPC 88 us, EMPC 149 us. Goal (issue 16): whole step p99 <=
-100 us on this machine.
+100 us on this machine. The rows of the baselines (SIM_INNER_LOOP 8: EMPC, AEMPC, explicit gains) come from the
+same plant run; the companion's position TCMPC (``companion/controllers/tcmpc_position.py``, Ts = 0.2 s) is timed
+here on a point-mass flight of waypoint legs (reference preview + QP set-up + DAQP solve per sample, and the whole
+controller tick that samples). Goal (issue 16): position step p99 <= 1 ms.
 """
 
 from __future__ import annotations
@@ -25,7 +28,12 @@ from typing import Any
 
 import numpy as np
 
+from companion.controllers import make_controller
+from companion.controllers.base import ControlContext
 from companion.controllers.qp_solvers import DaqpSolver, QpProblem
+from companion.controllers.tcmpc_position import TcmpcPositionController
+from companion.references import from_config
+from mavlink_bridge.types import VehicleState
 
 PAPER_TABLE_4_US = {"TCMPC": 45.0, "AEMPC": 88.0, "EMPC": 149.0}
 
@@ -44,6 +52,33 @@ def _daqp_all(data: Any) -> tuple[np.ndarray, list[float]]:
         times.append(time.perf_counter() - t0)
         xs.append(res.x if res.status_ok else np.full(n, np.nan))
     return np.array(xs), times
+
+
+def position_step_times(seconds: float = 120.0) -> dict[str, dict[str, float]]:
+    """The position TCMPC on a point mass through waypoint legs, ticked at 50 Hz: its 5 Hz samples timed [us]."""
+    ctrl = make_controller({"controller": "tcmpc_position"})
+    assert isinstance(ctrl, TcmpcPositionController)
+    points = [[0.0, 0.0, -1.0], [6.0, 0.0, -1.0], [6.0, 4.0, -3.0], [0.0, 4.0, -1.0], [0.0, 0.0, -1.0]]
+    ref = from_config({"name": "waypoints", "points_ned_m": points, "max_speed_m_s": 3.0, "max_accel_m_s2": 2.0})
+    x = np.array([0.0, 0.0, -1.0, 0.0, 0.0, 0.0])
+    sample_s, tick_s = [], []
+    dt = 0.02
+    for k in range(int(seconds / dt)):
+        t = k * dt
+        state = VehicleState(t, (x[0], x[1], x[2]), (x[3], x[4], x[5]), (1.0, 0.0, 0.0, 0.0))
+        t0 = time.perf_counter()
+        out = ctrl.step(ControlContext(t % ref.duration_s, state, ref, 0.45))
+        took = time.perf_counter() - t0
+        if out.log.get("sample") == 1.0:
+            sample_s.append(ctrl.last_sample_s)
+            tick_s.append(took)
+        x[3:] += np.array(out.acceleration_ned_m_s2) * dt
+        x[:3] += x[3:] * dt
+    res = {}
+    for name, v in (("position_sample", sample_s), ("position_tick", tick_s)):
+        us = np.array(v) * 1e6
+        res[name] = {"p50_us": float(np.median(us)), "p99_us": float(np.quantile(us, 0.99)), "n": float(us.size)}
+    return res
 
 
 def _stats(values: np.ndarray) -> str:
@@ -78,6 +113,7 @@ def run(seconds: float = 12.0) -> dict[str, Any]:
         "distance_cold": dist_cold,
         "distance_flown": dist_flown,
         "violation_cold": viol,
+        "position": position_step_times(),
         "load_average": os.getloadavg(),
     }
 
@@ -92,6 +128,10 @@ def format_report(r: dict[str, Any]) -> str:
         ("  numpy reference of the same sample (tcmpc_model + HildrethSolver)", p["numpy_step"]),
         ("bare Hildreth, 10 sweeps, cold (same QPs)", p["hildreth"]),
         ("DAQP setup + solve (same QPs, exact)", r["daqp"]),
+        ("EMPC whole onboard step (SIM_INNER_LOOP 8, BMPC_MODE 0: explicit gain)", p["empc_step"]),
+        ("AEMPC whole onboard step (BMPC_MODE 1: Laguerre, explicit gain)", p["aempc_step"]),
+        ("position TCMPC sample, companion (preview + QP set-up + DAQP), Ts 0.2 s", r["position"]["position_sample"]),
+        ("  the whole controller tick that samples (+ attitude map)", r["position"]["position_tick"]),
     ]
     width = max(len(k) for k, _ in rows)
     lines = [
@@ -108,6 +148,8 @@ def format_report(r: dict[str, Any]) -> str:
     for key, what in (("step", "as run"), ("step_min_of_replays", "fastest of the replays")):
         p99 = p[key]["p99_us"]
         lines.append(f"  goal whole step p99 <= 100 us, {what}: {'met' if p99 <= 100.0 else 'NOT met'} ({p99:.1f} us)")
+    p99 = r["position"]["position_tick"]["p99_us"]
+    lines.append(f"  goal position step p99 <= 1 ms: {'met' if p99 <= 1000.0 else 'NOT met'} ({p99:.1f} us)")
     lines.append("  Hildreth's distance |dU - dU*| to DAQP's optimum [N, N m], over the samples:")
     lines.append(f"    10 sweeps cold:                {_stats(r['distance_cold'])}")
     lines.append(f"    flown (10 sweeps, warm start): {_stats(r['distance_flown'])}")

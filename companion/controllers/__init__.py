@@ -17,6 +17,7 @@ from companion.controllers.lqr import LqrConfig, LqrController
 from companion.controllers.mpc.mpc import MpcConfig, MpcController
 from companion.controllers.pid import PidConfig, PidController
 from companion.controllers.px4_position import Px4PositionController
+from companion.controllers.tcmpc_position import TcmpcPositionController
 from companion.controllers.tube.tube_mpc import TubeMpcController
 
 CONTROLLERS: dict[str, Callable[[Mapping[str, Any]], Controller]] = {
@@ -26,6 +27,7 @@ CONTROLLERS: dict[str, Callable[[Mapping[str, Any]], Controller]] = {
     "tube_mpc": TubeMpcController.from_config,
     "lbmpc": LbmpcController.from_config,
     "px4": Px4PositionController.from_config,
+    "tcmpc_position": TcmpcPositionController.from_config,
 }
 
 
