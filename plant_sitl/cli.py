@@ -83,6 +83,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=None, help="seed of every random process (SIM_SEED)")
     p.add_argument("--home", type=_home, default=DEFAULT_HOME, help="home LAT,LON,ALT_AMSL")
     p.add_argument("--log", type=Path, default=None, help="MCAP flight log path")
+    p.add_argument("--log-rate", type=float, default=100.0, help="flight log samples per second (at most 1 per step)")
     signing = p.add_mutually_exclusive_group()
     signing.add_argument("--signing-key", default=None, help="MAVLink 2 signing key, 64 hex digits (in memory)")
     signing.add_argument(
@@ -148,7 +149,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         config = VehicleConfig(
             airframe=airframe.name, system_id=1 + args.instance, physics_dt_s=args.physics_dt, home=args.home,
             params=params, signing_key=key, signing_key_file=args.signing_key_file, log_path=args.log,
-            instance=args.instance,
+            log_rate_hz=args.log_rate, instance=args.instance,
         )
         run_config = RunConfig(lockstep=args.lockstep, speed_factor=args.speed_factor, duration_s=args.duration,
                                grant_timeout_s=args.grant_timeout, spin_s=_spin_s(args))

@@ -16,6 +16,10 @@ the pivot (the rotor plane, where a multirotor's drag comes from, sits above the
 m/s in body axes from 9.5 s to 18 s (``SIM_FAN_X/Y/Z``, ``SIM_FAN_T0``, ``SIM_FAN_T1``, set by the scenario);
 [chosen] its unsteadiness ``SIM_FAN_TI``: the fan speed times ``1 + TI n(t)`` with ``n`` a unit first-order
 Gauss-Markov process (time constant 0.2 s, 10 ms grid, seeded by SIM_SEED), the draws every controller meets.
+
+``SIM_CP_FREE = 1`` [chosen, for seed 000 section IV.A] applies the same torque in free flight, on the
+air-relative velocity ``wind - v``: the paper's simulated gust enters the attitude rates (eq 4's ``W_At``), which
+drag at the centre of mass alone would never do.
 """
 
 from __future__ import annotations
@@ -52,6 +56,10 @@ class AttitudeRigParams(ParamGroup):
     fan_on_s: float = real("SIM_FAN_T0", -1.0, -1, 36000, "s", "Rig fan on at this time (-1: never)")
     fan_off_s: float = real("SIM_FAN_T1", -1.0, -1, 36000, "s", "Rig fan off at this time (-1: stays on)")
     fan_intensity: float = real("SIM_FAN_TI", 0.0, 0, 1, "", "Rig fan turbulence intensity (speed fluctuation)")
+    free_flight_torque: bool = choice(
+        "SIM_CP_FREE", 0, {0: "Rig only", 1: "Also in free flight"}, "Wind torque at SIM_RIG_CP_M in free flight too",
+        as_bool=True,
+    )
 
     def __post_init__(self) -> None:
         check_finite(self)
@@ -98,18 +106,24 @@ class AttitudeRig:
         g = 1.0 + p.fan_intensity * self._n
         return (g * p.fan_x_m_s, g * p.fan_y_m_s, g * p.fan_z_m_s)
 
-    def torque_frd_n_m(self, t_s: float, attitude_wxyz: Vec4, wind_ned_m_s: Vec3) -> Vec3:
-        """``r x F``: drag of the air moving past the pinned vehicle, acting ``SIM_RIG_CP_M`` above the pivot."""
+    def torque_frd_n_m(
+        self, t_s: float, attitude_wxyz: Vec4, wind_ned_m_s: Vec3, velocity_ned_m_s: Vec3 = (0.0, 0.0, 0.0)
+    ) -> Vec3:
+        """``r x F``: drag of the air moving past the vehicle, acting ``SIM_RIG_CP_M`` above the pivot / CoM."""
         fan = self.fan_body_m_s(t_s)
-        wind = _rotate_inv(attitude_wxyz, wind_ned_m_s)
+        w, v = wind_ned_m_s, velocity_ned_m_s
+        air = (w[0] - v[0], w[1] - v[1], w[2] - v[2])
+        wind = _rotate_inv(attitude_wxyz, air)
         fx = self._drag[0] * (wind[0] + fan[0])
         fy = self._drag[1] * (wind[1] + fan[1])
         h = self.params.cp_height_m
         return (h * fy, -h * fx, 0.0)
 
-    def inputs(self, env: EnvironmentInputs, t_s: float, attitude_wxyz: Vec4) -> EnvironmentInputs:
+    def inputs(
+        self, env: EnvironmentInputs, t_s: float, attitude_wxyz: Vec4, velocity_ned_m_s: Vec3 = (0.0, 0.0, 0.0)
+    ) -> EnvironmentInputs:
         """``env`` with the wind torque added to its torque disturbance."""
-        m = self.torque_frd_n_m(t_s, attitude_wxyz, env.wind_ned_m_s)
+        m = self.torque_frd_n_m(t_s, attitude_wxyz, env.wind_ned_m_s, velocity_ned_m_s)
         d = env.torque_disturbance_frd_n_m
         return EnvironmentInputs(
             env.wind_ned_m_s, env.force_disturbance_ned_n, (d[0] + m[0], d[1] + m[1], d[2] + m[2])

@@ -205,8 +205,8 @@ class SitlVehicle(VehicleParams, VehicleCommands):
         self._output = out
         started = perf_counter()
         env = self.environment.inputs(t)
-        if self.plant.attitude_rig:
-            env = self.rig.inputs(env, t, truth.attitude_wxyz)
+        if self.plant.attitude_rig or self.rig.params.free_flight_torque:
+            env = self.rig.inputs(env, t, truth.attitude_wxyz, truth.velocity_ned_m_s)
         self.plant.advance(n_steps, out.command, env)
         self.kernel_s += perf_counter() - started
         self._ball.step(self.time_s)
@@ -216,7 +216,8 @@ class SitlVehicle(VehicleParams, VehicleCommands):
         self._snapshot_cache = None
         self._chunks += 1
         if self.flight_log is not None and not self._chunks % self._log_every:
-            log_chunk(self.flight_log, truth, self._estimate, self._output, self.commander.mode)
+            log_chunk(self.flight_log, truth, self._estimate, self._output, self.commander.mode,
+                      self.plant.inner_loop_status())
         self._emit_telemetry()
         if self.param_server.dump_active and self.links:
             # PX4 runs one dump per MAVLink instance: the list goes back on the link that asked for it.

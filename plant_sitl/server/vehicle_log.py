@@ -1,7 +1,8 @@
 """What the vehicle writes to its flight log every ``log_rate_hz``: truth, estimate and the inner-loop command.
 
-The MCAP topics ``/vehicle/truth``, ``/vehicle/estimate`` and ``/vehicle/inner_loop_command``
-(:mod:`mavlink_bridge.flight_log`); the companion's reports and the HIL tests read them back.
+The MCAP topics ``/vehicle/truth``, ``/vehicle/estimate``, ``/vehicle/inner_loop_command`` and
+``/vehicle/inner_loop_effort`` (:mod:`mavlink_bridge.flight_log`); the companion's reports and the HIL tests read
+them back.
 """
 
 from __future__ import annotations
@@ -9,13 +10,18 @@ from __future__ import annotations
 from mavlink_bridge.flight_log import FlightLog
 from mavlink_bridge.types import FlightMode
 from plant_sitl.onboard.flight_control import ControlOutput
-from plant_sitl.physics.kernel import PlantState
+from plant_sitl.physics.kernel import InnerLoopStatus, PlantState
 
 
 def log_chunk(
-    flight_log: FlightLog, truth: PlantState, estimate: PlantState, output: ControlOutput | None, mode: FlightMode
-) -> None:
-    """Write one sample of the truth, the estimate (with sensor noise) and the command the inner loop flew."""
+    flight_log: FlightLog, truth: PlantState, estimate: PlantState, output: ControlOutput | None, mode: FlightMode,
+    effort: InnerLoopStatus | None = None,
+) -> None:  # fmt: skip
+    """Write one sample of the truth, the estimate (with sensor noise) and the command the inner loop flew.
+
+    ``effort``: the attitude law's output before the mixer (``/vehicle/inner_loop_effort``: normalized torques and
+    collective), what seed 000's effort signals U1..U4 are read from (companion/experiments/tcmpc_000).
+    """
     flight_log.write(
         "/vehicle/truth",
         truth.time_s,
@@ -50,6 +56,15 @@ def log_chunk(
                 "armed": output.command.armed,
                 "mode": mode.value,
                 "landed_state": int(output.landed_state),
+            },
+        )
+    if effort is not None:
+        flight_log.write(
+            "/vehicle/inner_loop_effort",
+            truth.time_s,
+            {
+                "torque_normalized": effort.torque_setpoint_normalized,
+                "thrust_normalized": effort.thrust_setpoint_normalized,
             },
         )
 
