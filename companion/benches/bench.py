@@ -11,6 +11,9 @@
 * ``tube_step`` tube MPC step time on its scenario and the offline set computation (companion.benches.bench_tube_step).
 * ``tube_mpc_paper`` seed 003's comparison (companion.experiments.tube_mpc_003.bench_tube): 6 controllers x the
   scenario's seeds over UDP in lockstep, ~1 min; not part of ``all``.
+* ``tcmpc_paper`` seed 000's simulation and attitude-rig experiments
+  (companion.experiments.tcmpc_000.bench_tcmpc_paper): 5 scenarios x 3-4 controllers x 10 seeds over UDP in
+  lockstep, ~15 min on 2 cores; not part of ``all``.
 * ``tcmpc_step`` seed 000's onboard attitude TCMPC sample p50/p99 beside bare Hildreth and DAQP on the same QPs
   and Table 4's figures (companion.benches.bench_tcmpc_step; plant side ``python -m plant_sitl.bench_tcmpc``).
 * ``lbmpc_step`` one LBMPC tick (dual EKF + QP) p50/p99 (companion.benches.bench_lbmpc_step).
@@ -148,6 +151,14 @@ def bench(
             print(f"companion bench tube_mpc_paper: error: {exc}", file=sys.stderr)
             return 2
         return 0 if all(not r["errors"] for r in summary["results"].values()) else 1
+    if which == "tcmpc_paper":
+        from companion.experiments.tcmpc_000 import bench_tcmpc_paper
+
+        argv = ["--report", str(report or bench_tcmpc_paper.DEFAULT_REPORT)]
+        argv += (["--seeds", str(seeds)] if seeds is not None else []) + (["--jobs", str(jobs)] if jobs else [])
+        argv += ["--scheduler", scheduler] if scheduler else []
+        argv += ["--scenarios", scenario] if scenario != "all" else []
+        return bench_tcmpc_paper.main(argv)
     if which in ("all", "tcmpc_step"):
         from companion.benches import bench_tcmpc_step
 

@@ -11,6 +11,7 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 from companion.controllers.attitude_map import AttitudeLimits, MotionLimits, acceleration_to_attitude
+from companion.controllers.attitude_schedule import AttitudeScheduleController
 from companion.controllers.base import ControlContext, Controller, ControllerConfigError, ControlOutput
 from companion.controllers.lbmpc.lbmpc import LbmpcController
 from companion.controllers.lqr import LqrConfig, LqrController
@@ -28,6 +29,7 @@ CONTROLLERS: dict[str, Callable[[Mapping[str, Any]], Controller]] = {
     "lbmpc": LbmpcController.from_config,
     "px4": Px4PositionController.from_config,
     "tcmpc_position": TcmpcPositionController.from_config,
+    "attitude_schedule": AttitudeScheduleController.from_config,
 }
 
 

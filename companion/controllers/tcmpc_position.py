@@ -22,6 +22,9 @@ thrust setpoints to the attitude loop at 0.02 s (onboard, ``SIM_INNER_LOOP 3``).
   If the velocity rows are infeasible (the vehicle already faster than 3 m/s), the sample is re-solved without
   them and counted (``log["velocity_relaxed"]``).
 
+``yaw_pulse_*`` adds section IV.A's yaw command (a 10 deg pulse) to the reference's yaw over a window of the
+segment time (0 deg: none); the yaw is the attitude loop's, the position QP does not see it.
+
 Between samples (the companion ticks at 50 Hz) the last acceleration is held and re-mapped to attitude + thrust
 at the current yaw (zero-order hold of the 5 Hz loop).
 """
@@ -60,8 +63,16 @@ class TcmpcPositionConfig:
     drag_per_s: float
     solver: str
     setpoint: str
+    yaw_pulse_deg: float
+    yaw_pulse_start_s: float
+    yaw_pulse_duration_s: float
     limits: MotionLimits
     attitude: AttitudeLimits
+
+    def yaw_offset_rad(self, t_s: float) -> float:
+        """The experiment's yaw command added to the reference's yaw (seed 000 section IV.A: a 10 deg pulse)."""
+        start = self.yaw_pulse_start_s
+        return math.radians(self.yaw_pulse_deg) if start <= t_s < start + self.yaw_pulse_duration_s else 0.0
 
     def __post_init__(self) -> None:
         check_config("tcmpc_position", step_s=("dt_s", self.dt_s), setpoint=self.setpoint, solver=self.solver)
@@ -183,7 +194,7 @@ class TcmpcPositionController(ControllerBase[TcmpcPositionConfig]):
                 stack = evaluate_stack(ctx.reference, ctx.time_s + cfg.dt_s * np.arange(1, self._np + 1))
                 if not (np.isfinite(x).all() and np.isfinite(stack[:, 0, :4]).all()):
                     raise FloatingPointError("non-finite state or reference")
-                yaw = float(stack[0, 0, 3])
+                yaw = float(stack[0, 0, 3]) + (cfg.yaw_offset_rad(ctx.time_s) if ctx.setpoint_applied else 0.0)
                 u, relaxed = self.sample(x, stack[:, 0, :3], (np.array(lo), np.array(hi)))
                 self.last_sample_s = time.perf_counter() - t0
                 self._held, self._t_sample = np.clip(u, lo, hi), ctx.time_s

@@ -37,7 +37,7 @@ from plant_sitl.physics.airframe import Airframe, load_airframe
 from plant_sitl.physics.attitude_rig import AttitudeRig
 from plant_sitl.physics.ball import BallSim
 from plant_sitl.physics.environment import Environment
-from plant_sitl.physics.kernel import PlantState, Quadrotor
+from plant_sitl.physics.kernel import PlantState, Quadrotor, mixer_torque_per_unit
 from plant_sitl.physics.sim_config import environment_config
 from plant_sitl.server.command_handler import CommandHandler
 from plant_sitl.server.mavlink_ftp import FtpServer, vehicle_files
@@ -216,8 +216,9 @@ class SitlVehicle(VehicleParams, VehicleCommands):
         self._snapshot_cache = None
         self._chunks += 1
         if self.flight_log is not None and not self._chunks % self._log_every:
+            a = self.physics_airframe
             log_chunk(self.flight_log, truth, self._estimate, self._output, self.commander.mode,
-                      self.plant.inner_loop_status())
+                      self.plant.inner_loop_status(), mixer_torque_per_unit(a), a.max_collective_thrust_n)
         self._emit_telemetry()
         if self.param_server.dump_active and self.links:
             # PX4 runs one dump per MAVLink instance: the list goes back on the link that asked for it.

@@ -15,12 +15,14 @@ from plant_sitl.physics.kernel import InnerLoopStatus, PlantState
 
 def log_chunk(
     flight_log: FlightLog, truth: PlantState, estimate: PlantState, output: ControlOutput | None, mode: FlightMode,
-    effort: InnerLoopStatus | None = None,
+    effort: InnerLoopStatus | None = None, torque_per_unit: tuple[float, float, float] = (1.0, 1.0, 1.0),
+    max_collective_n: float = 1.0,
 ) -> None:  # fmt: skip
     """Write one sample of the truth, the estimate (with sensor noise) and the command the inner loop flew.
 
     ``effort``: the attitude law's output before the mixer (``/vehicle/inner_loop_effort``: normalized torques and
-    collective), what seed 000's effort signals U1..U4 are read from (companion/experiments/tcmpc_000).
+    collective, and the same in N m and N with the airframe's mixer scale ``torque_per_unit`` and
+    ``max_collective_n``), what seed 000's effort signals U1..U4 are read from (companion/experiments/tcmpc_000).
     """
     flight_log.write(
         "/vehicle/truth",
@@ -65,6 +67,8 @@ def log_chunk(
             {
                 "torque_normalized": effort.torque_setpoint_normalized,
                 "thrust_normalized": effort.thrust_setpoint_normalized,
+                "torque_n_m": [t * k for t, k in zip(effort.torque_setpoint_normalized, torque_per_unit, strict=True)],
+                "collective_n": effort.thrust_setpoint_normalized * max_collective_n,
             },
         )
 
