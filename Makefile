@@ -38,6 +38,11 @@ demo: $(STAMP)
 bench: $(BENCH_STAMP)
 	$(VENV)/bin/companion bench all
 
+# seed 000 (issue 16): the acceptance run behind configs/results/bench_tcmpc_paper and the README table (~15-40 min)
+bench-tcmpc-paper: $(BENCH_STAMP)
+	nice -n 10 $(VENV)/bin/companion bench tcmpc_paper --seeds 10 --jobs 2 --report configs/results/bench_tcmpc_paper
+	$(PY) -m companion.experiments.tcmpc_000.tcmpc_readme
+
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .

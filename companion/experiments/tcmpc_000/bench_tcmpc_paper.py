@@ -80,7 +80,7 @@ def run(
         summaries.append(summarise(ts, metrics))
         figures += [str(p) for p in plot_runs(ts, kept, report)]
     extra = {"flights": len(tasks), "wall_s": wall, "errors": errors, "figures": figures,
-             "executor": describe_executor(jobs, scheduler)}  # fmt: skip
+             "executor": describe_executor(jobs, scheduler), "command": " ".join(sys.argv)}  # fmt: skip
     text = write_report(report, summaries, n_seeds, extra)
     print(text)
     print(f"{len(tasks)} flights in {wall:.0f} s ({describe_executor(jobs, scheduler)}); {len(errors)} failed")
