@@ -55,7 +55,8 @@ def scenario_rows(s: Mapping[str, Any]) -> list[str]:
         cells = " | ".join(_cell(m.get(c[0]), c[2]) for c in cols)
         lines.append(f"| {label} | {cells} | {v['u_violations']:.0f} / {v['du_violations']:.0f} |")
     primary = PRIMARY[s["experiment"]]
-    said = "; ".join(r["ordering"] for r in s["orderings"].get(primary, []))
+    said = "; ".join(r["ordering"] if r["ordering"] != "tie" else f"{r['pair'][0]} ~ {r['pair'][1]} (tie)"
+                     for r in s["orderings"].get(primary, []))  # fmt: skip
     lines += ["", f"Paired orderings on {primary}: {said}."]
     if s["paper_check"]:
         lines.append("Paper's claim: " + "; ".join(f"{k} — {v}" for k, v in s["paper_check"].items()) + ".")

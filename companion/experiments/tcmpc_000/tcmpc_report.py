@@ -72,18 +72,18 @@ def summarise(ts: TcmpcScenario, metrics: Mapping[str, Sequence[Mapping[str, flo
 
 
 def paper_check(ts: TcmpcScenario, orderings: Mapping[str, Sequence[Mapping[str, Any]]]) -> dict[str, str]:
-    """Per headline RMS: does ours order the paper's first controller before each other it ranks?"""
+    """The paper's claim (its first controller below each other one it names, on each of its metrics) against ours."""
     out: dict[str, str] = {}
     if len(ts.paper_ranking) < 2:
         return out
     best = ts.paper_ranking[0]
-    name = "position_rms_m" if ts.experiment == "simulation" else "attitude_rms_deg"
-    for other in ts.paper_ranking[1:]:
-        for row in orderings.get(name, []):
-            if set(row["pair"]) == {best, other}:
-                said = row["ordering"]
-                verdict = "agrees" if said == f"{best} < {other}" else ("tie" if said == "tie" else "disagrees")
-                out[f"{name}: {best} < {other}"] = verdict
+    for name in ts.paper_metrics:
+        for other in ts.paper_ranking[1:]:
+            for row in orderings.get(name, []):
+                if set(row["pair"]) == {best, other}:
+                    said = row["ordering"]
+                    verdict = "agrees" if said == f"{best} < {other}" else ("tie" if said == "tie" else "disagrees")
+                    out[f"{name}: {best} < {other}"] = verdict
     return out
 
 

@@ -10,7 +10,8 @@
     altitude_trigger_m = 0.7        # optional: trigger_params are set when the vehicle first passes this height
     trigger_params = { SIM_WIND_N = 1.3 }
     figure = "Figs 15-18"           # the paper's figures this reproduces
-    paper_ranking = ["tcmpc", "pid"]   # the order the paper reports (smallest RMS first), from its text / Fig 22-23
+    paper_ranking = ["tcmpc", "pid"]   # the paper's claim: its first controller below each other one ...
+    paper_metrics = ["attitude_rms_deg"]  # ... on these metrics (from its text / Figs 22-23)
 
 Every mistake raises :class:`~companion.experiments.validate.ScenarioError` naming the file and the key.
 """
@@ -29,7 +30,7 @@ EXPERIMENTS = ("simulation", "rig")
 CHANNELS = ("roll", "pitch", "yaw")
 _KEYS = {
     "experiment", "rms_window_s", "wind_window_s", "pulse", "altitude_trigger_m", "trigger_params", "figure",
-    "paper_ranking",
+    "paper_ranking", "paper_metrics",
 }  # fmt: skip
 SCENARIOS = ("tcmpc_sim_calm", "tcmpc_sim_wind", "tcmpc_rig_pulse", "tcmpc_rig_wind", "tcmpc_rig_sine")
 """The bench's scenarios, in its order."""
@@ -58,6 +59,7 @@ class TcmpcScenario:
     trigger_params: Mapping[str, float] = field(default_factory=dict)
     figure: str = ""
     paper_ranking: tuple[str, ...] = ()
+    paper_metrics: tuple[str, ...] = ()
 
     @property
     def name(self) -> str:
@@ -100,6 +102,9 @@ def parse_tcmpc_scenario(data: Mapping[str, Any], source: str = "<scenario>") ->
     params = table.get("trigger_params", {})
     if not isinstance(params, Mapping) or (params and trigger is None):
         raise ScenarioError(f"{source}: tcmpc.trigger_params must be a table and needs tcmpc.altitude_trigger_m")
+    metrics = table.get("paper_metrics", [])
+    if not isinstance(metrics, list) or not all(isinstance(m, str) for m in metrics):
+        raise ScenarioError(f"{source}: tcmpc.paper_metrics must be a list of metric names, got {metrics!r}")
     ranking = table.get("paper_ranking", [])
     labels = {c.label for c in scenario.controllers}
     if not isinstance(ranking, list) or not set(ranking) <= labels:
@@ -114,6 +119,7 @@ def parse_tcmpc_scenario(data: Mapping[str, Any], source: str = "<scenario>") ->
         trigger_params={k: as_number(source, f"tcmpc.trigger_params.{k}", v) for k, v in params.items()},
         figure=as_string(source, "tcmpc.figure", table.get("figure", ""), empty=True),
         paper_ranking=tuple(ranking),
+        paper_metrics=tuple(metrics),
     )
 
 
