@@ -11,12 +11,14 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 from companion.controllers.attitude_map import AttitudeLimits, MotionLimits, acceleration_to_attitude
+from companion.controllers.attitude_schedule import AttitudeScheduleController
 from companion.controllers.base import ControlContext, Controller, ControllerConfigError, ControlOutput
 from companion.controllers.lbmpc.lbmpc import LbmpcController
 from companion.controllers.lqr import LqrConfig, LqrController
 from companion.controllers.mpc.mpc import MpcConfig, MpcController
 from companion.controllers.pid import PidConfig, PidController
 from companion.controllers.px4_position import Px4PositionController
+from companion.controllers.tcmpc_position import TcmpcPositionController
 from companion.controllers.tube.tube_mpc import TubeMpcController
 
 CONTROLLERS: dict[str, Callable[[Mapping[str, Any]], Controller]] = {
@@ -26,6 +28,8 @@ CONTROLLERS: dict[str, Callable[[Mapping[str, Any]], Controller]] = {
     "tube_mpc": TubeMpcController.from_config,
     "lbmpc": LbmpcController.from_config,
     "px4": Px4PositionController.from_config,
+    "tcmpc_position": TcmpcPositionController.from_config,
+    "attitude_schedule": AttitudeScheduleController.from_config,
 }
 
 

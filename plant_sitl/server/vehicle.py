@@ -34,9 +34,10 @@ from plant_sitl.onboard.position_control import NavState
 from plant_sitl.onboard.sensor_failures import SensorFailures
 from plant_sitl.parameters.param_defaults import default_table
 from plant_sitl.physics.airframe import Airframe, load_airframe
+from plant_sitl.physics.attitude_rig import AttitudeRig
 from plant_sitl.physics.ball import BallSim
 from plant_sitl.physics.environment import Environment
-from plant_sitl.physics.kernel import PlantState, Quadrotor
+from plant_sitl.physics.kernel import PlantState, Quadrotor, mixer_torque_per_unit
 from plant_sitl.physics.sim_config import environment_config
 from plant_sitl.server.command_handler import CommandHandler
 from plant_sitl.server.mavlink_ftp import FtpServer, vehicle_files
@@ -82,6 +83,7 @@ class SitlVehicle(VehicleParams, VehicleCommands):
         self._apply_plant_params()
         self._steps_per_chunk = round(config.control_period_s / config.physics_dt_s)
         self.environment = Environment(environment_config(self.params.get), self.airframe)
+        self.rig: AttitudeRig = self._rig_changed()  # SIM_ATT_RIG (seed 000 Fig 14) and its fan
         self.commander = Commander(self._param, self.announce)
         self.commands = CommandHandler(self.own, self, self.announce)
         self.data_link = DataLinkMonitor(self._param, self.announce)  # NAV_DLL_ACT / COM_DL_LOSS_T
@@ -183,6 +185,7 @@ class SitlVehicle(VehicleParams, VehicleCommands):
         t = self.time_s
         if self._env_dirty:
             self.environment = Environment(environment_config(self.params.get), self.airframe)
+            self.rig = self._rig_changed()
             self._env_dirty = False
         if self._control_dirty:
             self.control.reload_params()
@@ -221,7 +224,10 @@ class SitlVehicle(VehicleParams, VehicleCommands):
         self.control.mission_events.clear()
         self._output = out
         started = perf_counter()
-        self.plant.advance(n_steps, out.command, self.environment.inputs(t))
+        env = self.environment.inputs(t)
+        if self.plant.attitude_rig or self.rig.params.free_flight_torque:
+            env = self.rig.inputs(env, t, truth.attitude_wxyz, truth.velocity_ned_m_s)
+        self.plant.advance(n_steps, out.command, env)
         self.kernel_s += perf_counter() - started
         self._ball.step(self.time_s)
         self.environment.battery.update(n_steps * self.config.physics_dt_s, truth.rotor_speeds_rad_s)
@@ -230,7 +236,9 @@ class SitlVehicle(VehicleParams, VehicleCommands):
         self._snapshot_cache = None
         self._chunks += 1
         if self.flight_log is not None and not self._chunks % self._log_every:
-            log_chunk(self.flight_log, truth, self._estimate, self._output, self.commander.mode)
+            a = self.physics_airframe
+            log_chunk(self.flight_log, truth, self._estimate, self._output, self.commander.mode,
+                      self.plant.inner_loop_status(), mixer_torque_per_unit(a), a.max_collective_thrust_n)
         self._emit_telemetry()
         if self.param_server.dump_active and self.links:
             # PX4 runs one dump per MAVLink instance: the list goes back on the link that asked for it.
