@@ -145,6 +145,8 @@ def _by_name_parameters() -> list[ParamSpec]:
         _f("SIM_MOT1_EFF", 1.0, 0, 1, "norm", "Motor 1 effectiveness alpha: u -> alpha u (seed 004 eq 65; 0 failed)"),
         _f("SIM_MOT2_EFF", 1.0, 0, 1, "norm", "Motor 2 effectiveness alpha: u -> alpha u (seed 004 eq 65; 0 failed)"),
         _f("SIM_MOT3_EFF", 1.0, 0, 1, "norm", "Motor 3 effectiveness alpha: u -> alpha u (seed 004 eq 65; 0 failed)"),
+        # SET_ACTUATOR_CONTROL_TARGET group 0 in OFFBOARD (plant_sitl/server/actuator_offboard.py): the mixer loaded.
+        _e("SIM_ACT_MIX", 0, {0: "Airframe mixer", 1: "Pass-through"}, "Mixer of actuator group 0 in offboard"),
         _i("SIM_MOT_FAIL_IDX", -1, -1, 3, "", "Motor that fails at SIM_MOT_FAIL_T (-1: none)"),
         _f("SIM_MOT_FAIL_T", -1.0, -1, 36000, "s", "Time of the scheduled motor failure (-1: none)"),
         _f("SIM_MOT_FAIL_EFF", 0.0, 0, 1, "norm", "Effectiveness left to the motor after the scheduled failure"),

@@ -6,11 +6,9 @@ every ``inner_loop_divider`` steps, then first-order rotor dynamics with per-mot
 effectiveness (seed 004 eq 7, 65), rotor forces and gyroscopic torque (seed 000 eq 1-3, seed 004 eq 1, 8-9),
 air-relative drag, ground effect (seed 002), RK4 and the ground plane. :meth:`Quadrotor.set_inner_loop` selects
 the attitude law instead: :attr:`InnerLoop.PX4` (above) or :attr:`InnerLoop.CFO_MCC`, seed 003 section 3.3's
-compensation-function-observer model compensation control
-(gains :class:`plant_sitl.onboard.inner_loops.cfo_mcc.CfoMccGains`),
-whose torques go through the same mixer; body-rate setpoints always use the PX4 rate loop. Inputs are the
-:class:`InnerLoopCommand` (what arrives in SET_ATTITUDE_TARGET) and :class:`EnvironmentInputs` (wind and
-disturbances, see :mod:`plant_sitl.physics.environment`); :meth:`Quadrotor.snapshot` returns the truth.
+compensation-function-observer model compensation control (gains :class:`~.cfo_mcc.CfoMccGains`), whose torques
+go through the same mixer; body-rate setpoints always use the PX4 rate loop. Inputs are the :class:`InnerLoopCommand`
+(SET_ATTITUDE_TARGET) and :class:`EnvironmentInputs` (wind, disturbances: :mod:`.environment`); ``snapshot``: truth.
 
 The C structs and the library load live in :mod:`plant_sitl.physics.kernel_abi` (sizes checked at load time),
 the values in :mod:`plant_sitl.physics.kernel_types` (re-exported here).
@@ -328,12 +326,20 @@ class Quadrotor:
             self._external.reset()
             self._external_phase = 0
 
-    def advance(self, n_steps: int, command: InnerLoopCommand, env: EnvironmentInputs = CALM) -> None:
+    def advance(
+        self, n_steps: int, command: InnerLoopCommand | ExternalLoopOutput, env: EnvironmentInputs = CALM
+    ) -> None:
         """Advance ``n_steps`` physics steps holding ``command`` and ``env`` (one C call, no allocation).
 
         With a plug-in loop (:meth:`set_external_loop`) and an armed attitude setpoint, the steps are advanced
-        in pieces between the loop's updates.
+        in pieces between the loop's updates. An :class:`ExternalLoopOutput` (actuator offboard) is flown armed.
         """
+        if isinstance(command, ExternalLoopOutput):
+            self._set_env(env)
+            self._last_command, self._inputs.armed = None, 1
+            self._write_external(command)
+            self._kernel_advance(n_steps)
+            return
         if self._external is not None and command.armed and command.kind == SetpointKind.ATTITUDE:
             self._set_env(env)
             self._advance_external(n_steps, command, self._external)
@@ -352,6 +358,9 @@ class Quadrotor:
             i.thrust = command.thrust_normalized
             self._last_command = command
         self._set_env(env)
+        self._kernel_advance(n_steps)
+
+    def _kernel_advance(self, n_steps: int) -> None:
         _LIB.kernel_advance(
             self._p_state, self._p_params, self._p_gains, self._p_cfo, self._p_mixer, self._p_inputs, self._dt_s,
             self._divider, n_steps,
@@ -376,10 +385,7 @@ class Quadrotor:
                 out = loop.update(self.snapshot(), command, self._external_period * self._dt_s)
                 self._write_external(out)
             k = min(left, self._external_period - self._external_phase)
-            _LIB.kernel_advance(
-                self._p_state, self._p_params, self._p_gains, self._p_cfo, self._p_mixer, self._p_inputs,
-                self._dt_s, self._divider, k,
-            )  # fmt: skip
+            self._kernel_advance(k)
             self._external_phase = (self._external_phase + k) % self._external_period
             left -= k
 
@@ -387,11 +393,9 @@ class Quadrotor:
         i = self._inputs
         i.thrust = out.thrust_normalized
         if out.motor_commands is not None:
-            i.kind = _KIND_MOTORS
-            i.motor_sp[:] = out.motor_commands
+            i.kind, i.motor_sp[:] = _KIND_MOTORS, out.motor_commands
         else:
-            i.kind = _KIND_TORQUE
-            i.torque_sp[:] = out.torque_normalized
+            i.kind, i.torque_sp[:] = _KIND_TORQUE, out.torque_normalized
 
     def snapshot(self) -> PlantState:
         """The current ground truth."""

@@ -38,6 +38,7 @@ from plant_sitl.physics.ball import BallSim
 from plant_sitl.physics.environment import Environment
 from plant_sitl.physics.kernel import PlantState, Quadrotor
 from plant_sitl.physics.sim_config import environment_config
+from plant_sitl.server.actuator_offboard import ActuatorOffboard
 from plant_sitl.server.command_handler import CommandHandler
 from plant_sitl.server.mavlink_ftp import FtpServer, vehicle_files
 from plant_sitl.server.mission_protocol import MissionServer
@@ -99,6 +100,7 @@ class SitlVehicle(VehicleParams, VehicleCommands):
         self._env_dirty = False
         self._control_dirty = False
         self._offboard: Setpoint | None = None
+        self.actuator_offboard = ActuatorOffboard(self._param)  # SET_ACTUATOR_CONTROL_TARGET (PX4 <= v1.13)
         self._output: ControlOutput | None = None
         self._snapshot_cache: VehicleSnapshot | None = None
         self._estimate: PlantState = self.plant.snapshot()
@@ -201,7 +203,8 @@ class SitlVehicle(VehicleParams, VehicleCommands):
         self.control.mission_events.clear()
         self._output = out
         started = perf_counter()
-        self.plant.advance(n_steps, out.command, self.environment.inputs(t))
+        act = self.actuator_offboard.output(self.commander.mode == FlightMode.OFFBOARD, self.commander.armed)
+        self.plant.advance(n_steps, out.command if act is None else act, self.environment.inputs(t))
         self.kernel_s += perf_counter() - started
         self._ball.step(self.time_s)
         self.environment.battery.update(n_steps * self.config.physics_dt_s, truth.rotor_speeds_rad_s)
@@ -346,6 +349,9 @@ class SitlVehicle(VehicleParams, VehicleCommands):
         kind = msg.get_type()
         if kind in ("SET_ATTITUDE_TARGET", "SET_POSITION_TARGET_LOCAL_NED"):
             self._setpoint(msg, kind)
+        elif kind == "SET_ACTUATOR_CONTROL_TARGET":
+            if self.actuator_offboard.handle(msg, self.own, self.time_s, self._announce_limited):
+                self.commander.offboard_setpoint(self.time_s)
         elif kind in ("COMMAND_LONG", "COMMAND_INT"):
             ack = self.commands.handle(msg, self.time_s, index)
             if ack is not None:
@@ -391,6 +397,7 @@ class SitlVehicle(VehicleParams, VehicleCommands):
             self._announce_limited(result.fault, f"Offboard setpoint rejected: {result.reason}")
             return
         self.counters.setpoints_accepted += 1
+        self.actuator_offboard.clear()
         self.commander.offboard_setpoint(self.time_s)
         if self.commander.mode != FlightMode.OFFBOARD:
             # PX4 publishes the setpoint to the controllers only once in OFFBOARD.
