@@ -129,8 +129,21 @@ class FtMpc:
     def _thrust_estimate(self) -> np.ndarray:
         return np.asarray(self._alpha * self._thrust_nominal)
 
-    def step(self, state: np.ndarray, reference: np.ndarray) -> np.ndarray:
-        """PWM for the measured rigid-body ``state`` (12) and ``reference`` = [x, y, z, ψ] (Algorithm 1)."""
+    def step(
+        self,
+        state: np.ndarray,
+        reference: np.ndarray,
+        *,
+        reference_state: np.ndarray | None = None,
+        feedforward_pwm: np.ndarray | None = None,
+        pwm_max: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """PWM for the measured rigid-body ``state`` (12) and ``reference`` = [x, y, z, ψ] (Algorithm 1).
+
+        Tracking (a flatness plan, §3.6): ``reference_state`` (12) replaces the set-point state and
+        ``feedforward_pwm`` the hover trim as the input the QP's moves are taken about; ``pwm_max`` caps each
+        rotor's command below u_max (the plan's usable range). The model stays the hover linearisation.
+        """
         x = np.asarray(state, dtype=float)
         ref = np.asarray(reference, dtype=float)
         trim = self.trim_pwm()
@@ -144,22 +157,31 @@ class FtMpc:
                 self.last_status = f"model rebuild failed ({exc}): trim PWM"
                 return self._apply(trim)
         trim_model = self.p.hover_thrust_per_rotor_n / (self.p.motor_gain_n * self._alpha_model)
+        thrust_ref = np.full(4, self.p.hover_thrust_per_rotor_n)
+        if feedforward_pwm is not None and reference_state is not None:
+            trim_model = np.clip(np.asarray(feedforward_pwm, dtype=float), 0.0, self.p.max_pwm)
+            thrust_ref = self.p.motor_gain_n * self._alpha_model * trim_model
         err = np.concatenate([x, self._thrust_estimate()])
-        err[0:3] -= ref[0:3]
+        if reference_state is not None:
+            err[0:12] -= reference_state
+        else:
+            err[0:3] -= ref[0:3]
+            err[5] -= ref[3]
         err[0:3] = np.clip(err[0:3], -self.cfg.max_position_error_m, self.cfg.max_position_error_m)
-        err[5] = (err[5] - ref[3] + math.pi) % (2.0 * math.pi) - math.pi
-        err[12:16] -= self.p.hover_thrust_per_rotor_n
+        err[5] = (err[5] + math.pi) % (2.0 * math.pi) - math.pi
+        err[12:16] -= thrust_ref
         hz = self.cfg.horizon
         f = self._f_gain @ err
+        cap = self.p.max_pwm if pwm_max is None else np.minimum(self.p.max_pwm, pwm_max)
         lower = np.tile(-trim_model, hz)
-        upper = np.tile(self.p.max_pwm - trim_model, hz)
+        upper = np.tile(np.maximum(cap - trim_model, 0.0), hz)
         self._solver.update(f, lower, upper)
         res = self._solver.solve()
         if not res.status_ok or not np.all(np.isfinite(res.x)):
             self.last_status = f"qp {res.status}: trim PWM"
             return self._apply(trim)
         self.last_status = "ok"
-        return self._apply(trim_model + np.asarray(res.x[:4]))
+        return self._apply(np.minimum(trim_model + np.asarray(res.x[:4]), cap))
 
     def _apply(self, pwm: np.ndarray) -> np.ndarray:
         u = np.clip(pwm, 0.0, self.p.max_pwm)

@@ -25,6 +25,7 @@ from companion.references.base import (
     sample_preview,
     split_stack,
 )
+from companion.references.flatness import FlatnessReference
 from companion.references.papers import PiLambdaDHelix, PiLambdaDSquare, TubeMpcPaperTrajectory
 from companion.references.preview import PreviewGrid, PreviewPiece
 from companion.references.shapes import Circle, FigureEight, Helix, Hover, Waypoints
@@ -38,6 +39,7 @@ TRAJECTORIES: dict[str, type[VectorTrajectory]] = {
     "tube_mpc_paper": TubeMpcPaperTrajectory,
     "pilambdad_square": PiLambdaDSquare,
     "pilambdad_helix": PiLambdaDHelix,
+    "flatness_004": FlatnessReference,  # seed 004 §3.6 minimal-time flat plan (companion/references/flatness.py)
 }
 
 
@@ -89,6 +91,7 @@ __all__ = [
     "TRAJECTORIES",
     "Circle",
     "FigureEight",
+    "FlatnessReference",
     "Helix",
     "Hover",
     "PiLambdaDHelix",

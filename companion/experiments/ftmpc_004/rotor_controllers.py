@@ -20,6 +20,7 @@ import numpy as np
 from companion.ftc.ft_mpc import FtMpc, FtMpcConfig
 from companion.ftc.mhe import AlphaMhe, MheConfig
 from companion.ftc.qball_model import QballParams
+from companion.references.flatness import FlatnessReference
 
 CONTROLLERS = ("plain_mpc", "ft_mpc_known", "ft_mpc_mhe")
 MHE_START_ALTITUDE_M = 0.3
@@ -68,4 +69,69 @@ class HoverController:
         return self.mpc.alpha
 
 
-__all__ = ["CONTROLLERS", "MHE_START_ALTITUDE_M", "HoverController"]
+
+
+class FlatTracker:
+    """FT-MPC tracking a :class:`FlatnessReference` from flight time ``start_s`` (hover at its start before).
+
+    The reference state is the flat map of §3.6.1 (θ = ẍ/g, φ = −ÿ/g, their rates from the jerk), the feed-forward
+    the plan's rotor thrusts over K α̂ (eq. 72-73, 65). Rotor commands are capped at the usable range of the
+    reading: u_i ≤ u_hover,i + ρ u_max, u_hover,i = m g / (4 α_i K) with the vehicle's true α_i ([reading]: the
+    margin readings bound the manoeuvre part above hover). The FDD reports α ``fdd_delay_s`` after the fault
+    ([reading]: the chapter's 0.5 s), and with ``replan`` the plan is re-planned then (§3.6.4).
+    """
+
+    def __init__(
+        self,
+        params: QballParams,
+        reference: FlatnessReference,
+        *,
+        start_s: float,
+        fault_time_s: float,
+        alpha_after: np.ndarray,
+        fdd_delay_s: float,
+        replan: bool,
+        mpc: FtMpcConfig | None = None,
+    ) -> None:
+        self.p, self.reference, self.start_s = params, reference, start_s
+        self.fault_time_s, self.alpha_after, self.fdd_delay_s = fault_time_s, np.asarray(alpha_after), fdd_delay_s
+        self.replan = replan
+        self.mpc = FtMpc(params, mpc or FtMpcConfig())
+        self.replanned_t_f_s: float | None = None
+        self.saturated: list[np.ndarray] = []  # per tick, per rotor: command at the usable bound
+        self.reference_log: list[np.ndarray] = []  # per tick, the plan position flown (chapter frame)
+
+    def _cap(self, t_s: float) -> np.ndarray:
+        alpha = self.alpha_after if t_s >= self.start_s + self.fault_time_s else np.ones(4)
+        hover = self.p.hover_thrust_per_rotor_n / (self.p.motor_gain_n * alpha)
+        return np.asarray(hover + self.reference.rho * self.p.max_pwm)
+
+    def step(self, t_s: float, y: np.ndarray) -> np.ndarray:
+        """PWM for flight time ``t_s``."""
+        tau = max(0.0, t_s - self.start_s)
+        if t_s - self.start_s + 1e-9 >= self.fault_time_s + self.fdd_delay_s and self.mpc.alpha[0] == 1.0:
+            self.mpc.set_alpha(self.alpha_after)
+            if self.replan and self.replanned_t_f_s is None:
+                a = self.alpha_after
+                self.reference = self.reference.replanned(tau, (a[0], a[1], a[2], a[3]))
+                self.replanned_t_f_s = self.reference.t_f_s
+        plan, g = self.reference.plan, self.p.gravity_m_s2
+        ref = np.empty(12)
+        for i, (poly, sign) in enumerate(((plan.x, 1.0), (plan.y, 1.0), (plan.z, 1.0))):
+            ref[i], ref[6 + i] = poly.derivative(0, tau), poly.derivative(1, tau) * sign
+        ref[3], ref[9] = plan.x.derivative(2, tau) / g, plan.x.derivative(3, tau) / g
+        ref[4], ref[10] = -plan.y.derivative(2, tau) / g, -plan.y.derivative(3, tau) / g
+        ref[5], ref[11] = plan.psi.derivative(0, tau), plan.psi.derivative(1, tau)
+        ff = plan.rotor_thrusts_n(self.p, tau)[:, 0] / (self.p.motor_gain_n * self.mpc.alpha)
+        cap = self._cap(t_s)
+        pwm = self.mpc.step(y, ref[[0, 1, 2, 5]], reference_state=ref, feedforward_pwm=ff, pwm_max=cap)
+        self.saturated.append(pwm >= cap - 1e-9)
+        self.reference_log.append(ref[0:3].copy())
+        return pwm
+
+    def alpha_estimate(self) -> np.ndarray:
+        """The α the MPC flies with (the FDD's report)."""
+        return self.mpc.alpha
+
+
+__all__ = ["CONTROLLERS", "MHE_START_ALTITUDE_M", "FlatTracker", "HoverController"]
