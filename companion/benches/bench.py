@@ -16,6 +16,9 @@
 * ``lbmpc_step`` one LBMPC tick (dual EKF + QP) p50/p99 (companion.benches.bench_lbmpc_step).
 * ``reliability`` issue 12's attack run as a bench (companion.benches.reliability): fuzz, floods, a lossy proxy
   flight, ``--soak-minutes``; its own options; ``all`` runs it ``--quick`` without the soak.
+* ``ftmpc_paper`` seed 004 part 2 (companion.experiments.ftmpc_004.bench_ftmpc): FT-MPC + MHE vs plain MPC and the
+  flatness re-plan flown with per-rotor SET_ACTUATOR_CONTROL_TARGET over UDP in lockstep; not part of ``all``.
+  ``ftmpc_step`` (in ``all``): its t_f search time and FT-MPC / MHE step p50/p99.
 * ``lbmpc``   seed 002's experiments over UDP in lockstep (companion.experiments.lbmpc_002.bench_lbmpc): ground effect,
   step response, mis-learning (~1 min), ball catching; ``--scenario`` picks one; not part of ``all``.
 
@@ -148,6 +151,17 @@ def bench(
             print(f"companion bench tube_mpc_paper: error: {exc}", file=sys.stderr)
             return 2
         return 0 if all(not r["errors"] for r in summary["results"].values()) else 1
+    if which == "ftmpc_paper":
+        from companion.experiments.ftmpc_004 import bench_ftmpc
+
+        argv = ["--report", str(report or Path("runs/bench_ftmpc_paper"))] + (["--seeds", str(seeds)] if seeds else [])
+        argv += (["--jobs", str(jobs)] if jobs is not None else []) + (["--scheduler", scheduler] if scheduler else [])
+        return bench_ftmpc.main(argv)
+    if which in ("all", "ftmpc_step"):
+        from companion.experiments.ftmpc_004 import bench_ftmpc_step
+
+        print("\n== seed 004 t_f search and FT-MPC / MHE step (companion.experiments.ftmpc_004.bench_ftmpc_step)")
+        status |= bench_ftmpc_step.main(["--repeats", "1" if quick else "3"])
     if which in ("all", "tcmpc_step"):
         from companion.benches import bench_tcmpc_step
 

@@ -145,7 +145,7 @@ def _summaries(runs: list[dict[str, Any]], keys: Sequence[str]) -> dict[str, dic
             ci = mean_ci([r[k] for r in mine])
             entry[k] = {"mean": ci.mean, "ci95": ci.half_width, "n": ci.n}
         steps = np.concatenate([np.asarray(r["step_ms"]) for r in mine]) if mine else np.zeros(0)
-        entry["step_ms_p50"], entry["step_ms_p99"] = (np.percentile(steps, [50, 99]).tolist() if steps.size else [0, 0])
+        entry["step_ms_p50"], entry["step_ms_p99"] = np.percentile(steps, [50, 99]).tolist() if steps.size else [0, 0]
         out[kind] = entry
     return out
 

@@ -69,8 +69,6 @@ class HoverController:
         return self.mpc.alpha
 
 
-
-
 class FlatTracker:
     """FT-MPC tracking a :class:`FlatnessReference` from flight time ``start_s`` (hover at its start before).
 
