@@ -11,6 +11,11 @@ the message's -1..+1 (counted and announced by the vehicle, never flown), as the
 
 Used by both sides: the companion encodes (``encode_actuator_target``), plant-sitl decodes
 (``decode_actuator_target``), so only this package imports the dialect.
+
+SERVO_OUTPUT_RAW (36), what the motors were given: PX4 streams ``actuator_outputs`` as PWM microseconds
+(``servoN_raw``), a motor's normalised command u in [0, 1] as PWM_MAIN_MIN + u (PWM_MAIN_MAX - PWM_MAIN_MIN), PX4's
+defaults 1000 / 2000 us, and PWM_MAIN_DISn (900 us) while disarmed. :func:`servo_raw_us` is the vehicle's side,
+:func:`motor_commands_of_servo_raw` the companion's (an MHE needs the outputs the vehicle applied).
 """
 
 from __future__ import annotations
@@ -27,6 +32,25 @@ FLIGHT_CONTROL_GROUP = 0
 """PX4 group 0 (flight control): roll, pitch, yaw, throttle, ... (or the motors, behind a pass-through mixer)."""
 PX4_GROUPS = range(4)
 """The groups PX4 v1.13 published from this message (0 flight control, 1 alternate, 2 gimbal, 3 manual)."""
+
+
+PWM_MIN_US, PWM_MAX_US, PWM_DISARMED_US = 1000, 2000, 900
+"""PX4 PWM_MAIN_MIN / PWM_MAIN_MAX / PWM_MAIN_DISn defaults."""
+
+
+def servo_raw_us(motor_commands: tuple[float, ...], armed: bool) -> list[int]:
+    """servo1..16_raw for motor commands in [0, 1] (PX4 order); the unused outputs are 0."""
+    span = PWM_MAX_US - PWM_MIN_US
+    values = [round(PWM_MIN_US + span * min(1.0, max(0.0, u))) if armed else PWM_DISARMED_US for u in motor_commands]
+    return values + [0] * (16 - len(values))
+
+
+def motor_commands_of_servo_raw(msg: Any, motors: int = 4) -> tuple[float, ...] | None:
+    """The normalised commands of a SERVO_OUTPUT_RAW's first ``motors`` outputs; None while disarmed or unset."""
+    raw = [int(getattr(msg, f"servo{i + 1}_raw")) for i in range(motors)]
+    if any(r < PWM_MIN_US or r > PWM_MAX_US for r in raw):
+        return None
+    return tuple((r - PWM_MIN_US) / (PWM_MAX_US - PWM_MIN_US) for r in raw)
 
 
 class ActuatorFault(StrEnum):
@@ -91,10 +115,15 @@ def decode_actuator_target(
 __all__ = [
     "FLIGHT_CONTROL_GROUP",
     "N_CONTROLS",
+    "PWM_DISARMED_US",
+    "PWM_MAX_US",
+    "PWM_MIN_US",
     "PX4_GROUPS",
     "ActuatorFault",
     "ActuatorRejected",
     "ActuatorTarget",
     "decode_actuator_target",
     "encode_actuator_target",
+    "motor_commands_of_servo_raw",
+    "servo_raw_us",
 ]

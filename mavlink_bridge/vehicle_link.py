@@ -109,6 +109,7 @@ class VehicleLink:
         self._next_heartbeat_s: float | None = None
         self._started_s = clock()
         self.heard: dict[Address, int] = {}  # heartbeat sources -> autopilot, for diagnostics
+        self.taps: list[Callable[[Any], None]] = []  # called with every message read (e.g. SERVO_OUTPUT_RAW readers)
         self.heartbeats_sent = 0
 
     @classmethod
@@ -161,6 +162,8 @@ class VehicleLink:
 
     def _dispatch(self, msg: Any, now_s: float) -> None:
         self.telemetry.handle(msg, now_s)
+        for tap in self.taps:
+            tap(msg)
         self.commands.handle(msg, now_s)
         self.params.handle(msg, now_s)
         if self.lockstep_mode:

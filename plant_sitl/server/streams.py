@@ -41,6 +41,7 @@ ONBOARD_RATES_HZ: dict[str, float] = {
     "MISSION_CURRENT": 1.0,
     "POSITION_TARGET_LOCAL_NED": 10.0,
     "VFR_HUD": 10.0,
+    "SERVO_OUTPUT_RAW": 10.0,  # SERVO_OUTPUT_RAW_0
 }
 
 NORMAL_RATES_HZ: dict[str, float] = {

@@ -14,6 +14,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+from mavlink_bridge.actuator_codec import servo_raw_us
 from mavlink_bridge.frames import quat_rotate, quat_to_euler
 from mavlink_bridge.geo import ned_to_geo
 from mavlink_bridge.mavlink import MAV_SYS_STATUS_PREARM_CHECK, mavlink2
@@ -90,6 +91,7 @@ class VehicleSnapshot:
     offboard_rates_only: bool = False
     gps_ok: bool = True  # GPS receiving (plant_sitl.onboard.sensor_failures)
     position_ok: bool = True  # EKF2 horizontal position valid
+    motor_commands: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)  # mixer outputs u_i (PX4 order)
     extras: dict[str, float] = field(default_factory=dict)
 
 
@@ -251,6 +253,11 @@ def _vfr_hud(s: VehicleSnapshot) -> Any:
     )
 
 
+def _servo_output_raw(s: VehicleSnapshot) -> Any:
+    """PX4 SERVO_OUTPUT_RAW_0: the motor outputs in PWM us (mavlink_bridge.actuator_codec.servo_raw_us)."""
+    return M.MAVLink_servo_output_raw_message(_us(s.time_s) & 0xFFFFFFFF, 0, *servo_raw_us(s.motor_commands, s.armed))
+
+
 def autopilot_version(s: VehicleSnapshot) -> Any:
     """AUTOPILOT_VERSION as PX4 sends it (capabilities 59647)."""
     return M.MAVLink_autopilot_version_message(
@@ -276,6 +283,7 @@ _BUILDERS = {
     "SYSTEM_TIME": _system_time,
     "MISSION_CURRENT": _mission_current,
     "VFR_HUD": _vfr_hud,
+    "SERVO_OUTPUT_RAW": _servo_output_raw,
     "AUTOPILOT_VERSION": autopilot_version,
 }
 

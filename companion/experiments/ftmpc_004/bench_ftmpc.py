@@ -100,7 +100,8 @@ def flat_flight(variant: str, seed: int, report: Callable[[float], None]) -> dic
     alpha = np.asarray(_get(sc, "fault_rotor_alpha"), dtype=float) if faulty else np.ones(4)
     start, t_fault = float(_get(sc, "hover_before_s")), float(_get(sc, "fault_time_s"))
     ctl = FlatTracker(p, ref, start_s=start, fault_time_s=t_fault, alpha_after=alpha,
-                      fdd_delay_s=float(sc["fdd_delay_s"]), replan=variant == "replanned")  # fmt: skip
+                      fdd_delay_s=float(sc["fdd_delay_s"]), replan=variant.startswith("replanned"),
+                      fdd="mhe" if variant.endswith("_mhe") else "truth")  # fmt: skip
     dur = start + float(_get(sc, "after_s"))
     events = [ParamEvent(start + t_fault, px4_alpha_params(tuple(alpha)))] if faulty else []
     rec = fly_rotors(ctl, max_pwm=p.max_pwm, duration_s=dur, vehicle_params={"SIM_SEED": seed}, events=events,
@@ -120,6 +121,7 @@ def flat_flight(variant: str, seed: int, report: Callable[[float], None]) -> dic
     return {
         "scenario": S2, "controller": variant, "seed": seed, "error": rec.error, "wall_s": rec.wall_s,
         "plan_t_f_s": float(ref.t_f_s), "flown_t_f_s": float(t_f),
+        "fdd_alpha": None if ctl.fdd_alpha is None else ctl.fdd_alpha.tolist(),
         "distance_at_t_f_m": float(dist[k_f]) if dist.size else float("nan"),
         "nominal_t_f_distance_m": float(dist[min(int(np.searchsorted(t, ref.t_f_s)), t.size - 1)]) if t.size else 0.0,
         "peak_tracking_error_m": float(np.linalg.norm(y[during, :3] - plan_pos[during], axis=1).max()),
@@ -172,7 +174,9 @@ def run(*, seeds: int | None, jobs: int | None, scheduler: str | None, report: P
                                      "arrival_s", "saturated_fraction_plan",
                                      "rotor4_saturated_fraction_plan")),
         "scenario2_t_f": {"plan_s": r2[0]["plan_t_f_s"] if r2 else None,
-                          "replanned_s": next((r["flown_t_f_s"] for r in r2 if r["controller"] == "replanned"), None)},
+                          "replanned_s": next((r["flown_t_f_s"] for r in r2 if r["controller"] == "replanned"), None),
+                          "replanned_mhe_s": [r["flown_t_f_s"] for r in r2 if r["controller"] == "replanned_mhe"],
+                          "mhe_fdd_alpha": [r["fdd_alpha"] for r in r2 if r["controller"] == "replanned_mhe"]},
     }  # fmt: skip
     plain = [r["steady_position_error_m"] for r in r1 if r["controller"] == "plain_mpc"]
     for kind in ("ft_mpc_known", "ft_mpc_mhe"):

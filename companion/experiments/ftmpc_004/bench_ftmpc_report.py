@@ -49,7 +49,9 @@ def markdown(summary: dict[str, Any]) -> str:
               f"fault {m['max_error_from_1s']:.4f}.", "",
               "## Scenario 2: flatness plan (0, 0) → (20, 30) m, rotor 4 loses 25 % at 2 s, FDD 0.5 s", "",
               f"Plan t_f {_s(summary['scenario2_t_f']['plan_s'])} s (chapter {CHAPTER_T_F_S}), re-planned t_f "
-              f"{_s(summary['scenario2_t_f']['replanned_s'])} s (chapter {CHAPTER_REPLANNED_T_F_S}).", "",
+              f"{_s(summary['scenario2_t_f']['replanned_s'])} s (chapter {CHAPTER_REPLANNED_T_F_S}) with the true "
+              f"α at 2.5 s; with the MHE as the FDD: α̂ {summary['scenario2_t_f']['mhe_fdd_alpha']}, t_f "
+              f"{[round(v, 3) for v in summary['scenario2_t_f']['replanned_mhe_s']]} s.", "",
               "| flight | distance to goal at its t_f [m] | at the nominal t_f [m] | peak tracking error [m] "
               "| arrival (within 0.1 m to the end) [s] | plan ticks at the usable bound: any rotor / rotor 4 |",
               "| --- | --- | --- | --- | --- | --- |"]  # fmt: skip

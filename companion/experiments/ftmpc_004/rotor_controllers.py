@@ -4,8 +4,8 @@
 * ``ft_mpc_known``: the FT-MPC of Problem 2 given the true α from the fault time on plus ``fdd_delay_s`` (FT-MPC
   "without MHE": a perfect fault report; [reading] of "FT-MPC without estimation", with 0 s delay by default).
 * ``ft_mpc_mhe``: the FT-MPC fed every step by the α MHE (:class:`companion.ftc.mhe.AlphaMhe`) on the measured
-  velocities/rates and the PWM the companion sent over the last interval (in lockstep exactly what the motors got;
-  the vehicle clips to [0, 1] as the companion does). [chosen] The MHE starts once the vehicle is 0.3 m up: on the
+  velocities/rates and the motor outputs the vehicle reports for the last interval (SERVO_OUTPUT_RAW; the PWM the
+  companion sent stands in until the first report). [chosen] The MHE starts once the vehicle is 0.3 m up: on the
   ground the contact force, absent from its model, would read as lost effectiveness.
 
 :class:`FlatTracker` (§3.6 flown): the FT-MPC tracking a :class:`~companion.references.flatness.FlatnessReference`
@@ -52,12 +52,12 @@ class HoverController:
         self._last_pwm: np.ndarray | None = None
         self.mhe_solve_s: list[float] = []
 
-    def step(self, t_s: float, y: np.ndarray) -> np.ndarray:
-        """PWM for flight time ``t_s`` and measurement ``y``."""
+    def step(self, t_s: float, y: np.ndarray, applied_pwm: np.ndarray | None = None) -> np.ndarray:
+        """PWM for flight time ``t_s``, measurement ``y`` and the reported outputs of the last interval."""
         if self.kind == "ft_mpc_known" and t_s + 1e-9 >= self.fault_time_s + self.fdd_delay_s:
             self.mpc.set_alpha(self.alpha_after)
         elif self.kind == "ft_mpc_mhe" and y[2] > MHE_START_ALTITUDE_M:
-            est = self.mhe.step(y, self._last_pwm)
+            est = self.mhe.step(y, applied_pwm if applied_pwm is not None else self._last_pwm)
             self.mhe_solve_s.append(est.solve_time_s)
             self.mpc.set_alpha(est.alpha)
         pwm = self.mpc.step(y, self.reference)
@@ -76,7 +76,9 @@ class FlatTracker:
     the plan's rotor thrusts over K α̂ (eq. 72-73, 65). Rotor commands are capped at the usable range of the
     reading: u_i ≤ u_hover,i + ρ u_max, u_hover,i = m g / (4 α_i K) with the vehicle's true α_i ([reading]: the
     margin readings bound the manoeuvre part above hover). The FDD reports α ``fdd_delay_s`` after the fault
-    ([reading]: the chapter's 0.5 s), and with ``replan`` the plan is re-planned then (§3.6.4).
+    ([reading]: the chapter's 0.5 s), and with ``replan`` the plan is re-planned then (§3.6.4). The report is the
+    true α, or with ``fdd = "mhe"`` the α MHE's estimate at that time (run on the reported motor outputs from the
+    plan's start), rounded to 0.01 ([chosen]: the planner then sees a clean fault, not the estimate's noise).
     """
 
     def __init__(
@@ -89,9 +91,16 @@ class FlatTracker:
         alpha_after: np.ndarray,
         fdd_delay_s: float,
         replan: bool,
+        fdd: str = "truth",
         mpc: FtMpcConfig | None = None,
     ) -> None:
+        if fdd not in ("truth", "mhe"):
+            raise ValueError(f"fdd must be 'truth' or 'mhe', got {fdd!r}")
         self.p, self.reference, self.start_s = params, reference, start_s
+        self.fdd = fdd
+        self.mhe = AlphaMhe(params, MheConfig(dt_s=(mpc or FtMpcConfig()).dt_s))
+        self.fdd_alpha: np.ndarray | None = None
+        self._last_pwm: np.ndarray | None = None
         self.fault_time_s, self.alpha_after, self.fdd_delay_s = fault_time_s, np.asarray(alpha_after), fdd_delay_s
         self.replan = replan
         self.mpc = FtMpc(params, mpc or FtMpcConfig())
@@ -104,13 +113,17 @@ class FlatTracker:
         hover = self.p.hover_thrust_per_rotor_n / (self.p.motor_gain_n * alpha)
         return np.asarray(hover + self.reference.rho * self.p.max_pwm)
 
-    def step(self, t_s: float, y: np.ndarray) -> np.ndarray:
-        """PWM for flight time ``t_s``."""
+    def step(self, t_s: float, y: np.ndarray, applied_pwm: np.ndarray | None = None) -> np.ndarray:
+        """PWM for flight time ``t_s`` (``applied_pwm``: the reported outputs, for the MHE as the FDD)."""
         tau = max(0.0, t_s - self.start_s)
-        if t_s - self.start_s + 1e-9 >= self.fault_time_s + self.fdd_delay_s and self.mpc.alpha[0] == 1.0:
-            self.mpc.set_alpha(self.alpha_after)
-            if self.replan and self.replanned_t_f_s is None:
-                a = self.alpha_after
+        mhe_alpha = self.mhe.alpha
+        if self.fdd == "mhe" and t_s >= self.start_s:
+            mhe_alpha = self.mhe.step(y, applied_pwm if applied_pwm is not None else self._last_pwm).alpha
+        if t_s - self.start_s + 1e-9 >= self.fault_time_s + self.fdd_delay_s and self.fdd_alpha is None:
+            a = self.alpha_after if self.fdd == "truth" else np.round(mhe_alpha, 2)
+            self.fdd_alpha = np.asarray(a, dtype=float)
+            self.mpc.set_alpha(self.fdd_alpha)
+            if self.replan:
                 self.reference = self.reference.replanned(tau, (a[0], a[1], a[2], a[3]))
                 self.replanned_t_f_s = self.reference.t_f_s
         plan, g = self.reference.plan, self.p.gravity_m_s2
@@ -124,6 +137,7 @@ class FlatTracker:
         cap = self._cap(t_s)
         pwm = self.mpc.step(y, ref[[0, 1, 2, 5]], reference_state=ref, feedforward_pwm=ff, pwm_max=cap)
         self.saturated.append(pwm >= cap - 1e-9)
+        self._last_pwm = pwm
         self.reference_log.append(ref[0:3].copy())
         return pwm
 

@@ -5,6 +5,8 @@ rotor commands every 20 ms as SET_ACTUATOR_CONTROL_TARGET group 0 behind the veh
 (SIM_ACT_MIX = 1, :mod:`plant_sitl.server.actuator_offboard`). Sequence, in vehicle (lockstep) time: motors-off
 targets as proof of life, OFFBOARD, arm, then the controller from flight time 0; timed parameter events (the
 faults, SIM_MOT{k}_EFF) are sent when their flight time comes, and the vehicle records each with its onset.
+The state comes from LOCAL_POSITION_NED + ATTITUDE_QUATERNION and the motor outputs the vehicle applied over the
+last interval from SERVO_OUTPUT_RAW (PX4's SERVO_OUTPUT_RAW_0, PWM us), each requested at 50 Hz.
 
 The vehicle is :func:`companion.runtime.sitl_process.start_sitl` (its own process, loopback ports) and the link a
 :class:`~mavlink_bridge.vehicle_link.VehicleLink`: the same lockstep protocol as ``companion fly --lockstep``
@@ -19,13 +21,13 @@ import math
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
-from companion.experiments.ftmpc_004.qball_frames import chapter_state, px4_motor_commands
+from companion.experiments.ftmpc_004.qball_frames import CHAPTER_FROM_PX4, chapter_state, px4_motor_commands
 from companion.runtime.sitl_process import start_sitl
-from mavlink_bridge.actuator_codec import encode_actuator_target
+from mavlink_bridge.actuator_codec import encode_actuator_target, motor_commands_of_servo_raw
 from mavlink_bridge.errors import BridgeError
 from mavlink_bridge.link import AdaptiveSpin
 from mavlink_bridge.mavlink import message_id
@@ -35,14 +37,17 @@ from mavlink_bridge.vehicle_link import VehicleLink
 LOCKSTEP_TIMEOUT_S = 10.0
 """Wall seconds either side waits for the other (a loaded 2-core machine can starve a process that long)."""
 WARMUP_S = 0.3
-STATE_STREAMS_HZ = {"LOCAL_POSITION_NED": 50.0, "ATTITUDE_QUATERNION": 50.0}
+STATE_STREAMS_HZ = {"LOCAL_POSITION_NED": 50.0, "ATTITUDE_QUATERNION": 50.0, "SERVO_OUTPUT_RAW": 50.0}
 
 
 class RotorController(Protocol):
     """What the loop flies: chapter-ordered PWM (eq. 7) for the flight time and the 12 measured states."""
 
-    def step(self, t_s: float, y: np.ndarray) -> np.ndarray:
-        """PWM (4) for flight time ``t_s`` and measurement ``y`` (chapter frame)."""
+    def step(self, t_s: float, y: np.ndarray, applied_pwm: np.ndarray | None) -> np.ndarray:
+        """PWM (4) for flight time ``t_s``, measurement ``y`` (chapter frame) and the last interval's outputs.
+
+        ``applied_pwm``: what the motors got over the last interval (SERVO_OUTPUT_RAW; None before its first report).
+        """
         ...
 
     def alpha_estimate(self) -> np.ndarray:
@@ -133,6 +138,13 @@ def _loop(
     todo = sorted(events, key=lambda e: e.t_s)
     off = [0.0] * 4
     target = vehicle.vehicle
+    outputs: list[tuple[float, ...] | None] = [None]
+
+    def tap(msg: Any) -> None:
+        if msg.get_type() == "SERVO_OUTPUT_RAW" and msg.get_srcSystem() == target.system_id:
+            outputs[0] = motor_commands_of_servo_raw(msg)
+
+    vehicle.taps.append(tap)
     while True:
         request = vehicle.wait_for_step(LOCKSTEP_TIMEOUT_S, spin=spin)
         if request is None:
@@ -164,7 +176,7 @@ def _loop(
                 y = chapter_state(state)
                 start = time.perf_counter()
                 try:
-                    pwm = np.asarray(controller.step(ft, y), dtype=float)
+                    pwm = np.asarray(controller.step(ft, y, _chapter_pwm(outputs[0], max_pwm)), dtype=float)
                 except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
                     rec.error = f"controller raised at {ft:.2f} s: {exc}"
                     return
@@ -180,6 +192,13 @@ def _loop(
             vehicle.lockstep.grant(t + period_s)
         if phase == "fly" and t - t0 >= duration_s - 1e-9:
             return
+
+
+def _chapter_pwm(px4_commands: tuple[float, ...] | None, max_pwm: float) -> np.ndarray | None:
+    """PX4-ordered normalised outputs -> chapter-ordered PWM (None stays None)."""
+    if px4_commands is None:
+        return None
+    return np.array([px4_commands[CHAPTER_FROM_PX4[i]] * max_pwm for i in range(4)])
 
 
 __all__ = ["LOCKSTEP_TIMEOUT_S", "ParamEvent", "RotorController", "RotorFlight", "fly_rotors"]

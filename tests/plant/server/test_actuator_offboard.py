@@ -44,6 +44,10 @@ def test_pass_through_targets_drive_the_motors_and_lift_off_in_offboard(make_rig
     rig.run(2.0, source)
     assert rig.truth.motor_commands == pytest.approx(tuple(climb[:4]), abs=1e-6)  # float32 on the wire
     assert rig.altitude_m > 0.5 and rig.mode() == FlightMode.OFFBOARD
+    # PX4's SERVO_OUTPUT_RAW_0 (10 Hz on the onboard link) reports them in PWM us: 1000 + 1000 u
+    (servo, *_) = reversed(rig.api_messages("SERVO_OUTPUT_RAW", rig.now - 0.2))
+    raw = [servo.servo1_raw, servo.servo2_raw, servo.servo3_raw, servo.servo4_raw]
+    assert raw == [round(1000 + 1000 * climb[0])] * 4
     # one motor stronger: the vehicle rotates about the axis the PX4 "+" numbering says (motor 0 right -> roll left)
     lopsided = actuator([U_HOVER * 1.15, U_HOVER, U_HOVER, U_HOVER, 0, 0, 0, 0])
     rig.run(0.3, lopsided)
