@@ -22,6 +22,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from companion.experiments.report import replace_marked_block
+
 ROOT = Path(__file__).resolve().parents[2]
 RESULTS = ROOT / "configs" / "results" / "bench_reliability" / "results.json"
 README = ROOT / "README.md"
@@ -143,10 +145,7 @@ def table(results: dict[str, Any]) -> str:
 
 def replace_block(readme: str, block: str) -> str:
     """The README text with the marked block replaced; a README without the markers is a named error."""
-    start, end = readme.find(BEGIN), readme.find(END)
-    if start < 0 or end < start:
-        raise ValueError(f"README has no reliability table markers ({BEGIN!r} ... {END!r})")
-    return readme[:start] + block + readme[end + len(END) :]
+    return replace_marked_block(readme, block, BEGIN, END, "reliability table")
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -25,7 +25,6 @@ from companion.references.base import (
     sample_preview,
     split_stack,
 )
-from companion.references.flatness import FlatnessReference
 from companion.references.papers import PiLambdaDHelix, PiLambdaDSquare, TubeMpcPaperTrajectory
 from companion.references.preview import PreviewGrid, PreviewPiece
 from companion.references.shapes import Circle, FigureEight, Helix, Hover, Waypoints
@@ -39,8 +38,9 @@ TRAJECTORIES: dict[str, type[VectorTrajectory]] = {
     "tube_mpc_paper": TubeMpcPaperTrajectory,
     "pilambdad_square": PiLambdaDSquare,
     "pilambdad_helix": PiLambdaDHelix,
-    "flatness_004": FlatnessReference,  # seed 004 §3.6 minimal-time flat plan (companion/references/flatness.py)
 }
+"""Name -> trajectory class; a higher layer may add its own (seed 004's ``flatness_004``:
+:mod:`companion.ftc.flatness_reference`, registered on import, which :mod:`companion.runtime.mission_config` does)."""
 
 
 def _vec3(name: str, value: Any) -> tuple[float, float, float]:
@@ -91,7 +91,6 @@ __all__ = [
     "TRAJECTORIES",
     "Circle",
     "FigureEight",
-    "FlatnessReference",
     "Helix",
     "Hover",
     "PiLambdaDHelix",

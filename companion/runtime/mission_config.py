@@ -48,6 +48,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import companion.ftc.flatness_reference  # noqa: F401  (registers the trajectory type "flatness_004", seed 004)
 from companion.references import TrajectoryConfigError, from_config
 
 

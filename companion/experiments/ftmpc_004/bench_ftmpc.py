@@ -29,10 +29,10 @@ from companion.experiments.ftmpc_004.rotor_flight import ParamEvent, fly_rotors
 from companion.experiments.report import write_results
 from companion.experiments.runner import CampaignError, add_campaign_arguments, describe_executor, run_flights
 from companion.experiments.statistics import mean_ci, ordering, paired_test
+from companion.ftc.flatness_reference import FlatnessReference
 from companion.ftc.flatness_report import READINGS, reading_figures
 from companion.ftc.mhe_report import fault_draw_run, random_alphas
 from companion.ftc.qball_model import load_qball_airframe
-from companion.references.flatness import FlatnessReference
 from mavlink_bridge import resources
 
 S1, S2 = "ftmpc_hover_faults", "ftmpc_flatness_replan"
@@ -130,7 +130,10 @@ def flat_flight(variant: str, seed: int, report: Callable[[float], None]) -> dic
         "rotor4_saturated_fraction_plan": float(sat[:, 3].mean()) if sat.size else float("nan"),
         "step_ms": (a["step_s"] * 1e3).tolist(),
         "trace": {"t_s": t[::_TRACE_EVERY].tolist(), "xy_m": y[::_TRACE_EVERY, :2].tolist(),
-                  "distance_m": dist[::_TRACE_EVERY].tolist()},
+                  "distance_m": dist[::_TRACE_EVERY].tolist(),
+                  "tracking_error_m": np.linalg.norm(y[:, :3] - plan_pos, axis=1)[::_TRACE_EVERY].tolist(),
+                  "rotor4_command": (a["pwm"][:, 3] / p.max_pwm)[::_TRACE_EVERY].tolist(),
+                  "rotor4_bound": (np.asarray(ctl.cap_log)[:, 3] / p.max_pwm)[::_TRACE_EVERY].tolist()},
     }  # fmt: skip
 
 

@@ -67,11 +67,14 @@ def markdown(summary: dict[str, Any]) -> str:
         pct = "" if r["t_f_s"] is None else f"{100 * (r['t_f_s'] / CHAPTER_T_F_S - 1):+.1f} %"
         lines.append(f"| {r['reading']} | {_s(r['t_f_s'])} | {pct} | {_s(r['replan_strict_s'])} / "
                      f"{_s(r['replan_relaxed_s'])} | {r['search_ms']:.0f} |")  # fmt: skip
+    notes = [f"* {r['reading']}: {n}" for r in summary["rho_readings"] for n in r["notes"] if "own plan" in n]
+    if notes:
+        lines += ["", "Why a strict re-plan (the bound holding from 2.5 s on) is infeasible:", "", *notes]
     return "\n".join(lines) + "\n"
 
 
 def plots(folder: Path, r1: list[dict[str, Any]], r2: list[dict[str, Any]]) -> list[Path]:
-    """Fig. 11-like (position error, α̂) and Fig. 13-like (xy paths, distance to goal) of the first seed."""
+    """Fig. 11-like (position error, α̂) and Fig. 13-like (rotor 4 vs its bound, tracking error, distance) of seed 1."""
     folder.mkdir(parents=True, exist_ok=True)
     first = min((r["seed"] for r in r1 + r2), default=1)
     out: list[Path] = []
@@ -87,10 +90,15 @@ def plots(folder: Path, r1: list[dict[str, Any]], r2: list[dict[str, Any]]) -> l
                                f"{first})"))  # fmt: skip
     s2 = [r for r in r2 if r["seed"] == first and not r["error"]]
     if s2:
-        xy = [(np.asarray(r["trace"]["xy_m"])[:, 0], np.asarray(r["trace"]["xy_m"])[:, 1], r["controller"], "-")
-              for r in s2]  # fmt: skip
-        out.append(plot_panels([("y [m]", xy)], folder / "scenario2_paths.png", "seed 004 Fig. 13: xy paths",
-                               xlabel="x [m]"))  # fmt: skip
+        tr = {r["controller"]: {k: np.asarray(v) for k, v in r["trace"].items()} for r in s2}
+        track = [(v["t_s"], v["tracking_error_m"], k, "-") for k, v in tr.items()]
+        rotor4 = [(v["t_s"], v["rotor4_command"], k, "-") for k, v in tr.items() if k != "replanned_mhe"]
+        bound = tr.get("nominal_with_fault")
+        if bound is not None:
+            rotor4.append((bound["t_s"], bound["rotor4_bound"], "rotor 4 usable bound (damaged from 2 s)", "k--"))
+        out.append(plot_panels([("|x − plan| [m]", track), ("rotor 4 command u / u_max", rotor4)],
+                               folder / "scenario2_rotor4.png", "seed 004 Fig. 13: rotor 4 against its bound, "
+                               "tracking error (plan time)"))  # fmt: skip
         dist = [(np.asarray(r["trace"]["t_s"]), np.asarray(r["trace"]["distance_m"]), r["controller"], "-") for r in s2]
         out.append(plot_panels([("distance to goal [m]", dist)], folder / "scenario2_distance.png",
                                "seed 004 §4.6: distance to (20, 30) m, plan time"))  # fmt: skip

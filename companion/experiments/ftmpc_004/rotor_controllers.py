@@ -8,7 +8,7 @@
   companion sent stands in until the first report). [chosen] The MHE starts once the vehicle is 0.3 m up: on the
   ground the contact force, absent from its model, would read as lost effectiveness.
 
-:class:`FlatTracker` (§3.6 flown): the FT-MPC tracking a :class:`~companion.references.flatness.FlatnessReference`
+:class:`FlatTracker` (§3.6 flown): the FT-MPC tracking a :class:`~companion.ftc.flatness_reference.FlatnessReference`
 with its flat feed-forward, rotor commands capped at the reading's usable bound (ρ-bound of eq. 85/87: the
 actuator range the plan is allowed to use), α as the FDD reports it after its delay.
 """
@@ -17,10 +17,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from companion.ftc.flatness_reference import FlatnessReference
 from companion.ftc.ft_mpc import FtMpc, FtMpcConfig
 from companion.ftc.mhe import AlphaMhe, MheConfig
 from companion.ftc.qball_model import QballParams
-from companion.references.flatness import FlatnessReference
 
 CONTROLLERS = ("plain_mpc", "ft_mpc_known", "ft_mpc_mhe")
 MHE_START_ALTITUDE_M = 0.3
@@ -107,6 +107,7 @@ class FlatTracker:
         self.replanned_t_f_s: float | None = None
         self.saturated: list[np.ndarray] = []  # per tick, per rotor: command at the usable bound
         self.reference_log: list[np.ndarray] = []  # per tick, the plan position flown (chapter frame)
+        self.cap_log: list[np.ndarray] = []  # per tick, the usable bound of each rotor (PWM)
 
     def _cap(self, t_s: float) -> np.ndarray:
         alpha = self.alpha_after if t_s >= self.start_s + self.fault_time_s else np.ones(4)
@@ -139,6 +140,7 @@ class FlatTracker:
         self.saturated.append(pwm >= cap - 1e-9)
         self._last_pwm = pwm
         self.reference_log.append(ref[0:3].copy())
+        self.cap_log.append(cap)
         return pwm
 
     def alpha_estimate(self) -> np.ndarray:

@@ -23,6 +23,7 @@ from companion.experiments.ftmpc_004.rotor_flight import ParamEvent, fly_rotors
 from companion.ftc.ft_mpc import FtMpc
 from companion.ftc.qball_model import load_qball_airframe
 from companion.references import TrajectoryConfigError, from_config
+from companion.runtime import mission_config  # noqa: F401  (a mission's trajectory table knows flatness_004)
 from mavlink_bridge.frames import euler_to_quat
 from mavlink_bridge.types import VehicleState
 

@@ -1,5 +1,8 @@
 """Trajectory type ``flatness_004``: seed 004 §3.6's minimal-time flat-output plan as a companion reference.
 
+Registered in :data:`companion.references.TRAJECTORIES` when this module is imported (the planner lives in this
+layer, above ``references``; :mod:`companion.runtime.mission_config` imports it, so missions know the name).
+
 The plan (:func:`companion.ftc.flatness.minimal_time_plan`: degree-9 x, y and degree-5 z, ψ references of eq.
 75-81, the shortest t_f whose rotor commands stay within the ρ bound of eq. 85/87 under ``reading``) is made for the
 Qball-X4 of configs/airframes/qball_x4.toml, from rest at ``start_ned_m`` to rest at ``goal_ned_m``, and evaluated
@@ -25,6 +28,7 @@ from companion.ftc.flatness import (
     rest_state,
 )
 from companion.ftc.qball_model import QballParams, load_qball_airframe
+from companion.references import TRAJECTORIES
 from companion.references.base import TrajectoryConfigError, VectorTrajectory, init_vector_trajectory
 from companion.references.preview import PreviewGrid, PreviewPiece
 from mavlink_bridge.types import ZERO3, Vec3
@@ -120,5 +124,7 @@ class FlatnessReference(VectorTrajectory):
         new._install(result.plan)
         return new
 
+
+TRAJECTORIES["flatness_004"] = FlatnessReference
 
 __all__ = ["FlatnessReference"]
