@@ -6,5 +6,6 @@ model with per-rotor effectiveness α_i, loader of configs/airframes/qball_x4.to
 the Steps 1-6 re-planning and the [reading]s of the ρ T_max bound), :mod:`companion.ftc.mhe` (the α
 moving-horizon estimator of Problem 2), :mod:`companion.ftc.ft_mpc` (the FT-MPC / plain MPC),
 :mod:`companion.ftc.qball_sim` (closed-loop data with known α) and the three ``*_report`` modules that
-print the §4.5-4.6 figures and step times.
+print the §4.5-4.6 figures and step times. :mod:`companion.ftc.flatness_reference` makes the plan the companion
+trajectory type ``flatness_004``; the flights over MAVLink are :mod:`companion.experiments.ftmpc_004`.
 """

@@ -27,7 +27,7 @@ def test_the_committed_run_meets_what_issue_19_asks_of_it() -> None:
     assert s1["plain_mpc"]["seeds"] >= 10 and r["mhe_draws"]["draws"] >= 20
     assert all(not v["errors"] for s in ("scenario1", "scenario2") for v in r[s].values())
     assert s1["ft_mpc_mhe"]["reduction_vs_plain"]["mean"] - s1["ft_mpc_mhe"]["reduction_vs_plain"]["ci95"] >= 0.5
-    assert r["mhe_draws"]["all_converged"]
+    assert r["mhe_draws"]["all_converged"] and r["mhe_draws"]["convergence_s_max"] <= 1.0  # the stated time: 1 s
     assert (fr.RESULTS.parent / "scenario1_errors_alpha.png").is_file()
 
 
