@@ -1,7 +1,8 @@
 """Trajectory type ``flatness_004``: seed 004 §3.6's minimal-time flat-output plan as a companion reference.
 
-Registered in :data:`companion.references.TRAJECTORIES` when this module is imported (the planner lives in this
-layer, above ``references``; :mod:`companion.runtime.mission_config` imports it, so missions know the name).
+:data:`FTC_TRAJECTORIES` is what the mission loader (:mod:`companion.runtime.mission_config`,
+:func:`companion.runtime.flight_types.place_trajectory`) passes to :func:`companion.references.from_config` beside
+the references' own types (the planner lives in this layer, above ``references``).
 
 The plan (:func:`companion.ftc.flatness.minimal_time_plan`: degree-9 x, y and degree-5 z, ψ references of eq.
 75-81, the shortest t_f whose rotor commands stay within the ρ bound of eq. 85/87 under ``reading``) is made for the
@@ -28,7 +29,6 @@ from companion.ftc.flatness import (
     rest_state,
 )
 from companion.ftc.qball_model import QballParams, load_qball_airframe
-from companion.references import TRAJECTORIES
 from companion.references.base import TrajectoryConfigError, VectorTrajectory, init_vector_trajectory
 from companion.references.preview import PreviewGrid, PreviewPiece
 from mavlink_bridge.types import ZERO3, Vec3
@@ -71,6 +71,8 @@ class _FlatEvaluator:
 class FlatnessReference(VectorTrajectory):
     """Minimal-time flat plan from rest at ``start_ned_m`` to rest at ``goal_ned_m`` (see the module docstring)."""
 
+    origin_ned_m: Vec3 = ZERO3
+    """Added to start and goal (a mission's ``origin = "start"`` puts the start where the vehicle is)."""
     start_ned_m: Vec3 = ZERO3
     goal_ned_m: Vec3 = (20.0, -30.0, 0.0)  # [paper] §4.6: (x, y) = (20, 30) m
     yaw_rad: float = 0.0
@@ -100,7 +102,7 @@ class FlatnessReference(VectorTrajectory):
 
     def _install(self, plan: FlatPlan) -> None:
         object.__setattr__(self, "plan", plan)
-        init_vector_trajectory(self, _FlatEvaluator(plan), ZERO3, plan.t_f_s)
+        init_vector_trajectory(self, _FlatEvaluator(plan), self.origin_ned_m, plan.t_f_s)
 
     plan: FlatPlan = field(init=False, compare=False, repr=False)
 
@@ -118,13 +120,15 @@ class FlatnessReference(VectorTrajectory):
         except PlanInfeasible as exc:
             raise TrajectoryConfigError(f"flatness_004 re-plan: {exc}") from exc
         new = object.__new__(FlatnessReference)
-        for name in ("start_ned_m", "goal_ned_m", "yaw_rad", "max_thrust_n", "rho", "reading", "airframe"):
+        for name in ("origin_ned_m", "start_ned_m", "goal_ned_m", "yaw_rad", "max_thrust_n", "rho", "reading",
+                     "airframe"):
             object.__setattr__(new, name, getattr(self, name))
         object.__setattr__(new, "alpha", tuple(alpha))
         new._install(result.plan)
         return new
 
 
-TRAJECTORIES["flatness_004"] = FlatnessReference
+FTC_TRAJECTORIES: dict[str, type[VectorTrajectory]] = {"flatness_004": FlatnessReference}
+"""The trajectory types of this layer, by mission name."""
 
-__all__ = ["FlatnessReference"]
+__all__ = ["FTC_TRAJECTORIES", "FlatnessReference"]

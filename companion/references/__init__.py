@@ -39,8 +39,6 @@ TRAJECTORIES: dict[str, type[VectorTrajectory]] = {
     "pilambdad_square": PiLambdaDSquare,
     "pilambdad_helix": PiLambdaDHelix,
 }
-"""Name -> trajectory class; a higher layer may add its own (seed 004's ``flatness_004``:
-:mod:`companion.ftc.flatness_reference`, registered on import, which :mod:`companion.runtime.mission_config` does)."""
 
 
 def _vec3(name: str, value: Any) -> tuple[float, float, float]:
@@ -61,18 +59,25 @@ def _convert(name: str, value: Any) -> Any:
     return value
 
 
-def from_config(config: Mapping[str, Any]) -> VectorTrajectory:
-    """Build a trajectory from ``{"name": ..., <params>}`` or ``{"name": ..., "params": {...}}``."""
+def from_config(
+    config: Mapping[str, Any], extra: Mapping[str, type[VectorTrajectory]] | None = None
+) -> VectorTrajectory:
+    """Build a trajectory from ``{"name": ..., <params>}`` or ``{"name": ..., "params": {...}}``.
+
+    ``extra``: trajectory types of higher layers beside :data:`TRAJECTORIES` (the mission loader passes seed 004's
+    ``flatness_004``, :data:`companion.ftc.flatness_reference.FTC_TRAJECTORIES`).
+    """
+    known = {**TRAJECTORIES, **(extra or {})}
     if "name" not in config:
-        raise TrajectoryConfigError(f"trajectory config needs a 'name' (one of {sorted(TRAJECTORIES)})")
+        raise TrajectoryConfigError(f"trajectory config needs a 'name' (one of {sorted(known)})")
     name = config["name"]
-    cls: Callable[..., VectorTrajectory] | None = TRAJECTORIES.get(name)
+    cls: Callable[..., VectorTrajectory] | None = known.get(name)
     if cls is None:
-        raise TrajectoryConfigError(f"unknown trajectory name {name!r}; known: {sorted(TRAJECTORIES)}")
+        raise TrajectoryConfigError(f"unknown trajectory name {name!r}; known: {sorted(known)}")
     params = {k: v for k, v in config.items() if k != "name"}
     if set(params) == {"params"} and isinstance(params["params"], Mapping):
         params = dict(params["params"])
-    allowed = {f.name for f in dataclasses.fields(TRAJECTORIES[name])}  # type: ignore[arg-type]
+    allowed = {f.name for f in dataclasses.fields(known[name]) if f.init}  # type: ignore[arg-type]
     for key in params:
         if key not in allowed:
             raise TrajectoryConfigError(

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from enum import Enum, auto
 
 from companion.controllers.base import ControlOutput
+from companion.ftc.flatness_reference import FTC_TRAJECTORIES
 from companion.physics import GRAVITY_M_S2
 from companion.references import Trajectory, from_config
 from companion.runtime.mission_config import Segment
@@ -80,10 +81,10 @@ def place_trajectory(seg: Segment, start_ned_m: Vec3) -> Trajectory:
     """Build the segment's trajectory; origin 'start' puts its first point where the vehicle is."""
     cfg = dict(seg.trajectory)
     if seg.origin == "home" or "origin_ned_m" in cfg:
-        return from_config(cfg)
-    first = from_config({**cfg, "origin_ned_m": [0.0, 0.0, 0.0]}).sample(0.0).position_ned_m
+        return from_config(cfg, FTC_TRAJECTORIES)
+    first = from_config({**cfg, "origin_ned_m": [0.0, 0.0, 0.0]}, FTC_TRAJECTORIES).sample(0.0).position_ned_m
     origin = [start_ned_m[i] - first[i] for i in range(3)]
-    return from_config({**cfg, "origin_ned_m": origin})
+    return from_config({**cfg, "origin_ned_m": origin}, FTC_TRAJECTORIES)
 
 
 __all__ = ["APPLIED_INPUTS", "PHASE_TIMEOUT_S", "Phase", "TickInfo", "place_trajectory", "realised_acceleration_ned"]

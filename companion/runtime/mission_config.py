@@ -48,7 +48,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import companion.ftc.flatness_reference  # noqa: F401  (registers the trajectory type "flatness_004", seed 004)
+from companion.ftc.flatness_reference import FTC_TRAJECTORIES
 from companion.references import TrajectoryConfigError, from_config
 
 
@@ -184,7 +184,7 @@ def parse_mission(data: Mapping[str, Any], source: str = "<mission>") -> Mission
         if not isinstance(cc, Mapping):
             raise MissionError(f"{source}: {where}.controller_config must be a table")
         try:  # built again at segment start; checked here so a typo fails before take-off
-            from_config(seg["trajectory"])
+            from_config(seg["trajectory"], FTC_TRAJECTORIES)
         except TrajectoryConfigError as exc:
             raise MissionError(f"{source}: {where}.trajectory: {exc}") from exc
         segments.append(

@@ -20,10 +20,12 @@ from companion.experiments.ftmpc_004.qball_frames import (
 )
 from companion.experiments.ftmpc_004.rotor_controllers import HoverController
 from companion.experiments.ftmpc_004.rotor_flight import ParamEvent, fly_rotors
+from companion.ftc.flatness_reference import FTC_TRAJECTORIES
 from companion.ftc.ft_mpc import FtMpc
 from companion.ftc.qball_model import load_qball_airframe
 from companion.references import TrajectoryConfigError, from_config
-from companion.runtime import mission_config  # noqa: F401  (a mission's trajectory table knows flatness_004)
+from companion.runtime.flight_types import place_trajectory
+from companion.runtime.mission_config import Segment
 from mavlink_bridge.frames import euler_to_quat
 from mavlink_bridge.types import VehicleState
 
@@ -50,7 +52,8 @@ def test_rotor_numbering_is_the_airframe_files() -> None:
 
 
 def test_flatness_trajectory_type_goes_rest_to_rest_in_ned_and_replans_continuously() -> None:
-    ref = from_config({"name": "flatness_004", "start_ned_m": [0, 0, -2], "goal_ned_m": [20, -30, -2]})
+    cfg = {"name": "flatness_004", "start_ned_m": [0, 0, -2], "goal_ned_m": [20, -30, -2]}
+    ref = from_config(cfg, FTC_TRAJECTORIES)
     assert ref.duration_s == pytest.approx(7.05, abs=0.01)  # the tilt_margin reading (results table)
     end = ref.sample(ref.duration_s)
     assert end.position_ned_m == pytest.approx((20.0, -30.0, -2.0), abs=1e-6)
@@ -63,9 +66,18 @@ def test_flatness_trajectory_type_goes_rest_to_rest_in_ned_and_replans_continuou
     assert b.velocity_ned_m_s == pytest.approx(a.velocity_ned_m_s, abs=1e-9)
     assert new.duration_s > ref.duration_s
     with pytest.raises(TrajectoryConfigError, match="reading"):
-        from_config({"name": "flatness_004", "reading": "nonsense"})
+        from_config({"name": "flatness_004", "reading": "nonsense"}, FTC_TRAJECTORIES)
     with pytest.raises(TrajectoryConfigError, match="literal"):
-        from_config({"name": "flatness_004", "reading": "literal"})  # ρ T_max below hover: named as infeasible
+        from_config({"name": "flatness_004", "reading": "literal"}, FTC_TRAJECTORIES)  # ρ T_max < hover: named
+
+
+def test_a_mission_segment_flies_the_flatness_type_from_where_the_vehicle_is() -> None:
+    seg = Segment("mpc", 10.0, {"name": "flatness_004", "goal_ned_m": [5.0, 5.0, 0.0]})
+    traj = place_trajectory(seg, (1.0, 2.0, -3.0))  # origin "start": the plan begins at the vehicle
+    assert traj.sample(0.0).position_ned_m == pytest.approx((1.0, 2.0, -3.0))
+    assert traj.sample(traj.duration_s).position_ned_m == pytest.approx((6.0, 7.0, -3.0), abs=1e-6)
+    with pytest.raises(TrajectoryConfigError, match="flatness_004"):
+        from_config({"name": "flatness_004"})  # the references layer alone does not know it: the mission loader does
 
 
 def test_tracking_ft_mpc_never_commands_above_the_cap() -> None:
