@@ -22,6 +22,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from companion.experiments.report import replace_marked_block
+
 ROOT = Path(__file__).resolve().parents[2]
 RESULTS = ROOT / "configs" / "results" / "bench_reliability" / "results.json"
 README = ROOT / "README.md"
@@ -146,10 +148,7 @@ def replace_block(readme: str, block: str, begin: str = BEGIN, end_marker: str =
 
     ``begin`` / ``end_marker`` / ``what``: another generated block's markers and name (seed 000's table).
     """
-    start, end = readme.find(begin), readme.find(end_marker)
-    if start < 0 or end < start:
-        raise ValueError(f"README has no {what} table markers ({begin!r} ... {end_marker!r})")
-    return readme[:start] + block + readme[end + len(end_marker) :]
+    return replace_marked_block(readme, block, begin, end_marker, f"{what} table")
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -39,6 +39,7 @@ from plant_sitl.physics.ball import BallSim
 from plant_sitl.physics.environment import Environment
 from plant_sitl.physics.kernel import PlantState, Quadrotor, mixer_torque_per_unit
 from plant_sitl.physics.sim_config import environment_config
+from plant_sitl.server.actuator_offboard import ActuatorOffboard
 from plant_sitl.server.command_handler import CommandHandler
 from plant_sitl.server.mavlink_ftp import FtpServer, vehicle_files
 from plant_sitl.server.mission_protocol import MissionServer
@@ -104,6 +105,7 @@ class SitlVehicle(VehicleParams, VehicleCommands):
         self._env_dirty = False
         self._control_dirty = False
         self._offboard: Setpoint | None = None
+        self.actuator_offboard = ActuatorOffboard(self._param)  # SET_ACTUATOR_CONTROL_TARGET (PX4 <= v1.13)
         self._output: ControlOutput | None = None
         self._snapshot_cache: VehicleSnapshot | None = None
         self._estimate: PlantState = self.plant.snapshot()
@@ -227,7 +229,8 @@ class SitlVehicle(VehicleParams, VehicleCommands):
         env = self.environment.inputs(t)
         if self.plant.attitude_rig or self.rig.params.free_flight_torque:
             env = self.rig.inputs(env, t, truth.attitude_wxyz, truth.velocity_ned_m_s)
-        self.plant.advance(n_steps, out.command, env)
+        act = self.actuator_offboard.output(self.commander.mode == FlightMode.OFFBOARD, self.commander.armed)
+        self.plant.advance(n_steps, out.command if act is None else act, env)
         self.kernel_s += perf_counter() - started
         self._ball.step(self.time_s)
         self.environment.battery.update(n_steps * self.config.physics_dt_s, truth.rotor_speeds_rad_s)
@@ -338,6 +341,9 @@ class SitlVehicle(VehicleParams, VehicleCommands):
         kind = msg.get_type()
         if kind in ("SET_ATTITUDE_TARGET", "SET_POSITION_TARGET_LOCAL_NED"):
             self._setpoint(msg, kind)
+        elif kind == "SET_ACTUATOR_CONTROL_TARGET":
+            if self.actuator_offboard.handle(msg, self.own, self.time_s, self._announce_limited):
+                self.commander.offboard_setpoint(self.time_s)
         elif kind in ("COMMAND_LONG", "COMMAND_INT"):
             ack = self.commands.handle(msg, self.time_s, index)
             if ack is not None:
@@ -383,6 +389,7 @@ class SitlVehicle(VehicleParams, VehicleCommands):
             self._announce_limited(result.fault, f"Offboard setpoint rejected: {result.reason}")
             return
         self.counters.setpoints_accepted += 1
+        self.actuator_offboard.clear()
         self.commander.offboard_setpoint(self.time_s)
         if self.commander.mode != FlightMode.OFFBOARD:
             # PX4 publishes the setpoint to the controllers only once in OFFBOARD.

@@ -80,6 +80,7 @@ def build_snapshot(
         gps_ok=sensor_failures.receiving,
         position_ok=sensor_failures.position_valid(time_s),
         sensors=sensors,
+        motor_commands=est.motor_commands,
     )
 
 
