@@ -7,7 +7,7 @@ companion with the position loop (50 Hz): the altitude channel is slow next to t
 * **MIT rule** (eq. 10-23): u = −k̂1 ż − k̂2 z − k̂3 ∫(z − r) about the hover feed-forward m g; the reference
   model y_m''' + a_m1 ÿ_m + a_m2 ẏ_m + a_m3 y_m = a_m3 r (eq. 11, poles (s + p_m)³ [chosen p_m = 2 rad/s]);
   k̂(0) from the matching (14) with the nominal b = 1/m; the gradient law (23) with the sensitivity filters
-  F = 1/(p³ + a_m1 p² + a_m2 p + a_m3). [reading] Differentiating the closed loop (13) gives the regressors ÿ, ẏ
+  F = 1/(p³ + a_m1 p² + a_m2 p + a_m3); the integral starts where u = m g (bumpless [chosen]). [reading] Differentiating the closed loop (13) gives the regressors ÿ, ẏ
   and y − r for k̂1, k̂2, k̂3 (eq. 20/22/23 print ẏ for both k̂1 and k̂2; ÿ is F[ẏ]'s derivative, a filter state).
 * **Conventional MRAC** (eq. 24-31): x = [z, ż], u = K̂1 x + K̂2 r + f̂, reference model (26) with
   A_m = [[0, 1], [−ω_m², −2ζω_m]], B_m = [0, 1/m], N = m ω_m²; laws (30) with P from (31) and the robust term
@@ -68,7 +68,7 @@ class AltitudeMrac:
         self.a_m = np.array([3.0 * pole_mit, 3.0 * pole_mit**2, pole_mit**3])
         self.k_mit0 = m * self.a_m  # k1 = a_m1 / b, k2 = a_m2 / b, k3 = a_m3 / b (eq. 14, b = 1/m)
         self.k_mit = self.k_mit0.copy()
-        self.ym = np.zeros(3)  # y_m, ẏ_m, ÿ_m
+        self.ym: np.ndarray | None = None  # y_m, ẏ_m, ÿ_m (starts at the first measured altitude)
         self.filt_v = np.zeros(3)  # F[ż] and its two derivatives
         self.filt_e = np.zeros(3)  # F[z − r]
         self.int_e = 0.0
@@ -90,13 +90,16 @@ class AltitudeMrac:
             self.int_e = float(np.clip(self.int_e + (z - r) * dt, -2.0, 2.0))
             return m * g - float(self.k_lqr @ np.array([self.int_e, z - r, vz]))
         if self.variant == "mit":
+            if self.ym is None:
+                self.ym = np.array([z, vz, 0.0])
+                self.int_e = -self.k_mit[1] * z / self.k_mit[2]  # bumpless start: u = m g at the first altitude
             e = z - self.ym[0]
             u = m * g - self.k_mit[0] * vz - self.k_mit[1] * z - self.k_mit[2] * self.int_e
             # gradient law (23): regressors F[ÿ] (= d/dt F[ẏ]), F[ẏ], F[y − r]
             self.k_mit = self.k_mit + dt * self.gamma_mit * e * np.array(
                 [self.filt_v[1], self.filt_v[0], self.filt_e[0]]
             )
-            self.int_e = float(np.clip(self.int_e + (z - r) * dt, -5.0, 5.0))
+            self.int_e = float(np.clip(self.int_e + (z - r) * dt, -10.0, 10.0))
             self.filt_v = self._filter(self.filt_v, vz, dt)
             self.filt_e = self._filter(self.filt_e, z - r, dt)
             a1, a2, a3 = self.a_m
