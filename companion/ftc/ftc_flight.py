@@ -6,8 +6,9 @@ setpoint + collective thrust, what SET_ATTITUDE_TARGET carries) at the companion
 (§4: "run on-board with a frequency of 200 Hz"), then the eq. 8 inverse to rotor thrusts, PWM u = T / K clipped to
 [0, u_max] (T_max = 8 N, §4.6). The plant is :class:`companion.ftc.qball_model.QballModel` with the α fault of
 eq. 65 stepping in at ``fault_time_s``; the measurement carries :class:`companion.ftc.qball_sim.SensorNoise`.
-The FDD (:mod:`companion.ftc.fdd`) runs at the companion's rate on the measurements and the applied PWM, as it
-would from telemetry; controllers that schedule on it read ``fdd.alpha_reported()``.
+The FDD (:mod:`companion.ftc.fdd`) runs at the companion's rate on the measurements and the PWM applied over
+the period (its mean: the inner loop changes it 4 times per FDD period, which a held sample would not model);
+controllers that schedule on it read ``fdd.alpha_reported()``.
 """
 
 from __future__ import annotations
@@ -103,16 +104,16 @@ def fly(
     sp = AttitudeSetpoint(params.mass_kg * params.gravity_m_s2, np.zeros(3))
     pwm = np.full(4, params.hover_thrust_per_rotor_n / gain)
     y_fdd_prev: np.ndarray | None = None
-    pwm_fdd = pwm.copy()
+    pwm_sum, pwm_count = np.zeros(4), 0
     diverged = False
     for k in range(n):
         t = k * dt
         y = x[:12] + sigma * rng.standard_normal(12)
         ref = reference(t)
         if k % ratio == 0:
-            if y_fdd_prev is not None:
-                fdd.update(t, y_fdd_prev, pwm_fdd, y)
-            y_fdd_prev, pwm_fdd = y, pwm.copy()
+            if y_fdd_prev is not None and pwm_count:
+                fdd.update(t, y_fdd_prev, pwm_sum / pwm_count, y)
+            y_fdd_prev, pwm_sum, pwm_count = y, np.zeros(4), 0
             sp = controller.outer(t, y, ref, fdd.alpha_reported(), dt_outer)
         alpha_hat = fdd.alpha_reported()
         wrench = controller.inner(t, y, sp, alpha_hat, dt)
@@ -122,6 +123,7 @@ def fly(
         a = after if t >= setup.fault_time_s else np.ones(4)
         rec_pos[k], rec_ref[k], rec_ang[k] = x[0:3], ref[0], x[3:6]
         rec_pwm[k], rec_sat[k], rec_a[k], rec_ah[k] = pwm, bool(np.any(raw >= umax) or np.any(raw <= 0.0)), a, alpha_hat
+        pwm_sum, pwm_count = pwm_sum + pwm, pwm_count + 1
         x = model.step(x, pwm, a, dt, substeps=1)
         if not np.all(np.isfinite(x)) or abs(x[2]) > 100.0 or np.any(np.abs(x[3:5]) > 1.5):
             diverged = True

@@ -7,15 +7,18 @@ companion with the position loop (50 Hz): the altitude channel is slow next to t
 * **MIT rule** (eq. 10-23): u = −k̂1 ż − k̂2 z − k̂3 ∫(z − r) about the hover feed-forward m g; the reference
   model y_m''' + a_m1 ÿ_m + a_m2 ẏ_m + a_m3 y_m = a_m3 r (eq. 11, poles (s + p_m)³ [chosen p_m = 2 rad/s]);
   k̂(0) from the matching (14) with the nominal b = 1/m; the gradient law (23) with the sensitivity filters
-  F = 1/(p³ + a_m1 p² + a_m2 p + a_m3); the integral starts where u = m g (bumpless [chosen]). [reading] Differentiating the closed loop (13) gives the regressors ÿ, ẏ
-  and y − r for k̂1, k̂2, k̂3 (eq. 20/22/23 print ẏ for both k̂1 and k̂2; ÿ is F[ẏ]'s derivative, a filter state).
+  F = 1/(p³ + a_m1 p² + a_m2 p + a_m3); the integral starts where u = m g (bumpless [chosen]).
+  [reading] Differentiating the closed loop (13) gives the regressors ÿ, ẏ and y − r for k̂1, k̂2, k̂3
+  (eq. 20/22/23 print ẏ for both k̂1 and k̂2; ÿ is F[ẏ]'s derivative, a filter state).
 * **Conventional MRAC** (eq. 24-31): x = [z, ż], u = K̂1 x + K̂2 r + f̂, reference model (26) with
   A_m = [[0, 1], [−ω_m², −2ζω_m]], B_m = [0, 1/m], N = m ω_m²; laws (30) with P from (31) and the robust term
   Ψ a σ-modification toward the nominal gains [chosen: Ψ_i = −σ (K̂_i − K̂_i(0)), σ = 0.05]; γ = 10 (f̂: 25 γ)
   [chosen: at γ = 20 the C-MRAC oscillates fault-free, the transient M-MRAC is meant to damp, §3.2.3].
   A thrust loss α is Λ = α in (25) and f = m g / α, which f̂ learns.
 * **Modified MRAC** (eq. 32): the same with the reference model pulled toward the plant, + λ (x − x_m).
-* **LQR** baseline: fixed u = m g − K [∫(z − r), z − r, ż] from the continuous LQR of (6) with integral action.
+* **LQR** baseline: fixed u = m g − K [∫(z − r), z − r, ż] from the continuous LQR of (6) with integral action,
+  Q = diag(1, 4, 1), R = 0.1 [chosen for fairness: closed-loop poles −1.84 ± 0.99j and −0.52, the reference
+  model's −1.8 ± 0.87j plus the integrator, so both start from the same fault-free response].
 """
 
 from __future__ import annotations
@@ -75,7 +78,7 @@ class AltitudeMrac:
         # LQR on [∫(z − r), z − r, ż] (model (6))
         a = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, 0.0]])
         b = np.array([[0.0], [0.0], [1.0 / m]])
-        q, r = np.diag([4.0, 16.0, 4.0]), np.array([[0.05]])
+        q, r = np.diag([1.0, 4.0, 1.0]), np.array([[0.1]])
         s = scipy.linalg.solve_continuous_are(a, b, q, r)
         self.k_lqr = (np.linalg.solve(r, b.T @ s)).ravel()
 

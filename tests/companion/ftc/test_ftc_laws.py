@@ -70,7 +70,9 @@ def test_smc_is_passive_and_keeps_the_altitude_on_a_propeller_4_damage(params) -
 def test_higher_backstepping_gains_reduce_the_effect_of_a_50_percent_loss_of_actuator_1(params) -> None:  # type: ignore[no-untyped-def]
     post = {}
     for pair in ((1.0, 3.0), (5.0, 30.0)):
-        rec = fly(params, Backstepping(params, *pair), Circle(1.0, 10.0), FlightSetup(12.0, 5.0, (0.5, 1, 1, 1)), seed=1)
+        rec = fly(
+            params, Backstepping(params, *pair), Circle(1.0, 10.0), FlightSetup(12.0, 5.0, (0.5, 1, 1, 1)), seed=1
+        )
         assert float(np.sqrt(np.mean(_err(rec, 1.0, 5.0) ** 2))) < 0.03
         post[pair] = float(np.sqrt(np.mean(_err(rec, 5.0, 12.0) ** 2)))
     assert post[(5.0, 30.0)] < 0.5 * post[(1.0, 3.0)]
