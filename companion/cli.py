@@ -10,6 +10,7 @@ Subcommands::
                     [--jobs N] [--scheduler tcp://HOST:8786|local]   # the campaigns: flights on all cores or a cluster
     companion bench reliability [--fuzz-inputs N] [--soak-minutes N] [--out DIR] ...  # its own options, see --help
     companion bench tcmpc_step [--quick]  # seed 000's onboard TCMPC sample time vs Table 4
+    companion bench ftc_paper [--seeds N] [--jobs N]  # seed 004 sections 4.1-4.4 + FDD trials; ftc_step: step times
     companion bench lbmpc [--scenario ground_effect|step_response|mislearning|ball_catching|all] [--seed N]
     companion sign-setup --connect URL (--key-file F | --generate F)  # MAVLink 2 signing (SETUP_SIGNING)
     companion identify --connect URL [--lockstep] [--airframe-name NAME] [--out FILE]  # or --sitl --airframe NAME
@@ -134,7 +135,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument(
         "which", nargs="?", default="all", help="which benchmark",
         choices=("all", "mpc", "plant", "loop", "idle", "latency", "tube_step", "tube_mpc_paper", "lbmpc", "lbmpc_step",
-                 "reliability", "tcmpc_step"),
+                 "reliability", "tcmpc_step", "ftc_paper", "ftc_step"),
     )  # fmt: skip
     bench.add_argument("--quick", action="store_true", help="fewer repetitions")
     bench.add_argument("--seeds", type=int, default=None, help="tube_mpc_paper: number of seeds")

@@ -148,6 +148,18 @@ def bench(
             print(f"companion bench tube_mpc_paper: error: {exc}", file=sys.stderr)
             return 2
         return 0 if all(not r["errors"] for r in summary["results"].values()) else 1
+    if which in ("all", "ftc_step", "ftc_paper"):  # seed 004 part 1: FTC controllers' step times; the campaign
+        if which == "ftc_paper":
+            from companion.experiments.ftc_004 import bench_ftc
+
+            argv = ["--report", str(report or Path("runs/bench_ftc_paper"))]
+            argv += (["--seeds", str(seeds)] if seeds else []) + (["--jobs", str(jobs)] if jobs is not None else [])
+            argv += ["--scheduler", scheduler] if scheduler else []
+            return bench_ftc.main(argv)
+        from companion.experiments.ftc_004 import ftc_step
+
+        print("\n== seed 004 FTC controllers and FDD step times (companion.experiments.ftc_004.ftc_step)")
+        status |= ftc_step.main(["--steps", "1000" if quick else "4000"])
     if which in ("all", "tcmpc_step"):
         from companion.benches import bench_tcmpc_step
 

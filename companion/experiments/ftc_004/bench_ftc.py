@@ -144,6 +144,9 @@ def run(
         "scenario_file": Path(bench.source_file).name, "wall_time_s": wall, "scenarios": {},
         "fdd_trials": summarize_trials(trials, bench),
     }  # fmt: skip
+    from companion.experiments.ftc_004 import ftc_step  # step times of each controller part (also `bench ftc_step`)
+
+    results["step_times"] = ftc_step.run(2000)
     report.mkdir(parents=True, exist_ok=True)
     for sc in bench.scenarios:
         entry: dict[str, Any] = {"section": sc.section, "title": sc.title, "fault_time_s": sc.fault_time_s,

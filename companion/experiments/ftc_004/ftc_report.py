@@ -101,6 +101,22 @@ def markdown(results: dict[str, Any]) -> str:
         f"- false alarms: {t['false_alarms_fault_free']} in {t['fault_free_flights']} fault-free flights, "
         f"{t['false_alarms_before_onset']} before the onset in the {t['draws']} faulty ones", "",
     ]  # fmt: skip
+    steps = results.get("step_times")
+    if steps:
+        lines += [
+            "## Step times (µs, mean / p99; inner = onboard 200 Hz part, outer = companion 50 Hz part)",
+            "",
+            "| controller | inner mean | inner p99 | outer mean | outer p99 |",
+            "| --- | --- | --- | --- | --- |",
+        ]
+        for name, v in steps.items():
+            if isinstance(v, dict) and "inner" in v:
+                i, o = v["inner"], v["outer"]
+                lines.append(
+                    f"| {name} | {i['mean_us']:.1f} | {i['p99_us']:.1f} | {o['mean_us']:.1f} | {o['p99_us']:.1f} |"
+                )
+        f = steps["fdd"]
+        lines += [f"| FDD update (50 Hz) | | | {f['mean_us']:.1f} | {f['p99_us']:.1f} |", ""]
     return "\n".join(lines)
 
 
