@@ -46,8 +46,8 @@ def test_the_registry_is_the_sim_inner_loop_enumeration_and_every_group_is_in_th
         for name in p.group.px4_names():
             assert name in table and plugin_of_param(name) is p
     assert plugin(2).group is PidAttitudeGains and plugin(2).language == "Python"
-    with pytest.raises(ValueError, match=r"SIM_INNER_LOOP 7 is none of: 0 .*1 .*2 "):
-        plugin(7)
+    with pytest.raises(ValueError, match=r"SIM_INNER_LOOP 99 is none of: 0 .*1 .*2 "):
+        plugin(99)
 
 
 def test_pid_gains_are_seed_000_table_3_and_refuse_bad_values() -> None:
