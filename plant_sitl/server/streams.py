@@ -41,6 +41,7 @@ ONBOARD_RATES_HZ: dict[str, float] = {
     "MISSION_CURRENT": 1.0,
     "POSITION_TARGET_LOCAL_NED": 10.0,
     "VFR_HUD": 10.0,
+    "SERVO_OUTPUT_RAW": 10.0,  # PX4's SERVO_OUTPUT_RAW_0: the motor outputs (seed 004's FDD asks for 50 Hz)
 }
 
 NORMAL_RATES_HZ: dict[str, float] = {
@@ -52,6 +53,7 @@ NORMAL_RATES_HZ: dict[str, float] = {
     "GLOBAL_POSITION_INT": 50.0,
     "ATTITUDE_TARGET": 50.0,
     "POSITION_TARGET_LOCAL_NED": 50.0,
+    "SERVO_OUTPUT_RAW": 50.0,
     "BATTERY_STATUS": 0.5,
     "EXTENDED_SYS_STATE": 1.0,
     "GPS_RAW_INT": 5.0,

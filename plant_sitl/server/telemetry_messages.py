@@ -90,6 +90,7 @@ class VehicleSnapshot:
     offboard_rates_only: bool = False
     gps_ok: bool = True  # GPS receiving (plant_sitl.onboard.sensor_failures)
     position_ok: bool = True  # EKF2 horizontal position valid
+    motor_commands: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)  # mixer u_i in [0, 1], before faults
     extras: dict[str, float] = field(default_factory=dict)
 
 
@@ -258,6 +259,12 @@ def autopilot_version(s: VehicleSnapshot) -> Any:
     )
 
 
+def _servo_output_raw(s: VehicleSnapshot) -> Any:
+    """SERVO_OUTPUT_RAW port 0: motor i as PWM 1000 + 1000 u_i µs (PX4_PWM_MIN/MAX 1000/2000 [chosen]), 0 if unused."""
+    pwm = [int(round(1000.0 + 1000.0 * min(max(u, 0.0), 1.0))) if s.armed else 1000 for u in s.motor_commands]
+    return M.MAVLink_servo_output_raw_message(_us(s.time_s) & 0xFFFFFFFF, 0, *pwm, 0, 0, 0, 0, *([0] * 8))
+
+
 _BUILDERS = {
     "HEARTBEAT": _heartbeat,
     "ATTITUDE": _attitude,
@@ -277,6 +284,7 @@ _BUILDERS = {
     "MISSION_CURRENT": _mission_current,
     "VFR_HUD": _vfr_hud,
     "AUTOPILOT_VERSION": autopilot_version,
+    "SERVO_OUTPUT_RAW": _servo_output_raw,
 }
 
 __all__ = ["CAPABILITIES", "VehicleSnapshot", "autopilot_version", "build"]

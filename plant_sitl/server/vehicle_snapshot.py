@@ -74,6 +74,7 @@ def build_snapshot(
         offboard_rates_only=isinstance(offboard, AttitudeSetpoint) and offboard.attitude_wxyz is None,
         gps_ok=gps_failure.receiving,
         position_ok=gps_failure.position_valid(time_s),
+        motor_commands=est.motor_commands,
     )
 
 
