@@ -7,4 +7,11 @@ the Steps 1-6 re-planning and the [reading]s of the ρ T_max bound), :mod:`compa
 moving-horizon estimator of Problem 2), :mod:`companion.ftc.ft_mpc` (the FT-MPC / plain MPC),
 :mod:`companion.ftc.qball_sim` (closed-loop data with known α) and the three ``*_report`` modules that
 print the §4.5-4.6 figures and step times.
+
+Part 1 (§3.1-3.4, issue 18): :mod:`companion.ftc.tskf` (optimal two-stage Kalman filter) and
+:mod:`companion.ftc.fdd` (detection / isolation / identification of α, report delay), fed by
+:mod:`companion.ftc.fdd_trials` (random fault draws) or :mod:`companion.ftc.fdd_telemetry` (MAVLink);
+the controllers :mod:`companion.ftc.gs_pid`, :mod:`companion.ftc.mrac`, :mod:`companion.ftc.smc_bsc`
+(shared pieces :mod:`companion.ftc.laws_common`), flown by :mod:`companion.ftc.ftc_flight` on
+:mod:`companion.ftc.references`.
 """

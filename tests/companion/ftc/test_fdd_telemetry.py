@@ -8,8 +8,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from conftest import SimRig
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from companion.ftc.fdd_telemetry import CHAPTER_FROM_PX4, TelemetryFdd
+from companion.ftc.fdd_telemetry import CHAPTER_FROM_PX4, TelemetryFdd, pwm_from_servo
 from companion.ftc.qball_model import load_qball_airframe
 from mavlink_bridge.telemetry import Telemetry
 
@@ -58,3 +60,21 @@ def test_a_loss_is_found_from_telemetry_and_the_gain_set_reaches_the_vehicle(
         assert abs(rig.altitude_m - 2.0) < 0.3  # the onboard position controller and the new set hold it
     finally:
         rig.close()
+
+
+PARAMS = load_qball_airframe()
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.tuples(*[st.floats(-0.5, 1.5, allow_nan=False)] * 4))
+def test_servo_output_raw_round_trips_the_mixer_outputs_in_the_chapters_rotor_order(u: tuple[float, ...]) -> None:
+    from plant_sitl.server.telemetry_messages import VehicleSnapshot, build
+
+    params = PARAMS
+    snap = VehicleSnapshot(time_s=1.234, armed=True, motor_commands=(u[0], u[1], u[2], u[3]))
+    msg = build("SERVO_OUTPUT_RAW", snap)
+    pwm = pwm_from_servo(msg, params)
+    assert pwm is not None and int(msg.time_usec) == 1_234_000
+    clipped = np.clip(np.asarray(u), 0.0, 1.0)
+    for chapter, px4 in enumerate(CHAPTER_FROM_PX4):
+        assert pwm[chapter] * params.motor_gain_n / params.max_thrust_n == pytest.approx(clipped[px4], abs=6e-4)
