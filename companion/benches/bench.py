@@ -160,6 +160,10 @@ def bench(
 
         print("\n== seed 004 FTC controllers and FDD step times (companion.experiments.ftc_004.ftc_step)")
         status |= ftc_step.main(["--steps", "1000" if quick else "4000"])
+        from companion.benches import ftc_realtime
+
+        _print_table("seed 004 onboard loops in real time (companion.benches.ftc_realtime)",
+                     ftc_realtime.format_report(ftc_realtime.run(3.0 if quick else 8.0)))  # fmt: skip
     if which in ("all", "tcmpc_step"):
         from companion.benches import bench_tcmpc_step
 

@@ -49,15 +49,20 @@ def cpu_share(sitl: SitlProcess, seconds: float, idle: Any = time.sleep) -> dict
     return {"cpu_percent": 100.0 * (c1 - c0) / (w1 - w0), "seconds": w1 - w0, "load_avg_1m": os.getloadavg()[0]}
 
 
-def run(seconds: float = 10.0, settle_s: float = 2.0, rt_priority: int | None = None) -> dict[str, Any]:
+def run(
+    seconds: float = 10.0, settle_s: float = 2.0, rt_priority: int | None = None, *, airframe: str = "px4_sih_quad",
+    params: dict[str, float] | None = None,
+) -> dict[str, Any]:
     """Idle, then hovering in Hold with a GCS, in one vehicle process; its timing report at the end.
 
-    ``rt_priority``: the vehicle runs under SCHED_FIFO at that priority (``plant-sitl --rt-priority``).
+    ``rt_priority``: the vehicle runs under SCHED_FIFO at that priority (``plant-sitl --rt-priority``);
+    ``airframe`` / ``params``: another vehicle (seed 004's bench flies the Qball-X4 with SIM_INNER_LOOP 5-7).
     """
     report_path = Path(tempfile.mkdtemp(prefix="bench-idle-")) / "timing.json"
     result: dict[str, Any] = {"rt_priority": rt_priority}
     rt = [] if rt_priority is None else ["--rt-priority", str(rt_priority)]
-    with start_sitl(lockstep=False, gcs=True, extra_args=["--timing-report", str(report_path), *rt]) as sitl:
+    with start_sitl(lockstep=False, gcs=True, airframe=airframe, params=params,
+                    extra_args=["--timing-report", str(report_path), *rt]) as sitl:  # fmt: skip
         time.sleep(settle_s)
         result["idle"] = cpu_share(sitl, seconds)
         if sitl.gcs_remote_port is None:
