@@ -173,6 +173,22 @@ def bench(
 
         print("\n== seed 004 t_f search and FT-MPC / MHE step (companion.experiments.ftmpc_004.bench_ftmpc_step)")
         status |= bench_ftmpc_step.main(["--repeats", "1" if quick else "3"])
+    if which in ("all", "ftc_step", "ftc_paper"):  # seed 004 part 1: FTC controllers' step times; the campaign
+        if which == "ftc_paper":
+            from companion.experiments.ftc_004 import bench_ftc
+
+            argv = ["--report", str(report or Path("runs/bench_ftc_paper"))]
+            argv += (["--seeds", str(seeds)] if seeds else []) + (["--jobs", str(jobs)] if jobs is not None else [])
+            argv += ["--scheduler", scheduler] if scheduler else []
+            return bench_ftc.main(argv)
+        from companion.experiments.ftc_004 import ftc_step
+
+        print("\n== seed 004 FTC controllers and FDD step times (companion.experiments.ftc_004.ftc_step)")
+        status |= ftc_step.main(["--steps", "1000" if quick else "4000"])
+        from companion.benches import ftc_realtime
+
+        _print_table("seed 004 onboard loops in real time (companion.benches.ftc_realtime)",
+                     ftc_realtime.format_report(ftc_realtime.run(3.0 if quick else 8.0)))  # fmt: skip
     if which in ("all", "tcmpc_step"):
         from companion.benches import bench_tcmpc_step
 
