@@ -23,6 +23,7 @@ published numbers::
     config = "tube_mpc_paper"            # configs/controllers/<config>.toml (default: the controller)
     overrides = { weights = { position = [8.0, 8.0, 10.0] } }
     vehicle_params = { SIM_INNER_LOOP = 0 }   # merged over scenario.vehicle_params for this controller
+    estimator = { estimator = "kalman", drag_per_s = 0.0 }   # this controller's own (default: scenario.estimator)
 
     [scenario.paper]                     # published numbers, printed next to ours
     source = "seed 003, section 4.2 table"
@@ -38,6 +39,11 @@ published numbers::
 
 Every mistake raises :class:`ScenarioError` (a :class:`~companion.runtime.mission_config.MissionError`)
 naming the file and the key.
+
+Rule 1 of :mod:`companion.experiments` (a baseline's estimator matches its own model, or it has none):
+:func:`estimator_model_mismatches` names every controller whose Kalman estimator models another drag than the
+controller's own prediction model (a controller without a ``[model]`` table, such as the PID, models none); a
+bench calls it before anything flies. ``estimator = "passthrough"`` is "no estimator" (zero disturbance).
 """
 
 from __future__ import annotations
@@ -66,7 +72,7 @@ _SCENARIO_KEYS = {
     "name", "description", "airframe", "controllers", "seeds", "first_seed", "rmse_window_s", "turn_window_s",
     "estimator", "vehicle_params", "controller", "paper", "goals",
 }  # fmt: skip
-_CONTROLLER_KEYS = {"controller", "config", "overrides", "vehicle_params"}
+_CONTROLLER_KEYS = {"controller", "config", "overrides", "vehicle_params", "estimator"}
 _PAPER_KEYS = {"source", "simulation", "flight"}
 _PAPER_TABLES = ("simulation", "flight")
 
@@ -80,6 +86,8 @@ class ScenarioController:
     config_path: Path
     overrides: Mapping[str, Any] = field(default_factory=dict)
     vehicle_params: Mapping[str, float | int] = field(default_factory=dict)
+    estimator: Mapping[str, Any] | None = None
+    """This controller's estimator table (None: the scenario's)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -133,6 +141,11 @@ class Scenario:
             raise ScenarioError(f"{self.name}: the number of seeds must be >= 1, got {n}")
         return [self.first_seed + i for i in range(n)]
 
+    def estimator_for(self, label: str) -> dict[str, Any]:
+        """The estimator table one controller flies with: its own, else the scenario's."""
+        own = self.controller(label).estimator
+        return dict(self.estimator if own is None else own)
+
     def vehicle_params_for(self, label: str, seed: int) -> dict[str, float | int]:
         """Plant start-up parameters of one run: scenario's, then the controller's, then SIM_SEED."""
         return {**self.vehicle_params, **self.controller(label).vehicle_params, "SIM_SEED": seed}
@@ -184,13 +197,7 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<scenario>") -> Scena
     check_keys(source, "scenario.controller", tables, set(labels))
     controllers = tuple(_controller(source, label, tables.get(label, {})) for label in labels)
     paper, paper_source = _paper(source, s.get("paper", {}), set(labels))
-    estimator = s.get("estimator", {"estimator": "kalman"})
-    if isinstance(estimator, str):
-        estimator = {"estimator": estimator}
-    if not isinstance(estimator, Mapping) or estimator.get("estimator") not in ESTIMATORS:
-        raise ScenarioError(
-            f"{source}: scenario.estimator must be a name or a table with estimator = one of {sorted(ESTIMATORS)}"
-        )
+    estimator = _estimator(source, "scenario.estimator", s.get("estimator", {"estimator": "kalman"}))
     return Scenario(
         name=name,
         mission=mission,
@@ -200,7 +207,7 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<scenario>") -> Scena
         first_seed=as_int(source, "scenario.first_seed", s.get("first_seed", 1), minimum=0),
         rmse_window=_window(source, "scenario.rmse_window_s", s.get("rmse_window_s")),
         turn_window=_window(source, "scenario.turn_window_s", s.get("turn_window_s")),
-        estimator=dict(estimator),
+        estimator=estimator,
         vehicle_params=_params(source, "scenario.vehicle_params", s.get("vehicle_params", {})),
         paper=paper,
         paper_source=paper_source,
@@ -210,12 +217,12 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<scenario>") -> Scena
     )
 
 
-
-
-
-
-
-
+def _estimator(source: str, where: str, value: Any) -> dict[str, Any]:
+    """An estimator name or a table whose ``estimator`` key names one of :data:`~companion.estimators.ESTIMATORS`."""
+    table = {"estimator": value} if isinstance(value, str) else value
+    if not isinstance(table, Mapping) or table.get("estimator") not in ESTIMATORS:
+        raise ScenarioError(f"{source}: {where} must be a name or a table with estimator = one of {sorted(ESTIMATORS)}")
+    return dict(table)
 
 
 def _window(source: str, key: str, value: Any) -> StepWindow | None:
@@ -258,7 +265,37 @@ def _controller(source: str, label: str, table: Any) -> ScenarioController:
     if not isinstance(overrides, Mapping):
         raise ScenarioError(f"{source}: {where}.overrides must be a table (keys of {path.name})")
     params = _params(source, f"{where}.vehicle_params", table.get("vehicle_params", {}))
-    return ScenarioController(label, name, path, dict(overrides), params)
+    own = table.get("estimator")
+    estimator = None if own is None else _estimator(source, f"{where}.estimator", own)
+    return ScenarioController(label, name, path, dict(overrides), params, estimator)
+
+
+def estimator_model_mismatches(scenario: Scenario) -> list[str]:
+    """Rule 1: one line per controller whose Kalman estimator's drag is not its own model's (empty: all fair).
+
+    The controller's model drag is ``model.drag_per_s`` of its config with the scenario's overrides, 0 for a
+    controller without a ``[model]`` table (PID, PX4 position setpoints: they model no drag); the estimator's is
+    its table's ``drag_per_s`` or ``configs/estimators/kalman.toml``'s. A ``passthrough`` estimator (none) always
+    matches.
+    """
+    from companion.controller_configs import controller_config
+    from companion.estimators.kalman import KalmanDisturbanceEstimator
+
+    default_drag = KalmanDisturbanceEstimator.default_config().drag_per_s
+    out = []
+    for c in scenario.controllers:
+        est = scenario.estimator_for(c.label)
+        if est.get("estimator") != "kalman":
+            continue
+        model = controller_config(str(c.config_path), c.overrides).get("model", {})
+        model_drag = float(model.get("drag_per_s", 0.0)) if isinstance(model, Mapping) else 0.0
+        est_drag = float(est.get("drag_per_s", default_drag))
+        if abs(model_drag - est_drag) > 1e-9:
+            out.append(
+                f"{scenario.source}: controller {c.label!r} models drag {model_drag:g} 1/s but its Kalman estimator "
+                f"{est_drag:g} 1/s (give it scenario.controller.{c.label}.estimator with drag_per_s = {model_drag:g})"
+            )
+    return out
 
 
 def _paper(source: str, table: Any, labels: set[str]) -> tuple[dict[str, PaperNumbers], str]:
@@ -303,6 +340,7 @@ __all__ = [
     "Scenario",
     "ScenarioController",
     "ScenarioError",
+    "estimator_model_mismatches",
     "load_scenario",
     "parse_scenario",
     "scenario_path",

@@ -28,7 +28,11 @@ of |a| ≤ ``disturbance_accel_m_s2 + model_mismatch_accel_m_s2``). Each tick:
    math, reused through :func:`~companion.controllers.base.acceleration_setpoint`.
 
 Fallbacks as :mod:`mpc`: shifted nominal plan (with the tube feedback), LQR, level hover; never
-raises. The jerk limit applies to ū only (K e is not rate-limited). ``ControlOutput.log`` keeps
+raises. The jerk limit (``limits.max_jerk_m_s3``) holds what ``tube.rate_limited_input`` names: ``"applied"``,
+the whole input u as the linear MPC's limit holds its own (the QP's first rate row is centred on
+u_prev + ŵ − K e, the ū that would repeat last tick's applied input, so |u − u_prev| ≤ jerk · dt while
+that point lies in Ū; the rate cost S then weighs the change of the applied input too), or ``"nominal"``, ū only
+(K e and ŵ not rate-limited). ``ControlOutput.log`` keeps
 x̄ (``xbar_n`` ... ``xbar_vd``), ū, u, the tube membership and the moving bounds of every tick.
 The configuration dataclasses live in :mod:`companion.controllers.tube.tube_mpc_config` (re-exported here).
 """
@@ -124,6 +128,7 @@ class TubeMpcController(PlannedFromResult, ControllerBase[TubeMpcConfig]):
         self._qp_vectors = (self.qp.f, self.qp.lower, self.qp.upper)  # live buffers
         self._slack_index = N * model.nu if self.qp.soft else -1
         self._use_estimate = tc.use_disturbance_estimate
+        self._limit_applied = tc.rate_limited_input == "applied"
         self._reference: object = None
         self._reference_pieces: Callable[[float, PreviewGrid], tuple[PreviewPiece, ...] | None] | None = None
         self._x = np.zeros(6)
@@ -150,6 +155,7 @@ class TubeMpcController(PlannedFromResult, ControllerBase[TubeMpcConfig]):
         self._xbar_time_s = math.nan
         self._pending_reinit = "start"
         self._w_hat = np.zeros(3)
+        self._u_applied: tuple[float, float, float] | None = None  # last tick's achieved input (None: none yet)
         self._last_yaw = 0.0
         reset_quietly(self.qp.solver)
 
@@ -261,7 +267,12 @@ class TubeMpcController(PlannedFromResult, ControllerBase[TubeMpcConfig]):
                     e = [0.0] * 6
             error = e
             self._bounds(hover, self._w_hat)  # before the update: u_prev is clipped to the new box
-            self._update_qp(ctx, xb)
+            wh, kp, kv = self._w_hat.tolist(), self._kp, self._kv
+            u_prev = self._ubar.tolist()
+            if self._limit_applied and self._u_applied is not None:  # the ū that repeats last tick's u
+                ua = self._u_applied
+                u_prev = [ua[j] + wh[j] - kp[j] * e[j] - kv[j] * e[j + 3] for j in range(3)]
+            self._update_qp(ctx, xb, u_prev)
             preview_ok = True
             yaw = self.qp.reference_yaw
             solver = self.qp.solver
@@ -275,7 +286,6 @@ class TubeMpcController(PlannedFromResult, ControllerBase[TubeMpcConfig]):
             if not (result[1] and math.isfinite(un_bar + ue_bar + ud_bar)):
                 reason = "solver_failed"
                 raise RuntimeError(f"QP status {result[5]}")
-            wh, kp, kv = self._w_hat.tolist(), self._kp, self._kv
             un = un_bar - wh[0] + kp[0] * e[0] + kv[0] * e[3]
             ue = ue_bar - wh[1] + kp[1] * e[1] + kv[1] * e[4]
             ud = ud_bar - wh[2] + kp[2] * e[2] + kv[2] * e[5]
@@ -289,6 +299,7 @@ class TubeMpcController(PlannedFromResult, ControllerBase[TubeMpcConfig]):
         self._result, self._plan = result, None
         self._plan_time_s = ctx.time_s
         self._ubar[:] = (un_bar, ue_bar, ud_bar)
+        self._u_applied = achieved
         self._last_yaw = yaw
         log = {
             "solve_time_s": result[3],
@@ -316,8 +327,8 @@ class TubeMpcController(PlannedFromResult, ControllerBase[TubeMpcConfig]):
         log.update(self._bounds_log)
         return ControlOutput(setpoint, achieved, None, log)
 
-    def _update_qp(self, ctx: ControlContext, xbar: list[float]) -> None:
-        """The nominal QP from x̄ (disturbance-free) on the reference preview, previous input ū.
+    def _update_qp(self, ctx: ControlContext, xbar: list[float], u_prev: list[float]) -> None:
+        """The nominal QP from x̄ (disturbance-free) on the reference preview, previous input ``u_prev``.
 
         The preview comes as linear pieces where the trajectory has them
         (:meth:`MpcQp.update_from_pieces`, one cached product), else as a stack sampled on the
@@ -329,11 +340,11 @@ class TubeMpcController(PlannedFromResult, ControllerBase[TubeMpcConfig]):
             self._reference_pieces = getattr(reference, "preview_pieces", None)
         pieces = None if self._reference_pieces is None else self._reference_pieces(ctx.time_s, self._grid)
         if pieces is not None:  # x̄ and w = 0 (the nominal system is disturbance-free) in one write
-            qp.update_from_pieces(pieces, self._ubar.tolist(), push=False, x0_disturbance=(*xbar, 0.0, 0.0, 0.0))
+            qp.update_from_pieces(pieces, u_prev, push=False, x0_disturbance=(*xbar, 0.0, 0.0, 0.0))
         else:
             qp.x0_disturbance[:] = (*xbar, 0.0, 0.0, 0.0)
             evaluate_preview(reference, ctx.time_s, self._grid, qp.stack_buffer)
-            qp.update_from_preview(self._ubar.tolist(), push=False)
+            qp.update_from_preview(u_prev, push=False)
 
     def _fallback(
         self,
@@ -369,10 +380,13 @@ class TubeMpcController(PlannedFromResult, ControllerBase[TubeMpcConfig]):
                 raise FloatingPointError("no finite fallback input")
             label = f"{reason}:{kind}"
             self._faults.record(label, ctx.time_s)
-            return self._emit(u, yaw, hover, cfg.attitude, cfg.setpoint, self._u_hi, label=label, code=code)
+            out = self._emit(u, yaw, hover, cfg.attitude, cfg.setpoint, self._u_hi, label=label, code=code)
+            self._u_applied = out.acceleration_ned_m_s2
+            return out
         except Exception:
             self._invalidate("fallback")
             self._ubar[:] = 0.0
+            self._u_applied = None
             return self._hover(f"{reason}:hover", ctx.time_s, yaw, hover, cfg.setpoint)
 
 

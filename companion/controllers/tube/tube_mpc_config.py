@@ -16,6 +16,8 @@ from companion.controllers.base import ControllerConfigError
 from companion.controllers.mpc.mpc import QpTrackingConfig
 from mavlink_bridge.types import Vec3
 
+RATE_LIMITED_INPUTS = ("applied", "nominal")
+
 
 @dataclass(frozen=True, slots=True)
 class TubeConfig:
@@ -30,6 +32,9 @@ class TubeConfig:
     reinit_scale: float
     use_disturbance_estimate: bool
     design_hover_thrust: float
+    rate_limited_input: str
+    """What ``limits.max_jerk_m_s3`` limits: "applied" (u = ū + K e − ŵ, the whole input, as the linear MPC's
+    limit holds its whole input) or "nominal" (ū only; K e and ŵ unlimited)."""
 
     def __post_init__(self) -> None:
         for name in ("disturbance_accel_m_s2", "model_mismatch_accel_m_s2", "gain_position", "gain_velocity"):
@@ -43,6 +48,9 @@ class TubeConfig:
             raise ValueError(f"tube.epsilon must be > 0, got {self.epsilon}")
         if not 0.05 < self.design_hover_thrust < 0.95:
             raise ValueError(f"tube.design_hover_thrust must be in (0.05, 0.95), got {self.design_hover_thrust}")
+        if self.rate_limited_input not in RATE_LIMITED_INPUTS:
+            got = self.rate_limited_input
+            raise ValueError(f"tube.rate_limited_input must be one of {RATE_LIMITED_INPUTS}, got {got!r}")
         if not self.reinit_scale >= 1.0:
             raise ValueError(f"tube.reinit_scale must be >= 1 (inf: never re-initialise), got {self.reinit_scale}")
 
@@ -61,4 +69,4 @@ class TubeMpcConfig(QpTrackingConfig):
             raise ControllerConfigError("tube_mpc.model.attitude_lag must be false: the tube is per [p, v] axis")
 
 
-__all__ = ["TubeConfig", "TubeMpcConfig"]
+__all__ = ["RATE_LIMITED_INPUTS", "TubeConfig", "TubeMpcConfig"]

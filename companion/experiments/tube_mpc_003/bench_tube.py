@@ -41,7 +41,7 @@ from companion.experiments.runner import (
     describe_executor,
     run_flights,
 )
-from companion.experiments.scenario_config import Scenario, load_scenario
+from companion.experiments.scenario_config import Scenario, estimator_model_mismatches, load_scenario
 from companion.experiments.tube_mpc_003.bench_tube_metrics import RunData, controller_box, run_metrics
 from companion.experiments.tube_mpc_003.bench_tube_report import format_table, summarise, write_report
 from companion.reports.report import flight_metrics
@@ -95,8 +95,8 @@ def fly_run(
 
     wall0 = time.perf_counter()
     params = {**scenario.vehicle_params_for(label, seed), **(vehicle_params or {})}
-    # Flight hands the estimator spec to make_estimator, which takes a name or a table
-    estimator = cast(str, dict(scenario.estimator))
+    # Flight hands the estimator spec to make_estimator, which takes a name or a table: this controller's own
+    estimator = cast(str, scenario.estimator_for(label))
     grant_timeout = ["--grant-timeout", str(LOCKSTEP_TIMEOUT_S)]
     with start_sitl(lockstep=True, airframe=scenario.airframe, params=params, extra_args=grant_timeout) as sitl:
         try:
@@ -194,6 +194,9 @@ def run(
             make_controller(controller_config(str(entry.config_path), entry.overrides))
         except (ControllerConfigError, ValueError) as exc:
             raise ControllerConfigError(f"{scenario_name}: controller {label!r}: {exc}") from exc
+    unfair = estimator_model_mismatches(scenario)  # rule 1 of companion.experiments: before anything flies
+    if unfair:
+        raise ControllerConfigError("; ".join(unfair))
     tasks = [(label, seed) for seed in scenario.seed_values(seeds) for label in labels]
     wall0 = time.perf_counter()
     results = run_flights(

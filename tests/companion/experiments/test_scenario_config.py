@@ -11,7 +11,14 @@ from typing import Any
 import pytest
 
 from companion.controller_configs import configs_dir
-from companion.experiments.scenario_config import Scenario, ScenarioError, load_scenario, parse_scenario, scenario_path
+from companion.experiments.scenario_config import (
+    Scenario,
+    ScenarioError,
+    estimator_model_mismatches,
+    load_scenario,
+    parse_scenario,
+    scenario_path,
+)
 from companion.runtime.mission_config import MissionError
 
 PAPER = configs_dir() / "scenarios" / "tube_mpc_paper.toml"
@@ -63,6 +70,27 @@ def test_vehicle_parameters_merge_per_controller_and_keep_integers() -> None:
     assert s.seed_values(3) == [s.first_seed, s.first_seed + 1, s.first_seed + 2]
 
 
+def test_each_controller_flies_the_estimator_of_its_own_model() -> None:
+    """Rule 1: the drag-modelling controllers share the drag-1.893 filter, the PID gets drag 0, PX4 none."""
+    s = load_scenario(PAPER)
+    assert estimator_model_mismatches(s) == []
+    for label in ("tube_mpc", "mpc", "lqr", "lqr_ff"):
+        assert s.estimator_for(label) == s.estimator and s.estimator["drag_per_s"] == pytest.approx(1.893)
+    pid = s.estimator_for("pid")
+    assert pid["drag_per_s"] == 0.0 and {**pid, "drag_per_s": s.estimator["drag_per_s"]} == s.estimator
+    assert s.estimator_for("px4") == {"estimator": "passthrough"}
+
+
+def test_an_estimator_set_up_for_another_controller_s_model_is_named() -> None:
+    data = copy.deepcopy(paper_data())
+    del data["scenario"]["controller"]["pid"]["estimator"]  # the PID back on the MPCs' drag-1.893 filter
+    data["scenario"]["controller"]["mpc"]["estimator"] = {"estimator": "kalman"}  # the shipped drag 0
+    found = estimator_model_mismatches(parse_scenario(data, "bad.toml"))
+    assert len(found) == 2
+    assert "controller 'mpc' models drag 1.893 1/s but its Kalman estimator 0 1/s" in found[0]
+    assert "controller 'pid' models drag 0 1/s but its Kalman estimator 1.893 1/s" in found[1]
+
+
 def _expect(data: dict[str, Any], match: str) -> None:
     with pytest.raises(ScenarioError, match=match):
         parse_scenario(data, "bad.toml")
@@ -94,6 +122,7 @@ def _with(path: tuple[str, ...], value: Any) -> dict[str, Any]:
         ),
         (("scenario", "controller", "mpc", "controller"), "warp", r"scenario.controller.mpc.controller: unknown"),
         (("scenario", "controller", "mpc", "gains"), {}, r"unknown key scenario.controller.mpc.gains"),
+        (("scenario", "controller", "pid", "estimator"), "magic", r"scenario.controller.pid.estimator must be"),
         (("scenario", "paper", "simulation", "mpc", "rmse"), 0.1, r"unknown key scenario.paper.simulation.mpc.rmse"),
         (("scenario", "paper", "simulation", "ghost"), {"rmse_m": 1.0}, r"unknown key scenario.paper.simulation.ghost"),
         (("scenario", "goals", "controller"), "ghost", r"scenario.goals.controller 'ghost' is not in"),

@@ -200,6 +200,36 @@ def test_applied_input_is_nominal_plus_feedback_minus_estimate_through_the_attit
         assert out.log[f"tube_v_hi_{axis}"] == pytest.approx(ctrl.velocity_bounds[1][j], abs=1e-12)
 
 
+@pytest.mark.parametrize("limited", ["applied", "nominal"])
+def test_the_jerk_limit_holds_the_whole_applied_input_unless_told_nominal(limited: str) -> None:
+    """Issue 13: the linear MPC's jerk limit holds its whole input; "applied" gives the tube the same limit."""
+    jerk = 10.0  # 0.2 m/s^2 a tick at 50 Hz
+    cfg = TubeMpcController.default_config(
+        limits=motion_limits(max_jerk_m_s3=jerk), tube=tube_config(rate_limited_input=limited)
+    )
+    ctrl = TubeMpcController(cfg)
+    traj = Hover((0.0, 0.0, -1.0))
+    x = np.array([0.0, 0.0, -1.0, 0.0, 0.0, 0.0])
+    inputs = [np.array(ctrl.step(ControlContext(0.0, vehicle(0.0, x), traj, 0.5)).acceleration_ned_m_s2)]
+    # an error inside S and a jump of the estimate: K e and -w_hat step by ~0.6 m/s^2 on every axis
+    x_meas = x + np.array([0.05, -0.05, 0.05, 0.05, -0.05, 0.05])
+    for k in (1, 2):
+        ctx = ControlContext(k * DT, vehicle(k * DT, x_meas), traj, 0.5, (0.3, -0.3, 0.3))
+        out = ctrl.step(ctx)
+        assert out.fallback is None and out.log["in_tube"] == 1.0
+        inputs.append(np.array(out.acceleration_ned_m_s2))
+    steps = np.abs(np.diff(inputs, axis=0)).max(axis=1)
+    if limited == "applied":
+        assert steps.max() <= jerk * DT + 1e-9, steps
+    else:  # only u_bar is limited: the feedback and the estimate pass through at once
+        assert steps[0] > 2.0 * jerk * DT, steps
+
+
+def test_a_bad_rate_limited_input_is_named() -> None:
+    with pytest.raises(ValueError, match="rate_limited_input"):
+        tube_config(rate_limited_input="both")
+
+
 def test_offset_free_with_an_exact_disturbance_estimate() -> None:
     ctrl = TubeMpcController()
     traj = Hover((0.0, 0.0, -1.0))
