@@ -1,15 +1,16 @@
 """The output of ``companion bench tube_mpc_paper``: one table next to the paper's, JSON, Markdown, PNGs.
 
 The summary (:func:`summarise`) holds, per controller, the per-seed figures of
-:mod:`companion.experiments.tube_mpc_003.bench_tube_metrics`, their mean/std/min/max over the seeds, the paper's
-numbers and the scenario's goals checked against the means (violation goals against the totals over all seeds).
-:func:`format_table` prints it with one row per controller and "ours | paper" column pairs; paper
-values from another of its experiments than the simulation table are marked ``†``.
+:mod:`companion.experiments.tube_mpc_003.bench_tube_metrics`, their mean/std/min/max and mean ± 95 % CI over the
+seeds (:mod:`~companion.experiments.tube_mpc_003.bench_tube_stats`), the estimator it flew with, the paper's numbers,
+the paired tests behind any ordering and the scenario's goals checked against the means (violation goals against
+the totals over all seeds; an ordering goal only through the paired tests). :func:`format_table` prints it with one
+row per controller and "ours | paper" column pairs (ours: mean ± CI half-width); paper values from another of its
+experiments than the simulation table are marked ``†``.
 """
 
 from __future__ import annotations
 
-import itertools
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -21,7 +22,13 @@ from companion.controller_configs import controller_config
 from companion.controllers.attitude_map import acceleration_bounds
 from companion.experiments.report import write_results
 from companion.experiments.scenario_config import Scenario
-from companion.experiments.tube_mpc_003.bench_tube_metrics import RunData, aggregate, controller_box
+from companion.experiments.tube_mpc_003.bench_tube_metrics import METRIC_KEYS, RunData, aggregate, controller_box
+from companion.experiments.tube_mpc_003.bench_tube_stats import (
+    comparisons,
+    confidence,
+    format_comparisons,
+    ordering_met,
+)
 from companion.experiments.tube_mpc_003.bench_tube_wind_bound import scenario_wind_bounds
 from companion.reports.plots import plot_errors, plot_paths_3d, plot_tube
 
@@ -51,6 +58,8 @@ def summarise(
             "config": str(c.config_path),
             "per_seed": per_seed,
             **aggregate([m for _, m in mine]),
+            "ci": confidence(per_seed, METRIC_KEYS),
+            "estimator": scenario.estimator_for(c.label),
             "errors": [run.error for run, _ in mine if run.error],
             "paper": dict(paper.values) if paper else {},
             "paper_experiment": dict(paper.experiment) if paper else {},
@@ -65,7 +74,8 @@ def summarise(
         "wind_window_s": _window(scenario.mission.wind_window),
         "turn_window_s": _window(scenario.turn_window),
         "results": results,
-        "goals": check_goals(scenario, results),
+        "comparisons": (found := comparisons(results, scenario.goals.controller, scenario.goals.ordering)),
+        "goals": check_goals(scenario, results, found),
         "goal_controller": scenario.goals.controller,
         "wind_bound": wind_bound(scenario, runs),
         "wall_time_s": wall_time_s,
@@ -101,8 +111,14 @@ def _window(window: Any) -> list[float] | None:
     return None if window is None else [window.start_s, window.end_s]
 
 
-def check_goals(scenario: Scenario, results: Mapping[str, Any]) -> list[dict[str, Any]]:
-    """Each goal of ``[scenario.goals]`` with the measured value and whether it is met."""
+def check_goals(
+    scenario: Scenario, results: Mapping[str, Any], found: Sequence[Mapping[str, Any]] | None = None
+) -> list[dict[str, Any]]:
+    """Each goal of ``[scenario.goals]`` with the measured value and whether it is met.
+
+    The RMSE ordering is met only when the paired tests ``found`` (:func:`~companion.experiments.tube_mpc_003.
+    bench_tube_stats.comparisons`) separate every neighbour pair in that order; without them, never.
+    """
     goals, out = scenario.goals, []
     row = results.get(goals.controller or "")
     for key, bound in goals.bounds.items():
@@ -116,8 +132,9 @@ def check_goals(scenario: Scenario, results: Mapping[str, Any]) -> list[dict[str
     present = [label for label in goals.ordering if label in results]
     if len(present) >= 2:
         rmse = [results[label]["mean"].get("rmse_m", math.nan) for label in present]
-        met = all(a < b for a, b in itertools.pairwise(rmse))
-        out.append({"goal": "RMSE ordering " + " < ".join(present), "value": rmse, "met": bool(met)})
+        met = found is not None and ordering_met(found, present)
+        goal = "RMSE ordering " + " < ".join(present) + " (paired test, every neighbour pair)"
+        out.append({"goal": goal, "value": rmse, "met": bool(met)})
     return out
 
 
@@ -126,10 +143,15 @@ def _num(value: float, digits: int) -> str:
 
 
 def _ours(row: Mapping[str, Any], key: str, digits: int) -> str:
-    mean, std = row["mean"].get(key, math.nan), row["std"].get(key, math.nan)
-    if not math.isfinite(mean):
+    """Mean ± the 95 % CI half-width over the seeds (the mean alone for one seed)."""
+    ci = row.get("ci", {}).get(key)
+    mean = row["mean"].get(key, math.nan) if ci is None else ci["mean"]
+    half = math.nan if ci is None else ci["half_width"]
+    if mean is None or not math.isfinite(mean):
         return "n/a"
-    return _num(mean, digits) if len(row["per_seed"]) < 2 else f"{_num(mean, digits)}±{_num(std, digits)}"
+    if half is None or not math.isfinite(half):
+        return _num(mean, digits)
+    return f"{_num(mean, digits)}±{_num(half, digits)}"
 
 
 def _paper(row: Mapping[str, Any], key: str, digits: int) -> str:
@@ -179,6 +201,8 @@ def format_table(summary: Mapping[str, Any]) -> str:
     lines.insert(2, "-" * len(lines[0]))
     seeds = summary["seeds"]
     lines.append(_legend(summary, len(seeds)))
+    lines += _provenance(summary)
+    lines += format_comparisons(summary.get("comparisons", []), UNITS)
     bound = _bound_line(summary)
     if bound:
         lines.append(bound)
@@ -213,11 +237,36 @@ def _hold_clause(b: Mapping[str, Any]) -> str:
     )
 
 
+UNITS = {"rmse_m": "m", "max_wind_error_m": "m", "overshoot_percent": "%", "settling_time_s": "s"}
+
+
+def _estimator_text(table: Mapping[str, Any] | None) -> str:
+    if not table:
+        return "?"
+    name = table.get("estimator", "?")
+    if name == "passthrough":
+        return "none (passthrough)"
+    drag = table.get("drag_per_s")
+    return f"{name}" + ("" if drag is None else f" drag {drag:g} 1/s")
+
+
+def _provenance(summary: Mapping[str, Any]) -> list[str]:
+    """Where each row's numbers come from: the controller config and the estimator it flew with."""
+    parts = []
+    for label in summary["controllers"]:
+        row = summary["results"][label]
+        config = Path(str(row.get("config", ""))).name
+        estimator = _estimator_text(row.get("estimator"))
+        parts.append(f"{label} = {row.get('controller', label)} ({config}), estimator {estimator}")
+    return ["rows: " + "; ".join(parts)] if parts else []
+
+
 def _legend(summary: Mapping[str, Any], n_seeds: int) -> str:
     rmse = summary["rmse_window_s"]
     window = f"{rmse[0]:g}-{rmse[1]:g} s" if rmse else "whole flight"
     return (
-        f"ours: mean±std over {n_seeds} seed(s) {summary['seeds']}; RMSE over {window}; violations: ticks summed over "
+        f"ours: mean±95 % CI half-width (Student t) over {n_seeds} seed(s) {summary['seeds']}; RMSE over {window}; "
+        f"an ordering is stated only where the paired test below separates two rows; violations: ticks summed over "
         f"the seeds (bench_tube_metrics defines them); † paper value from its real-flight table. "
         f"Paper: {summary['paper_source']}"
     )
@@ -239,6 +288,8 @@ def format_markdown(summary: Mapping[str, Any]) -> str:
     for label in summary["controllers"]:
         lines.append("| " + " | ".join([label, *_cells(summary["results"][label])]) + " |")
     lines += ["", _legend(summary, len(summary["seeds"])), ""]
+    lines += [f"- {line}" for line in _provenance(summary)] + [""]
+    lines += [f"- {line}" for line in format_comparisons(summary.get("comparisons", []), UNITS)] + [""]
     bound = _bound_line(summary)
     if bound:
         lines += [bound, ""]

@@ -169,6 +169,10 @@ def test_table_json_markdown_and_plots(tmp_path: Path) -> None:
     assert data["results"]["px4"]["paper"]["rmse_m"] == pytest.approx(0.693)
     assert data["results"]["tube_mpc"]["mean"]["settling_time_s"] == pytest.approx(2.0)
     assert len(data["results"]["tube_mpc"]["per_seed"]) == 2
+    # rule 3: mean ± 95 % CI per metric, orderings through the paired test (px4 1.05x off on both seeds: separated)
+    assert data["results"]["tube_mpc"]["ci"]["rmse_m"]["n"] == 2
+    assert "paired test max_wind_error_m" in table and "tube_mpc vs px4: tube_mpc < px4" in table
+    assert "estimator kalman drag 1.893 1/s" in table and "px4 = px4 (px4.toml), estimator none" in table
     assert all(p.stat().st_size > 1000 for p in files if p.suffix == ".png")
     # the wind's lower bound (bench_tube_wind_bound) for the goal controller's box sits beside the goals
     bound = data["wind_bound"]
