@@ -32,10 +32,16 @@ published numbers::
     [scenario.paper.flight.px4]          # a second table (another experiment of the paper), marked as such
     rmse_m = 0.693
 
+    step_scenario = "tube_mpc_paper_step"   # optional: the scenario whose step gives this table's overshoot, settling
+
     [scenario.goals]                     # what the bench checks and reports as met / not met
     controller = "tube_mpc"
     rmse_m = 0.05
     ordering = ["tube_mpc", "mpc"]       # strictly increasing RMSE
+
+A scenario may start from another: ``base = "tube_mpc_paper"`` in ``[scenario]`` takes every ``[scenario]`` key this
+file does not set from that file (key by key, not merged deeper: a table set here replaces the base's whole table);
+the mission tables are always the file's own.
 
 Every mistake raises :class:`ScenarioError` (a :class:`~companion.runtime.mission_config.MissionError`)
 naming the file and the key.
@@ -70,8 +76,9 @@ GOAL_KEYS = (
 
 _SCENARIO_KEYS = {
     "name", "description", "airframe", "controllers", "seeds", "first_seed", "rmse_window_s", "turn_window_s",
-    "estimator", "vehicle_params", "controller", "paper", "goals",
+    "estimator", "vehicle_params", "controller", "paper", "goals", "base", "step_scenario",
 }  # fmt: skip
+_MAX_BASE_DEPTH = 4
 _CONTROLLER_KEYS = {"controller", "config", "overrides", "vehicle_params", "estimator"}
 _PAPER_KEYS = {"source", "simulation", "flight"}
 _PAPER_TABLES = ("simulation", "flight")
@@ -126,6 +133,8 @@ class Scenario:
     goals: Goals = field(default_factory=Goals)
     description: str = ""
     source: str = "<scenario>"
+    step_scenario: str | None = None
+    """The scenario (name or path) whose step windows give this table's overshoot and settling (None: none)."""
 
     def controller(self, label: str) -> ScenarioController:
         """The controller entry with this label (KeyError if there is none)."""
@@ -179,7 +188,7 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<scenario>") -> Scena
     """Validate a scenario table (as read from TOML)."""
     if not isinstance(data, Mapping) or not isinstance(data.get("scenario"), Mapping):
         raise ScenarioError(f"{source}: a scenario needs a [scenario] table")
-    s = data["scenario"]
+    s = _with_base(source, data["scenario"])
     check_keys(source, "scenario", s, _SCENARIO_KEYS)
     try:
         mission = parse_mission({k: v for k, v in data.items() if k != "scenario"}, source)
@@ -214,7 +223,30 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<scenario>") -> Scena
         goals=_goals(source, s.get("goals", {}), set(labels)),
         description=as_string(source, "scenario.description", s.get("description", ""), empty=True),
         source=source,
+        step_scenario=_optional_string(source, "scenario.step_scenario", s.get("step_scenario")),
     )
+
+
+def _optional_string(source: str, key: str, value: Any) -> str | None:
+    return None if value is None else as_string(source, key, value)
+
+
+def _with_base(source: str, table: Mapping[str, Any], depth: int = 0) -> Mapping[str, Any]:
+    """``table`` over its ``base`` scenario's ``[scenario]`` keys (module docstring); a base of a base too."""
+    check_keys(source, "scenario", table, _SCENARIO_KEYS)
+    if "base" not in table:
+        return table
+    if depth >= _MAX_BASE_DEPTH:
+        raise ScenarioError(f"{source}: scenario.base nests more than {_MAX_BASE_DEPTH} deep (a cycle?)")
+    name = as_string(source, "scenario.base", table["base"])
+    data, base_source = read_scenario_toml(name)
+    base = data.get("scenario")
+    if not isinstance(base, Mapping):
+        raise ScenarioError(f"{source}: scenario.base {name!r}: {base_source} has no [scenario] table")
+    merged = dict(_with_base(base_source, base, depth + 1))
+    merged.pop("step_scenario", None)  # a base's companion scenario is the base's, not this one's
+    merged.update({k: v for k, v in table.items() if k != "base"})
+    return merged
 
 
 def _estimator(source: str, where: str, value: Any) -> dict[str, Any]:

@@ -60,7 +60,14 @@ LOCKSTEP_TIMEOUT_S = 10.0
 _U0 = ("u0_n", "u0_e", "u0_d")
 _XBAR = ("xbar_n", "xbar_e", "xbar_d", "xbar_vn", "xbar_ve", "xbar_vd")
 _BOX = ("u_box_n", "u_box_e")
-_LOGGED = (*_U0, *_XBAR, "in_tube", *_BOX)
+_UBAR = ("ubar_n", "ubar_e", "ubar_d", "tube_u_lo_n", "tube_u_lo_e", "tube_u_lo_d", "tube_u_hi_n", "tube_u_hi_e")
+_LOGGED = (*_U0, *_XBAR, "in_tube", *_BOX, *_UBAR, "tube_u_hi_d")
+STEP_KEYS = (
+    "step_overshoot_percent", "step_settling_time_s", "input_bound_ticks_before_wind", "rate_bound_ticks_before_wind",
+    "tightened_bound_ticks_before_wind",
+)  # fmt: skip
+"""What a table takes from its step scenario's flight of the same controller and seed (the bound ticks renamed
+``step_*_bound_ticks``)."""
 
 Progress = Callable[[float], None]
 
@@ -138,6 +145,7 @@ def fly_run(
         nominal_state=extra[:, 3:9] if half_widths is not None else None,
         in_tube=extra[:, 9],
         u_box_ne_m_s2=extra[:, 10:12],
+        nominal_input=extra[:, 12:21] if half_widths is not None else None,
         tube_half_widths=half_widths,
         hover_thrust=flight.hover_thrust,
         flight={k: metrics[k] for k in ("overshoot_percent", "settling_time_s", "fallbacks")},
@@ -157,7 +165,7 @@ def measure(scenario: Scenario, run: RunData) -> dict[str, float]:
     entry = scenario.controller(run.label)
     box = controller_box(controller_config(str(entry.config_path), entry.overrides), entry.label)
     m = scenario.mission
-    return run_metrics(run, box, scenario.rmse_window, scenario.turn_window, m.wind_window)
+    return run_metrics(run, box, scenario.rmse_window, scenario.turn_window, m.wind_window, m.step_windows)
 
 
 def _flight(
@@ -166,6 +174,31 @@ def _flight(
     scenario = load_scenario(source)
     run = fly_run(scenario, label, seed, report, vehicle_params=params)
     return run, measure(scenario, run)
+
+
+def _check(scenario: Scenario, labels: Sequence[str]) -> None:
+    """An unknown label (KeyError), a bad controller table or an unfair estimator fails before anything flies."""
+    for label in labels:
+        entry = scenario.controller(label)
+        try:
+            make_controller(controller_config(str(entry.config_path), entry.overrides))
+        except (ControllerConfigError, ValueError) as exc:
+            raise ControllerConfigError(f"{scenario.name}: controller {label!r}: {exc}") from exc
+    unfair = estimator_model_mismatches(scenario)  # rule 1 of companion.experiments
+    if unfair:
+        raise ControllerConfigError("; ".join(unfair))
+
+
+def merge_step(
+    table: Sequence[tuple[RunData, dict[str, float]]], step: Sequence[tuple[RunData, Mapping[str, float]]]
+) -> None:
+    """Copy :data:`STEP_KEYS` of each step flight into the table's flight of the same controller and seed."""
+    by_run = {(run.label, run.seed): m for run, m in step}
+    for run, m in table:
+        found = by_run.get((run.label, run.seed), {})
+        for key in STEP_KEYS:
+            name = key if key.startswith("step_") else "step_" + key.removesuffix("_before_wind")
+            m[name] = float(found.get(key, math.nan))
 
 
 def run(
@@ -178,43 +211,57 @@ def run(
     controllers: Sequence[str] | None = None,
     progress: bool | None = None,
     vehicle_params: Mapping[str, float] | None = None,
+    step: bool = True,
 ) -> dict[str, Any]:
     """Fly every (controller, seed), print the table, write the report folder; returns the summary.
 
-    ``jobs`` flights at a time in local processes (default: one per core), or on the Dask cluster at ``scheduler``
-    (``"local"``: an embedded one of ``jobs`` workers); a bad value of either is a
-    :class:`~companion.experiments.runner.CampaignError` before anything flies.
+    With ``step`` and a ``scenario.step_scenario``, the same controllers and seeds also fly that scenario in the same
+    campaign; its step metrics fill the table's overshoot and settling columns (:func:`merge_step`), its own table
+    is ``summary["step"]`` and ``report/step/``. ``jobs`` flights at a time in local processes (default: one per
+    core), or on the Dask cluster at ``scheduler`` (``"local"``: an embedded one of ``jobs`` workers); a bad value
+    of either is a :class:`~companion.experiments.runner.CampaignError` before anything flies.
     """
     params = dict(vehicle_params or {})
     scenario = load_scenario(scenario_name)
     labels = list(controllers) if controllers else [c.label for c in scenario.controllers]
-    for label in labels:  # an unknown label (KeyError) or a bad controller table fails before anything flies
-        entry = scenario.controller(label)
-        try:
-            make_controller(controller_config(str(entry.config_path), entry.overrides))
-        except (ControllerConfigError, ValueError) as exc:
-            raise ControllerConfigError(f"{scenario_name}: controller {label!r}: {exc}") from exc
-    unfair = estimator_model_mismatches(scenario)  # rule 1 of companion.experiments: before anything flies
-    if unfair:
-        raise ControllerConfigError("; ".join(unfair))
-    tasks = [(label, seed) for seed in scenario.seed_values(seeds) for label in labels]
+    stepped = load_scenario(scenario.step_scenario) if step and scenario.step_scenario else None
+    for s in (scenario, stepped):
+        if s is not None:
+            _check(s, labels)
+    seed_list = scenario.seed_values(seeds)
+    flown = [scenario] + ([stepped] if stepped is not None else [])
+    tasks = [(s.source, label, seed, params) for s in flown for seed in seed_list for label in labels]
     wall0 = time.perf_counter()
     results = run_flights(
         _flight,
-        [(scenario.source, label, seed, params) for label, seed in tasks],
-        [f"{label} seed {seed}" for label, seed in tasks],
+        tasks,
+        [f"{Path(src).stem} {label} seed {seed}" for src, label, seed, _ in tasks],
         jobs=jobs,
         scheduler=scheduler,
         progress=progress,
     )
-    summary = summarise(scenario, results, time.perf_counter() - wall0, default_jobs() if jobs is None else jobs)
+    wall = time.perf_counter() - wall0
+    n_jobs = default_jobs() if jobs is None else jobs
+    table = results[: len(seed_list) * len(labels)]
+    step_results = results[len(table) :]
+    if stepped is not None:
+        merge_step(table, step_results)
+    summary = summarise(scenario, table, wall, n_jobs)
+    summary["step_scenario"] = None if stepped is None else stepped.name
+    summary["flights"] = len(tasks)
     summary["executor"] = describe_executor(jobs, scheduler)
     summary["results_digest"] = results_digest(results)
+    if stepped is not None:
+        summary["step"] = summarise(stepped, step_results, wall, n_jobs)
     print(format_table(summary))
+    if stepped is not None:
+        head = f"\n{stepped.name} (the step behind the overshoot and settling columns):\n"
+        print(head + format_table(summary["step"]))
     if report is not None:
-        files = write_report(report, summary, [r for r, _ in results])
-        print(f"report: {report} ({', '.join(p.name for p in files)})")
-    wall = summary["wall_time_s"]
+        files = write_report(report, summary, [r for r, _ in table])
+        if stepped is not None:
+            files += write_report(report / "step", summary["step"], [r for r, _ in step_results])
+        print(f"report: {report} ({', '.join(sorted({p.name for p in files}))})")
     print(f"wall time {wall:.1f} s for {len(tasks)} flights ({summary['executor']}), {len(tasks) / wall:.3f} flights/s")
     print(f"results digest (all but the timings): {summary['results_digest']}")
     return summary
@@ -265,6 +312,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     add_campaign_arguments(p)
     p.add_argument("--controllers", default=None, help="comma-separated labels (default: all of the scenario)")
     p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--no-step", action="store_true", help="do not fly the scenario's step_scenario")
     p.add_argument(
         "--set",
         action="append",
@@ -288,6 +336,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             controllers=labels,
             progress=False if args.no_progress else None,
             vehicle_params=params,
+            step=not args.no_step,
         )
     except (MissionError, ControllerConfigError, CampaignError, KeyError) as exc:
         message = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
@@ -296,7 +345,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 0 if all(r["errors"] == [] for r in summary["results"].values()) else 1
 
 
-__all__ = ["DEFAULT_SCENARIO", "fly_run", "main", "measure", "parse_param_assignments", "run"]
+__all__ = [
+    "DEFAULT_SCENARIO",
+    "STEP_KEYS",
+    "fly_run",
+    "main",
+    "measure",
+    "merge_step",
+    "parse_param_assignments",
+    "run",
+]
 
 
 if __name__ == "__main__":

@@ -21,7 +21,18 @@ Per flight (:func:`run_metrics`; times are seconds after tracking starts):
   minima in; the mean keeps the first and averages out the others, and left unclipped it stays an
   unbiased figure to average over seeds.
   ``turn_excursion_worst_m``: the largest single excursion (JSON), noise included.
+* ``step_overshoot_percent`` / ``step_settling_time_s`` (:func:`step_response`; a scenario with a real step, such
+  as ``tube_mpc_paper_step``): the worst over the mission's step windows, measured from the instant the reference
+  jumps inside the window (overshoot past the new setpoint along the step in % of the step; settling until
+  ||p − r|| stays within max(5 % of the step, 0.05 m) to the window's end, NaN if it never does).
 * ``max_wind_error_m``: max ||p − r|| over the mission's wind window.
+* ``*_bound_ticks_before_wind``: is a constraint active? Ticks before the wind on which, on some axis, the applied
+  input u0 sits on U (``input_bound``: within 1e-6 m/s² of a face of the box :func:`violations` checks, or beyond
+  it), the change of u0 from the tick before reaches the jerk limit's jerk · dt (``rate_bound``, within 1e-6; NaN
+  for controllers that do not enforce one, :data:`RATE_LIMITED_CONTROLLERS`), or
+  the tube's nominal ū sits on its tightened box U ⊖ K S + ŵ (``tightened_bound``, logged ``tube_u_lo/hi_*``;
+  NaN for other controllers). Zero everywhere means the constrained controllers flew as their unconstrained
+  (LQR) laws.
 * ``state_violations``: ticks whose measured NED velocity lies outside the controller's configured box
   X (``[limits]``: |v_n|, |v_e| ≤ max horizontal, −max up ≤ v_d ≤ max down), by more than 1e-6 m/s.
 * ``input_violations``: ticks on which (a) the commanded virtual control u0 (the acceleration the outer
@@ -66,15 +77,21 @@ METRIC_KEYS = (
     "turn_excursion_worst_m",
     "max_wind_error_m", "state_violations", "input_violations", "state_violations_before_wind",
     "input_violations_before_wind", "tube_exit_ticks_before_wind", "solve_p50_us", "solve_p99_us", "step_p99_us",
-    "fallbacks", "wall_time_s",
+    "fallbacks", "wall_time_s", "step_overshoot_percent", "step_settling_time_s", "input_bound_ticks_before_wind",
+    "rate_bound_ticks_before_wind", "tightened_bound_ticks_before_wind",
 )  # fmt: skip
 """Every figure :func:`run_metrics` returns besides ``ok`` and ``samples``."""
 
 SUMMED = (
     "state_violations", "input_violations", "state_violations_before_wind", "input_violations_before_wind",
-    "tube_exit_ticks_before_wind",
+    "tube_exit_ticks_before_wind", "input_bound_ticks_before_wind", "rate_bound_ticks_before_wind",
+    "tightened_bound_ticks_before_wind", "step_input_bound_ticks", "step_rate_bound_ticks",
+    "step_tightened_bound_ticks",
 )  # fmt: skip
-"""Counts that are also reported as totals over the seeds."""
+"""Counts that are also reported as totals over the seeds (``step_*``: from the table's step scenario)."""
+
+ACTIVE_TOLERANCE = 1e-6
+"""How close (m/s², or m/s² a tick for the rate) to a bound counts as on it."""
 
 
 @dataclass(frozen=True)
@@ -107,6 +124,8 @@ class RunData:
     wall_time_s: float
     u_box_ne_m_s2: np.ndarray | None = None
     """Per tick, the horizontal half-widths (N, E) of the box U the controller used (NaN: not logged)."""
+    nominal_input: np.ndarray | None = None
+    """Per tick, the tube's ū (N, E, D) and its tightened box: columns [ū (3), lo (3), hi (3)] (NaN: not logged)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -115,6 +134,12 @@ class Box:
 
     limits: MotionLimits
     attitude: AttitudeLimits
+    rate_limited: bool = True
+    """Whether the controller enforces ``limits.max_jerk_m_s3`` (only then is a rate bound counted as active)."""
+
+
+RATE_LIMITED_CONTROLLERS = ("mpc", "tube_mpc")
+"""The controllers whose QP holds the jerk limit (the LQR, PID and PX4 rows do not enforce it)."""
 
 
 def controller_box(config: Mapping[str, Any], where: str) -> Box:
@@ -122,6 +147,7 @@ def controller_box(config: Mapping[str, Any], where: str) -> Box:
     return Box(
         dataclass_from_config(MotionLimits, config.get("limits", {}), f"{where}.limits"),
         dataclass_from_config(AttitudeLimits, config.get("attitude", {}), f"{where}.attitude"),
+        config.get("controller") in RATE_LIMITED_CONTROLLERS,
     )
 
 
@@ -203,12 +229,69 @@ def violations(run: RunData, box: Box, mask: np.ndarray) -> tuple[int, int]:
     return int(np.count_nonzero(state)), int(np.count_nonzero(command | thrust_out | tilt))
 
 
+def step_response(
+    time_s: np.ndarray, position_ned_m: np.ndarray, reference_ned_m: np.ndarray, window: StepWindow
+) -> tuple[float, float]:
+    """(overshoot %, settling s) of the step inside ``window`` (module docstring); NaN without a jump there."""
+    sel = _window_mask(time_s, window)
+    t, p, r = time_s[sel], position_ned_m[sel], reference_ned_m[sel]
+    if t.size < 2:
+        return math.nan, math.nan
+    moved = np.nonzero(np.linalg.norm(r - r[0], axis=1) > 1e-6)[0]
+    if moved.size == 0:
+        return math.nan, math.nan
+    k = int(moved[0])
+    step = r[-1] - r[0]
+    size = float(np.linalg.norm(step))
+    if size < 1e-6:
+        return math.nan, math.nan
+    past = (p[k:] - r[-1]) @ (step / size)
+    overshoot = max(0.0, float(past.max())) / size * 100.0
+    outside = np.nonzero(np.linalg.norm(p[k:] - r[k:], axis=1) > max(0.05 * size, 0.05))[0]
+    if outside.size == 0:
+        settling = 0.0
+    elif outside[-1] == t.size - k - 1:
+        settling = math.nan
+    else:
+        settling = float(t[k + outside[-1] + 1] - t[k])
+    return overshoot, settling
+
+
+def active_constraints(run: RunData, box: Box, mask: np.ndarray) -> tuple[float, float, float]:
+    """(input_bound, rate_bound, tightened_bound) tick counts among ``mask`` (module docstring)."""
+    u = run.u0_ned_m_s2
+    if u.size == 0 or not np.isfinite(u).any():
+        return math.nan, math.nan, math.nan
+    bounds = acceleration_bounds(run.hover_thrust, box.attitude, box.limits)
+    u_lo, u_hi = (np.tile(np.array(b), (u.shape[0], 1)) for b in bounds)
+    if run.u_box_ne_m_s2 is not None:
+        logged = run.u_box_ne_m_s2
+        u_hi[:, :2] = np.where(np.isfinite(logged), logged, u_hi[:, :2])
+        u_lo[:, :2] = np.where(np.isfinite(logged), -logged, u_lo[:, :2])
+    tol = ACTIVE_TOLERANCE
+    with np.errstate(invalid="ignore"):
+        on_box = np.any((u <= u_lo + tol) | (u >= u_hi - tol), axis=1)
+        jerk = box.limits.max_jerk_m_s3
+        on_rate = np.zeros(u.shape[0], dtype=bool)
+        if box.rate_limited and math.isfinite(jerk) and u.shape[0] > 1:
+            dt = np.diff(run.time_s)
+            on_rate[1:] = np.any(np.abs(np.diff(u, axis=0)) >= jerk * dt[:, None] - tol, axis=1)
+        tight = math.nan
+        nom = run.nominal_input
+        if nom is not None and nom.shape[0] == u.shape[0] and np.isfinite(nom[:, 3:]).any():
+            ubar, lo, hi = nom[:, :3], nom[:, 3:6], nom[:, 6:9]
+            tight = float(np.count_nonzero(np.any((ubar <= lo + tol) | (ubar >= hi - tol), axis=1) & mask))
+    rate = float(np.count_nonzero(on_rate & mask)) if box.rate_limited else math.nan
+    return float(np.count_nonzero(on_box & mask)), rate, tight
+
+
 def run_metrics(
     run: RunData,
     box: Box,
     rmse_window: StepWindow | None,
     turn_window: StepWindow | None,
     wind_window: StepWindow | None,
+    step_windows: Sequence[StepWindow] = (),
 ) -> dict[str, float]:
     """Every per-flight figure of the bench (see the module docstring); NaN where not measurable."""
     t, p, r = run.time_s, run.position_ned_m, run.reference_ned_m
@@ -222,6 +305,12 @@ def run_metrics(
     out["rmse_all_m"] = float(np.sqrt(np.mean(err**2)))
     out["overshoot_percent"] = float(run.flight.get("overshoot_percent", nan))
     out["settling_time_s"] = float(run.flight.get("settling_time_s", nan))
+    steps = [step_response(t, p, r, w) for w in step_windows]
+    overshoots = [o for o, _ in steps if math.isfinite(o)]
+    out["step_overshoot_percent"] = max(overshoots) if overshoots else nan
+    # the slowest step; one that never settles (NaN) is the worst of all
+    settlings = [st for o, st in steps if math.isfinite(o)]
+    out["step_settling_time_s"] = max(settlings, key=lambda x: math.inf if math.isnan(x) else x) if settlings else nan
     found = turn_excursions(t, p, r, turn_window) if turn_window is not None else []
     out["turn_overshoot_m"], out["turn_overshoot_percent"] = systematic_overshoot(found)
     out["turn_excursion_worst_m"] = max((e for _, _, e, _ in found), default=nan)
@@ -235,6 +324,11 @@ def run_metrics(
     out["state_violations"], out["input_violations"] = (float(n) for n in violations(run, box, np.ones_like(sel)))
     state_before, input_before = violations(run, box, before)
     out["state_violations_before_wind"], out["input_violations_before_wind"] = float(state_before), float(input_before)
+    (
+        out["input_bound_ticks_before_wind"],
+        out["rate_bound_ticks_before_wind"],
+        out["tightened_bound_ticks_before_wind"],
+    ) = active_constraints(run, box, before)
     flags = run.in_tube[before] if run.in_tube.shape == t.shape else np.zeros(0)
     logged = flags[np.isfinite(flags)]
     out["tube_exit_ticks_before_wind"] = float(np.count_nonzero(logged == 0.0)) if logged.size else nan
@@ -263,15 +357,19 @@ def aggregate(per_seed: Sequence[Mapping[str, float]]) -> dict[str, dict[str, fl
 
 
 __all__ = [
+    "ACTIVE_TOLERANCE",
     "METRIC_KEYS",
+    "RATE_LIMITED_CONTROLLERS",
     "SUMMED",
     "TILT_TOLERANCE_DEG",
     "TURN_FIT_HALF_WINDOW_S",
     "Box",
     "RunData",
+    "active_constraints",
     "aggregate",
     "controller_box",
     "run_metrics",
+    "step_response",
     "systematic_overshoot",
     "turn_excursions",
     "turn_overshoot",

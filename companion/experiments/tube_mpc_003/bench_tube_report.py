@@ -35,8 +35,8 @@ from companion.reports.plots import plot_errors, plot_paths_3d, plot_tube
 # (metric, header, unit, digits): the paired "ours | paper" columns
 COLUMNS = (
     ("rmse_m", "RMSE", "m", 3),
-    ("overshoot_percent", "max overshoot", "%", 1),
-    ("settling_time_s", "settling", "s", 2),
+    ("step_overshoot_percent", "max overshoot", "%", 1),
+    ("step_settling_time_s", "settling", "s", 2),
     ("turn_overshoot_percent", "turn overshoot", "%", 1),
     ("max_wind_error_m", "max wind error", "m", 3),
 )
@@ -154,7 +154,12 @@ def _ours(row: Mapping[str, Any], key: str, digits: int) -> str:
     return f"{_num(mean, digits)}±{_num(half, digits)}"
 
 
+PAPER_KEYS = {"step_overshoot_percent": "overshoot_percent", "step_settling_time_s": "settling_time_s"}
+"""The paper's name of a metric we compute under another (ours on a real step, the paper's table column)."""
+
+
 def _paper(row: Mapping[str, Any], key: str, digits: int) -> str:
+    key = PAPER_KEYS.get(key, key)
     value = row["paper"].get(key)
     if value is None:
         return "-"
@@ -172,6 +177,8 @@ def _cells(row: Mapping[str, Any]) -> list[str]:
         ("state_violations_before_wind", "input_violations_before_wind"),
     ):
         cells.append(f"{_num(tot.get(a, math.nan), 0)}/{_num(tot.get(b, math.nan), 0)}")
+    active = ("input_bound_ticks_before_wind", "rate_bound_ticks_before_wind", "tightened_bound_ticks_before_wind")
+    cells.append("/".join(_num(tot.get(k, math.nan), 0) for k in active))
     mean = row["mean"]
     cells.append(f"{_num(mean.get('solve_p50_us', math.nan), 0)}/{_num(mean.get('solve_p99_us', math.nan), 0)}")
     cells.append(_num(mean.get("step_p99_us", math.nan), 0))
@@ -184,8 +191,8 @@ def _headers() -> tuple[list[str], list[str]]:
     for _, name, unit, _ in COLUMNS:
         top += [f"{name} [{unit}]", ""]
         sub += ["ours", "paper"]
-    top += ["violations", "before wind", "solve p50/p99", "step p99", "runs"]
-    sub += ["state/input", "state/input", "[us]", "[us]", "ok"]
+    top += ["violations", "before wind", "active before wind", "solve p50/p99", "step p99", "runs"]
+    sub += ["state/input", "state/input", "U/rate/tight", "[us]", "[us]", "ok"]
     return top, sub
 
 
@@ -261,13 +268,21 @@ def _provenance(summary: Mapping[str, Any]) -> list[str]:
     return ["rows: " + "; ".join(parts)] if parts else []
 
 
+def _step_source(summary: Mapping[str, Any]) -> str:
+    step = summary.get("step_scenario")
+    if step:
+        return f"overshoot and settling: the step of scenario {step} (same controllers and seeds; its table below)"
+    return "overshoot and settling: this mission's step windows"
+
+
 def _legend(summary: Mapping[str, Any], n_seeds: int) -> str:
     rmse = summary["rmse_window_s"]
     window = f"{rmse[0]:g}-{rmse[1]:g} s" if rmse else "whole flight"
     return (
         f"ours: mean±95 % CI half-width (Student t) over {n_seeds} seed(s) {summary['seeds']}; RMSE over {window}; "
         f"an ordering is stated only where the paired test below separates two rows; violations: ticks summed over "
-        f"the seeds (bench_tube_metrics defines them); † paper value from its real-flight table. "
+        f"the seeds, active: ticks on which the box U, the jerk limit or the tube's tightened box binds (summed; "
+        f"bench_tube_metrics defines them); {_step_source(summary)}; † paper value from its real-flight table. "
         f"Paper: {summary['paper_source']}"
     )
 
@@ -323,4 +338,4 @@ def write_report(folder: Path, summary: Mapping[str, Any], runs: Sequence[RunDat
     return written
 
 
-__all__ = ["COLUMNS", "check_goals", "format_markdown", "format_table", "summarise", "write_report"]
+__all__ = ["COLUMNS", "PAPER_KEYS", "check_goals", "format_markdown", "format_table", "summarise", "write_report"]

@@ -20,7 +20,7 @@ from typing import Any
 
 from companion.experiments.statistics import ALPHA, mean_ci, ordering, paired_test
 
-COMPARED = ("rmse_m", "max_wind_error_m", "overshoot_percent", "settling_time_s")
+COMPARED = ("rmse_m", "max_wind_error_m", "step_overshoot_percent", "step_settling_time_s")
 """The metrics whose orderings a table may state (each only through the paired test)."""
 
 
@@ -61,12 +61,14 @@ def comparisons(
     claimed: Sequence[str],
     metrics: Sequence[str] = COMPARED,
 ) -> list[dict[str, Any]]:
-    """One entry per (metric, pair): mean difference a − b, p-value, pairs used and the verdict (module docstring)."""
+    """One entry per (metric, pair) with finite pairs: mean difference a − b, p-value, pairs and the verdict."""
     out = []
     for metric in metrics:
         for a, b in pairs(list(results), goal, claimed):
             xa, xb, seeds = paired_values(results[a]["per_seed"], results[b]["per_seed"], metric)
             test = paired_test(xa, xb)
+            if test.n == 0:  # not measured in this scenario (no wind, no step): nothing to compare
+                continue
             out.append(
                 {
                     "metric": metric,

@@ -91,6 +91,28 @@ def test_an_estimator_set_up_for_another_controller_s_model_is_named() -> None:
     assert "controller 'pid' models drag 0 1/s but its Kalman estimator 1.893 1/s" in found[1]
 
 
+def test_the_step_scenario_takes_the_paper_scenario_s_keys_it_does_not_set() -> None:
+    base, step = load_scenario(PAPER), load_scenario("tube_mpc_paper_step")
+    assert base.step_scenario == "tube_mpc_paper_step" and step.step_scenario is None
+    assert step.airframe == base.airframe and step.controllers == base.controllers
+    assert step.estimator == base.estimator and step.vehicle_params == base.vehicle_params and step.seeds == base.seeds
+    assert step.estimator_for("pid") == base.estimator_for("pid")
+    # its own: the paper's overshoot and settling columns only, no goals, the step mission
+    assert step.paper["pid"].values == {"overshoot_percent": 15.2, "settling_time_s": 10.12}
+    assert step.goals.controller is None and step.mission.wind_window is None
+    assert [(w.start_s, w.end_s) for w in step.mission.step_windows] == [(7.9, 28.0)]
+
+
+def test_a_bad_base_is_named(tmp_path: Path) -> None:
+    data = {"scenario": {"base": str(tmp_path / "nowhere.toml")}}
+    _expect(data, r"nowhere.toml: scenario file not found")
+    loop = tmp_path / "loop.toml"
+    loop.write_text(f'[scenario]\nbase = "{loop}"\n')
+    with pytest.raises(ScenarioError, match=r"scenario.base nests more than"):
+        load_scenario(loop)
+    _expect(_with(("scenario", "step_scenario"), 3), r"scenario.step_scenario must be a non-empty string")
+
+
 def _expect(data: dict[str, Any], match: str) -> None:
     with pytest.raises(ScenarioError, match=match):
         parse_scenario(data, "bad.toml")

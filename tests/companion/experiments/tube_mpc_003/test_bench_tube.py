@@ -24,8 +24,10 @@ from companion.experiments.tube_mpc_003.bench_tube import main as bench_main
 from companion.experiments.tube_mpc_003.bench_tube_metrics import (
     Box,
     RunData,
+    active_constraints,
     aggregate,
     run_metrics,
+    step_response,
     turn_excursions,
     turn_overshoot,
     violations,
@@ -180,6 +182,42 @@ def test_table_json_markdown_and_plots(tmp_path: Path) -> None:
     assert "wind error lower bound" in table and "wind error lower bound" in md
 
 
+def test_step_response_is_measured_from_the_reference_s_jump() -> None:
+    t = np.arange(0.0, 20.0, DT)
+    ref = np.zeros((t.size, 3))
+    ref[t >= 5.0, 0] = 2.0  # a 2 m north step at 5 s
+    pos = ref.copy()
+    after = t >= 5.0
+    tau = t[after] - 5.0
+    pos[after, 0] = 2.0 - 2.0 * np.exp(-tau) * np.cos(2.0 * tau)  # overshoots, then settles
+    overshoot, settling = step_response(t, pos, ref, StepWindow(4.9, 20.0))
+    past = (pos[after, 0] - 2.0).max()
+    assert overshoot == pytest.approx(100.0 * past / 2.0) and overshoot > 5.0
+    outside = np.nonzero(np.abs(pos[after, 0] - 2.0) > 0.1)[0][-1]  # the 5 % band of the 2 m step
+    assert settling == pytest.approx(tau[outside + 1], abs=1e-9) and 1.0 < settling < 3.0
+    # a window without a jump has no step; a response that never enters the band has no settling time
+    assert all(math.isnan(x) for x in step_response(t, pos, ref, StepWindow(6.0, 20.0)))
+    assert math.isnan(step_response(t, ref * 0.5, ref, StepWindow(4.9, 20.0))[1])
+
+
+def test_active_constraints_count_ticks_on_the_box_the_rate_limit_and_the_tightened_box() -> None:
+    run_data = made_up()
+    n = run_data.time_s.size
+    _lo, hi = acceleration_bounds(0.5, BOX.attitude, BOX.limits)
+    u = np.zeros((n, 3))
+    u[10, 0] = hi[0]  # on U for one tick: a jump there and back (two rate ticks, 3.4 m/s^2 > 40 m/s^3 * dt)
+    u[20:23, 1] = [0.0, 0.8, 0.0]  # a jump of 0.8 m/s^2 in one tick and back: two rate ticks more
+    nominal = np.full((n, 9), math.nan)
+    nominal[:, :3], nominal[:, 3:6], nominal[:, 6:9] = 0.0, -1.0, 1.0
+    nominal[30, 2] = 1.0  # u_bar on the tightened box
+    data = dataclasses.replace(run_data, u0_ned_m_s2=u, nominal_input=nominal, u_box_ne_m_s2=None)
+    everywhere = np.ones(n, dtype=bool)
+    assert active_constraints(data, BOX, everywhere) == (1.0, 4.0, 1.0)
+    assert math.isnan(active_constraints(data, dataclasses.replace(BOX, rate_limited=False), everywhere)[1])
+    before = run_data.time_s < 0.5  # the first 25 ticks: the box and the jumps, not the tightened box
+    assert active_constraints(data, BOX, before) == (1.0, 4.0, 0.0)
+
+
 def test_set_option_parses_plant_parameters() -> None:
     parsed = parse_param_assignments(["SIM_DIST_SIG=0.0", " SIM_WIND_E = 1.5", "SIM_NOISE_EN=0"])
     assert parsed == {"SIM_DIST_SIG": 0.0, "SIM_WIND_E": 1.5, "SIM_NOISE_EN": 0}
@@ -228,7 +266,7 @@ def short_scenario(tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.mark.sitl
 def test_a_short_flight_of_the_scenario_through_the_bench(short_scenario: Path, tmp_path: Path) -> None:
     labels = ["tube_mpc", "px4"]
-    summary = run(str(short_scenario), seeds=1, report=tmp_path, jobs=2, controllers=labels, progress=False)
+    summary = run(str(short_scenario), seeds=1, report=tmp_path, jobs=2, controllers=labels, progress=False, step=False)
     tube, px4 = (summary["results"][label]["per_seed"][0] for label in ("tube_mpc", "px4"))
     print(f"\ntube MPC {tube['rmse_m']:.3f} m, PX4 baseline {px4['rmse_m']:.3f} m RMSE over {SHORT_S:.0f} s")
     for m in (tube, px4):
