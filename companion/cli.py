@@ -7,6 +7,7 @@ Subcommands::
     companion run SCRIPT.py --connect URL  # a mission script using companion.runtime.script_api
     companion check FILE                   # validate a mission .toml or script .py without a vehicle
     companion bench [mpc|plant|loop|idle|latency|tube_step|tube_mpc_paper|lbmpc|lbmpc_step|all] [--seeds N]
+    companion bench tube_mpc_wind|tube_mpc_flight [--seeds N] [--jobs N]  # seed 003's wind sweep, real-flight table
                     [--jobs N] [--scheduler tcp://HOST:8786|local]   # the campaigns: flights on all cores or a cluster
     companion bench reliability [--fuzz-inputs N] [--soak-minutes N] [--out DIR] ...  # its own options, see --help
     companion bench tcmpc_step [--quick]  # seed 000's onboard TCMPC sample time vs Table 4
@@ -134,10 +135,10 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument(
         "which", nargs="?", default="all", help="which benchmark",
         choices=("all", "mpc", "plant", "loop", "idle", "latency", "tube_step", "tube_mpc_paper", "lbmpc", "lbmpc_step",
-                 "reliability", "tcmpc_step"),
+                 "reliability", "tcmpc_step", "tube_mpc_wind", "tube_mpc_flight"),
     )  # fmt: skip
     bench.add_argument("--quick", action="store_true", help="fewer repetitions")
-    bench.add_argument("--seeds", type=int, default=None, help="tube_mpc_paper: number of seeds")
+    bench.add_argument("--seeds", type=int, default=None, help="tube_mpc_*: number of seeds")
     bench.add_argument("--report", type=Path, default=None, help="tube_mpc_paper, lbmpc: results folder")
     bench.add_argument(
         "--scenario", default="all", help="lbmpc: ground_effect, step_response, mislearning, ball_catching or all"

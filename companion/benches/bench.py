@@ -9,8 +9,10 @@
               rate and 4 ms chunk lateness (companion.benches.bench_idle).
 * ``latency`` real time (speed factor 1): telemetry-to-setpoint latency p50/p99.
 * ``tube_step`` tube MPC step time on its scenario and the offline set computation (companion.benches.bench_tube_step).
-* ``tube_mpc_paper`` seed 003's comparison (companion.experiments.tube_mpc_003.bench_tube): 6 controllers x the
-  scenario's seeds over UDP in lockstep, ~1 min; not part of ``all``.
+* ``tube_mpc_paper`` seed 003's simulation table (companion.experiments.tube_mpc_003.bench_tube): 6 controllers x 20
+  seeds over UDP in lockstep, plus its step scenario; ``tube_mpc_wind`` its wind as a sweep of force
+  (bench_tube_wind_sweep); ``tube_mpc_flight`` its real-flight table (configs/scenarios/tube_mpc_flight.toml);
+  none is part of ``all``.
 * ``tcmpc_step`` seed 000's onboard attitude TCMPC sample p50/p99 beside bare Hildreth and DAQP on the same QPs
   and Table 4's figures (companion.benches.bench_tcmpc_step; plant side ``python -m plant_sitl.bench_tcmpc``).
 * ``lbmpc_step`` one LBMPC tick (dual EKF + QP) p50/p99 (companion.benches.bench_lbmpc_step).
@@ -19,8 +21,9 @@
 * ``lbmpc``   seed 002's experiments over UDP in lockstep (companion.experiments.lbmpc_002.bench_lbmpc): ground effect,
   step response, mis-learning (~1 min), ball catching; ``--scenario`` picks one; not part of ``all``.
 
-The two campaigns (``tube_mpc_paper``, ``lbmpc``) take ``--jobs N`` (flights at a time, default one per core) and
-``--scheduler tcp://HOST:8786`` (a Dask cluster) or ``--scheduler local`` (:mod:`companion.experiments.runner`).
+The campaigns (``tube_mpc_paper``, ``tube_mpc_wind``, ``tube_mpc_flight``, ``lbmpc``) take ``--jobs N`` (flights at
+a time, default one per core) and ``--scheduler tcp://HOST:8786`` (a Dask cluster) or ``--scheduler local``
+(:mod:`companion.experiments.runner`).
 """
 
 from __future__ import annotations
@@ -136,16 +139,19 @@ def bench(
 
         print("\n== LBMPC step, dual EKF + QP (companion.benches.bench_lbmpc_step)")
         status |= bench_lbmpc_step.main(["--steps", "2000" if quick else "4000"])
-    if which == "tube_mpc_paper":
+    if which in ("tube_mpc_paper", "tube_mpc_flight", "tube_mpc_wind"):
         from companion.experiments.runner import CampaignError
-        from companion.experiments.tube_mpc_003 import bench_tube
+        from companion.experiments.tube_mpc_003 import bench_tube, bench_tube_wind_sweep
 
+        folder = report or Path(f"runs/bench_{which}")
         try:
-            summary = bench_tube.run(
-                seeds=seeds, report=report or Path("runs/bench_tube_mpc_paper"), jobs=jobs, scheduler=scheduler
-            )
+            if which == "tube_mpc_wind":  # seed 003's wind as a sweep of force (its own table)
+                bench_tube_wind_sweep.run(seeds=seeds, report=folder, jobs=jobs, scheduler=scheduler)
+                return 0
+            scenario = "tube_mpc_paper" if which == "tube_mpc_paper" else "tube_mpc_flight"
+            summary = bench_tube.run(scenario, seeds=seeds, report=folder, jobs=jobs, scheduler=scheduler)
         except CampaignError as exc:
-            print(f"companion bench tube_mpc_paper: error: {exc}", file=sys.stderr)
+            print(f"companion bench {which}: error: {exc}", file=sys.stderr)
             return 2
         return 0 if all(not r["errors"] for r in summary["results"].values()) else 1
     if which in ("all", "tcmpc_step"):

@@ -176,7 +176,7 @@ def _flight(
     return run, measure(scenario, run)
 
 
-def _check(scenario: Scenario, labels: Sequence[str]) -> None:
+def check_controllers(scenario: Scenario, labels: Sequence[str]) -> None:
     """An unknown label (KeyError), a bad controller table or an unfair estimator fails before anything flies."""
     for label in labels:
         entry = scenario.controller(label)
@@ -227,7 +227,7 @@ def run(
     stepped = load_scenario(scenario.step_scenario) if step and scenario.step_scenario else None
     for s in (scenario, stepped):
         if s is not None:
-            _check(s, labels)
+            check_controllers(s, labels)
     seed_list = scenario.seed_values(seeds)
     flown = [scenario] + ([stepped] if stepped is not None else [])
     tasks = [(s.source, label, seed, params) for s in flown for seed in seed_list for label in labels]
@@ -348,6 +348,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 __all__ = [
     "DEFAULT_SCENARIO",
     "STEP_KEYS",
+    "check_controllers",
     "fly_run",
     "main",
     "measure",

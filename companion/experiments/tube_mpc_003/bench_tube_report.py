@@ -225,7 +225,8 @@ def _bound_line(summary: Mapping[str, Any]) -> str:
     if not b:
         return ""
     return (
-        f"wind error lower bound (any controller, the wind known at its onset; bench_tube_wind_bound): "
+        f"wind error lower bound for this scenario's [chosen] wind (any controller, the wind known at its onset; "
+        f"bench_tube_wind_bound): "
         f"{b['physics_m']:.3f} m with full thrust at any tilt, {b['tilt_m']:.3f} m within the tilt limit, "
         f"{b['box_m']:.3f} m within {summary['goal_controller']}'s box U, "
         f"{b.get('level_m', math.nan):.3f} m within U holding altitude "
