@@ -14,6 +14,7 @@ published numbers::
     rmse_window_s = [0.0, 60.0]          # tracking RMSE window (s after tracking starts)
     turn_window_s = [10.0, 50.0]         # where reference turning points are checked for overshoot
     estimator = { estimator = "kalman", drag_per_s = 1.9 }   # every run's estimator
+    telemetry_rates_hz = { LOCAL_POSITION_NED = 120.0 }     # optional: stream rates the companion requests
 
     [scenario.vehicle_params]            # plant start-up parameters of every run (plant-sitl --param)
     SIM_INNER_LOOP = 1
@@ -76,7 +77,7 @@ GOAL_KEYS = (
 
 _SCENARIO_KEYS = {
     "name", "description", "airframe", "controllers", "seeds", "first_seed", "rmse_window_s", "turn_window_s",
-    "estimator", "vehicle_params", "controller", "paper", "goals", "base", "step_scenario",
+    "estimator", "vehicle_params", "controller", "paper", "goals", "base", "step_scenario", "telemetry_rates_hz",
 }  # fmt: skip
 _MAX_BASE_DEPTH = 4
 _CONTROLLER_KEYS = {"controller", "config", "overrides", "vehicle_params", "estimator"}
@@ -135,6 +136,8 @@ class Scenario:
     source: str = "<scenario>"
     step_scenario: str | None = None
     """The scenario (name or path) whose step windows give this table's overshoot and settling (None: none)."""
+    telemetry_rates_hz: Mapping[str, float] = field(default_factory=dict)
+    """MAVLink message -> the rate (Hz) the companion requests, over the flight's defaults (SET_MESSAGE_INTERVAL)."""
 
     def controller(self, label: str) -> ScenarioController:
         """The controller entry with this label (KeyError if there is none)."""
@@ -224,7 +227,19 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<scenario>") -> Scena
         description=as_string(source, "scenario.description", s.get("description", ""), empty=True),
         source=source,
         step_scenario=_optional_string(source, "scenario.step_scenario", s.get("step_scenario")),
+        telemetry_rates_hz=_rates(source, s.get("telemetry_rates_hz", {})),
     )
+
+
+def _rates(source: str, table: Any) -> dict[str, float]:
+    if not isinstance(table, Mapping):
+        raise ScenarioError(f"{source}: scenario.telemetry_rates_hz must be a table of MESSAGE_NAME = Hz")
+    out = {}
+    for name, value in table.items():
+        if not (isinstance(name, str) and name.isupper()):
+            raise ScenarioError(f"{source}: scenario.telemetry_rates_hz.{name} is not a MAVLink message name")
+        out[name] = as_number(source, f"scenario.telemetry_rates_hz.{name}", value, positive=True)
+    return out
 
 
 def _optional_string(source: str, key: str, value: Any) -> str | None:

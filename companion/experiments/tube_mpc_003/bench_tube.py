@@ -117,6 +117,7 @@ def fly_run(
                     estimator=estimator,
                     on_tick=on_tick,
                 )
+                flight.stream_rates_hz.update(scenario.telemetry_rates_hz)  # e.g. a 120 Hz mocap position feed
                 vehicle.wait_for_vehicle(vehicle_timeout_s)
                 stats = run_lockstep(vehicle, flight, progress=on_progress, link_timeout_s=LOCKSTEP_TIMEOUT_S)
             finally:

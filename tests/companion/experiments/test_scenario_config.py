@@ -103,6 +103,26 @@ def test_the_step_scenario_takes_the_paper_scenario_s_keys_it_does_not_set() -> 
     assert [(w.start_s, w.end_s) for w in step.mission.step_windows] == [(7.9, 28.0)]
 
 
+def test_the_real_flight_scenario_is_the_paper_s_sec_4_3_on_its_own_airframe() -> None:
+    s = load_scenario("tube_mpc_flight")
+    assert s.airframe == "zy_x150" and [c.label for c in s.controllers] == ["tube_mpc", "mpc", "px4"]
+    assert s.telemetry_rates_hz == {"LOCAL_POSITION_NED": 120.0} and s.vehicle_params["SIM_INNER_LOOP"] == 0
+    assert estimator_model_mismatches(s) == [] and s.estimator_for("px4") == {"estimator": "passthrough"}
+    assert {k: p.values["rmse_m"] for k, p in s.paper.items()} == {"tube_mpc": 0.072, "mpc": 0.141, "px4": 0.693}
+    assert all(set(p.experiment.values()) == {"flight"} for p in s.paper.values())
+    winds = [e.value for e in s.mission.events]
+    assert max(winds) == pytest.approx(3.5) and winds[-1] == 0.0 and winds[:-1] == sorted(winds[:-1])
+    with open(configs_dir() / "airframes" / "zy_x150.toml", "rb") as f:
+        airframe = tomllib.load(f)
+    assert airframe["mass_kg"] == 0.35 and 2 * airframe["arm_length_m"] == pytest.approx(0.150)
+
+
+def test_telemetry_rates_must_be_message_names_and_positive_rates() -> None:
+    _expect(_with(("scenario", "telemetry_rates_hz"), {"position": 10.0}), r"is not a MAVLink message name")
+    _expect(_with(("scenario", "telemetry_rates_hz"), {"ODOMETRY": 0.0}), r"telemetry_rates_hz.ODOMETRY must be > 0")
+    _expect(_with(("scenario", "telemetry_rates_hz"), 120.0), r"telemetry_rates_hz must be a table")
+
+
 def test_a_bad_base_is_named(tmp_path: Path) -> None:
     data = {"scenario": {"base": str(tmp_path / "nowhere.toml")}}
     _expect(data, r"nowhere.toml: scenario file not found")

@@ -240,6 +240,8 @@ def test_cli_entry() -> None:
     args = build_parser().parse_args(["bench", "tube_mpc_paper", "--seeds", "2", "--report", "x"])
     assert (args.which, args.seeds, args.report) == ("tube_mpc_paper", 2, Path("x"))
     assert build_parser().parse_args(["bench", "tube_step"]).which == "tube_step"
+    for which in ("tube_mpc_wind", "tube_mpc_flight"):
+        assert build_parser().parse_args(["bench", which, "--seeds", "20", "--jobs", "2"]).which == which
 
 
 def test_the_step_benchmark_records_and_times_the_scenario() -> None:
