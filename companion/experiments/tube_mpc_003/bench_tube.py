@@ -22,6 +22,8 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
+import resource
 import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -190,6 +192,28 @@ def check_controllers(scenario: Scenario, labels: Sequence[str]) -> None:
         raise ControllerConfigError("; ".join(unfair))
 
 
+def campaign_cpu_s() -> float:
+    """User + system CPU seconds of this process and of its finished descendants (workers, plant-sitl, ...).
+
+    RUSAGE_CHILDREN counts descendants that ended and were waited for, grandchildren included: the campaign's CPU
+    cost whatever the machine's load, which a loaded machine's wall time is not.
+    """
+    own, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+
+
+BENCH_NAMES = {"tube_mpc_paper": "tube_mpc_paper", "tube_mpc_flight": "tube_mpc_flight"}
+"""Scenario name -> its ``companion bench`` name (others run through ``python -m ...bench_tube SCENARIO``)."""
+
+
+def campaign_command(name: str, seeds: int, jobs: int | None, scheduler: str | None, step: bool) -> str:
+    """The command line that reproduces a campaign (written into its results)."""
+    bench = BENCH_NAMES.get(name)
+    head = f"companion bench {bench}" if bench else f"python -m companion.experiments.tube_mpc_003.bench_tube {name}"
+    tail = (f" --jobs {jobs}" if jobs is not None else "") + (f" --scheduler {scheduler}" if scheduler else "")
+    return f"{head} --seeds {seeds}{tail}" + ("" if step or bench else " --no-step")
+
+
 def merge_step(
     table: Sequence[tuple[RunData, dict[str, float]]], step: Sequence[tuple[RunData, Mapping[str, float]]]
 ) -> None:
@@ -232,7 +256,7 @@ def run(
     seed_list = scenario.seed_values(seeds)
     flown = [scenario] + ([stepped] if stepped is not None else [])
     tasks = [(s.source, label, seed, params) for s in flown for seed in seed_list for label in labels]
-    wall0 = time.perf_counter()
+    wall0, load0, cpu0 = time.perf_counter(), os.getloadavg()[0], campaign_cpu_s()
     results = run_flights(
         _flight,
         tasks,
@@ -250,6 +274,9 @@ def run(
     summary = summarise(scenario, table, wall, n_jobs)
     summary["step_scenario"] = None if stepped is None else stepped.name
     summary["flights"] = len(tasks)
+    summary["load_average_1min"] = [load0, os.getloadavg()[0]]  # the machine's load at the start and the end
+    summary["cpu_time_s"] = campaign_cpu_s() - cpu0  # this process and every flight's processes, user + system
+    summary["command"] = campaign_command(scenario.name, len(seed_list), jobs, scheduler, step and stepped is not None)
     summary["executor"] = describe_executor(jobs, scheduler)
     summary["results_digest"] = results_digest(results)
     if stepped is not None:
@@ -264,6 +291,10 @@ def run(
             files += write_report(report / "step", summary["step"], [r for r, _ in step_results])
         print(f"report: {report} ({', '.join(sorted({p.name for p in files}))})")
     print(f"wall time {wall:.1f} s for {len(tasks)} flights ({summary['executor']}), {len(tasks) / wall:.3f} flights/s")
+    print(
+        f"CPU time {summary['cpu_time_s']:.1f} s ({summary['cpu_time_s'] / len(tasks):.2f} s a flight); 1-min load "
+        f"average {load0:.1f} -> {summary['load_average_1min'][1]:.1f}"
+    )
     print(f"results digest (all but the timings): {summary['results_digest']}")
     return summary
 

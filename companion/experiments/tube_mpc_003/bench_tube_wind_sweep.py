@@ -30,7 +30,7 @@ from companion.experiments.digest import results_digest
 from companion.experiments.report import write_results
 from companion.experiments.runner import CampaignError, add_campaign_arguments, describe_executor, run_flights
 from companion.experiments.scenario_config import Scenario, parse_scenario, read_scenario_toml
-from companion.experiments.tube_mpc_003.bench_tube import check_controllers, fly_run, measure
+from companion.experiments.tube_mpc_003.bench_tube import campaign_cpu_s, check_controllers, fly_run, measure
 from companion.experiments.tube_mpc_003.bench_tube_stats import comparisons, confidence
 from companion.experiments.tube_mpc_003.bench_tube_wind_bound import airframe_wind_limits
 from companion.experiments.validate import ScenarioError, as_int, as_number, as_string, check_keys
@@ -187,12 +187,15 @@ def run(
     check_controllers(scenario, labels)
     speeds = {f: at_force(source, f)[1] for f in sweep.forces_n}
     tasks = [(source, f, label, s) for f in sweep.forces_n for s in scenario.seed_values(seeds) for label in labels]
-    wall0 = time.perf_counter()
+    wall0, cpu0 = time.perf_counter(), campaign_cpu_s()
     names = [f"{f:g} N {label} seed {s}" for _, f, label, s in tasks]
     flown = run_flights(_flight, tasks, names, jobs=jobs, scheduler=scheduler, progress=progress)
     wall = time.perf_counter() - wall0
     summary = summarise(scenario, sweep, speeds, flown)
     summary["wall_time_s"], summary["executor"] = wall, describe_executor(jobs, scheduler)
+    summary["flights"], summary["cpu_time_s"] = len(tasks), campaign_cpu_s() - cpu0
+    n = len(scenario.seed_values(seeds))
+    summary["command"] = "companion bench tube_mpc_wind" + f" --seeds {n}" + (f" --jobs {jobs}" if jobs else "")
     summary["results_digest"] = results_digest(flown)
     md = format_markdown(summary)
     print(md)
