@@ -14,6 +14,7 @@ published numbers::
     rmse_window_s = [0.0, 60.0]          # tracking RMSE window (s after tracking starts)
     turn_window_s = [10.0, 50.0]         # where reference turning points are checked for overshoot
     estimator = { estimator = "kalman", drag_per_s = 1.9 }   # every run's estimator
+    telemetry_rates_hz = { LOCAL_POSITION_NED = 120.0 }     # optional: stream rates the companion requests
 
     [scenario.vehicle_params]            # plant start-up parameters of every run (plant-sitl --param)
     SIM_INNER_LOOP = 1
@@ -23,6 +24,7 @@ published numbers::
     config = "tube_mpc_paper"            # configs/controllers/<config>.toml (default: the controller)
     overrides = { weights = { position = [8.0, 8.0, 10.0] } }
     vehicle_params = { SIM_INNER_LOOP = 0 }   # merged over scenario.vehicle_params for this controller
+    estimator = { estimator = "kalman", drag_per_s = 0.0 }   # this controller's own (default: scenario.estimator)
 
     [scenario.paper]                     # published numbers, printed next to ours
     source = "seed 003, section 4.2 table"
@@ -31,13 +33,24 @@ published numbers::
     [scenario.paper.flight.px4]          # a second table (another experiment of the paper), marked as such
     rmse_m = 0.693
 
+    step_scenario = "tube_mpc_paper_step"   # optional: the scenario whose step gives this table's overshoot, settling
+
     [scenario.goals]                     # what the bench checks and reports as met / not met
     controller = "tube_mpc"
     rmse_m = 0.05
     ordering = ["tube_mpc", "mpc"]       # strictly increasing RMSE
 
+A scenario may start from another: ``base = "tube_mpc_paper"`` in ``[scenario]`` takes every ``[scenario]`` key this
+file does not set from that file (key by key, not merged deeper: a table set here replaces the base's whole table);
+the mission tables are always the file's own.
+
 Every mistake raises :class:`ScenarioError` (a :class:`~companion.runtime.mission_config.MissionError`)
 naming the file and the key.
+
+Rule 1 of :mod:`companion.experiments` (a baseline's estimator matches its own model, or it has none):
+:func:`estimator_model_mismatches` names every controller whose Kalman estimator models another drag than the
+controller's own prediction model (a controller without a ``[model]`` table, such as the PID, models none); a
+bench calls it before anything flies. ``estimator = "passthrough"`` is "no estimator" (zero disturbance).
 """
 
 from __future__ import annotations
@@ -64,9 +77,10 @@ GOAL_KEYS = (
 
 _SCENARIO_KEYS = {
     "name", "description", "airframe", "controllers", "seeds", "first_seed", "rmse_window_s", "turn_window_s",
-    "estimator", "vehicle_params", "controller", "paper", "goals",
+    "estimator", "vehicle_params", "controller", "paper", "goals", "base", "step_scenario", "telemetry_rates_hz",
 }  # fmt: skip
-_CONTROLLER_KEYS = {"controller", "config", "overrides", "vehicle_params"}
+_MAX_BASE_DEPTH = 4
+_CONTROLLER_KEYS = {"controller", "config", "overrides", "vehicle_params", "estimator"}
 _PAPER_KEYS = {"source", "simulation", "flight"}
 _PAPER_TABLES = ("simulation", "flight")
 
@@ -80,6 +94,8 @@ class ScenarioController:
     config_path: Path
     overrides: Mapping[str, Any] = field(default_factory=dict)
     vehicle_params: Mapping[str, float | int] = field(default_factory=dict)
+    estimator: Mapping[str, Any] | None = None
+    """This controller's estimator table (None: the scenario's)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -118,6 +134,10 @@ class Scenario:
     goals: Goals = field(default_factory=Goals)
     description: str = ""
     source: str = "<scenario>"
+    step_scenario: str | None = None
+    """The scenario (name or path) whose step windows give this table's overshoot and settling (None: none)."""
+    telemetry_rates_hz: Mapping[str, float] = field(default_factory=dict)
+    """MAVLink message -> the rate (Hz) the companion requests, over the flight's defaults (SET_MESSAGE_INTERVAL)."""
 
     def controller(self, label: str) -> ScenarioController:
         """The controller entry with this label (KeyError if there is none)."""
@@ -132,6 +152,11 @@ class Scenario:
         if n < 1:
             raise ScenarioError(f"{self.name}: the number of seeds must be >= 1, got {n}")
         return [self.first_seed + i for i in range(n)]
+
+    def estimator_for(self, label: str) -> dict[str, Any]:
+        """The estimator table one controller flies with: its own, else the scenario's."""
+        own = self.controller(label).estimator
+        return dict(self.estimator if own is None else own)
 
     def vehicle_params_for(self, label: str, seed: int) -> dict[str, float | int]:
         """Plant start-up parameters of one run: scenario's, then the controller's, then SIM_SEED."""
@@ -166,7 +191,7 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<scenario>") -> Scena
     """Validate a scenario table (as read from TOML)."""
     if not isinstance(data, Mapping) or not isinstance(data.get("scenario"), Mapping):
         raise ScenarioError(f"{source}: a scenario needs a [scenario] table")
-    s = data["scenario"]
+    s = _with_base(source, data["scenario"])
     check_keys(source, "scenario", s, _SCENARIO_KEYS)
     try:
         mission = parse_mission({k: v for k, v in data.items() if k != "scenario"}, source)
@@ -184,13 +209,7 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<scenario>") -> Scena
     check_keys(source, "scenario.controller", tables, set(labels))
     controllers = tuple(_controller(source, label, tables.get(label, {})) for label in labels)
     paper, paper_source = _paper(source, s.get("paper", {}), set(labels))
-    estimator = s.get("estimator", {"estimator": "kalman"})
-    if isinstance(estimator, str):
-        estimator = {"estimator": estimator}
-    if not isinstance(estimator, Mapping) or estimator.get("estimator") not in ESTIMATORS:
-        raise ScenarioError(
-            f"{source}: scenario.estimator must be a name or a table with estimator = one of {sorted(ESTIMATORS)}"
-        )
+    estimator = _estimator(source, "scenario.estimator", s.get("estimator", {"estimator": "kalman"}))
     return Scenario(
         name=name,
         mission=mission,
@@ -200,22 +219,57 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<scenario>") -> Scena
         first_seed=as_int(source, "scenario.first_seed", s.get("first_seed", 1), minimum=0),
         rmse_window=_window(source, "scenario.rmse_window_s", s.get("rmse_window_s")),
         turn_window=_window(source, "scenario.turn_window_s", s.get("turn_window_s")),
-        estimator=dict(estimator),
+        estimator=estimator,
         vehicle_params=_params(source, "scenario.vehicle_params", s.get("vehicle_params", {})),
         paper=paper,
         paper_source=paper_source,
         goals=_goals(source, s.get("goals", {}), set(labels)),
         description=as_string(source, "scenario.description", s.get("description", ""), empty=True),
         source=source,
+        step_scenario=_optional_string(source, "scenario.step_scenario", s.get("step_scenario")),
+        telemetry_rates_hz=_rates(source, s.get("telemetry_rates_hz", {})),
     )
 
 
+def _rates(source: str, table: Any) -> dict[str, float]:
+    if not isinstance(table, Mapping):
+        raise ScenarioError(f"{source}: scenario.telemetry_rates_hz must be a table of MESSAGE_NAME = Hz")
+    out = {}
+    for name, value in table.items():
+        if not (isinstance(name, str) and name.isupper()):
+            raise ScenarioError(f"{source}: scenario.telemetry_rates_hz.{name} is not a MAVLink message name")
+        out[name] = as_number(source, f"scenario.telemetry_rates_hz.{name}", value, positive=True)
+    return out
 
 
+def _optional_string(source: str, key: str, value: Any) -> str | None:
+    return None if value is None else as_string(source, key, value)
 
 
+def _with_base(source: str, table: Mapping[str, Any], depth: int = 0) -> Mapping[str, Any]:
+    """``table`` over its ``base`` scenario's ``[scenario]`` keys (module docstring); a base of a base too."""
+    check_keys(source, "scenario", table, _SCENARIO_KEYS)
+    if "base" not in table:
+        return table
+    if depth >= _MAX_BASE_DEPTH:
+        raise ScenarioError(f"{source}: scenario.base nests more than {_MAX_BASE_DEPTH} deep (a cycle?)")
+    name = as_string(source, "scenario.base", table["base"])
+    data, base_source = read_scenario_toml(name)
+    base = data.get("scenario")
+    if not isinstance(base, Mapping):
+        raise ScenarioError(f"{source}: scenario.base {name!r}: {base_source} has no [scenario] table")
+    merged = dict(_with_base(base_source, base, depth + 1))
+    merged.pop("step_scenario", None)  # a base's companion scenario is the base's, not this one's
+    merged.update({k: v for k, v in table.items() if k != "base"})
+    return merged
 
 
+def _estimator(source: str, where: str, value: Any) -> dict[str, Any]:
+    """An estimator name or a table whose ``estimator`` key names one of :data:`~companion.estimators.ESTIMATORS`."""
+    table = {"estimator": value} if isinstance(value, str) else value
+    if not isinstance(table, Mapping) or table.get("estimator") not in ESTIMATORS:
+        raise ScenarioError(f"{source}: {where} must be a name or a table with estimator = one of {sorted(ESTIMATORS)}")
+    return dict(table)
 
 
 def _window(source: str, key: str, value: Any) -> StepWindow | None:
@@ -258,7 +312,37 @@ def _controller(source: str, label: str, table: Any) -> ScenarioController:
     if not isinstance(overrides, Mapping):
         raise ScenarioError(f"{source}: {where}.overrides must be a table (keys of {path.name})")
     params = _params(source, f"{where}.vehicle_params", table.get("vehicle_params", {}))
-    return ScenarioController(label, name, path, dict(overrides), params)
+    own = table.get("estimator")
+    estimator = None if own is None else _estimator(source, f"{where}.estimator", own)
+    return ScenarioController(label, name, path, dict(overrides), params, estimator)
+
+
+def estimator_model_mismatches(scenario: Scenario) -> list[str]:
+    """Rule 1: one line per controller whose Kalman estimator's drag is not its own model's (empty: all fair).
+
+    The controller's model drag is ``model.drag_per_s`` of its config with the scenario's overrides, 0 for a
+    controller without a ``[model]`` table (PID, PX4 position setpoints: they model no drag); the estimator's is
+    its table's ``drag_per_s`` or ``configs/estimators/kalman.toml``'s. A ``passthrough`` estimator (none) always
+    matches.
+    """
+    from companion.controller_configs import controller_config
+    from companion.estimators.kalman import KalmanDisturbanceEstimator
+
+    default_drag = KalmanDisturbanceEstimator.default_config().drag_per_s
+    out = []
+    for c in scenario.controllers:
+        est = scenario.estimator_for(c.label)
+        if est.get("estimator") != "kalman":
+            continue
+        model = controller_config(str(c.config_path), c.overrides).get("model", {})
+        model_drag = float(model.get("drag_per_s", 0.0)) if isinstance(model, Mapping) else 0.0
+        est_drag = float(est.get("drag_per_s", default_drag))
+        if abs(model_drag - est_drag) > 1e-9:
+            out.append(
+                f"{scenario.source}: controller {c.label!r} models drag {model_drag:g} 1/s but its Kalman estimator "
+                f"{est_drag:g} 1/s (give it scenario.controller.{c.label}.estimator with drag_per_s = {model_drag:g})"
+            )
+    return out
 
 
 def _paper(source: str, table: Any, labels: set[str]) -> tuple[dict[str, PaperNumbers], str]:
@@ -303,6 +387,7 @@ __all__ = [
     "Scenario",
     "ScenarioController",
     "ScenarioError",
+    "estimator_model_mismatches",
     "load_scenario",
     "parse_scenario",
     "scenario_path",
