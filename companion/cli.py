@@ -137,7 +137,7 @@ def build_parser() -> argparse.ArgumentParser:
                  "reliability", "tcmpc_step"),
     )  # fmt: skip
     bench.add_argument("--quick", action="store_true", help="fewer repetitions")
-    bench.add_argument("--seeds", type=int, default=None, help="tube_mpc_paper: number of seeds")
+    bench.add_argument("--seeds", type=int, default=None, help="tube_mpc_paper, lbmpc: number of seeds")
     bench.add_argument("--report", type=Path, default=None, help="tube_mpc_paper, lbmpc: results folder")
     bench.add_argument(
         "--scenario", default="all", help="lbmpc: ground_effect, step_response, mislearning, ball_catching or all"

@@ -129,6 +129,7 @@ def bench(
 
         argv = ["--scenario", scenario, "--report", str(report or Path("runs/bench_lbmpc"))]
         argv += (["--seed", str(seed)] if seed is not None else []) + (["--quick"] if quick else [])
+        argv += ["--seeds", str(seeds)] if seeds is not None else []
         argv += (["--jobs", str(jobs)] if jobs is not None else []) + (["--scheduler", scheduler] if scheduler else [])
         return bench_lbmpc.main(argv)
     if which in ("all", "lbmpc_step"):

@@ -33,8 +33,10 @@ from companion.controller_configs import configs_dir
 from companion.experiments.digest import results_digest
 from companion.experiments.lbmpc_002.bench_lbmpc_flight import LbmpcRun, fly_run
 from companion.experiments.lbmpc_002.bench_lbmpc_metrics import analyse
-from companion.experiments.lbmpc_002.bench_lbmpc_report import format_ball_table, format_table, write_report
+from companion.experiments.lbmpc_002.bench_lbmpc_report import format_ball_table, write_report
 from companion.experiments.lbmpc_002.bench_lbmpc_scenario import LbmpcScenario, load_lbmpc_scenario
+from companion.experiments.lbmpc_002.bench_lbmpc_seeds import aggregate, markdown
+from companion.experiments.report import write_results
 from companion.experiments.runner import CampaignError, add_campaign_arguments, describe_executor, run_flights
 
 SCENARIOS = {
@@ -44,6 +46,7 @@ SCENARIOS = {
 }
 BALL_SCENARIO = "lbmpc_ball_catching"
 CHOICES = (*SCENARIOS, "ball_catching", "all")
+
 
 def _flight(source: str, label: str, seed: int, report: Callable[[float], None]) -> LbmpcRun:
     return fly_run(load_lbmpc_scenario(source), label, seed, report)
@@ -61,11 +64,21 @@ def fly_all(
     return run_flights(_flight, args, names, jobs=jobs, scheduler=scheduler, progress=progress)
 
 
+def seed_list(lb: LbmpcScenario, seed: int | None, seeds: int | None) -> list[int]:
+    """SIM_SEED of each flight: ``seeds`` (default the scenario's) consecutive seeds from ``seed`` (or its first)."""
+    first = lb.scenario.first_seed if seed is None else seed
+    count = lb.scenario.seeds if seeds is None else seeds
+    if count < 1:
+        raise ValueError(f"seeds must be >= 1, got {count}")
+    return [first + i for i in range(count)]
+
+
 def run(
     which: str | Sequence[str] = "all",
     *,
     report: Path | None = None,
     seed: int | None = None,
+    seeds: int | None = None,
     jobs: int | None = None,
     scheduler: str | None = None,
     throws: int | None = None,
@@ -74,6 +87,9 @@ def run(
     """Fly the selected scenarios, print their tables, write the report folder; returns the summaries.
 
     ``which`` is a name of :data:`CHOICES` or several; the report folder gets one subfolder per scenario.
+    ``seeds`` flights per controller (default: the scenario's ``seeds``), SIM_SEED from ``seed`` (default: the
+    scenario's ``first_seed``) on: the summary is the table over the seeds
+    (:func:`~companion.experiments.lbmpc_002.bench_lbmpc_seeds.aggregate`) plus each seed's own summary.
     ``jobs`` / ``scheduler``: where the flights run (:func:`companion.experiments.runner.run_flights`).
     """
     chosen = {which} if isinstance(which, str) else set(which)
@@ -84,22 +100,31 @@ def run(
         chosen = set(CHOICES)
     names = [w for w in SCENARIOS if w in chosen]
     scenarios = [load_lbmpc_scenario(SCENARIOS[n]) for n in names]
-    tasks = [(lb, label, lb.scenario.first_seed if seed is None else seed) for lb in scenarios for label in lb.labels]
+    tasks = [(lb, label, s) for lb in scenarios for s in seed_list(lb, seed, seeds) for label in lb.labels]
     wall0 = time.perf_counter()
     runs = fly_all(tasks, jobs, progress, scheduler) if tasks else []
     summaries: dict[str, Any] = {}
     for name, lb in zip(names, scenarios, strict=True):
-        mine = {r.label: r for r in runs if r.scenario == lb.name}
-        summary = analyse(lb, mine)
-        print(format_table(summary))
+        mine = [r for r in runs if r.scenario == lb.name]
+        per_seed = {s: analyse(lb, {r.label: r for r in mine if r.seed == s}) for s in seed_list(lb, seed, seeds)}
+        table = aggregate(lb, per_seed)
+        text = markdown(table)
+        print("\n" + text)
+        summary = {"table": table, "per_seed": {str(s): v for s, v in per_seed.items()}}
         if report is not None:
-            files = write_report(report / name, summary, mine)
+            first = min(per_seed)
+            files = write_results(report / name, summary, text, table_name="results.md", indent=1)
+            files += write_report(
+                report / name / f"seed_{first}", per_seed[first], {r.label: r for r in mine if r.seed == first}
+            )
             print(f"report: {report / name} ({', '.join(p.name for p in files)})")
         summaries[name] = summary
     if tasks:
         wall = time.perf_counter() - wall0
         print(f"\nwall time {wall:.1f} s for {len(tasks)} flights ({describe_executor(jobs, scheduler)})")
         print(f"results digest (all but the timings): {results_digest(runs)}")
+        for summary in summaries.values():
+            summary["table"]["wall_time_s_all_flights"] = wall
     if "ball_catching" in chosen:
         summaries["ball_catching"] = _ball_catching(report, throws)
     return summaries
@@ -146,7 +171,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         help=f"one of {', '.join(CHOICES)}, or several separated by commas (default: all)",
     )
     p.add_argument("--report", type=Path, default=Path("runs/bench_lbmpc"), help="output folder")
-    p.add_argument("--seed", type=int, default=None, help="SIM_SEED of every flight (default: the scenario's)")
+    p.add_argument("--seed", type=int, default=None, help="SIM_SEED of the first seed (default: the scenario's)")
+    p.add_argument("--seeds", type=int, default=None, help="seeds per controller (default: the scenario's, 20)")
     add_campaign_arguments(p)
     p.add_argument("--throws", type=int, default=None, help="ball catching: throws (default: the scenario's)")
     p.add_argument("--quick", action="store_true", help="ball catching: 10 throws")
@@ -158,6 +184,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             args.scenario,
             report=args.report,
             seed=args.seed,
+            seeds=args.seeds,
             jobs=args.jobs,
             scheduler=args.scheduler,
             throws=throws,
@@ -166,11 +193,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except CampaignError as exc:
         print(f"companion bench lbmpc: error: {exc}", file=sys.stderr)
         return 2
-    errors = [s for s in summaries.values() if s.get("errors") or s.get("error")]
+    errors = [s for s in summaries.values() if s.get("error") or s.get("table", {}).get("errors")]
     return 1 if errors else 0
 
 
-__all__ = ["CHOICES", "SCENARIOS", "fly_all", "main", "run"]
+__all__ = ["CHOICES", "SCENARIOS", "fly_all", "main", "run", "seed_list"]
 
 
 if __name__ == "__main__":

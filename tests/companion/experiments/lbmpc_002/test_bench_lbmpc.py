@@ -36,7 +36,7 @@ def test_scenario_files_load_and_their_controllers_build(short: str) -> None:
     lb = load_lbmpc_scenario(SCENARIOS[short])
     assert lb.kind == short and lb.scenario.airframe == "asctec_pelican"
     assert lb.rate_for(lb.labels[0]) == 40.0  # seed 002's 40 Hz
-    assert lb.paper and lb.goals
+    assert lb.paper and lb.scenario.seeds >= 20  # issue 13: >= 20 seeds per table
     for label in lb.labels:
         mission, override, overrides = mission_for(lb, label)
         for seg in mission.segments:  # every segment's config is a valid config of its controller
@@ -44,6 +44,8 @@ def test_scenario_files_load_and_their_controllers_build(short: str) -> None:
                 override, {**(seg.controller_config if seg.controller == override else {}), **overrides}
             )
             assert cfg["controller"] in ("lbmpc", "mpc")
+        if cfg["controller"] == "lbmpc":  # and it builds (the robust observer check of the dual EKF passes)
+            LbmpcController.from_config(cfg)
 
 
 def test_ground_effect_reference_is_the_papers_rotor_plane_height() -> None:
