@@ -69,6 +69,7 @@ class DualEkfConfig:
     upsilon_scale: float
     delta: float
     learning: bool
+    beta_drift_per_step: tuple[float, ...] = (0.0,) * len(PARAMETER_NAMES)
 
     def __post_init__(self) -> None:
         for name in (
@@ -89,6 +90,10 @@ class DualEkfConfig:
             values = getattr(self, name)
             if len(values) != P or any(not (math.isfinite(v) and v >= 0.0) for v in values):
                 raise EstimatorConfigError(f"ekf.{name} needs {P} finite values >= 0 ({', '.join(PARAMETER_NAMES)})")
+        drift = self.beta_drift_per_step
+        if len(drift) != P or any(not math.isfinite(v) for v in drift):
+            names = ", ".join(PARAMETER_NAMES)
+            raise EstimatorConfigError(f"ekf.beta_drift_per_step needs {P} finite values ({names})")
 
     def measurement_covariance(self) -> np.ndarray:
         """Ξ (5, 5), outputs [x_N, θ, x_E, φ, x_D]."""
@@ -151,6 +156,9 @@ class DualEkf:
         self.Upsilon = np.diag(np.square(cfg.upsilon_std)) * cfg.upsilon_scale
         self.delta = float(cfg.delta)
         self.learning = bool(cfg.learning)
+        self.beta_drift = np.array(cfg.beta_drift_per_step, dtype=float)
+        """E[μ] per step (fault injection, :class:`DualEkfConfig`); all zero in the seed's filter."""
+        self._drifting = bool(np.any(self.beta_drift != 0.0))
         self._P3_0 = np.diag(np.square(cfg.initial_std))
         # buffers
         self._x = np.zeros(nx)
@@ -272,6 +280,8 @@ class DualEkf:
         if self.learning:
             np.dot(L, zeta, out=beta_next)
             np.add(beta_next, self._beta, out=beta_next)
+            if self._drifting:
+                np.add(beta_next, self.beta_drift, out=beta_next)
             np.clip(beta_next, self.beta_min, self.beta_max, out=beta_next)
         else:
             beta_next[:] = 0.0

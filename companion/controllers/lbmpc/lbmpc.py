@@ -331,6 +331,7 @@ class LbmpcController(ControllerBase[LbmpcConfig]):
             u_pitch_rad=float(u[0]),
             u_roll_rad=float(u[1]),
             u_thrust=float(u[2]),
+            x_hat_down_m=float(self.ekf.x_hat[8]),  # the x_D the QP starts from (eq. 6): the floor acts on it
             ekf_restarts=float(self.ekf_restarts),
             covariance_restarts=float(self.ekf.covariance_restarts),
             fallback=0.0,

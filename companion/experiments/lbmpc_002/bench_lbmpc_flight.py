@@ -38,7 +38,7 @@ LOCKSTEP_TIMEOUT_S = 5.0
 BETA_KEYS = tuple(f"beta_{i}" for i in range(1, 13))
 LOG_KEYS = (
     *BETA_KEYS, "thrust_gain_ratio", "slack", "fallback", "held", "solve_time_s", "lbmpc_time_s",
-    "covariance_restarts", "ekf_restarts",
+    "covariance_restarts", "ekf_restarts", "x_hat_down_m",
 )  # fmt: skip
 """ControlOutput.log entries kept per tracking tick (NaN where a controller does not log them)."""
 

@@ -14,8 +14,9 @@ All positions are the vehicle's true ones (its own log); altitude is −z_ned (0
   the mean over the low segment's last ``hold_window_s``.
 * Step response (Fig. 3): per step, overshoot = how far past the new setpoint the vehicle goes, in % of the
   step; rise time 10–90 %; settling into ``settle_band_m``; the reduction 1 − OS_LBMPC / OS_linear.
-* Mis-learning (Fig. 4): minimum altitude, failed QPs (every fallback counts), softened constraints (slack),
-  and how long each β̂ sat on its bound.
+* Mis-learning (Fig. 4): minimum true altitude, the minimum of the dual EKF's own altitude estimate (the state the
+  floor constrains) and its bias over the hover's last 4 s, failed QPs (every fallback counts), softened
+  constraints (slack), and how long each β̂ sat on its bound (the bound as flown in the learning segment).
 """
 
 from __future__ import annotations
@@ -28,8 +29,9 @@ from typing import Any
 
 import numpy as np
 
+from companion.config_schema import merge_tables
 from companion.controller_configs import configs_dir, controller_config
-from companion.experiments.lbmpc_002.bench_lbmpc_flight import LbmpcRun
+from companion.experiments.lbmpc_002.bench_lbmpc_flight import LbmpcRun, mission_for
 from companion.experiments.lbmpc_002.bench_lbmpc_measure import (
     clean,
     first_settled,
@@ -314,8 +316,10 @@ def mislearning(lb: LbmpcScenario, runs: Mapping[str, LbmpcRun]) -> dict[str, An
         if run.result == "error" or run.time_s.size == 0:
             out["controllers"][label] = {"result": run.result, "error": run.error}
             continue
-        entry = lb.scenario.controller(label)
-        bound = np.asarray(controller_config(str(entry.config_path), entry.overrides)["ekf"]["beta_bound"], float)
+        mission, override, overrides = mission_for(lb, label)
+        seg = mission.segments[s["learning_segment"]]  # the bound as flown while learning (an entry may widen it)
+        seg_config = merge_tables(seg.controller_config if seg.controller == override else {}, overrides)
+        bound = np.asarray(controller_config(override, seg_config)["ekf"]["beta_bound"], float)
         tt, alt = run.truth_time_s, -run.truth_position_ned_m[:, 2]
         track = window(tt, 0.0, t_end)
         i_min = int(np.argmin(np.where(track, alt, np.inf))) if track.any() else -1
@@ -325,6 +329,9 @@ def mislearning(lb: LbmpcScenario, runs: Mapping[str, LbmpcRun]) -> dict[str, An
         beta = np.column_stack([run.log[f"beta_{i}"] for i in range(1, 13)])
         at_bound = np.abs(np.abs(beta[learning]) - bound) <= 1e-9 * np.maximum(bound, 1.0)
         slack = run.log["slack"]
+        est_alt = -run.log["x_hat_down_m"]  # the dual EKF's altitude: the one the floor constrains (eq. 6)
+        low_t = window(t, b_low - 4.0, b_low)
+        true_at_t = np.interp(t[low_t], tt, alt) if tt.size and low_t.any() else np.zeros(0)
         out["controllers"][label] = {
             "result": run.result,
             "error": run.error,
@@ -334,6 +341,8 @@ def mislearning(lb: LbmpcScenario, runs: Mapping[str, LbmpcRun]) -> dict[str, An
             "low_hover_altitude_m": float(mean(alt[low])),
             "low_hover_reference_m": -float(run.reference_ned_m[window(t, a_low, b_low)][0, 2]),
             "ground_contacts": int(np.count_nonzero(run.truth_on_ground & track)),
+            "min_estimated_altitude_m": float(minimum(est_alt[learning])),
+            "estimate_bias_low_hover_m": float(mean(est_alt[low_t] - true_at_t)) if true_at_t.size else math.nan,
             "fallbacks": run.fallbacks,
             "fallback_kinds": dict(run.fallback_kinds),
             "infeasible_solves": sum(n for k, n in run.fallback_kinds.items() if k.startswith("solver_failed")),

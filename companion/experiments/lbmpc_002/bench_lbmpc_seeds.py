@@ -138,21 +138,18 @@ def aggregate(lb: LbmpcScenario, per_seed: Mapping[int, Mapping[str, Any]]) -> d
         ]
     if lb.kind == "mislearning":
         floor = float(lb.settings["floor_m"])
-        label = lb.settings["learner"]
-        mins = _values(summaries, lambda s: s["controllers"][label]["min_altitude_m"])
-        finite = [m for m in mins if math.isfinite(m)]
-        out["floor"] = {
-            "floor_m": floor,
-            "learner": label,
-            "worst_min_altitude_m": min(finite) if finite else None,
-            "seeds_below_floor": sum(1 for m in finite if m < floor),
-            "seeds_with_ground_contact": sum(
-                1 for s in summaries if (s["controllers"].get(label, {}).get("ground_contacts") or 0) > 0
-            ),
-            "infeasible_solves_total": sum(
-                int(s["controllers"].get(label, {}).get("infeasible_solves") or 0) for s in summaries
-            ),
-        }
+        out["floor_m"] = floor
+        out["floor"] = {}
+        for label in lb.labels:
+            mins = [m for m in _values(summaries, lambda s, lab=label: s["controllers"][lab]["min_altitude_m"])
+                    if math.isfinite(m)]  # fmt: skip
+            rows = [s["controllers"].get(label, {}) for s in summaries]
+            out["floor"][label] = {
+                "worst_min_altitude_m": min(mins) if mins else None,
+                "seeds_below_floor": sum(1 for m in mins if m < floor),
+                "seeds_with_ground_contact": sum(1 for r in rows if (r.get("ground_contacts") or 0) > 0),
+                "infeasible_solves_total": sum(int(r.get("infeasible_solves") or 0) for r in rows),
+            }
     return out
 
 
@@ -256,8 +253,10 @@ GROUND_EFFECT_ROWS = (
 )
 MISLEARNING_ROWS = (
     ("min true altitude [m]", "min_altitude_m", "≈ 0.1, no contact", ".3f"),
+    ("min altitude of the EKF estimate x̂ (ours) [m]", "min_estimated_altitude_m", "-", ".3f"),
+    ("x̂ − true altitude, last 4 s (ours) [m]", "estimate_bias_low_hover_m", "-", ".3f"),
     ("hover reference [m]", "low_hover_reference_m", "0.85", ".2f"),
-    ("hover altitude, last 4 s of the drift [m]", "low_hover_altitude_m", "≈ 0.1", ".3f"),
+    ("hover altitude, last 4 s of the hover [m]", "low_hover_altitude_m", "≈ 0.1", ".3f"),
     ("failed QPs", "infeasible_solves", "0", ".1f"),
     ("softened-constraint ticks (ours)", "softened_ticks", "-", ".1f"),
     ("betas at a bound (ours)", "betas_at_bound", "diverged", ".1f"),
@@ -273,14 +272,14 @@ def markdown(table: Mapping[str, Any]) -> str:
         body = sweep_markdown(table) + step_markdown(table)
     elif kind == "mislearning":
         body = metrics_markdown(table, MISLEARNING_ROWS)
-        f = table["floor"]
-        worst = "-" if f["worst_min_altitude_m"] is None else f"{f['worst_min_altitude_m']:.3f} m"
-        body += [
-            "",
-            f"Floor {f['floor_m']:g} m ({f['learner']}): worst minimum altitude over the seeds {worst}; "
-            f"seeds below the floor {f['seeds_below_floor']}, with ground contact {f['seeds_with_ground_contact']}; "
-            f"failed QPs in all {f['infeasible_solves_total']}.",
-        ]
+        body += ["", f"Floor {table['floor_m']:g} m (constraints.min_altitude_m, on the nominal prediction from x̂):"]
+        for label, f in table["floor"].items():
+            worst = "-" if f["worst_min_altitude_m"] is None else f"{f['worst_min_altitude_m']:.3f} m"
+            body.append(
+                f"- {label}: worst true minimum over the seeds {worst}; seeds below the floor "
+                f"{f['seeds_below_floor']}/{len(table['seeds'])}, with ground contact "
+                f"{f['seeds_with_ground_contact']}; failed QPs in all {f['infeasible_solves_total']}."
+            )
     else:
         body = metrics_markdown(table, GROUND_EFFECT_ROWS)
     errors = [f"- flight error: {e}" for e in table.get("errors", [])]

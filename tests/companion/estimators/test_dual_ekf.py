@@ -226,3 +226,23 @@ def test_learns_a_thrust_gain_change_and_unlearns_it() -> None:
     assert abs(np.mean(r[80:160]) - 1.06) < 0.01  # within 1 s of the change (40 ticks)
     assert abs(np.mean(r[240:280]) - 1.0) < 0.01  # within 2 s of the change back
     assert ekf.covariance_restarts == 0
+
+
+def test_a_drift_fault_walks_the_estimates_to_their_bounds_and_biases_the_estimate_up() -> None:
+    """Seed 002 §VI-C as injected by ``beta_drift_per_step``: β̂₁₀ walks to its bound against the data, and the
+    predictor, run on the wrong learned model, then holds x̂ above the true (measured) altitude."""
+    bound = (0.3,) * 6 + (0.2, 0.05, 0.05, 1.0, 0.3, 0.3)
+    drift = (0.0,) * 9 + (-0.0125, 0.0, 0.0)
+    ekf, clean = make_ekf(beta_bound=bound, beta_drift_per_step=drift), make_ekf(beta_bound=bound)
+    x = MODEL.equilibrium((0.0, 0.0, -0.85))
+    for e in (ekf, clean):
+        e.reset(x.copy())
+    y = MODEL.C @ x  # the vehicle really hovers: the data say beta = 0
+    for _ in range(200):
+        assert ekf.update(y, MODEL.hover_input) and clean.update(y, MODEL.hover_input)
+    assert ekf.beta[9] == pytest.approx(-1.0)  # at its bound, the wrong way
+    assert abs(clean.beta[9]) < 1e-6  # without the fault the data keep it at 0
+    assert -ekf.x_hat[8] > -x[8] + 0.01  # estimated altitude above the true one
+    assert abs(clean.x_hat[8] - x[8]) < 1e-6
+    with pytest.raises(EstimatorConfigError, match="beta_drift_per_step"):
+        DualEkf.default_config(beta_drift_per_step=(0.0,) * 3)
