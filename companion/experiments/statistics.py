@@ -9,6 +9,8 @@ paired test over the same seeds separates them at p < 0.05, else "tie".
   controllers, so the disturbance draw cancels); with every difference equal (zero spread) the p-value is 0 for a
   non-zero difference and 1 for none.
 * :func:`ordering` — ``"A < B"``, ``"B < A"`` or ``"tie"`` from the paired test.
+* :func:`wilson_interval` — the Wilson score interval of a success rate (k of n trials: a catch rate), which
+  stays inside [0, 1] and keeps its coverage near 0 and 1 where the normal-approximation interval fails.
 """
 
 from __future__ import annotations
@@ -107,4 +109,55 @@ def ordering(a: Sequence[float], b: Sequence[float], names: tuple[str, str] = ("
     return f"{first} < {second}" if test.mean_difference < 0.0 else f"{second} < {first}"
 
 
-__all__ = ["ALPHA", "CONFIDENCE", "MeanCi", "PairedTest", "mean_ci", "ordering", "paired_test"]
+@dataclass(frozen=True, slots=True)
+class Proportion:
+    """A success rate k / n with its Wilson score interval [low, high]."""
+
+    successes: int
+    n: int
+    low: float
+    high: float
+
+    @property
+    def rate(self) -> float:
+        """The rate k / n (NaN for no trials)."""
+        return self.successes / self.n if self.n else math.nan
+
+    def format(self, percent: bool = True) -> str:
+        """``"93.5 % [89.2, 96.2] (187/200)"``."""
+        scale, unit = (100.0, " %") if percent else (1.0, "")
+        return (
+            f"{scale * self.rate:.1f}{unit} [{scale * self.low:.1f}, {scale * self.high:.1f}] "
+            f"({self.successes}/{self.n})"
+        )
+
+
+def wilson_interval(successes: int, n: int, confidence: float = CONFIDENCE) -> Proportion:
+    """Wilson score interval: (p̂ + z²/2n ± z √(p̂(1 − p̂)/n + z²/4n²)) / (1 + z²/n), z the normal quantile."""
+    if not 0.0 < confidence < 1.0:
+        raise ValueError(f"confidence must be in (0, 1), got {confidence}")
+    if n < 0 or not 0 <= successes <= max(n, 0):
+        raise ValueError(f"need 0 <= successes <= n, got {successes} of {n}")
+    if n == 0:
+        return Proportion(0, 0, math.nan, math.nan)
+    z = float(scipy.stats.norm.ppf(0.5 + confidence / 2.0))
+    p = successes / n
+    denom = 1.0 + z * z / n
+    centre = (p + z * z / (2.0 * n)) / denom
+    half = z * math.sqrt(p * (1.0 - p) / n + z * z / (4.0 * n * n)) / denom
+    low = 0.0 if successes == 0 else max(0.0, centre - half)  # exactly 0 and 1 at the ends (rounding aside)
+    high = 1.0 if successes == n else min(1.0, centre + half)
+    return Proportion(successes, n, low, high)
+
+
+__all__ = [
+    "ALPHA",
+    "CONFIDENCE",
+    "MeanCi",
+    "PairedTest",
+    "Proportion",
+    "mean_ci",
+    "ordering",
+    "paired_test",
+    "wilson_interval",
+]

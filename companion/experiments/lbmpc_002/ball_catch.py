@@ -43,10 +43,18 @@ import tempfile
 from pathlib import Path
 from typing import Any, cast
 
+import numpy as np
+
 from companion.estimators.ball_observer import BallModel, BallObserver, ObserverConfig
 from companion.experiments.lbmpc_002.ball_catch_report import write_report
 from companion.experiments.lbmpc_002.ball_scenario import BallCatchScenario, load_scenario
-from companion.experiments.lbmpc_002.ball_scoring import CUP_HEIGHT_M, ThrowTrack, read_tracks, score_throw
+from companion.experiments.lbmpc_002.ball_scoring import (
+    CUP_HEIGHT_M,
+    ThrowTrack,
+    read_tracks,
+    score_throw,
+    throw_spread,
+)
 from companion.references.ball_intercept import BallInterceptor, InterceptConfig, InterceptTarget
 from companion.references.ball_reference import InterceptReference, ReferenceLimits
 from companion.reports.report import flight_metrics
@@ -97,6 +105,13 @@ class BallCatcher:
         self._active: ThrowTrack | None = None
         self._stale = False
         self._last_tick_s = -math.inf
+        self._last_visible_s = -math.inf
+        self.dropped = 0
+
+    def _lost(self, index: int, sequence: int) -> bool:
+        """Is sample ``sequence`` of throw ``index`` lost on the way (``feed.dropout``, reproducible)?"""
+        p = self.scenario.feed.dropout
+        return p > 0.0 and float(np.random.default_rng([self.scenario.seed, index, sequence, 13]).uniform()) < p
 
     def start(self, now_s: float, state: VehicleState) -> InterceptReference:
         """The live reference for the tracking segment, starting where the vehicle is."""
@@ -122,26 +137,31 @@ class BallCatcher:
         track = self._active
         if track is None:
             return
-        # the newest sample the vehicle published before asking for the step at now_s
-        due = math.floor(now_s * FEED_RATE_HZ + 1e-6) / FEED_RATE_HZ
+        # samples reach the catcher feed.latency_s after their capture: at now_s it sees those stamped <= visible
+        visible = now_s - self.scenario.feed.latency_s
+        # the newest sample the vehicle published before asking for the step at now_s, visible now
+        due = math.floor(visible * FEED_RATE_HZ + 1e-6) / FEED_RATE_HZ
         first = math.ceil(track.release_time_s * FEED_RATE_HZ - 1e-6) / FEED_RATE_HZ
         target = self.interceptor.target
         in_flight = target is None or due <= target.crossing_time_s + 0.01
         # nothing is due on the release tick itself: the vehicle releases on receiving this tick's grant
-        if now_s > track.release_time_s + 1e-9 and due >= first - 1e-9 and in_flight and not self._stale:
+        if visible > track.release_time_s + 1e-9 and due >= first - 1e-9 and in_flight and not self._stale:
             if not self.feed.wait_for_time(FEED_KEY, due - 1e-6, FEED_WAIT_S):
                 track.wait_timeouts += 1
                 log.warning("throw %d: no sample stamped %.4f s by t=%.4f s (newest %.4f s) within %.2f s of wall time",
                             track.index, due, now_s, self.feed.newest_time_s(FEED_KEY), FEED_WAIT_S)
                 self._stale = True  # do not wait again until a sample arrives
-        for sample in self.feed.take(FEED_KEY, now_s + 1e-9):
+        for sample in self.feed.take(FEED_KEY, visible + 1e-9):
             self._stale = False
             if sample.time_s < track.release_time_s - 1e-9:
+                continue
+            if self._lost(track.index, sample.sequence):
+                self.dropped += 1
                 continue
             track.measurements.append((sample.time_s, sample.position_ned_m))
             if not in_flight:
                 continue  # past the catch: recorded for the figure, never acted on (they were not waited for)
-            if track.release_time_s + 1e-9 < self._last_tick_s and sample.time_s <= self._last_tick_s + 1e-9:
+            if track.release_time_s + 1e-9 < self._last_visible_s and sample.time_s <= self._last_visible_s + 1e-9:
                 track.late_samples += 1  # due at an earlier tick: this run may differ from a rerun
             est = self.observer.update(sample.time_s, sample.position_ned_m)
             if est is not None:
@@ -150,6 +170,7 @@ class BallCatcher:
                 if new is not None and (not track.targets or new is not track.targets[-1]):
                     track.targets.append(new)
         self._last_tick_s = now_s
+        self._last_visible_s = visible
         target = self.interceptor.target
         assert self.reference is not None
         t_ref = now_s - self._segment_start_s
@@ -237,6 +258,7 @@ def run_ball_catching(
     throws: int | None = None,
     report_dir: Path | None = None,
     controller: str | None = None,
+    seed: int | None = None,
 ) -> dict[str, Any]:
     """Fly a ball-catching scenario and score it: catch rate, per-throw miss distance and more.
 
@@ -248,12 +270,15 @@ def run_ball_catching(
         controller: Fly another controller than the scenario's: a label of its ``[controllers]`` (with that
             entry's loop rate, estimator, reference limits and overrides) or a
             :data:`companion.controllers.CONTROLLERS` name without an entry (its own config, no overrides).
+        seed: SIM_SEED and SIM_BALL_SEED instead of the scenario's (tuning) seed, e.g. a held-out test seed.
     """
     scenario = load_scenario(scenario_path)
     if throws is not None:
         if throws < 1:
             raise ValueError(f"throws must be >= 1, got {throws}")
         scenario = _with(scenario, throws=throws)
+    if seed is not None:
+        scenario = _with(scenario, seed=int(seed))
     scenario = scenario.flown_by(controller)
     with contextlib.ExitStack() as stack:
         folder = report_dir if report_dir is not None else Path(stack.enter_context(tempfile.TemporaryDirectory()))
@@ -304,6 +329,7 @@ def _score(
         per_throw.append({
             "index": track.index,
             "caught": s.caught,
+            "caught_centre": s.caught_centre,
             "miss_distance_m": s.miss_distance_m,
             "crossing_time_s": s.crossing_time_s,
             "tilt_deg": s.tilt_deg,
@@ -316,6 +342,7 @@ def _score(
         })
     n = len(per_throw)
     catches = sum(1 for p in per_throw if p["caught"])
+    catches_centre = sum(1 for p in per_throw if p["caught_centre"])
     misses = [p["miss_distance_m"] for p in per_throw]
     finite = sorted(m for m in misses if math.isfinite(m))
     return {
@@ -329,6 +356,11 @@ def _score(
         "throws_planned": scenario.throws,
         "catches": catches,
         "catch_rate": catches / n if n else math.nan,
+        "catches_centre": catches_centre,
+        "feed_settings": dataclasses.asdict(scenario.feed),
+        "ball_settings": dataclasses.asdict(scenario.ball),
+        "observer_drag_coefficient": scenario.observer.drag_coefficient,
+        "throw_spread": throw_spread(plant_log, [t.index for t in catcher.tracks]),
         "paper_catch_rate": "> 0.90",
         "target_catch_rate": 0.95,
         "miss_distance_m": misses,
@@ -339,7 +371,7 @@ def _score(
                                            "fallbacks", "deadline_misses", "rmse_m", "solve_time")},
         "feed": {"received": feed.counters.received, "decode_errors": feed.counters.decode_errors,
                  "late": feed.counters.late, "wait_timeouts": sum(t.wait_timeouts for t in catcher.tracks),
-                 "late_samples": sum(t.late_samples for t in catcher.tracks),
+                 "late_samples": sum(t.late_samples for t in catcher.tracks), "dropped": catcher.dropped,
                  "param_failures": catcher.param_failures},
     }
 

@@ -1,7 +1,9 @@
 """The ball-catching scenario file (``configs/scenarios/lbmpc_ball_catching.toml``), validated.
 
 Sections: ``[scenario]`` (controller, throws, seed, airframe, loop rate, hover altitude, throw
-timing), ``[ball]`` (the plant's SIM_BALL_* values: noise, drag, Magnus, reach), ``[observer]``,
+timing; ``seed`` is the tuning seed, ``test_first_seed`` / ``test_seeds`` / ``test_throws`` the held-out
+throws the catch rate is measured on), ``[ball]`` (the plant's SIM_BALL_* values: noise, drag, Magnus,
+reach), ``[feed]`` (latency and dropouts of the motion-capture feed), ``[observer]``,
 ``[intercept]``, ``[reference]``, ``[controller_config]`` (overrides of the controller's own
 config file), ``[estimator_config]`` (options of the scenario's estimator) and ``[controllers]``.
 
@@ -42,6 +44,20 @@ class BallSettings:
     drag_coefficient: float = 0.5
     max_lift_coefficient: float = 0.0
     reach_m: float = 0.5
+
+
+@dataclass(frozen=True, slots=True)
+class FeedSettings:
+    """How the motion-capture feed reaches the catcher (issue 13: latency and dropouts).
+
+    Applied on reception by :class:`~companion.experiments.lbmpc_002.ball_catch.BallCatcher`, so the lockstep
+    synchronisation with the plant stays exact: a sample stamped t (its capture time) becomes visible at
+    t + ``latency_s``, and each sample is lost with probability ``dropout`` (occlusion), drawn from
+    (seed, throw, sample index) so a run is reproducible.
+    """
+
+    latency_s: float = 0.0
+    dropout: float = 0.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -99,7 +115,11 @@ class BallCatchScenario:
     first_throw_s: float = 3.0
     throw_period_s: float = 4.0
     estimator: str = "kalman"
+    test_first_seed: int = 101
+    test_seeds: int = 20
+    test_throws: int = 10
     ball: BallSettings = BallSettings()
+    feed: FeedSettings = FeedSettings()
     observer: ObserverSettings = ObserverSettings()
     intercept: InterceptSettings = InterceptSettings()
     reference: ReferenceSettings = ReferenceSettings()
@@ -150,6 +170,7 @@ class BallCatchScenario:
 
 _SECTIONS: dict[str, type] = {
     "ball": BallSettings,
+    "feed": FeedSettings,
     "observer": ObserverSettings,
     "intercept": InterceptSettings,
     "reference": ReferenceSettings,
@@ -232,6 +253,11 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<scenario>") -> BallC
         ("scenario.first_throw_s", scenario.first_throw_s >= 0),
         ("scenario.throw_period_s", scenario.throw_period_s >= 2.0),
         ("ball.noise_m", scenario.ball.noise_m >= 0),
+        ("feed.latency_s", 0 <= scenario.feed.latency_s <= 0.5),
+        ("feed.dropout", 0 <= scenario.feed.dropout < 1),
+        ("scenario.test_seeds", scenario.test_seeds >= 1 and scenario.test_throws >= 1),
+        ("scenario.test_first_seed (the test seeds must not include the tuning seed scenario.seed)",
+         not scenario.test_first_seed <= scenario.seed < scenario.test_first_seed + scenario.test_seeds),
         ("observer.min_measurements", scenario.observer.min_measurements >= 3),
         ("intercept.smoothing", 0 < scenario.intercept.smoothing <= 1),
         ("reference.max_speed_m_s", scenario.reference.max_speed_m_s > 0),
@@ -257,6 +283,7 @@ __all__ = [
     "BallCatchScenario",
     "BallSettings",
     "ControllerEntry",
+    "FeedSettings",
     "InterceptSettings",
     "ObserverSettings",
     "ReferenceSettings",

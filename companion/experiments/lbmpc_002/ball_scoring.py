@@ -4,7 +4,9 @@ The cup (seed 002 §VI-D: "a simple plastic cup, with a circular opening of radi
 above the main body") is modelled as a disc of radius :data:`CUP_RADIUS_M` centred
 :data:`CUP_HEIGHT_M` above the vehicle's centre along body −z, its opening normal to body −z. A
 throw is a **catch** when the ball's centre passes down through the plane of the opening at less
-than the cup radius from its centre; the **miss distance** is that in-plane distance. Both paths
+than the cup radius less the ball's radius from its centre (issue 13: the whole 33 mm ball must pass the
+opening, :data:`BALL_RADIUS_M`; the older rule, the ball's centre inside the opening, is kept as
+``caught_centre``); the **miss distance** is that in-plane distance of the centre. Both paths
 come from the plant's MCAP log: ``/ball/truth`` at the feed rate (120 Hz) and ``/vehicle/truth``
 (position and attitude, ~125 Hz), the vehicle interpolated linearly to the ball's sample times and
 the crossing interpolated linearly between the two samples around it.
@@ -26,6 +28,8 @@ from mavlink_bridge.types import Vec3
 
 CUP_RADIUS_M = 0.065
 CUP_HEIGHT_M = 0.10
+BALL_RADIUS_M = 0.0165
+"""Seed 002 §VI-D: "a diameter of 33 mm"."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -35,13 +39,14 @@ class ThrowScore:
     Attributes:
         index: Throw index (``SIM_BALL_THROW``).
         release_time_s: When the ball left the hand (vehicle time).
-        caught: The ball passed through the cup opening.
+        caught: The whole ball passed through the cup opening (centre within CUP_RADIUS_M − BALL_RADIUS_M).
         miss_distance_m: Distance from the cup centre, in the cup plane, where the ball crossed it
             (inf if it never did).
         crossing_time_s: When it crossed the cup plane (NaN if never).
         ball_crossing_ned_m: The ball's position then.
         cup_crossing_ned_m: The cup centre then.
         tilt_deg: The vehicle's tilt then.
+        caught_centre: The ball's centre passed through the opening (the rule before issue 13).
     """
 
     index: int
@@ -52,6 +57,7 @@ class ThrowScore:
     ball_crossing_ned_m: tuple[float, float, float]
     cup_crossing_ned_m: tuple[float, float, float]
     tilt_deg: float
+    caught_centre: bool = False
 
 
 @dataclass(frozen=True, slots=True)
@@ -145,8 +151,9 @@ def score_throw(tracks: PlantTracks, index: int) -> ThrowScore:
     b = ball[k] + frac * (ball[k + 1] - ball[k])
     c = cup[k] + frac * (cup[k + 1] - cup[k])
     tilt = math.degrees(math.acos(max(-1.0, min(1.0, -float(n[2])))))
-    return ThrowScore(index, release, miss <= CUP_RADIUS_M, miss, when, (float(b[0]), float(b[1]), float(b[2])),
-                      (float(c[0]), float(c[1]), float(c[2])), tilt)
+    return ThrowScore(index, release, miss <= CUP_RADIUS_M - BALL_RADIUS_M, miss, when,
+                      (float(b[0]), float(b[1]), float(b[2])), (float(c[0]), float(c[1]), float(c[2])), tilt,
+                      miss <= CUP_RADIUS_M)
 
 
 def plane_crossing(tracks: PlantTracks, index: int, plane_down_m: float) -> tuple[float, np.ndarray] | None:
@@ -159,6 +166,33 @@ def plane_crossing(tracks: PlantTracks, index: int, plane_down_m: float) -> tupl
     k = int(hits[0])
     frac = (plane_down_m - d[k, 2]) / (d[k + 1, 2] - d[k, 2])
     return float(t[k] + frac * (t[k + 1] - t[k])), d[k] + frac * (d[k + 1] - d[k])
+
+
+SPREAD_KEYS = ("aim_offset_m", "launch_distance_m", "launch_altitude_m", "launch_speed_m_s", "flight_time_s",
+               "lift_coefficient")  # fmt: skip
+"""Per-throw figures of :func:`throw_spread`."""
+
+
+def throw_spread(path: Path, indices: Iterable[int]) -> dict[str, list[float]]:
+    """The throws as the plant drew them (its ``/ball/throw`` records): the spread a catch rate was measured with.
+
+    Per throw: where the aimed crossing lies from the hover point (horizontal), the thrower's horizontal distance
+    and release height, the launch speed, the aimed flight time and the Magnus lift coefficient.
+    """
+    wanted = set(indices)
+    out: dict[str, list[float]] = {k: [] for k in SPREAD_KEYS}
+    for topic, _, rec in read_log(path):
+        throw = rec.get("throw") if topic == "/ball/throw" else None
+        if not isinstance(throw, dict) or int(rec.get("index", -1)) not in wanted:
+            continue
+        launch, aim = np.asarray(throw["launch_position_ned_m"], float), np.asarray(throw["aim_crossing_ned_m"], float)
+        out["aim_offset_m"].append(float(np.hypot(aim[0], aim[1])))
+        out["launch_distance_m"].append(float(np.hypot(*(launch[:2] - aim[:2]))))
+        out["launch_altitude_m"].append(float(-launch[2]))
+        out["launch_speed_m_s"].append(float(np.linalg.norm(throw["launch_velocity_ned_m_s"])))
+        out["flight_time_s"].append(float(throw["aim_flight_time_s"]))
+        out["lift_coefficient"].append(float(throw["lift_coefficient"]))
+    return out
 
 
 @dataclass(slots=True)
@@ -176,8 +210,10 @@ class ThrowTrack:
 
 
 __all__ = [
+    "BALL_RADIUS_M",
     "CUP_HEIGHT_M",
     "CUP_RADIUS_M",
+    "SPREAD_KEYS",
     "PlantTracks",
     "ThrowScore",
     "ThrowTrack",
@@ -185,5 +221,6 @@ __all__ = [
     "plane_crossing",
     "read_tracks",
     "score_throw",
+    "throw_spread",
     "tracks_from_records",
 ]

@@ -33,7 +33,7 @@ from companion.controller_configs import configs_dir
 from companion.experiments.digest import results_digest
 from companion.experiments.lbmpc_002.bench_lbmpc_flight import LbmpcRun, fly_run
 from companion.experiments.lbmpc_002.bench_lbmpc_metrics import analyse
-from companion.experiments.lbmpc_002.bench_lbmpc_report import format_ball_table, write_report
+from companion.experiments.lbmpc_002.bench_lbmpc_report import write_report
 from companion.experiments.lbmpc_002.bench_lbmpc_scenario import LbmpcScenario, load_lbmpc_scenario
 from companion.experiments.lbmpc_002.bench_lbmpc_seeds import aggregate, markdown
 from companion.experiments.report import write_results
@@ -126,26 +126,38 @@ def run(
         for summary in summaries.values():
             summary["table"]["wall_time_s_all_flights"] = wall
     if "ball_catching" in chosen:
-        summaries["ball_catching"] = _ball_catching(report, throws)
+        summaries["ball_catching"] = _ball_catching(report, throws, seeds, jobs, scheduler, progress)
     return summaries
 
 
-def _ball_catching(report: Path | None, throws: int | None) -> dict[str, Any]:
-    """Seed 002 §VI-D through the ball-catching runner (imported only now: it brings zenoh)."""
-    try:
-        from companion.experiments.lbmpc_002.ball_catch import run_ball_catching
-    except ImportError as exc:
-        print(f"\n== ball catching: not available ({exc})")
-        return {"error": f"not available: {exc}"}
+def _ball_catching(
+    report: Path | None,
+    throws: int | None,
+    seeds: int | None = None,
+    jobs: int | None = None,
+    scheduler: str | None = None,
+    progress: bool | None = None,
+) -> dict[str, Any]:
+    """Seed 002 §VI-D on the held-out test seeds (:mod:`companion.experiments.lbmpc_002.ball_campaign`)."""
+    from companion.experiments.lbmpc_002 import ball_campaign
+
     path = configs_dir() / "scenarios" / f"{BALL_SCENARIO}.toml"
     folder = report / "ball_catching" if report is not None else None
     wall0 = time.perf_counter()
-    result = run_ball_catching(path, throws=throws, report_dir=folder)
-    result["wall_time_s_total"] = time.perf_counter() - wall0
-    print(format_ball_table(result))
+    try:
+        table = ball_campaign.run_catch_campaign(
+            path, seeds=seeds, throws=throws, jobs=jobs, scheduler=scheduler, report_dir=folder, progress=progress
+        )
+    except ImportError as exc:
+        print(f"\n== ball catching: not available ({exc})")
+        return {"error": f"not available: {exc}"}
+    table["wall_time_s"] = time.perf_counter() - wall0
+    text = ball_campaign.markdown(table)
+    print("\n" + text + f"\nwall time {table['wall_time_s']:.1f} s for {len(table['test_seeds'])} flights")
     if folder is not None:
+        write_results(folder, {"table": table}, text, table_name="results.md", indent=1)
         print(f"report: {folder}")
-    return result
+    return {"table": table}
 
 
 def _scenarios(text: str) -> list[str]:
@@ -174,11 +186,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=None, help="SIM_SEED of the first seed (default: the scenario's)")
     p.add_argument("--seeds", type=int, default=None, help="seeds per controller (default: the scenario's, 20)")
     add_campaign_arguments(p)
-    p.add_argument("--throws", type=int, default=None, help="ball catching: throws (default: the scenario's)")
-    p.add_argument("--quick", action="store_true", help="ball catching: 10 throws")
+    p.add_argument("--throws", type=int, default=None, help="ball catching: throws per test seed (default: scenario's)")
+    p.add_argument("--quick", action="store_true", help="ball catching: 3 throws per test seed")
     p.add_argument("--no-progress", action="store_true")
     args = p.parse_args(list(argv) if argv is not None else None)
-    throws = args.throws if args.throws is not None else (10 if args.quick else None)
+    throws = args.throws if args.throws is not None else (3 if args.quick else None)
     try:
         summaries = run(
             args.scenario,

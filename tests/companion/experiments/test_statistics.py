@@ -10,7 +10,7 @@ import scipy.stats
 from hypothesis import given
 from hypothesis import strategies as st
 
-from companion.experiments.statistics import mean_ci, ordering, paired_test
+from companion.experiments.statistics import mean_ci, ordering, paired_test, wilson_interval
 
 
 def test_mean_ci_matches_the_t_formula() -> None:
@@ -76,3 +76,27 @@ def test_the_interval_moves_with_a_shift(values: list[float], shift: float) -> N
     base, moved = mean_ci(values), mean_ci([v + shift for v in values])
     assert moved.mean == pytest.approx(base.mean + shift, abs=1e-6)
     assert moved.half_width == pytest.approx(base.half_width, rel=1e-6, abs=1e-6)
+
+
+def test_wilson_interval_matches_the_published_example() -> None:
+    """Newcombe (1998), Stat. Med. 17, 857, table I: 81 of 263 -> 0.2553 .. 0.3662 (Wilson, no correction)."""
+    w = wilson_interval(81, 263)
+    assert w.rate == pytest.approx(81 / 263)
+    assert (w.low, w.high) == pytest.approx((0.2553, 0.3662), abs=5e-5)
+    assert "(81/263)" in w.format()
+
+
+def test_wilson_interval_stays_in_0_1_and_rejects_bad_counts() -> None:
+    all_caught, none = wilson_interval(20, 20), wilson_interval(0, 20)
+    assert all_caught.high == 1.0 and 0.8 < all_caught.low < 0.9  # 20/20 is not "100 %, certainly"
+    assert none.low == 0.0 and 0.1 < none.high < 0.2
+    assert math.isnan(wilson_interval(0, 0).low)
+    with pytest.raises(ValueError, match="successes"):
+        wilson_interval(5, 3)
+
+
+@given(st.integers(min_value=1, max_value=500), st.floats(min_value=0.0, max_value=1.0))
+def test_wilson_interval_contains_the_rate(n: int, fraction: float) -> None:
+    k = int(round(fraction * n))
+    w = wilson_interval(k, n)
+    assert 0.0 <= w.low <= k / n <= w.high <= 1.0

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from companion.experiments.lbmpc_002.ball_scoring import (
+    BALL_RADIUS_M,
     CUP_HEIGHT_M,
     CUP_RADIUS_M,
     plane_crossing,
@@ -48,6 +49,15 @@ def test_straight_into_the_cup_is_a_catch() -> None:
 def test_beyond_the_rim_is_a_miss() -> None:
     s = score_throw(tracks_from_records(records((CUP_RADIUS_M + 0.005, 0.0))), 0)
     assert not s.caught and s.miss_distance_m == pytest.approx(CUP_RADIUS_M + 0.005)
+    assert not s.caught_centre
+
+
+def test_a_ball_on_the_rim_is_a_miss_the_centre_rule_would_call_a_catch() -> None:
+    """Issue 13: the 33 mm ball must pass the opening whole; its centre 1 cm inside the rim hits the rim."""
+    s = score_throw(tracks_from_records(records((CUP_RADIUS_M - 0.01, 0.0))), 0)
+    assert s.caught_centre and not s.caught
+    inside = score_throw(tracks_from_records(records((CUP_RADIUS_M - BALL_RADIUS_M - 0.001, 0.0))), 0)
+    assert inside.caught and inside.caught_centre
 
 
 def test_a_tilted_vehicle_moves_its_cup() -> None:
