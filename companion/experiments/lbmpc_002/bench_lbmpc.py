@@ -23,6 +23,10 @@ Run: ``companion bench lbmpc [--scenario NAME|all] [--report DIR] [--seed N] [--
 from __future__ import annotations
 
 import argparse
+import datetime
+import json
+import os
+import resource
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -191,6 +195,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--no-progress", action="store_true")
     args = p.parse_args(list(argv) if argv is not None else None)
     throws = args.throws if args.throws is not None else (3 if args.quick else None)
+    wall0, load0 = time.perf_counter(), os.getloadavg()[0]
     try:
         summaries = run(
             args.scenario,
@@ -205,6 +210,27 @@ def main(argv: Sequence[str] | None = None) -> int:
     except CampaignError as exc:
         print(f"companion bench lbmpc: error: {exc}", file=sys.stderr)
         return 2
+    wall = time.perf_counter() - wall0
+    load1 = os.getloadavg()[0]
+    me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime  # every flight process is a waited child
+    print(
+        f"\ncompanion bench lbmpc: {wall:.1f} s wall in all, {cpu:.0f} s CPU (this process and every flight's); "
+        f"1-min load average {load0:.1f} -> {load1:.1f}"
+    )
+    run_info = {
+        "command": "companion bench lbmpc " + " ".join(list(argv) if argv is not None else sys.argv[1:]),
+        "scenarios": sorted(summaries),
+        "seeds": args.seeds,
+        "jobs": args.jobs,
+        "cpus": os.cpu_count(),
+        "wall_time_s": wall,
+        "cpu_time_s": cpu,
+        "load_average_1min": [load0, load1],
+        "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%dT%H:%MZ"),
+    }
+    args.report.mkdir(parents=True, exist_ok=True)
+    (args.report / "run.json").write_text(json.dumps(run_info, indent=1) + "\n")
     errors = [s for s in summaries.values() if s.get("error") or s.get("table", {}).get("errors")]
     return 1 if errors else 0
 
