@@ -140,7 +140,7 @@ def build_parser() -> argparse.ArgumentParser:
                  "reliability", "tcmpc_step", "tcmpc_paper", "ftmpc_paper", "ftmpc_step", "ftc_paper", "ftc_step", "tube_mpc_wind", "tube_mpc_flight"),
     )  # fmt: skip
     bench.add_argument("--quick", action="store_true", help="fewer repetitions")
-    bench.add_argument("--seeds", type=int, default=None, help="tube_mpc_*: number of seeds")
+    bench.add_argument("--seeds", type=int, default=None, help="the paper campaigns (tube_mpc_*, lbmpc, tcmpc_paper, pild_paper, ftc_paper, ftmpc_paper): number of seeds")
     bench.add_argument("--report", type=Path, default=None, help="tube_mpc_paper, lbmpc: results folder")
     bench.add_argument(
         "--scenario", default="all", help="lbmpc: ground_effect, step_response, mislearning, ball_catching or all"
