@@ -38,47 +38,20 @@ setpoint (no silent pass).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
-from companion.controllers.fractional.operator import (
-    DEFAULT_BAND_RAD_S,
-    DEFAULT_ORDER_N,
+from mavlink_bridge.fractional import (
+    DEFAULT_ETA,
     DEFAULT_SAMPLE_TIME_S,
-    OustaloupOperator,
+    FilteredDerivative,
+    PiLambdaD,
+    PildGains,
+    PildInputError,
+    check_step_inputs,
+    finite_number,
 )
 
 LOOPS = ("x", "y", "z", "roll", "pitch", "yaw")
-DEFAULT_ETA = 0.01
-
-
-class PildInputError(ValueError):
-    """A controller gain, error, measurement or dt was not a finite number in range."""
-
-
-def _finite(name: str, value: float, minimum: float | None = 0.0) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise PildInputError(f"{name} must be a finite number, got {value!r}")
-    if minimum is not None and value < minimum:
-        raise PildInputError(f"{name} must be >= {minimum}, got {value!r}")
-    return float(value)
-
-
-@dataclass(frozen=True)
-class PildGains:
-    """One loop's PI^λ-D parameters ρ = [K_p, K_i, λ, T_df] (eq. 30) and the filter constant η."""
-
-    kp: float
-    ki: float
-    lam: float
-    t_df: float
-    eta: float = DEFAULT_ETA
-
-    def __post_init__(self) -> None:
-        for name in ("kp", "ki", "t_df", "eta"):
-            _finite(name, getattr(self, name))
-        if not (_finite("lam", self.lam) < 2.0):
-            raise PildInputError(f"lam must satisfy 0 <= lam < 2 (eq. 17), got {self.lam!r}")
 
 
 DERIVATIVE_INPUTS = ("error", "measurement")
@@ -96,7 +69,7 @@ class PidGains:
 
     def __post_init__(self) -> None:
         for name in ("kp", "ki", "kd", "eta"):
-            _finite(name, getattr(self, name))
+            finite_number(name, getattr(self, name))
         if self.derivative_on not in DERIVATIVE_INPUTS:
             raise PildInputError(f"derivative_on must be one of {DERIVATIVE_INPUTS}, got {self.derivative_on!r}")
 
@@ -111,71 +84,6 @@ PAPER_TABLE2: dict[str, PildGains] = {
 }
 
 
-class _FilteredDerivative:
-    """Backward-Euler T s / (τ s + 1), primed on the first sample (no kick)."""
-
-    def __init__(self, gain: float, tau_s: float) -> None:
-        self.gain = gain
-        self.tau_s = tau_s
-        self.reset()
-
-    def reset(self) -> None:
-        self._prev: float | None = None
-        self._out = 0.0
-
-    def step(self, x: float, dt: float) -> float:
-        if self._prev is None:
-            self._prev = x
-        self._out = (self.tau_s * self._out + self.gain * (x - self._prev)) / (self.tau_s + dt)
-        self._prev = x
-        return self._out
-
-
-def _check_step(error: float, measurement: float, dt: float) -> None:
-    _finite("error", error, None)
-    _finite("measurement", measurement, None)
-    if _finite("dt", dt) <= 0.0:
-        raise PildInputError(f"dt must be > 0 s, got {dt!r}")
-
-
-class PiLambdaD:
-    """Streaming PI^λ-D of eq. 17–18: ``step(error, measurement, dt) -> u``."""
-
-    def __init__(
-        self,
-        gains: PildGains,
-        dt: float = DEFAULT_SAMPLE_TIME_S,
-        band_rad_s: tuple[float, float] = DEFAULT_BAND_RAD_S,
-        oustaloup_n: int = DEFAULT_ORDER_N,
-    ) -> None:
-        """Build the 1/s^λ filter for ``dt`` (a different dt at ``step`` re-discretises it)."""
-        self.gains = gains
-        self.dt = dt
-        self._integral = (
-            OustaloupOperator(-gains.lam, dt=dt, band_rad_s=band_rad_s, n=oustaloup_n)
-            if gains.lam > 0.0 and gains.ki > 0.0
-            else None
-        )
-        self._derivative = _FilteredDerivative(gains.t_df, gains.eta * gains.t_df)
-
-    def reset(self) -> None:
-        """Forget the fractional integral's memory and the derivative's last sample."""
-        if self._integral is not None:
-            self._integral.reset()
-        self._derivative.reset()
-
-    def step(self, error: float, measurement: float, dt: float | None = None) -> float:
-        """One control sample from e = r − y and y; returns u (see the module docstring for units)."""
-        h = self.dt if dt is None else dt
-        _check_step(error, measurement, h)
-        g = self.gains
-        if self._integral is not None:
-            integral = self._integral.step(error, h)
-        else:
-            integral = error if g.lam == 0.0 else 0.0
-        return g.kp * error + g.ki * integral - self._derivative.step(measurement, h)
-
-
 class IntegerPid:
     """Streaming integer PID / PD on the error: ``step(error, measurement, dt) -> u``."""
 
@@ -183,7 +91,7 @@ class IntegerPid:
         """The derivative acts on the error (default) or, with ``derivative_on="measurement"``, on −y."""
         self.gains = gains
         self.dt = dt
-        self._derivative = _FilteredDerivative(gains.kd, gains.eta * gains.kd)
+        self._derivative = FilteredDerivative(gains.kd, gains.eta * gains.kd)
         self.reset()
 
     def reset(self) -> None:
@@ -195,10 +103,23 @@ class IntegerPid:
     def step(self, error: float, measurement: float, dt: float | None = None) -> float:
         """One control sample; returns u."""
         h = self.dt if dt is None else dt
-        _check_step(error, measurement, h)
+        check_step_inputs(error, measurement, h)
         g = self.gains
         self._integral += 0.5 * h * (error + self._prev_error)
         self._prev_error = error
         if g.derivative_on == "error":
             return g.kp * error + g.ki * self._integral + self._derivative.step(error, h)
         return g.kp * error + g.ki * self._integral - self._derivative.step(measurement, h)
+
+
+__all__ = [
+    "DEFAULT_ETA",
+    "DERIVATIVE_INPUTS",
+    "LOOPS",
+    "PAPER_TABLE2",
+    "IntegerPid",
+    "PiLambdaD",
+    "PidGains",
+    "PildGains",
+    "PildInputError",
+]
