@@ -11,6 +11,7 @@ loop's group and the SIM_INNER_LOOP enumeration from here (:mod:`plant_sitl.para
 | 1 | CFO-MCC (seed 003 section 3.3) | C | kernel inner rate | attitude + thrust | torques + thrust |
 | 2 | PID attitude (seed 000 Table 3) | Python | PID_RATE_HZ (500 Hz) | attitude + thrust | torques + thrust |
 | 3 | TCMPC attitude (seed 000, Hildreth) | Python + C QP | Ts = 0.02 s (50 Hz) | attitude + thrust | torques + thrust |
+| 4 | PI^λ-D attitude (seed 001 Table 2) | Python | PILD_RATE_HZ (200 Hz) | attitude + thrust | torques + thrust |
 
 The input is what the vehicle flies: SET_ATTITUDE_TARGET in offboard attitude mode, or the onboard position
 controller's attitude + thrust in the position modes.
@@ -18,7 +19,7 @@ controller's attitude + thrust in the position modes.
 
 from __future__ import annotations
 
-from plant_sitl.onboard.inner_loops import cfo_mcc, pid_attitude, px4_cascade, tcmpc_attitude
+from plant_sitl.onboard.inner_loops import cfo_mcc, pid_attitude, pild_attitude, px4_cascade, tcmpc_attitude
 from plant_sitl.onboard.inner_loops.plugin import InnerLoopPlugin
 from plant_sitl.parameters.param_spec import ParamSpec, ParamType
 
@@ -27,6 +28,7 @@ INNER_LOOPS: tuple[InnerLoopPlugin, ...] = (
     cfo_mcc.PLUGIN,
     pid_attitude.PLUGIN,
     tcmpc_attitude.PLUGIN,
+    pild_attitude.PLUGIN,
 )
 
 
