@@ -267,6 +267,11 @@ class FilteredDerivative:
         self._prev = x
         return self._out
 
+    def step_rate(self, rate: float, dt: float) -> float:
+        """The same filter fed with the derivative itself (a measured rate): T · rate through 1/(τ s + 1)."""
+        self._out = (self.tau_s * self._out + self.gain * rate * dt) / (self.tau_s + dt)
+        return self._out
+
 
 def check_step_inputs(error: float, measurement: float, dt: float) -> None:
     """A :class:`PildInputError` unless error and measurement are finite and dt > 0."""
@@ -302,8 +307,14 @@ class PiLambdaD:
             self._integral.reset()
         self._derivative.reset()
 
-    def step(self, error: float, measurement: float, dt: float | None = None) -> float:
-        """One control sample from e = r − y and y; returns u (see the module docstring for units)."""
+    def step(
+        self, error: float, measurement: float, dt: float | None = None, measurement_rate: float | None = None
+    ) -> float:
+        """One control sample from e = r − y and y; returns u (see the module docstring for units).
+
+        With ``measurement_rate`` (ẏ measured, e.g. a velocity estimate) the derivative branch filters
+        T_df ẏ instead of differencing y (the same C_D(s) y, without differencing the sensor noise).
+        """
         h = self.dt if dt is None else dt
         check_step_inputs(error, measurement, h)
         g = self.gains
@@ -311,7 +322,11 @@ class PiLambdaD:
             integral = self._integral.step(error, h)
         else:
             integral = error if g.lam == 0.0 else 0.0
-        return g.kp * error + g.ki * integral - self._derivative.step(measurement, h)
+        if measurement_rate is None:
+            derivative = self._derivative.step(measurement, h)
+        else:
+            derivative = self._derivative.step_rate(finite_number("measurement_rate", measurement_rate, None), h)
+        return g.kp * error + g.ki * integral - derivative
 
 
 __all__ = [

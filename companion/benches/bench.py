@@ -53,10 +53,15 @@ def bench_loop(seed: int = 7, rt_priority: int | None = None) -> dict[str, Any]:
     floors = []
     for _ in range(2):
         timing = Path(tempfile.mkdtemp(prefix="bench-loop-")) / "timing.json"
-        with start_sitl(lockstep=True, params={"SIM_SEED": seed}, gcs=True,
-                        extra_args=["--timing-report", str(timing), *_rt_args(rt_priority)]) as sitl:
-            flight, stats = fly_mission(sitl.companion_url, mission, lockstep=True, progress=False,
-                                        rt_priority=rt_priority)
+        with start_sitl(
+            lockstep=True,
+            params={"SIM_SEED": seed},
+            gcs=True,
+            extra_args=["--timing-report", str(timing), *_rt_args(rt_priority)],
+        ) as sitl:
+            flight, stats = fly_mission(
+                sitl.companion_url, mission, lockstep=True, progress=False, rt_priority=rt_priority
+            )
             rss = sitl.peak_rss_mb()
         m = flight_metrics(flight, stats)
         m["vehicle_peak_rss_mb"] = rss
@@ -91,11 +96,17 @@ def bench_latency(
         "<latency bench>",
     )
     with start_sitl(lockstep=False, speed_factor=1.0, extra_args=_rt_args(rt_priority)) as sitl:
-        flight, stats = fly_mission(sitl.companion_url, mission, lockstep=False, progress=False, busy_poll=busy_poll,
-                                    rt_priority=rt_priority)
+        flight, stats = fly_mission(
+            sitl.companion_url, mission, lockstep=False, progress=False, busy_poll=busy_poll, rt_priority=rt_priority
+        )
     m = flight_metrics(flight, stats)
-    return {"latency": m["latency"], "deadline_misses": m["deadline_misses"], "result": m["result"],
-            "error": m["error"], "rmse_m": m["rmse_m"]}
+    return {
+        "latency": m["latency"],
+        "deadline_misses": m["deadline_misses"],
+        "result": m["result"],
+        "error": m["error"],
+        "rmse_m": m["rmse_m"],
+    }
 
 
 def _print_table(title: str, rows: list[tuple[str, str]]) -> None:
@@ -186,8 +197,10 @@ def bench(
     if which in ("all", "idle"):
         from companion.benches import bench_idle
 
-        _print_table("real-time plant-sitl cost (companion.benches.bench_idle)",
-                     bench_idle.format_report(bench_idle.run(5.0 if quick else 10.0, rt_priority=rt_priority)))
+        _print_table(
+            "real-time plant-sitl cost (companion.benches.bench_idle)",
+            bench_idle.format_report(bench_idle.run(5.0 if quick else 10.0, rt_priority=rt_priority)),
+        )
     if which in ("all", "latency"):
         for busy_poll in (True, False) if rt_priority is None else (False,):
             r = bench_latency(5.0 if quick else 10.0, busy_poll=busy_poll, rt_priority=rt_priority)

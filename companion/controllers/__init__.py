@@ -12,6 +12,7 @@ from typing import Any
 
 from companion.controllers.attitude_map import AttitudeLimits, MotionLimits, acceleration_to_attitude
 from companion.controllers.base import ControlContext, Controller, ControllerConfigError, ControlOutput
+from companion.controllers.fractional.position import PildPositionController
 from companion.controllers.lbmpc.lbmpc import LbmpcController
 from companion.controllers.lqr import LqrConfig, LqrController
 from companion.controllers.mpc.mpc import MpcConfig, MpcController
@@ -26,6 +27,7 @@ CONTROLLERS: dict[str, Callable[[Mapping[str, Any]], Controller]] = {
     "tube_mpc": TubeMpcController.from_config,
     "lbmpc": LbmpcController.from_config,
     "px4": Px4PositionController.from_config,
+    "pild": PildPositionController.from_config,
 }
 
 

@@ -28,6 +28,7 @@ from companion.references.base import (
 from companion.references.papers import PiLambdaDHelix, PiLambdaDSquare, TubeMpcPaperTrajectory
 from companion.references.preview import PreviewGrid, PreviewPiece
 from companion.references.shapes import Circle, FigureEight, Helix, Hover, Waypoints
+from companion.references.steps import SetpointSteps
 
 TRAJECTORIES: dict[str, type[VectorTrajectory]] = {
     "hover": Hover,
@@ -38,6 +39,7 @@ TRAJECTORIES: dict[str, type[VectorTrajectory]] = {
     "tube_mpc_paper": TubeMpcPaperTrajectory,
     "pilambdad_square": PiLambdaDSquare,
     "pilambdad_helix": PiLambdaDHelix,
+    "setpoint_steps": SetpointSteps,
 }
 
 
@@ -95,6 +97,7 @@ __all__ = [
     "PiLambdaDSquare",
     "PreviewGrid",
     "PreviewPiece",
+    "SetpointSteps",
     "TimeShifted",
     "Trajectory",
     "TrajectoryConfigError",

@@ -100,16 +100,24 @@ class IntegerPid:
         self._prev_error = 0.0
         self._derivative.reset()
 
-    def step(self, error: float, measurement: float, dt: float | None = None) -> float:
-        """One control sample; returns u."""
+    def step(self, error: float, measurement: float, dt: float | None = None, rate: float | None = None) -> float:
+        """One control sample; returns u.
+
+        ``rate``, when given, is the measured derivative of what the derivative acts on (ė for ``"error"``,
+        ẏ for ``"measurement"``): it is filtered instead of differencing the samples.
+        """
         h = self.dt if dt is None else dt
         check_step_inputs(error, measurement, h)
         g = self.gains
         self._integral += 0.5 * h * (error + self._prev_error)
         self._prev_error = error
-        if g.derivative_on == "error":
-            return g.kp * error + g.ki * self._integral + self._derivative.step(error, h)
-        return g.kp * error + g.ki * self._integral - self._derivative.step(measurement, h)
+        signal = error if g.derivative_on == "error" else measurement
+        if rate is None:
+            derivative = self._derivative.step(signal, h)
+        else:
+            derivative = self._derivative.step_rate(finite_number("rate", rate, None), h)
+        sign = 1.0 if g.derivative_on == "error" else -1.0
+        return g.kp * error + g.ki * self._integral + sign * derivative
 
 
 __all__ = [
