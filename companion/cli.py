@@ -11,6 +11,8 @@ Subcommands::
     companion bench reliability [--fuzz-inputs N] [--soak-minutes N] [--out DIR] ...  # its own options, see --help
     companion bench tcmpc_step [--quick]  # seed 000's onboard TCMPC sample time vs Table 4
     companion bench lbmpc [--scenario ground_effect|step_response|mislearning|ball_catching|all] [--seed N]
+    companion bench pild_paper [--seeds N] [--jobs N]  # seed 001's four scenarios (pild: operator, steps, GA time)
+    companion tune pild [--out FILE] [--workers N] ...  # seed 001's GA tuning of PI^l-D, PD, PID; see --help
     companion sign-setup --connect URL (--key-file F | --generate F)  # MAVLink 2 signing (SETUP_SIGNING)
     companion identify --connect URL [--lockstep] [--airframe-name NAME] [--out FILE]  # or --sitl --airframe NAME
 
@@ -150,7 +152,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument(
         "which", nargs="?", default="all", help="which benchmark",
         choices=("all", "mpc", "plant", "loop", "idle", "latency", "tube_step", "tube_mpc_paper", "lbmpc", "lbmpc_step",
-                 "reliability", "tcmpc_step"),
+                 "reliability", "tcmpc_step", "pild", "pild_paper"),
     )  # fmt: skip
     bench.add_argument("--quick", action="store_true", help="fewer repetitions")
     bench.add_argument("--seeds", type=int, default=None, help="tube_mpc_paper: number of seeds")
@@ -170,6 +172,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_campaign_arguments(bench)  # tube_mpc_paper, lbmpc: --jobs N, --scheduler ADDRESS
 
+    tune = parser("tune", "tune a controller's gains offline (its own options: companion tune pild --help)")
+    tune.add_argument("what", choices=("pild",), help="pild: seed 001's GA on ITAE for PI^l-D, PD and PID")
+
     from companion.identification.identify import add_identify_parser
 
     add_identify_parser(sub)
@@ -186,6 +191,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         from companion.benches.bench import bench
 
         return bench("reliability", argv=argv[2:])
+    if argv[:2] == ["tune", "pild"]:  # its own options: companion.controllers.fractional.tuning
+        from companion.controllers.fractional.tuning import main as tune_pild
+
+        return tune_pild(argv[2:])
     args = build_parser().parse_args(argv)
     logging.basicConfig(
         level=logging.INFO if args.verbose else logging.WARNING,

@@ -18,6 +18,11 @@
   flight, ``--soak-minutes``; its own options; ``all`` runs it ``--quick`` without the soak.
 * ``lbmpc``   seed 002's experiments over UDP in lockstep (companion.experiments.lbmpc_002.bench_lbmpc): ground effect,
   step response, mis-learning (~1 min), ball catching; ``--scenario`` picks one; not part of ``all``.
+* ``pild``    seed 001's core (companion.benches.pild): the s^l operator's validation error and band, the PI^l-D
+  step time on the companion and onboard (``python -m plant_sitl.bench_pild``), the GA tuning time of PI^l-D, PD
+  and PID on both cores; part of ``all``.
+* ``pild_paper`` seed 001's four scenarios (companion.experiments.pild_001.bench) over UDP in lockstep, ~12 min
+  for 10 seeds; not part of ``all``.
 
 The two campaigns (``tube_mpc_paper``, ``lbmpc``) take ``--jobs N`` (flights at a time, default one per core) and
 ``--scheduler tcp://HOST:8786`` (a Dask cluster) or ``--scheduler local`` (:mod:`companion.experiments.runner`).
@@ -147,6 +152,23 @@ def bench(
 
         print("\n== LBMPC step, dual EKF + QP (companion.benches.bench_lbmpc_step)")
         status |= bench_lbmpc_step.main(["--steps", "2000" if quick else "4000"])
+    if which in ("all", "pild", "pild_paper"):
+        if which == "pild_paper":
+            from companion.experiments.pild_001 import bench as pild_paper
+
+            argv = ["--report", str(report or Path("runs/bench_pild_paper"))] + (
+                ["--seeds", str(seeds)] if seeds else []
+            )
+            argv += (["--jobs", str(jobs)] if jobs is not None else []) + (
+                ["--scheduler", scheduler] if scheduler else []
+            )
+            return pild_paper.main(argv)
+        from companion.benches import pild
+
+        print("\n== seed 001 PI^l-D: operator, step times, GA tuning time (companion.benches.pild)")
+        status |= pild.main(["--skip-ga"] if quick else [])
+        print("\n== seed 001 onboard PI^l-D attitude loop (python -m plant_sitl.bench_pild)")
+        status |= subprocess.call([sys.executable, "-m", "plant_sitl.bench_pild"])
     if which == "tube_mpc_paper":
         from companion.experiments.runner import CampaignError
         from companion.experiments.tube_mpc_003 import bench_tube

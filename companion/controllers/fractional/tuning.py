@@ -308,6 +308,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     for line in report_lines(config, plants):
         print(line)
     print(f"wrote {path}")
+    from companion.controllers.fractional.position_config import write_position_configs
+
+    for written in write_position_configs(args.out.with_suffix(""), config, header=header):
+        print(f"wrote {written} (companion controller 'pild', position loops)")
     return 0
 
 
