@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 BENCH_STAMP := $(VENV)/.installed-bench
 
-.PHONY: all venv test demo bench lint typecheck clean packaging-check
+.PHONY: all venv test demo bench bench-pild-paper lint typecheck clean packaging-check
 
 all: test
 
@@ -37,6 +37,10 @@ demo: $(STAMP)
 
 bench: $(BENCH_STAMP)
 	$(VENV)/bin/companion bench all
+
+# seed 001's four scenarios, 10 seeds x 3 controllers over UDP in lockstep (~12 min on 2 cores)
+bench-pild-paper: $(BENCH_STAMP)
+	$(VENV)/bin/companion bench pild_paper --seeds 10 --jobs 2 --report runs/bench_pild_paper
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

@@ -141,12 +141,12 @@ def table(results: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def replace_block(readme: str, block: str) -> str:
-    """The README text with the marked block replaced; a README without the markers is a named error."""
-    start, end = readme.find(BEGIN), readme.find(END)
+def replace_block(readme: str, block: str, begin: str = BEGIN, end_marker: str = END) -> str:
+    """The README text with the block between ``begin`` and ``end_marker`` replaced; no markers is a named error."""
+    start, end = readme.find(begin), readme.find(end_marker)
     if start < 0 or end < start:
-        raise ValueError(f"README has no reliability table markers ({BEGIN!r} ... {END!r})")
-    return readme[:start] + block + readme[end + len(END) :]
+        raise ValueError(f"README has no generated-table markers ({begin!r} ... {end_marker!r})")
+    return readme[:start] + block + readme[end + len(end_marker) :]
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -81,6 +81,7 @@ def run(
     jobs: int | None = None,
     scheduler: str | None = None,
     progress: bool | None = None,
+    command: str = "companion bench pild_paper",
 ) -> dict[str, Any]:
     """Fly every (scenario, seed, controller), print the tables, write the report folder; returns the summary."""
     loaded = [load_pild_scenario(name) for name in scenarios]
@@ -98,6 +99,7 @@ def run(
     wall = time.perf_counter() - wall0
     summary: dict[str, Any] = {
         "bench": "pild_paper",
+        "command": command,
         "seed_values": sorted({seed for _, _, seed in tasks}),
         "executor": describe_executor(jobs, scheduler),
         "jobs": default_jobs() if jobs is None else jobs,
@@ -147,6 +149,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             jobs=args.jobs,
             scheduler=args.scheduler,
             progress=False if args.no_progress else None,
+            command=" ".join(["companion bench pild_paper", *(argv if argv is not None else sys.argv[1:])]),
         )
     except (ScenarioError, ControllerConfigError, CampaignError) as exc:
         print(f"companion bench pild_paper: error: {exc}", file=sys.stderr)
