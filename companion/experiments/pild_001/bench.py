@@ -25,7 +25,13 @@ from companion.controllers.base import ControllerConfigError
 from companion.experiments.digest import results_digest
 from companion.experiments.pild_001.flight import FlightData, fly_run
 from companion.experiments.pild_001.metrics import gust_metrics, step_metrics, tracking_metrics
-from companion.experiments.pild_001.report import format_markdown, plot_scenario, summarise_scenario, write_report
+from companion.experiments.pild_001.report import (
+    NAMES,
+    format_markdown,
+    plot_scenario,
+    summarise_scenario,
+    write_report,
+)
 from companion.experiments.pild_001.scenario import PildScenario, load_pild_scenario
 from companion.experiments.runner import (
     CampaignError,
@@ -35,7 +41,7 @@ from companion.experiments.runner import (
     run_flights,
 )
 from companion.experiments.scenario_config import ScenarioError
-from companion.experiments.statistics import mean_ci
+from companion.experiments.statistics import mean_ci, ordering
 
 SCENARIOS = ("pild_steps", "pild_square", "pild_helix", "pild_circle_gust")
 STEP_KEYS = ("overshoot_percent", "settling_time_s")
@@ -50,6 +56,24 @@ def measure(pild: PildScenario, run: FlightData) -> dict[str, Any]:
     out: dict[str, Any] = dict(tracking_metrics(run, pild.metrics_window_s))
     if "gust" in pild.name:
         out["gust"] = gust_metrics(run, GUST_WINDOW_S)
+    return out
+
+
+def gust_summary(pild: PildScenario, runs: Sequence[tuple[FlightData, dict[str, Any]]]) -> dict[str, Any]:
+    """Largest horizontal error in :data:`GUST_WINDOW_S` per controller (mean ± CI) and the paired orderings."""
+    values = {
+        label: [m.get("gust", {}).get("max_gust_error_m", math.nan) for r, m in runs if r.label == label]
+        for label in pild.labels
+    }
+    out: dict[str, Any] = {"window_s": list(GUST_WINDOW_S), "controllers": {}, "orderings": {}}
+    for label, v in values.items():
+        ci = mean_ci(v)
+        out["controllers"][label] = {"mean": ci.mean, "ci95": ci.half_width, "n": ci.n, "per_seed": v}
+    first = pild.labels[0]
+    for other in pild.labels[1:]:
+        out["orderings"][other] = ordering(
+            values[first], values[other], (NAMES.get(first, first), NAMES.get(other, other))
+        )
     return out
 
 
@@ -112,12 +136,7 @@ def run(
         mine = [(r, m) for (source, _, _), (r, m) in zip(tasks, results, strict=True) if source == pild.scenario.source]
         sc = summarise_scenario(pild, mine, metric_keys(pild))
         if "gust" in pild.name:
-            sc["gust_max_error_m"] = {
-                label: mean_ci(
-                    [m.get("gust", {}).get("max_gust_error_m", math.nan) for r, m in mine if r.label == label]
-                )
-                for label in pild.labels
-            }
+            sc["gust"] = gust_summary(pild, mine)
         summary["scenarios"][pild.name] = sc
         if report is not None:
             report.mkdir(parents=True, exist_ok=True)

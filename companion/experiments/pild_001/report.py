@@ -139,6 +139,15 @@ def format_markdown(summary: Mapping[str, Any]) -> str:
         lines += ["", f"PI^λ-D within 20 % of the paper or better: {len(met)} of {len(sc['goals'])} "
                   + "(" + ", ".join(f"{g['metric']} {g['axis']}: {'met' if g['met'] else 'not met'}"
                                     for g in sc["goals"]) + ")."]  # fmt: skip
+        if "gust" in sc:
+            gust = sc["gust"]
+            gust_cells = ", ".join(
+                f"{NAMES.get(k, k)} {c['mean']:.3f} ± {c['ci95']:.3f} m" for k, c in gust["controllers"].items()
+            )
+            orders = "; ".join(gust["orderings"].values())
+            window = gust["window_s"]
+            lines.append(f"Largest horizontal error {window[0]:g}-{window[1]:g} s (gust 5-8 s): "
+                         f"{gust_cells} ({orders}).")  # fmt: skip
         if sc["errors"]:
             lines.append("Failed runs: " + "; ".join(sc["errors"]))
     return "\n".join(lines) + "\n"

@@ -103,3 +103,16 @@ def test_setpoint_steps_hold_each_point_from_its_time_and_refuse_bad_tables() ->
     assert np.all(s[:, 1:] == 0.0)  # a hold: no velocity or acceleration feed-forward
     with pytest.raises(TrajectoryConfigError, match="times_s must start at 0 and increase"):
         from_config({"name": "setpoint_steps", "points_ned_m": [[0, 0, 0], [1, 0, 0]], "times_s": [0, 0], "end_s": 1})
+
+
+def test_companion_tune_pild_writes_the_six_loop_file_and_the_pild_controller_configs(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from companion.cli import main
+
+    out = tmp_path / "tuned.toml"
+    argv = ["tune", "pild", "--out", str(out), "--population", "4", "--generations", "1", "--workers", "1"]
+    assert main([*argv, "--kinds", "pild,pd"]) == 0
+    assert out.is_file()
+    for law in ("pild", "pd"):
+        c = make_controller(controller_config(str(tmp_path / f"tuned_{law}.toml")))
+        assert c.config.law == law
+    assert main([*argv, "--kinds", "nope"]) == 2
