@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 BENCH_STAMP := $(VENV)/.installed-bench
 
-.PHONY: all venv test demo bench lint typecheck clean packaging-check
+.PHONY: all venv test demo bench bench-pild-paper lint typecheck clean packaging-check
 
 all: test
 
@@ -42,6 +42,9 @@ bench: $(BENCH_STAMP)
 bench-tcmpc-paper: $(BENCH_STAMP)
 	nice -n 10 $(VENV)/bin/companion bench tcmpc_paper --seeds 10 --jobs 2 --report configs/results/bench_tcmpc_paper
 	$(PY) -m companion.experiments.tcmpc_000.tcmpc_readme
+# seed 001's four scenarios, 10 seeds x 3 controllers over UDP in lockstep (~12 min on 2 cores)
+bench-pild-paper: $(BENCH_STAMP)
+	$(VENV)/bin/companion bench pild_paper --seeds 10 --jobs 2 --report runs/bench_pild_paper
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

@@ -26,6 +26,11 @@
   ``ftmpc_step`` (in ``all``): its t_f search time and FT-MPC / MHE step p50/p99.
 * ``lbmpc``   seed 002's experiments over UDP in lockstep (companion.experiments.lbmpc_002.bench_lbmpc): ground effect,
   step response, mis-learning (~1 min), ball catching; ``--scenario`` picks one; not part of ``all``.
+* ``pild``    seed 001's core (companion.benches.pild): the s^l operator's validation error and band, the PI^l-D
+  step time on the companion and onboard (``python -m plant_sitl.bench_pild``), the GA tuning time of PI^l-D, PD
+  and PID on both cores; part of ``all``.
+* ``pild_paper`` seed 001's four scenarios (companion.experiments.pild_001.bench) over UDP in lockstep, ~12 min
+  for 10 seeds; not part of ``all``.
 
 The campaigns (``tube_mpc_paper``, ``tube_mpc_wind``, ``tube_mpc_flight``, ``lbmpc``) take ``--jobs N`` (flights at
 a time, default one per core) and ``--scheduler tcp://HOST:8786`` (a Dask cluster) or ``--scheduler local``
@@ -62,10 +67,15 @@ def bench_loop(seed: int = 7, rt_priority: int | None = None) -> dict[str, Any]:
     floors = []
     for _ in range(2):
         timing = Path(tempfile.mkdtemp(prefix="bench-loop-")) / "timing.json"
-        with start_sitl(lockstep=True, params={"SIM_SEED": seed}, gcs=True,
-                        extra_args=["--timing-report", str(timing), *_rt_args(rt_priority)]) as sitl:
-            flight, stats = fly_mission(sitl.companion_url, mission, lockstep=True, progress=False,
-                                        rt_priority=rt_priority)
+        with start_sitl(
+            lockstep=True,
+            params={"SIM_SEED": seed},
+            gcs=True,
+            extra_args=["--timing-report", str(timing), *_rt_args(rt_priority)],
+        ) as sitl:
+            flight, stats = fly_mission(
+                sitl.companion_url, mission, lockstep=True, progress=False, rt_priority=rt_priority
+            )
             rss = sitl.peak_rss_mb()
         m = flight_metrics(flight, stats)
         m["vehicle_peak_rss_mb"] = rss
@@ -100,11 +110,17 @@ def bench_latency(
         "<latency bench>",
     )
     with start_sitl(lockstep=False, speed_factor=1.0, extra_args=_rt_args(rt_priority)) as sitl:
-        flight, stats = fly_mission(sitl.companion_url, mission, lockstep=False, progress=False, busy_poll=busy_poll,
-                                    rt_priority=rt_priority)
+        flight, stats = fly_mission(
+            sitl.companion_url, mission, lockstep=False, progress=False, busy_poll=busy_poll, rt_priority=rt_priority
+        )
     m = flight_metrics(flight, stats)
-    return {"latency": m["latency"], "deadline_misses": m["deadline_misses"], "result": m["result"],
-            "error": m["error"], "rmse_m": m["rmse_m"]}
+    return {
+        "latency": m["latency"],
+        "deadline_misses": m["deadline_misses"],
+        "result": m["result"],
+        "error": m["error"],
+        "rmse_m": m["rmse_m"],
+    }
 
 
 def _print_table(title: str, rows: list[tuple[str, str]]) -> None:
@@ -146,6 +162,23 @@ def bench(
 
         print("\n== LBMPC step, dual EKF + QP (companion.benches.bench_lbmpc_step)")
         status |= bench_lbmpc_step.main(["--steps", "2000" if quick else "4000"])
+    if which in ("all", "pild", "pild_paper"):
+        if which == "pild_paper":
+            from companion.experiments.pild_001 import bench as pild_paper
+
+            argv = ["--report", str(report or Path("runs/bench_pild_paper"))] + (
+                ["--seeds", str(seeds)] if seeds else []
+            )
+            argv += (["--jobs", str(jobs)] if jobs is not None else []) + (
+                ["--scheduler", scheduler] if scheduler else []
+            )
+            return pild_paper.main(argv)
+        from companion.benches import pild
+
+        print("\n== seed 001 PI^l-D: operator, step times, GA tuning time (companion.benches.pild)")
+        status |= pild.main(["--skip-ga"] if quick else [])
+        print("\n== seed 001 onboard PI^l-D attitude loop (python -m plant_sitl.bench_pild)")
+        status |= subprocess.call([sys.executable, "-m", "plant_sitl.bench_pild"])
     if which in ("tube_mpc_paper", "tube_mpc_flight", "tube_mpc_wind"):
         from companion.experiments.runner import CampaignError
         from companion.experiments.tube_mpc_003 import bench_tube, bench_tube_wind_sweep
@@ -234,8 +267,10 @@ def bench(
     if which in ("all", "idle"):
         from companion.benches import bench_idle
 
-        _print_table("real-time plant-sitl cost (companion.benches.bench_idle)",
-                     bench_idle.format_report(bench_idle.run(5.0 if quick else 10.0, rt_priority=rt_priority)))
+        _print_table(
+            "real-time plant-sitl cost (companion.benches.bench_idle)",
+            bench_idle.format_report(bench_idle.run(5.0 if quick else 10.0, rt_priority=rt_priority)),
+        )
     if which in ("all", "latency"):
         for busy_poll in (True, False) if rt_priority is None else (False,):
             r = bench_latency(5.0 if quick else 10.0, busy_poll=busy_poll, rt_priority=rt_priority)

@@ -13,6 +13,7 @@ from typing import Any
 from companion.controllers.attitude_map import AttitudeLimits, MotionLimits, acceleration_to_attitude
 from companion.controllers.attitude_schedule import AttitudeScheduleController
 from companion.controllers.base import ControlContext, Controller, ControllerConfigError, ControlOutput
+from companion.controllers.fractional.position import PildPositionController
 from companion.controllers.lbmpc.lbmpc import LbmpcController
 from companion.controllers.lqr import LqrConfig, LqrController
 from companion.controllers.mpc.mpc import MpcConfig, MpcController
@@ -30,6 +31,7 @@ CONTROLLERS: dict[str, Callable[[Mapping[str, Any]], Controller]] = {
     "px4": Px4PositionController.from_config,
     "tcmpc_position": TcmpcPositionController.from_config,
     "attitude_schedule": AttitudeScheduleController.from_config,
+    "pild": PildPositionController.from_config,
 }
 
 

@@ -11,6 +11,7 @@ loop's group and the SIM_INNER_LOOP enumeration from here (:mod:`plant_sitl.para
 | 1 | CFO-MCC (seed 003 section 3.3) | C | kernel inner rate | attitude + thrust | torques + thrust |
 | 2 | PID attitude (seed 000 Table 3) | Python | PID_RATE_HZ (500 Hz) | attitude + thrust | torques + thrust |
 | 3 | TCMPC attitude (seed 000, Hildreth) | Python + C QP | Ts = 0.02 s (50 Hz) | attitude + thrust | torques + thrust |
+| 4 | PI^λ-D attitude (seed 001 Table 2) | Python | PILD_RATE_HZ (200 Hz) | attitude + thrust | torques + thrust |
 | 5-7 | GS-PID, integral SMC, backstepping (seed 004) | Python | FTC_*_RATE (200 Hz) | attitude + thrust | torques |
 | 8 | EMPC or AEMPC (seed 000 baselines, BMPC_MODE) | Python | Ts 0.05 / 0.02 s | attitude + thrust | torques + thrust |
 
@@ -20,7 +21,15 @@ controller's attitude + thrust in the position modes.
 
 from __future__ import annotations
 
-from plant_sitl.onboard.inner_loops import cfo_mcc, explicit_mpc, ftc_attitude, pid_attitude, px4_cascade, tcmpc_attitude
+from plant_sitl.onboard.inner_loops import (
+    cfo_mcc,
+    explicit_mpc,
+    ftc_attitude,
+    pid_attitude,
+    pild_attitude,
+    px4_cascade,
+    tcmpc_attitude,
+)
 from plant_sitl.onboard.inner_loops.plugin import InnerLoopPlugin
 from plant_sitl.parameters.param_spec import ParamSpec, ParamType
 
@@ -29,6 +38,7 @@ INNER_LOOPS: tuple[InnerLoopPlugin, ...] = (
     cfo_mcc.PLUGIN,
     pid_attitude.PLUGIN,
     tcmpc_attitude.PLUGIN,
+    pild_attitude.PLUGIN,
     *ftc_attitude.PLUGINS,  # 5, 6, 7: seed 004 GS-PID, integral SMC, backstepping attitude
     explicit_mpc.PLUGIN,
 )
