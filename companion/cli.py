@@ -155,11 +155,11 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument(
         "which", nargs="?", default="all", help="which benchmark",
         choices=("all", "mpc", "plant", "loop", "idle", "latency", "tube_step", "tube_mpc_paper", "lbmpc", "lbmpc_step",
-                 "reliability", "tcmpc_step", "tcmpc_paper", "ftmpc_paper", "ftmpc_step", "ftc_paper", "ftc_step", "tube_mpc_wind", "tube_mpc_flight",
-                 "pild", "pild_paper"),
+                 "reliability", "tcmpc_step", "tcmpc_paper", "ftmpc_paper", "ftmpc_step", "ftc_paper", "ftc_step",
+                 "tube_mpc_wind", "tube_mpc_flight", "pild", "pild_paper"),
     )  # fmt: skip
     bench.add_argument("--quick", action="store_true", help="fewer repetitions")
-    bench.add_argument("--seeds", type=int, default=None, help="the paper campaigns (tube_mpc_*, lbmpc, tcmpc_paper, pild_paper, ftc_paper, ftmpc_paper): number of seeds")
+    bench.add_argument("--seeds", type=int, default=None, help="paper campaigns: number of seeds")
     bench.add_argument("--report", type=Path, default=None, help="tube_mpc_paper, lbmpc: results folder")
     bench.add_argument(
         "--scenario", default="all", help="lbmpc: ground_effect, step_response, mislearning, ball_catching or all"
