@@ -22,6 +22,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from companion.reports import readme_block
+
 ROOT = Path(__file__).resolve().parents[2]
 RESULTS = ROOT / "configs" / "results" / "bench_reliability" / "results.json"
 README = ROOT / "README.md"
@@ -141,15 +143,9 @@ def table(results: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def replace_block(readme: str, block: str, begin: str = BEGIN, end_marker: str = END, what: str = "reliability") -> str:
-    """The README text with the marked block replaced; a README without the markers is a named error.
-
-    ``begin`` / ``end_marker`` / ``what``: another generated block's markers and name (seed 000's table).
-    """
-    start, end = readme.find(begin), readme.find(end_marker)
-    if start < 0 or end < start:
-        raise ValueError(f"README has no {what} table markers ({begin!r} ... {end_marker!r})")
-    return readme[:start] + block + readme[end + len(end_marker) :]
+def replace_block(readme: str, block: str) -> str:
+    """The README text with the marked block replaced; a README without the markers is a named error."""
+    return readme_block.replace_block(readme, block, BEGIN, END, "reliability")
 
 
 def main(argv: Sequence[str] | None = None) -> int:

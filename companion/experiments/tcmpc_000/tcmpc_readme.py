@@ -3,7 +3,7 @@
 ``configs/results/bench_tcmpc_paper/results.json`` is the ``results.json`` of a full run (10 seeds). This module
 renders its headline figures per scenario (mean ± 95 % CI, the violations counted over all seeds, the paired
 orderings and the paper's claim against ours) between two marker lines of ``README.md``, with the marker handling
-of :mod:`companion.benches.reliability_readme`:
+of :mod:`companion.reports.readme_block` (shared with :mod:`companion.benches.reliability_readme`):
 
     python -m companion.experiments.tcmpc_000.tcmpc_readme           # rewrite the README table
     python -m companion.experiments.tcmpc_000.tcmpc_readme --check   # exit 1 if the README disagrees
@@ -21,7 +21,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from companion.benches.reliability_readme import replace_block
+from companion.reports.readme_block import replace_block
 
 ROOT = Path(__file__).resolve().parents[3]
 RESULTS = ROOT / "configs" / "results" / "bench_tcmpc_paper" / "results.json"

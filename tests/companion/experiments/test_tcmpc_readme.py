@@ -5,15 +5,15 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from companion.benches.reliability_readme import replace_block
 from companion.experiments.tcmpc_000 import tcmpc_readme as tr
+from companion.reports.readme_block import replace_block
 
 
 def test_the_readme_table_matches_the_committed_result_file() -> None:
     results = json.loads(tr.RESULTS.read_text())
     readme = tr.README.read_text()
     assert tr.BEGIN in readme and tr.END in readme, "README has no generated seed 000 table"
-    assert replace_block(readme, tr.table(results), tr.BEGIN, tr.END) == readme, (
+    assert replace_block(readme, tr.table(results), tr.BEGIN, tr.END, "seed 000") == readme, (
         "README's seed 000 table differs from configs/results/bench_tcmpc_paper/results.json: "
         "run python -m companion.experiments.tcmpc_000.tcmpc_readme"
     )
