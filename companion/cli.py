@@ -10,7 +10,7 @@ Subcommands::
                     [--jobs N] [--scheduler tcp://HOST:8786|local]   # the campaigns: flights on all cores or a cluster
     companion bench reliability [--fuzz-inputs N] [--soak-minutes N] [--out DIR] ...  # its own options, see --help
     companion bench tcmpc_step [--quick]  # seed 000's onboard TCMPC sample time vs Table 4
-    companion bench lbmpc [--scenario ground_effect|step_response|mislearning|ball_catching|all] [--seed N]
+    companion bench lbmpc [--scenario ground_effect|step_response|mislearning|ball_catching|all] [--seed N] [--seeds N]
     companion sign-setup --connect URL (--key-file F | --generate F)  # MAVLink 2 signing (SETUP_SIGNING)
     companion identify --connect URL [--lockstep] [--airframe-name NAME] [--out FILE]  # or --sitl --airframe NAME
 

@@ -7,7 +7,7 @@ The shared layer:
   ``[lbmpc]`` table of :mod:`~companion.experiments.lbmpc_002.bench_lbmpc_scenario`) and validate with the same
   helpers (:mod:`~companion.experiments.validate`), so every mistake names the file and the key.
 * :mod:`~companion.experiments.statistics` — mean ± 95 % confidence interval over seeds and the paired test that
-  decides whether an ordering may be stated.
+  decides whether an ordering may be stated; the Wilson interval of a success rate (a catch rate).
 * :mod:`~companion.experiments.runner` — many independent flights (plant-sitl in lockstep over UDP, each bench's
   ``fly_run``), ``--jobs`` at a time in worker processes (default one per core) or on a Dask cluster
   (``--scheduler``: :mod:`~companion.experiments.dask_campaign`, each flight in a forked child of its worker,
@@ -15,6 +15,8 @@ The shared layer:
   :mod:`~companion.experiments.campaign_options`, and :mod:`~companion.experiments.digest` hashes a campaign's
   results without the timings, so two executors can be compared.
 * :mod:`~companion.experiments.report` — ``results.json`` (strict JSON) and the table of every bench's run folder.
+* :mod:`~companion.experiments.readme_block` — a README block between two marker lines, written from a bench's
+  committed result files or checked against them (rule 6).
 * Metrics: :mod:`companion.reports.metrics` (tracking RMSE, overshoot, settling) plus each paper's own
   (``bench_tube_metrics.py``, ``bench_lbmpc_metrics.py``).
 

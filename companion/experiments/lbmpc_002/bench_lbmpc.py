@@ -3,10 +3,18 @@
 Scenarios (``configs/scenarios/lbmpc_*.toml``, :mod:`companion.experiments.lbmpc_002.bench_lbmpc_scenario`):
 
 * ``ground_effect`` (Fig. 2): hover, 3 cm clearance, climb; the learned thrust ratio against the plant's gain.
-* ``step_response`` (Fig. 3): x = −1 m ↔ +1 m every 3.5 s; overshoot per step, LBMPC vs linear MPC.
-* ``mislearning`` (Fig. 4): Υ × 10⁴, estimates at their bounds, reference below the floor; feasibility, altitude.
-* ``ball_catching`` (Fig. 5): :func:`companion.experiments.lbmpc_002.ball_catch.run_ball_catching` (its own
-  scenario and report).
+* ``step_response`` (Fig. 3): x = −1 m ↔ +1 m every 3.5 s on the paper's printed model, plus a plant-error sweep;
+  overshoot per step, LBMPC vs linear MPC, paired test per step.
+* ``mislearning`` (Fig. 4): Υ × 10⁴ and a drift fault drive β̂ to its bounds at a 0.85 m hover; feasibility, true
+  and estimated altitude against the floor.
+* ``ball_catching`` (Fig. 5): :func:`companion.experiments.lbmpc_002.ball_campaign.run_catch_campaign` (held-out
+  test seeds, catch rate with a Wilson interval).
+
+Every scenario flies ``--seeds`` seeds (default: the scenario's, 20) per controller; the tables are mean ± 95 % CI
+with orderings from the paired test (:mod:`companion.experiments.lbmpc_002.bench_lbmpc_seeds`), written as
+``results.json`` / ``results.md`` per scenario, the first seed's figures in ``seed_<n>/``, and ``run.json`` (command,
+wall and CPU time, load) in the report folder; the README's tables come from a committed copy
+(:mod:`companion.experiments.lbmpc_002.lbmpc_readme`).
 
 Every (scenario, controller) is one flight over UDP in lockstep against ``plant-sitl`` on the Pelican
 airframe with the ground effect on (:mod:`companion.experiments.lbmpc_002.bench_lbmpc_flight`); flights run
@@ -16,7 +24,8 @@ prints :func:`companion.experiments.digest.results_digest` of the flights).
 Metrics: :mod:`companion.experiments.lbmpc_002.bench_lbmpc_metrics`; tables, JSON and PNGs:
 :mod:`companion.experiments.lbmpc_002.bench_lbmpc_report`.
 
-Run: ``companion bench lbmpc [--scenario NAME|all] [--report DIR] [--seed N] [--jobs N] [--scheduler ADDRESS]`` or
+Run: ``companion bench lbmpc [--scenario NAME|all] [--report DIR] [--seed N] [--seeds N] [--jobs N]
+[--scheduler ADDRESS]`` or
 ``python -m companion.experiments.lbmpc_002.bench_lbmpc --help``.
 """
 

@@ -52,11 +52,14 @@ def load_tables(folder: Path) -> tuple[dict[str, Any], dict[str, Mapping[str, An
 def block(run: Mapping[str, Any], tables: Mapping[str, Mapping[str, Any]]) -> str:
     """The README block body: how it was measured, then every scenario's tables."""
     load = run.get("load_average_1min") or []
+    cpu = run.get("cpu_time_s")
     lines = [
         f"Measured with `{run['command']}`: {run['wall_time_s']:.0f} s wall on {run.get('cpus')} cores "
         f"(`--jobs {run.get('jobs')}`; 1-min load average at start / end "
         + " / ".join(f"{x:.1f}" for x in load)
-        + f", other work on the machine included); result files `configs/results/bench_lbmpc/` ({run.get('date')}).",
+        + ": the machine was shared with other benches"
+        + ("" if cpu is None else f"; {cpu:.0f} s of CPU in all the flights' processes")
+        + f"); result files `configs/results/bench_lbmpc/` ({run.get('date')}).",
         "",
     ]
     for name in ORDER:
