@@ -22,10 +22,13 @@ import tomllib
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from companion.controller_configs import configs_dir
+from companion.controller_configs import configs_dir, controller_config
 from companion.experiments.lbmpc_002.bench_lbmpc_metrics import NOISE_FLOOR_M
 from companion.experiments.lbmpc_002.bench_lbmpc_scenario import LbmpcScenario
 from companion.experiments.statistics import MeanCi, mean_ci, ordering, paired_test
+
+PAPER_MODEL = "asctec_pelican_paper"
+"""configs/models/asctec_pelican_paper.toml: seed 002's printed A_r, B_r (§III-A)."""
 
 
 def ci_dict(ci: MeanCi) -> dict[str, Any]:
@@ -57,12 +60,17 @@ def _numeric_keys(per_seed: Sequence[Mapping[str, Any]], label: str) -> list[str
     return list(keys)
 
 
-def model_error(lb: LbmpcScenario, label: str) -> dict[str, float]:
-    """The plant's roll/pitch inertia ratio and thrust effectiveness for ``label`` (vs the airframe file)."""
+def model_error(lb: LbmpcScenario, label: str) -> dict[str, Any]:
+    """The controller's model file, the plant's roll/pitch inertia ratio and thrust effectiveness for ``label``.
+
+    Ratio and effectiveness are against the airframe file (``SIH_IXX``, ``SIM_THR_EFF`` of the label's plant).
+    """
     with open(configs_dir() / "airframes" / f"{lb.scenario.airframe}.toml", "rb") as f:
         inertia = float(tomllib.load(f)["inertia_kg_m2"][0])
-    params = {**lb.scenario.vehicle_params, **lb.scenario.controller(label).vehicle_params}
+    entry = lb.scenario.controller(label)
+    params = {**lb.scenario.vehicle_params, **entry.vehicle_params}
     return {
+        "model": str(controller_config(str(entry.config_path), entry.overrides).get("model", "")),
         "inertia_ratio": float(params.get("SIH_IXX", inertia)) / inertia,
         "thrust_effectiveness": float(params.get("SIM_THR_EFF", 1.0)),
     }
@@ -175,11 +183,13 @@ def step_markdown(table: Mapping[str, Any]) -> list[str]:
     n = len(table["seeds"])
     lines = []
     for pair in table["pairs"]:
+        model = pair["model"]
+        where = "[paper]" if model == PAPER_MODEL else "[chosen]"
         lines += [
             "",
             f"**{pair['learner']} vs {pair['baseline']}** — plant roll/pitch inertia × {pair['inertia_ratio']:g}, "
             f"thrust effectiveness {pair['thrust_effectiveness']:g} [chosen], model "
-            "`configs/models/asctec_pelican_paper.toml` [paper]; mean ± 95 % CI over "
+            f"`configs/models/{model}.toml` {where}; mean ± 95 % CI over "
             f"{n} seeds; reduction = 1 − OS_LBMPC / OS_MPC per seed, over the seeds where MPC overshoots ≥ "
             f"{1000 * NOISE_FLOOR_M:.0f} mm (n); ordering by the paired t-test (p < 0.05) on the overshoots",
             "",
@@ -203,10 +213,11 @@ def sweep_markdown(table: Mapping[str, Any]) -> list[str]:
     """The model-error sweep in one table: step 1 and the paper's step per pair."""
     k = table["settings"]["compare_step"]
     paper = table["paper"].get("overshoot_reduction_percent")
+    models = sorted({p["model"] for p in table["pairs"]})
     lines = [
         "",
-        f"Model-error sweep (paper model on the plant, {len(table['seeds'])} seeds; MPC / LBMPC overshoot in mm, "
-        "reduction in %, mean ± 95 % CI; ordering by the paired test):",
+        f"Model-error sweep (model {', '.join(f'`{m}`' for m in models)} on the plant, {len(table['seeds'])} seeds; "
+        "MPC / LBMPC overshoot in mm, reduction in %, mean ± 95 % CI; ordering by the paired test):",
         "",
         f"| inertia × | thrust eff. | step 1 MPC / LBMPC [mm] | step 1 reduction | step 1 ordering | "
         f"step {k} MPC / LBMPC [mm] | step {k} reduction (paper {paper:g}) | step {k} ordering |",
@@ -289,6 +300,7 @@ def markdown(table: Mapping[str, Any]) -> str:
 __all__ = [
     "GROUND_EFFECT_ROWS",
     "MISLEARNING_ROWS",
+    "PAPER_MODEL",
     "aggregate",
     "ci_dict",
     "fmt_ci",

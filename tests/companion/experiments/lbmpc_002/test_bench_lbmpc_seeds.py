@@ -40,6 +40,7 @@ def test_step_table_reduction_ci_and_paired_ordering() -> None:
         }
     table = aggregate(lb, per_seed)
     pair = table["pairs"][0]
+    assert pair["model"] == "asctec_pelican_paper"
     assert (pair["learner"], pair["baseline"], pair["inertia_ratio"], pair["thrust_effectiveness"]) == (
         "lbmpc", "linear_mpc", 1.0, 1.0,
     )  # fmt: skip
