@@ -13,7 +13,7 @@ Subcommands::
     companion bench tcmpc_step [--quick]  # seed 000's onboard TCMPC sample time vs Table 4
     companion bench tcmpc_paper [--seeds N] [--jobs N] [--scenario a,b]  # seed 000's simulation + rig experiments
     companion bench ftc_paper [--seeds N] [--jobs N]  # seed 004 sections 4.1-4.4 + FDD trials; ftc_step: step times
-    companion bench lbmpc [--scenario ground_effect|step_response|mislearning|ball_catching|all] [--seed N]
+    companion bench lbmpc [--scenario ground_effect|step_response|mislearning|ball_catching|all] [--seed N] [--seeds N]
     companion bench pild_paper [--seeds N] [--jobs N]  # seed 001's four scenarios (pild: operator, steps, GA time)
     companion tune pild [--out FILE] [--workers N] ...  # seed 001's GA tuning of PI^l-D, PD, PID; see --help
     companion sign-setup --connect URL (--key-file F | --generate F)  # MAVLink 2 signing (SETUP_SIGNING)
