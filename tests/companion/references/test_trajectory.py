@@ -34,10 +34,11 @@ SMOOTH = {
     "pilambdad_square": PiLambdaDSquare(),
     "pilambdad_helix": PiLambdaDHelix(),
 }
+STEPPED = {"setpoint_steps"}  # seed 001's setpoint steps jump by design (companion/references/steps.py)
 
 
 def test_registry_names_build_with_defaults() -> None:
-    assert set(TRAJECTORIES) == set(SMOOTH)
+    assert set(TRAJECTORIES) == set(SMOOTH) | STEPPED
     for name in TRAJECTORIES:
         traj = from_config({"name": name})
         assert traj.duration_s >= 0.0
