@@ -5,7 +5,10 @@
 :mod:`.plant_model` (the second-order-integrator loops of eq. 32 and their closed-loop step),
 :mod:`.stability` (RRB/CRB/IRB, eq. 21–29; its PNGs are drawn by :mod:`companion.reports.plots`), :mod:`.ga` (DEAP),
 :mod:`.tuning` (GA on ITAE, eq. 30–31; ``main(argv)`` for ``companion tune pild``),
-:mod:`.tuning_report`; the benchmark is :mod:`companion.benches.pild`.
+:mod:`.tuning_report`; the benchmark is :mod:`companion.benches.pild`. The flown controller: :mod:`.position`
+(the x, y, z loops as the companion controller ``pild``; :mod:`.position_config` writes tuned gains for it); the
+operator and the PI^λ-D law themselves live in :mod:`mavlink_bridge.fractional`, shared with the onboard attitude
+loop (plant_sitl SIM_INNER_LOOP 4); the paper's scenarios are :mod:`companion.experiments.pild_001`.
 
 The paper's inconsistencies, each recorded [reading] where it is used, with what was chosen:
 
