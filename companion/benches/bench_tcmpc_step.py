@@ -54,28 +54,45 @@ def _daqp_all(data: Any) -> tuple[np.ndarray, list[float]]:
     return np.array(xs), times
 
 
-def position_step_times(seconds: float = 120.0) -> dict[str, dict[str, float]]:
-    """The position TCMPC on a point mass through waypoint legs, ticked at 50 Hz: its 5 Hz samples timed [us]."""
+def position_step_times(seconds: float = 120.0, replays: int = 15) -> dict[str, dict[str, float]]:
+    """The position TCMPC on a point mass through waypoint legs, ticked at 50 Hz: its 5 Hz samples timed [us].
+
+    ``position_tick_min_of_replays``: the fastest of ``replays`` + 1 runs of each sampling tick from the same
+    controller memory (as the onboard step's replays).
+    """
     ctrl = make_controller({"controller": "tcmpc_position"})
     assert isinstance(ctrl, TcmpcPositionController)
     points = [[0.0, 0.0, -1.0], [6.0, 0.0, -1.0], [6.0, 4.0, -3.0], [0.0, 4.0, -1.0], [0.0, 0.0, -1.0]]
     ref = from_config({"name": "waypoints", "points_ned_m": points, "max_speed_m_s": 3.0, "max_accel_m_s2": 2.0})
     x = np.array([0.0, 0.0, -1.0, 0.0, 0.0, 0.0])
-    sample_s, tick_s = [], []
+    sample_s, tick_s, best_s = [], [], []
     dt = 0.02
+    memory = ("_u_prev", "_x_prev", "_t_sample", "_held", "_last_yaw")
     for k in range(int(seconds / dt)):
         t = k * dt
         state = VehicleState(t, (x[0], x[1], x[2]), (x[3], x[4], x[5]), (1.0, 0.0, 0.0, 0.0))
+        ctx = ControlContext(t % ref.duration_s, state, ref, 0.45)
+        before = [getattr(ctrl, m) for m in memory]
         t0 = time.perf_counter()
-        out = ctrl.step(ControlContext(t % ref.duration_s, state, ref, 0.45))
+        out = ctrl.step(ctx)
         took = time.perf_counter() - t0
         if out.log.get("sample") == 1.0:
             sample_s.append(ctrl.last_sample_s)
             tick_s.append(took)
+            after, best = [getattr(ctrl, m) for m in memory], took
+            for _ in range(replays):  # the same tick from the same memory: its cost without the machine's noise
+                for m, v in zip(memory, before, strict=True):
+                    setattr(ctrl, m, v)
+                t0 = time.perf_counter()
+                ctrl.step(ctx)
+                best = min(best, time.perf_counter() - t0)
+            for m, v in zip(memory, after, strict=True):
+                setattr(ctrl, m, v)
+            best_s.append(best)
         x[3:] += np.array(out.acceleration_ned_m_s2) * dt
         x[:3] += x[3:] * dt
     res = {}
-    for name, v in (("position_sample", sample_s), ("position_tick", tick_s)):
+    for name, v in (("position_sample", sample_s), ("position_tick", tick_s), ("position_tick_min_of_replays", best_s)):
         us = np.array(v) * 1e6
         res[name] = {"p50_us": float(np.median(us)), "p99_us": float(np.quantile(us, 0.99)), "n": float(us.size)}
     return res
@@ -132,6 +149,7 @@ def format_report(r: dict[str, Any]) -> str:
         ("AEMPC whole onboard step (BMPC_MODE 1: Laguerre, explicit gain)", p["aempc_step"]),
         ("position TCMPC sample, companion (preview + QP set-up + DAQP), Ts 0.2 s", r["position"]["position_sample"]),
         ("  the whole controller tick that samples (+ attitude map)", r["position"]["position_tick"]),
+        ("  the same, fastest of 16 runs of each sampling tick", r["position"]["position_tick_min_of_replays"]),
     ]
     width = max(len(k) for k, _ in rows)
     lines = [
@@ -148,8 +166,10 @@ def format_report(r: dict[str, Any]) -> str:
     for key, what in (("step", "as run"), ("step_min_of_replays", "fastest of the replays")):
         p99 = p[key]["p99_us"]
         lines.append(f"  goal whole step p99 <= 100 us, {what}: {'met' if p99 <= 100.0 else 'NOT met'} ({p99:.1f} us)")
-    p99 = r["position"]["position_tick"]["p99_us"]
-    lines.append(f"  goal position step p99 <= 1 ms: {'met' if p99 <= 1000.0 else 'NOT met'} ({p99:.1f} us)")
+    for key, what in (("position_tick", "as run"), ("position_tick_min_of_replays", "fastest of the replays")):
+        p99 = r["position"][key]["p99_us"]
+        verdict = "met" if p99 <= 1000.0 else "NOT met"
+        lines.append(f"  goal position step p99 <= 1 ms, {what}: {verdict} ({p99:.1f} us)")
     lines.append("  Hildreth's distance |dU - dU*| to DAQP's optimum [N, N m], over the samples:")
     lines.append(f"    10 sweeps cold:                {_stats(r['distance_cold'])}")
     lines.append(f"    flown (10 sweeps, warm start): {_stats(r['distance_flown'])}")
