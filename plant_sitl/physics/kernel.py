@@ -99,10 +99,9 @@ class Quadrotor:
         self._state = _State()
         self._p_state, self._p_params = ctypes.byref(self._state), ctypes.byref(self._params)
         self._p_gains, self._p_cfo = ctypes.byref(self._gains_c), ctypes.byref(self._cfo_c)
-        self._p_mixer = ctypes.byref(self._mixer)
+        self._p_mixer, self._p_inputs = ctypes.byref(self._mixer), ctypes.byref(self._inputs)
         self._external: ExternalInnerLoop | None = None
         self._external_period, self._external_phase, self._external_dirty = 1, 0, False
-        self._p_inputs = ctypes.byref(self._inputs)
         self._last_command: InnerLoopCommand | None = None
         self._last_env: EnvironmentInputs | None = None
         self._fill_params(airframe)
