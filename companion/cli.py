@@ -78,29 +78,19 @@ def positive_s(text: str) -> float:
 def _flight_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--connect", default="udpin://0.0.0.0:14540", help="MAVSDK-style URL of the vehicle")
     p.add_argument("--lockstep", action="store_true", help="the vehicle is a lockstep SITL")
-    p.add_argument(
-        "--rate-hz", type=rate_hz, default=50.0, help=f"control loop rate, {MIN_RATE_HZ:g}..{MAX_RATE_HZ:g} Hz"
-    )
-    p.add_argument(
-        "--on-interrupt",
-        choices=ON_INTERRUPT,
-        default="hold",
-        help="what the vehicle is commanded on Ctrl-C / SIGTERM (or untrusted telemetry)",
-    )
-    p.add_argument(
-        "--progress",
-        action=argparse.BooleanOptionalAction,
-        default=None,
-        help="progress bar on stderr (default: when stderr is a terminal)",
-    )
+    p.add_argument("--rate-hz", type=rate_hz, default=50.0,
+                   help=f"control loop rate, {MIN_RATE_HZ:g}..{MAX_RATE_HZ:g} Hz")
+    p.add_argument("--on-interrupt", choices=ON_INTERRUPT, default="hold",
+                   help="what the vehicle is commanded on Ctrl-C / SIGTERM (or untrusted telemetry)")
+    p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                   help="progress bar on stderr (default: when stderr is a terminal)")
     add_signing_arguments(p)
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The companion argument parser."""
-    p = argparse.ArgumentParser(
-        prog="companion", description="MPC companion computer for PX4 over MAVLink", formatter_class=HELP
-    )
+    p = argparse.ArgumentParser(prog="companion", description="MPC companion computer for PX4 over MAVLink",
+                                formatter_class=HELP)
     p.add_argument("-v", "--verbose", action="store_true", help="log progress and phases (INFO) to stderr")
     p.add_argument(
         "--config-dir", type=Path, default=None,
@@ -122,13 +112,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="real time: sleep until telemetry arrives (saves a core; telemetry-to-setpoint p99 ~4 ms instead of ~1.5)",
     )  # fmt: skip
     _flight_options(fly)
-    fly.add_argument(
-        "--rt-priority",
-        type=int,
-        default=None,
-        metavar="N",
-        help="fly under SCHED_FIFO priority N (sleeps instead of busy-polling; mavlink_bridge.realtime)",
-    )
+    fly.add_argument("--rt-priority", type=int, default=None, metavar="N",
+                     help="fly under SCHED_FIFO priority N (sleeps instead of busy-polling; mavlink_bridge.realtime)")
 
     check = parser("check", "check a mission file or script without a vehicle (exit 0 ok, 2 not)")
     check.add_argument("file", type=Path, help="mission .toml or mission script .py")
@@ -136,9 +121,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     demo = parser("demo", "start plant-sitl in lockstep and fly the default mission with MPC")
     demo.add_argument("--report", type=Path, default=Path("runs/demo"), help="run folder")
-    demo.add_argument(
-        "--mission", type=Path, default=None, help="mission file (default: configs/missions/tube_mpc_paper.toml)"
-    )
+    demo.add_argument("--mission", type=Path, default=None,
+                      help="mission file (default: configs/missions/tube_mpc_paper.toml)")
     demo.add_argument("--controller", default=None, help="override the mission's controller")
     demo.add_argument("--airframe", default="px4_sih_quad", help="plant-sitl airframe")
     demo.add_argument("--seed", type=int, default=1, help="SIM_SEED of the vehicle")
@@ -161,13 +145,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--scenario", default="all", help="lbmpc: ground_effect, step_response, mislearning, ball_catching or all"
     )
     bench.add_argument("--seed", type=int, default=None, help="lbmpc: SIM_SEED of every flight")
-    bench.add_argument(
-        "--rt-priority",
-        type=int,
-        default=None,
-        metavar="N",
-        help="loop, latency, idle: run vehicle and companion under SCHED_FIFO priority N, sleeping",
-    )
+    bench.add_argument("--rt-priority", type=int, default=None, metavar="N",
+                       help="loop, latency, idle: run vehicle and companion under SCHED_FIFO priority N, sleeping")
     from companion.experiments.campaign_options import add_campaign_arguments
 
     add_campaign_arguments(bench)  # tube_mpc_paper, lbmpc: --jobs N, --scheduler ADDRESS
@@ -240,12 +219,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == "sign-setup":
             return sign_setup_command(args)
     except (
-        MissionError,
-        ControllerConfigError,
-        TrajectoryConfigError,
-        UrlError,
-        SigningKeyError,
-        resources.ConfigDirError,
+        MissionError, ControllerConfigError, TrajectoryConfigError, UrlError, SigningKeyError, resources.ConfigDirError
     ) as exc:
         print(f"companion: {exc}", file=sys.stderr)
         return EXIT_CONFIG

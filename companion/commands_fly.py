@@ -85,13 +85,8 @@ def fly_mission(
                     spin = {} if rt_priority is None else {"spin_s": 0.0}
                     stats = run_lockstep(vehicle, flight, rate_hz=rate_hz, progress=tick_done, **spin)
                 else:
-                    stats = run_realtime(
-                        vehicle,
-                        flight,
-                        rate_hz=rate_hz,
-                        progress=tick_done,
-                        busy_poll=busy_poll and rt_priority is None,
-                    )
+                    stats = run_realtime(vehicle, flight, rate_hz=rate_hz, progress=tick_done,
+                                         busy_poll=busy_poll and rt_priority is None)
         finally:
             bar.close()
         if flight.safe_stop_wanted:
@@ -99,11 +94,8 @@ def fly_mission(
             print(f"companion: {flight.error}; commanded {on_interrupt}: {outcome}", file=sys.stderr)
             if flight_log is not None:  # the last record: what the vehicle was left doing
                 t = vehicle.telemetry.vehicle_time_s
-                flight_log.log.write(
-                    "/companion/safe_stop",
-                    stats.sim_time_s if t is None else t,
-                    {"reason": flight.error, "action": on_interrupt, "outcome": outcome},
-                )
+                flight_log.log.write("/companion/safe_stop", stats.sim_time_s if t is None else t,
+                                     {"reason": flight.error, "action": on_interrupt, "outcome": outcome})
         return flight, stats
     finally:
         vehicle.close()
@@ -135,11 +127,8 @@ def fly(args: argparse.Namespace) -> int:
                 rt_priority=args.rt_priority,
             )
         except Interrupted as exc:  # before the loop (nothing flying yet), or a second signal while stopping
-            print(
-                f"companion: interrupted by {exc.signal_name} outside the control loop (before the mission, or a "
-                "second signal while stopping): no mode was commanded",
-                file=sys.stderr,
-            )
+            print(f"companion: interrupted by {exc.signal_name} outside the control loop (before the mission, or a "
+                  "second signal while stopping): no mode was commanded", file=sys.stderr)
             return EXIT_INTERRUPTED
     name = args.controller or mission.segments[0].controller
     metrics = print_results(args.report, {name: (flight, stats)})[name]
@@ -172,17 +161,9 @@ def run(args: argparse.Namespace) -> int:
     flights: list[tuple[Flight, LoopStats]] = []
     with StopSignals() as stop:
         try:
-            rc = run_script(
-                args.script,
-                args.connect,
-                lockstep=args.lockstep,
-                signing=signing_from_args(args),
-                progress=args.progress,
-                flights=flights,
-                stop=stop,
-                on_interrupt=args.on_interrupt,
-                rate_hz=args.rate_hz,
-            )
+            rc = run_script(args.script, args.connect, lockstep=args.lockstep, signing=signing_from_args(args),
+                            progress=args.progress, flights=flights, stop=stop, on_interrupt=args.on_interrupt,
+                            rate_hz=args.rate_hz)
         except Interrupted as exc:
             print(f"companion: interrupted by {exc.signal_name} outside a flight segment", file=sys.stderr)
             rc = EXIT_INTERRUPTED

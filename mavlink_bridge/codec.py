@@ -90,9 +90,7 @@ class Rejected:
 
 
 _FIELD_FAULT = {
-    "position": SetpointFault.POSITION,
-    "velocity": SetpointFault.VELOCITY,
-    "acceleration": SetpointFault.ACCELERATION,
+    "position": SetpointFault.POSITION, "velocity": SetpointFault.VELOCITY, "acceleration": SetpointFault.ACCELERATION
 }
 
 

@@ -197,9 +197,8 @@ class FuzzGenerator:
             return FuzzInput(category, self._garbage(), -1, False)
         if category == "mavlink1":
             msg_id = rng.choice(self.v1_ids)
-            return FuzzInput(
-                category, self._pack(self.message(msg_id, boundary=rng.random() < 0.5), mavlink1=True), msg_id, True
-            )
+            return FuzzInput(category, self._pack(self.message(msg_id, boundary=rng.random() < 0.5), mavlink1=True),
+                             msg_id, True)
         msg_id = rng.choice(self.msg_ids)
         msg = self.message(msg_id, boundary=category != "valid_random")
         if category in ("valid_boundary", "valid_random"):

@@ -265,7 +265,9 @@ class LinkSigning:
     ``allow_unsigned_callback(codec, msg_id)`` for frames without a valid signature.
     """
 
-    def __init__(self, state: SigningState, link_id: int, allow_unsigned: Callable[[int], bool] | None = None) -> None:
+    def __init__(
+        self, state: SigningState, link_id: int, allow_unsigned: Callable[[int], bool] | None = None
+    ) -> None:
         if not 0 <= link_id <= 255:
             raise SigningKeyError(f"signing link id must be 0..255, got {link_id}")
         self.state = state

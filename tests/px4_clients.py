@@ -44,9 +44,8 @@ class RawGcs:
         while not self._stop.is_set():
             now = time.monotonic()
             if self.heartbeat and now >= next_hb:
-                self.send(
-                    M.MAVLink_heartbeat_message(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, M.MAV_STATE_ACTIVE, 3)
-                )
+                self.send(M.MAVLink_heartbeat_message(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0,
+                                                      M.MAV_STATE_ACTIVE, 3))
                 self.last_heartbeat_sent = now
                 next_hb = now + 1.0
             msgs = self.link.recv_all()

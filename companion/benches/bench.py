@@ -21,8 +21,8 @@
 * ``pild``    seed 001's core (companion.benches.pild): the s^l operator's validation error and band, the PI^l-D
   step time on the companion and onboard (``python -m plant_sitl.bench_pild``), the GA tuning time of PI^l-D, PD
   and PID on both cores; part of ``all``.
-* ``pild_paper`` seed 001's four scenarios (companion.experiments.pild_001.bench) over UDP in lockstep, ~12 min
-  for 10 seeds; not part of ``all``.
+* ``pild_paper`` seed 001's four scenarios (companion.experiments.pild_001.bench) over UDP in lockstep, ~10 min
+  for 10 seeds on 2 cores; not part of ``all``.
 
 The two campaigns (``tube_mpc_paper``, ``lbmpc``) take ``--jobs N`` (flights at a time, default one per core) and
 ``--scheduler tcp://HOST:8786`` (a Dask cluster) or ``--scheduler local`` (:mod:`companion.experiments.runner`).
@@ -58,15 +58,10 @@ def bench_loop(seed: int = 7, rt_priority: int | None = None) -> dict[str, Any]:
     floors = []
     for _ in range(2):
         timing = Path(tempfile.mkdtemp(prefix="bench-loop-")) / "timing.json"
-        with start_sitl(
-            lockstep=True,
-            params={"SIM_SEED": seed},
-            gcs=True,
-            extra_args=["--timing-report", str(timing), *_rt_args(rt_priority)],
-        ) as sitl:
-            flight, stats = fly_mission(
-                sitl.companion_url, mission, lockstep=True, progress=False, rt_priority=rt_priority
-            )
+        with start_sitl(lockstep=True, params={"SIM_SEED": seed}, gcs=True,
+                        extra_args=["--timing-report", str(timing), *_rt_args(rt_priority)]) as sitl:
+            flight, stats = fly_mission(sitl.companion_url, mission, lockstep=True, progress=False,
+                                        rt_priority=rt_priority)
             rss = sitl.peak_rss_mb()
         m = flight_metrics(flight, stats)
         m["vehicle_peak_rss_mb"] = rss
@@ -101,17 +96,11 @@ def bench_latency(
         "<latency bench>",
     )
     with start_sitl(lockstep=False, speed_factor=1.0, extra_args=_rt_args(rt_priority)) as sitl:
-        flight, stats = fly_mission(
-            sitl.companion_url, mission, lockstep=False, progress=False, busy_poll=busy_poll, rt_priority=rt_priority
-        )
+        flight, stats = fly_mission(sitl.companion_url, mission, lockstep=False, progress=False, busy_poll=busy_poll,
+                                    rt_priority=rt_priority)
     m = flight_metrics(flight, stats)
-    return {
-        "latency": m["latency"],
-        "deadline_misses": m["deadline_misses"],
-        "result": m["result"],
-        "error": m["error"],
-        "rmse_m": m["rmse_m"],
-    }
+    return {"latency": m["latency"], "deadline_misses": m["deadline_misses"], "result": m["result"],
+            "error": m["error"], "rmse_m": m["rmse_m"]}
 
 
 def _print_table(title: str, rows: list[tuple[str, str]]) -> None:
@@ -152,17 +141,13 @@ def bench(
 
         print("\n== LBMPC step, dual EKF + QP (companion.benches.bench_lbmpc_step)")
         status |= bench_lbmpc_step.main(["--steps", "2000" if quick else "4000"])
-    if which in ("all", "pild", "pild_paper"):
-        if which == "pild_paper":
-            from companion.experiments.pild_001 import bench as pild_paper
+    if which == "pild_paper":
+        from companion.experiments.pild_001 import bench as pild_paper
 
-            argv = ["--report", str(report or Path("runs/bench_pild_paper"))] + (
-                ["--seeds", str(seeds)] if seeds else []
-            )
-            argv += (["--jobs", str(jobs)] if jobs is not None else []) + (
-                ["--scheduler", scheduler] if scheduler else []
-            )
-            return pild_paper.main(argv)
+        argv = ["--report", str(report or Path("runs/bench_pild_paper"))] + (["--seeds", str(seeds)] if seeds else [])
+        argv += (["--jobs", str(jobs)] if jobs is not None else []) + (["--scheduler", scheduler] if scheduler else [])
+        return pild_paper.main(argv)
+    if which in ("all", "pild"):
         from companion.benches import pild
 
         print("\n== seed 001 PI^l-D: operator, step times, GA tuning time (companion.benches.pild)")
@@ -219,10 +204,8 @@ def bench(
     if which in ("all", "idle"):
         from companion.benches import bench_idle
 
-        _print_table(
-            "real-time plant-sitl cost (companion.benches.bench_idle)",
-            bench_idle.format_report(bench_idle.run(5.0 if quick else 10.0, rt_priority=rt_priority)),
-        )
+        _print_table("real-time plant-sitl cost (companion.benches.bench_idle)",
+                     bench_idle.format_report(bench_idle.run(5.0 if quick else 10.0, rt_priority=rt_priority)))
     if which in ("all", "latency"):
         for busy_poll in (True, False) if rt_priority is None else (False,):
             r = bench_latency(5.0 if quick else 10.0, busy_poll=busy_poll, rt_priority=rt_priority)

@@ -62,9 +62,8 @@ def run(seconds: float = 10.0, settle_s: float = 2.0, rt_priority: int | None = 
         result["idle"] = cpu_share(sitl, seconds)
         if sitl.gcs_remote_port is None:
             raise RuntimeError("plant-sitl was started without its GCS link")
-        gcs = VehicleLink.connect(
-            f"udpin://127.0.0.1:{sitl.gcs_remote_port}", system_id=GCS_SYSTEM_ID, component_id=GCS_COMPONENT_ID
-        )
+        gcs = VehicleLink.connect(f"udpin://127.0.0.1:{sitl.gcs_remote_port}", system_id=GCS_SYSTEM_ID,
+                                  component_id=GCS_COMPONENT_ID)
         with gcs:
             drone = Drone(gcs)
             drone.wait_until_ready()
@@ -86,17 +85,11 @@ def run(seconds: float = 10.0, settle_s: float = 2.0, rt_priority: int | None = 
 def format_report(r: dict[str, Any]) -> list[tuple[str, str]]:
     """Rows for the bench table."""
     rows = [
-        (
-            "idle, no client: CPU of one core",
-            f"{r['idle']['cpu_percent']:.1f} % over {r['idle']['seconds']:.1f} s "
-            f"(load avg {r['idle']['load_avg_1m']:.2f})",
-        ),
-        (
-            "hovering in Hold, GCS client",
-            f"{r['hold']['cpu_percent']:.1f} % over {r['hold']['seconds']:.1f} s "
-            f"(load avg {r['hold']['load_avg_1m']:.2f}, "
-            f"{r['hold']['altitude_m']:.2f} m up)",
-        ),
+        ("idle, no client: CPU of one core", f"{r['idle']['cpu_percent']:.1f} % over {r['idle']['seconds']:.1f} s "
+                                             f"(load avg {r['idle']['load_avg_1m']:.2f})"),
+        ("hovering in Hold, GCS client", f"{r['hold']['cpu_percent']:.1f} % over {r['hold']['seconds']:.1f} s "
+                                         f"(load avg {r['hold']['load_avg_1m']:.2f}, "
+                                         f"{r['hold']['altitude_m']:.2f} m up)"),
     ]
     t = r.get("timing")
     if t is None:
@@ -105,12 +98,8 @@ def format_report(r: dict[str, Any]) -> list[tuple[str, str]]:
     rt = t["realtime"]
     rows += [
         ("physics rate (whole run)", f"{rt['physics_rate_hz']:.1f} Hz ({rt['steps']} steps in {rt['wall_s']:.2f} s)"),
-        (
-            "4 ms chunk lateness p50 / p99 / max",
-            " / ".join(
-                f"{1e3 * (rt[k] or 0.0):.3f} ms" for k in ("lateness_p50_s", "lateness_p99_s", "lateness_max_s")
-            ),
-        ),
+        ("4 ms chunk lateness p50 / p99 / max",
+         " / ".join(f"{1e3 * (rt[k] or 0.0):.3f} ms" for k in ("lateness_p50_s", "lateness_p99_s", "lateness_max_s"))),
         ("loop iterations / waits", f"{t['loop_iterations']} / {t['waits']} ({rt['chunks']} chunks)"),
     ]
     return rows

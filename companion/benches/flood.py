@@ -169,13 +169,8 @@ def _listener(bind_port: int, vehicle_port: int, timeout_s: float = 20.0) -> Udp
     The vehicle's ports answer the first sender (PX4's rule): announcing before the vehicle is up would
     be lost, and the flooder would become the peer of the flooded port.
     """
-    link = UdpLink(
-        system_id=255,
-        component_id=190,
-        bind=("127.0.0.1", bind_port),
-        remote=("127.0.0.1", vehicle_port),
-        peer_policy=PeerPolicy.FIXED,
-    )
+    link = UdpLink(system_id=255, component_id=190, bind=("127.0.0.1", bind_port),
+                   remote=("127.0.0.1", vehicle_port), peer_policy=PeerPolicy.FIXED)
     if link.recv(timeout_s) is None:
         link.close()
         raise RuntimeError(f"no telemetry from the vehicle on UDP {bind_port} within {timeout_s} s")
@@ -184,20 +179,8 @@ def _listener(bind_port: int, vehicle_port: int, timeout_s: float = 20.0) -> Udp
 
 
 def _start_flooders(port: int, seconds: float, rate_hz: float, payload: str, n: int) -> list[subprocess.Popen[str]]:
-    args = [
-        sys.executable,
-        "-m",
-        "companion.benches.flood",
-        "flooder",
-        "--port",
-        str(port),
-        "--seconds",
-        str(seconds),
-        "--rate",
-        str(rate_hz / n if rate_hz > 0 else 0),
-        "--payload",
-        payload,
-    ]
+    args = [sys.executable, "-m", "companion.benches.flood", "flooder", "--port", str(port), "--seconds", str(seconds),
+            "--rate", str(rate_hz / n if rate_hz > 0 else 0), "--payload", payload]
     return [subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for _ in range(n)]
 
 
@@ -218,15 +201,8 @@ def _flooder_rate(procs: list[subprocess.Popen[str]], timeout_s: float) -> float
 
 
 def run_flood(
-    port: str = "gcs",
-    *,
-    seconds: float = 3.0,
-    rate_hz: float = 50_000.0,
-    flooders: int = 1,
-    payload: str = "heartbeat",
-    warmup_s: float = 1.5,
-    fly: bool = False,
-    lockstep: bool = False,
+    port: str = "gcs", *, seconds: float = 3.0, rate_hz: float = 50_000.0, flooders: int = 1,
+    payload: str = "heartbeat", warmup_s: float = 1.5, fly: bool = False, lockstep: bool = False,
 ) -> FloodResult:
     """Start plant-sitl, listen on both links, flood one port, and measure (see the module docstring).
 
@@ -251,47 +227,21 @@ def run_flood(
 
 
 def _measure(
-    sitl: SitlProcess,
-    links: dict[str, UdpLink],
-    rates: dict[str, LinkRate],
-    port: str,
-    seconds: float,
-    rate_hz: float,
-    flooders: int,
-    payload: str,
-    warmup_s: float,
-    fly: bool,
-    lockstep: bool,
+    sitl: SitlProcess, links: dict[str, UdpLink], rates: dict[str, LinkRate], port: str, seconds: float,
+    rate_hz: float, flooders: int, payload: str, warmup_s: float, fly: bool, lockstep: bool,
 ) -> FloodResult:
     fly_proc = None
     mission_dir = tempfile.TemporaryDirectory(prefix="bench-flood-")
     if fly:
         mission = Path(mission_dir.name) / "flood_short.toml"
         mission.write_text(SHORT_MISSION)
-        fly_proc = subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "companion",
-                "fly",
-                "--mission",
-                str(mission),
-                "--connect",
-                sitl.companion_url,
-                "--vehicle-timeout",
-                "20",
-                *(["--lockstep"] if lockstep else []),
-            ],
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.PIPE,
-            text=True,
-        )
+        fly_proc = subprocess.Popen([sys.executable, "-m", "companion", "fly", "--mission", str(mission),
+                                     "--connect", sitl.companion_url, "--vehicle-timeout", "20",
+                                     *(["--lockstep"] if lockstep else [])],
+                                    stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     _read_until(links, rates, time.monotonic() + warmup_s)
-    by_name: dict[str, list[int]] = {
-        "gcs": [sitl.gcs_port or 0],
-        "api": [sitl.api_port],
-        "both": [sitl.api_port, sitl.gcs_port or 0],
-    }
+    by_name: dict[str, list[int]] = {"gcs": [sitl.gcs_port or 0], "api": [sitl.api_port],
+                                     "both": [sitl.api_port, sitl.gcs_port or 0]}
     targets = by_name[port]
     share_hz = rate_hz / len(targets)
     procs = [p for target in targets for p in _start_flooders(target, seconds, share_hz, payload, flooders)]
@@ -405,10 +355,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         frames = int(argv[1]) if len(argv) > 1 else 1_000_000
         t = time.perf_counter()
         growth_kb, keys = rss_growth(frames)
-        print(
-            f"RSS growth over {frames:,} distinct bad frames: {growth_kb / 1024:.2f} MiB, {keys} counter keys, "
-            f"{(time.perf_counter() - t) / frames * 1e6:.1f} us/frame"
-        )
+        print(f"RSS growth over {frames:,} distinct bad frames: {growth_kb / 1024:.2f} MiB, {keys} counter keys, "
+              f"{(time.perf_counter() - t) / frames * 1e6:.1f} us/frame")
         return 0
     p = argparse.ArgumentParser(prog="bench_flood", description=__doc__.split("\n\n")[0])
     p.add_argument("--port", choices=("api", "gcs", "both"), default="gcs")
@@ -420,16 +368,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--lockstep", action="store_true", help="with --fly: vehicle and companion in lockstep")
     p.add_argument("--warmup", type=float, default=1.5, help="seconds before the flood starts")
     a = p.parse_args(argv)
-    result = run_flood(
-        a.port,
-        seconds=a.seconds,
-        rate_hz=a.rate,
-        flooders=a.flooders,
-        payload=a.payload,
-        fly=a.fly,
-        lockstep=a.lockstep,
-        warmup_s=a.warmup,
-    )
+    result = run_flood(a.port, seconds=a.seconds, rate_hz=a.rate, flooders=a.flooders, payload=a.payload, fly=a.fly,
+                       lockstep=a.lockstep, warmup_s=a.warmup)
     print(result.line())
     return 0 if math.isfinite(result.flood_rate_hz) else 1
 

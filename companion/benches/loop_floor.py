@@ -61,7 +61,6 @@ def floor_breakdown(flight: Flight, stats: LoopStats, vehicle: dict[str, Any] | 
 
 def format_rows(runs: list[dict[str, float]]) -> list[tuple[str, str]]:
     """Table rows, one column per run."""
-
     def col(key: str, fmt: str = "{:.2f} s") -> str:
         return ", ".join(fmt.format(r[key]) for r in runs)
 

@@ -75,33 +75,21 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="companion bench reliability", description=__doc__.split("\n\n")[0])
     p.add_argument("--fuzz-inputs", type=_positive(int), default=None, help=f"fuzz inputs (default {d.fuzz_inputs:,})")
     p.add_argument("--fuzz-rate", type=_positive(float), default=d.fuzz_rate_per_s, help="fuzz inputs per second")
-    p.add_argument(
-        "--signed-share",
-        type=_probability,
-        default=d.signed_share,
-        help="share of the fuzz inputs sent to a vehicle holding a signing key",
-    )
+    p.add_argument("--signed-share", type=_probability, default=d.signed_share,
+                   help="share of the fuzz inputs sent to a vehicle holding a signing key")
     p.add_argument("--flood-rate", type=_positive(float), default=d.flood_rate_per_s, help="flood datagrams/s per port")
     p.add_argument("--flood-seconds", type=_positive(float), default=None, help="length of each flood (default 10)")
     p.add_argument("--flood-procs", type=_positive(int), default=d.flood_procs, help="sender processes per port")
     p.add_argument("--flood-kind", choices=FLOOD_KINDS, default=d.flood_kind, help="flood datagram mix")
-    p.add_argument(
-        "--sender-nice",
-        type=int,
-        default=d.sender_niceness,
-        help="nice value of the sender processes (0: same priority as the vehicle)",
-    )
+    p.add_argument("--sender-nice", type=int, default=d.sender_niceness,
+                   help="nice value of the sender processes (0: same priority as the vehicle)")
     p.add_argument("--loss", type=_probability, default=d.proxy_loss, help="proxy: drop probability")
     p.add_argument("--dup", type=_probability, default=d.proxy_dup, help="proxy: duplicate probability")
     p.add_argument("--reorder", type=_probability, default=d.proxy_reorder, help="proxy: reorder probability")
     p.add_argument("--flight-seconds", type=_positive(float), default=None, help="proxy flight segment (default 12)")
     p.add_argument("--no-flood-flight", action="store_true", help="skip the flight with the GCS port flooded")
-    p.add_argument(
-        "--observe-seconds",
-        type=_positive(float),
-        default=None,
-        help=f"watch window before/after each fuzz run and flood (default {d.observe_s:g})",
-    )
+    p.add_argument("--observe-seconds", type=_positive(float), default=None,
+                   help=f"watch window before/after each fuzz run and flood (default {d.observe_s:g})")
     p.add_argument("--soak-minutes", type=float, default=0.0, help="soak length (0: no soak)")
     p.add_argument("--only", default=",".join(PHASES), help=f"comma list of phases ({', '.join(PHASES)})")
     p.add_argument("--seed", type=int, default=d.seed)
@@ -119,12 +107,8 @@ def config_from_args(args: argparse.Namespace) -> BenchConfig:
                       soak_minutes=max(0.0, args.soak_minutes))  # fmt: skip
     if args.quick:
         cfg = replace(cfg, **QUICK)  # type: ignore[arg-type]
-    explicit = {
-        "fuzz_inputs": args.fuzz_inputs,
-        "flood_seconds": args.flood_seconds,
-        "flight_s": args.flight_seconds,
-        "observe_s": args.observe_seconds,
-    }
+    explicit = {"fuzz_inputs": args.fuzz_inputs, "flood_seconds": args.flood_seconds, "flight_s": args.flight_seconds,
+                "observe_s": args.observe_seconds}
     cfg = replace(cfg, **{k: v for k, v in explicit.items() if v is not None})
     if args.no_flood_flight:
         cfg = replace(cfg, flight_under_flood=False)

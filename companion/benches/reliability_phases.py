@@ -153,9 +153,8 @@ def flood_phase(cfg: BenchConfig) -> dict[str, Any]:
         floods = {}
         for i, (name, port) in enumerate((("api", s.api_port), ("gcs", s.gcs_port))):
             t_start = v.sample_now()
-            sent = _achieved(
-                _flood(cfg, port, cfg.seed * 100 + 10 * i, cfg.flood_seconds).collect(cfg.flood_seconds + 60.0)
-            )
+            sent = _achieved(_flood(cfg, port, cfg.seed * 100 + 10 * i, cfg.flood_seconds).collect(
+                cfg.flood_seconds + 60.0))
             t_end = v.sample_now()
             _observe(cfg.observe_s)
             floods[name] = {"target_rate_per_s": cfg.flood_rate_per_s, "achieved": sent,
@@ -218,13 +217,8 @@ def soak_phase(cfg: BenchConfig) -> dict[str, Any]:
         t0 = v.sample_now()
         per_port = int(cfg.soak_fuzz_rate_per_s * duration / 2)
         rate, nice = cfg.soak_fuzz_rate_per_s / 2, cfg.sender_niceness
-        fuzz = Workers(
-            fuzz_worker,
-            [
-                (cfg.seed * 7, s.api_port, per_port, rate, None, nice),
-                (cfg.seed * 7 + 1, s.gcs_port, per_port, rate, None, nice),
-            ],
-        )
+        fuzz = Workers(fuzz_worker, [(cfg.seed * 7, s.api_port, per_port, rate, None, nice),
+                                     (cfg.seed * 7 + 1, s.gcs_port, per_port, rate, None, nice)])
         procs = max(1, cfg.flood_procs // 2)
         flood = Workers(flood_worker, [(cfg.seed * 9 + i, port, cfg.soak_flood_rate_per_s / 2 / procs, duration,
                                         cfg.flood_kind, cfg.sender_niceness)

@@ -142,13 +142,7 @@ def short_mission(duration_s: float) -> Any:
 
 
 def proxy_flight(
-    vehicle_api_port: int,
-    vehicle_sends_to_port: int,
-    *,
-    loss: float,
-    dup: float,
-    reorder: float,
-    seed: int,
+    vehicle_api_port: int, vehicle_sends_to_port: int, *, loss: float, dup: float, reorder: float, seed: int,
     duration_s: float,
 ) -> dict[str, Any]:
     """Fly the short mission through a proxy bound on ``vehicle_sends_to_port``; result, error, counts."""

@@ -115,11 +115,8 @@ def summary_rows(results: dict[str, Any]) -> list[tuple[str, str]]:
                 (f"flood {name.upper()}: STATUSTEXT", f"max {_max_rate(f['during'])}/s in one category during, "
                                                        f"{_max_rate(f['after'])}/s after"),
             ]  # fmt: skip
-    for key, label in (
-        ("proxy_flight", "proxy flight"),
-        ("flood_flight", "flight over API, GCS port flooded"),
-        ("flood_flight_api", "flight over GCS, API port flooded"),
-    ):
+    for key, label in (("proxy_flight", "proxy flight"), ("flood_flight", "flight over API, GCS port flooded"),
+                       ("flood_flight_api", "flight over GCS, API port flooded")):
         p = results.get(key)
         if not p:
             continue

@@ -99,9 +99,7 @@ class WatchedVehicle:
 
 @contextlib.contextmanager
 def watched_vehicle(
-    *,
-    signing_key: bytes | None = None,
-    params: Mapping[str, float | int | str] | None = None,
+    *, signing_key: bytes | None = None, params: Mapping[str, float | int | str] | None = None,
     sample_period_s: float = 1.0,
 ) -> Iterator[WatchedVehicle]:
     """Run a real-time vehicle with a GCS link for the block, sampling its RSS."""

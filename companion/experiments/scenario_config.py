@@ -210,6 +210,14 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<scenario>") -> Scena
     )
 
 
+
+
+
+
+
+
+
+
 def _window(source: str, key: str, value: Any) -> StepWindow | None:
     if value is None:
         return None

@@ -254,18 +254,10 @@ def add_identify_parser(sub: argparse._SubParsersAction) -> None:  # type: ignor
     p.add_argument("--sitl", action="store_true", help="start plant-sitl in lockstep and identify it")
     p.add_argument("--airframe", default="px4_sih_quad", help="plant-sitl airframe (with --sitl)")
     p.add_argument("--airframe-name", default=None, help="model name (default: --airframe with --sitl, else vehicle)")
-    p.add_argument(
-        "--report",
-        type=Path,
-        default=Path("runs/identify"),
-        help="run folder: the model is written here as NAME.toml unless --out is given",
-    )
-    p.add_argument(
-        "--out",
-        type=Path,
-        default=None,
-        help="model file to write instead (e.g. configs/models/NAME.toml to replace the shipped one)",
-    )
+    p.add_argument("--report", type=Path, default=Path("runs/identify"),
+                   help="run folder: the model is written here as NAME.toml unless --out is given")
+    p.add_argument("--out", type=Path, default=None,
+                   help="model file to write instead (e.g. configs/models/NAME.toml to replace the shipped one)")
     p.add_argument("--log", type=Path, default=None, help="write the commanded/measured samples as CSV")
     p.add_argument("--rate-hz", type=float, default=40.0, help="step-test loop rate, 10..250 Hz")
     p.add_argument("--step-deg", type=float, default=5.0, help="attitude step (1..10 deg)")

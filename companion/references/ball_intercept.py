@@ -131,7 +131,8 @@ class BallInterceptor:
         cfg = self.config
         plane = cfg.plane_down_m if plane_down_m is None or not math.isfinite(plane_down_m) else plane_down_m
         try:
-            crossing = predict_crossing(estimate, plane, self.model, step_s=cfg.step_s, max_horizon_s=cfg.max_horizon_s)
+            crossing = predict_crossing(estimate, plane, self.model, step_s=cfg.step_s,
+                                        max_horizon_s=cfg.max_horizon_s)
         except (ValueError, FloatingPointError, OverflowError):
             crossing = None
         if crossing is None:

@@ -61,14 +61,12 @@ def plan_axis(t0: float, p0: float, v0: float, target: float, v_max: float, a_ma
     t1 = max(0.0, t1)
     p1 = p0 + v0 * t1 + 0.5 * s * a_max * t1 * t1
     p2 = p1 + s * peak * t2
-    return np.array(
-        [
-            [t0, p0, v0, s * a_max],
-            [t0 + t1, p1, s * peak, 0.0],
-            [t0 + t1 + t2, p2, s * peak, -s * a_max],
-            [t0 + t1 + t2 + t3, target, 0.0, 0.0],
-        ]
-    )
+    return np.array([
+        [t0, p0, v0, s * a_max],
+        [t0 + t1, p1, s * peak, 0.0],
+        [t0 + t1 + t2, p2, s * peak, -s * a_max],
+        [t0 + t1 + t2 + t3, target, 0.0, 0.0],
+    ])
 
 
 def _evaluate(pieces: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -135,9 +133,8 @@ class InterceptReference:
             plan_axis(float(t_s), p[i], v[i], target[i], lim.max_speed_m_s * shares[i], lim.max_accel_m_s2 * shares[i])
             for i in range(2)
         ]
-        self._axes.append(
-            plan_axis(float(t_s), p[2], v[2], target[2], lim.max_vertical_speed_m_s, lim.max_vertical_accel_m_s2)
-        )
+        self._axes.append(plan_axis(float(t_s), p[2], v[2], target[2], lim.max_vertical_speed_m_s,
+                                    lim.max_vertical_accel_m_s2))
         self._target = target
         self.retargets += 1
         return True

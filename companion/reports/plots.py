@@ -43,9 +43,7 @@ def plot_paths_3d(paths: Mapping[str, np.ndarray], reference_ned_m: np.ndarray, 
 
 
 def plot_errors(
-    time_s: Mapping[str, np.ndarray],
-    errors_ned_m: Mapping[str, np.ndarray],
-    path: Path,
+    time_s: Mapping[str, np.ndarray], errors_ned_m: Mapping[str, np.ndarray], path: Path,
     title: str = "position error (measured - reference)",
 ) -> Path:
     """Per-axis and total position error over time."""
@@ -71,11 +69,7 @@ def plot_errors(
 
 
 def plot_attitude(
-    time_s: np.ndarray,
-    euler_rad: np.ndarray,
-    euler_sp_rad: np.ndarray,
-    thrust_sp: np.ndarray,
-    path: Path,
+    time_s: np.ndarray, euler_rad: np.ndarray, euler_sp_rad: np.ndarray, thrust_sp: np.ndarray, path: Path,
     title: str = "attitude setpoint vs achieved, thrust setpoint",
 ) -> Path:
     """Roll/pitch/yaw setpoints vs achieved, and the thrust setpoint."""
@@ -98,9 +92,7 @@ def plot_attitude(
 
 
 def plot_histogram(
-    samples_us: Mapping[str, np.ndarray],
-    path: Path,
-    xlabel: str = "solve time [µs]",
+    samples_us: Mapping[str, np.ndarray], path: Path, xlabel: str = "solve time [µs]",
     title: str = "controller solve time per tick (log scale)",
 ) -> Path:
     """Histogram of timing samples on log-spaced bins and a log time axis (the tail is what matters)."""
@@ -116,9 +108,8 @@ def plot_histogram(
                 ax.hist(s, bins=bins, alpha=0.6, label=name)
         ax.set_xscale("log")
     else:
-        ax.text(
-            0.5, 0.5, "no solve times: this controller has no solver", ha="center", va="center", transform=ax.transAxes
-        )
+        ax.text(0.5, 0.5, "no solve times: this controller has no solver", ha="center", va="center",
+                transform=ax.transAxes)
     ax.set_title(title)
     ax.set_xlabel(xlabel)
     ax.set_ylabel("ticks")

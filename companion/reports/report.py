@@ -117,6 +117,7 @@ def results_table(rows: Mapping[str, Mapping[str, Any]]) -> str:
     return "\n".join(out)
 
 
+
 def write_run_folder(
     folder: Path, flights: Mapping[str, Flight], metrics: Mapping[str, Mapping[str, Any]]
 ) -> list[Path]:
@@ -157,13 +158,8 @@ def write_run_folder(
             f"{title}: attitude setpoint vs achieved, thrust setpoint",
         )
     )
-    written.append(
-        plot_histogram(
-            {n: a["solve_time_s"] * 1e6 for n, a in arrays.items()},
-            folder / "solve_time.png",
-            title=f"{title}: controller solve time per tick (log scale)",
-        )
-    )
+    written.append(plot_histogram({n: a["solve_time_s"] * 1e6 for n, a in arrays.items()}, folder / "solve_time.png",
+                                  title=f"{title}: controller solve time per tick (log scale)"))
     return written
 
 
@@ -182,6 +178,7 @@ def json_safe(value: Any) -> Any:
     if isinstance(value, np.ndarray):
         return json_safe(value.tolist())
     return str(value)
+
 
 
 __all__ = ["flight_metrics", "json_safe", "results_table", "write_run_folder"]

@@ -22,9 +22,8 @@ import numpy as np
 from companion.runtime.mission_config import Mission
 
 
-def judged_errors(
-    time_s: np.ndarray, position_ned_m: np.ndarray, reference_ned_m: np.ndarray, skip_s: float
-) -> tuple[float, float, int]:
+def judged_errors(time_s: np.ndarray, position_ned_m: np.ndarray, reference_ned_m: np.ndarray,
+                  skip_s: float) -> tuple[float, float, int]:
     """RMSE, max error and sample count of the samples at or after ``skip_s``."""
     t = np.asarray(time_s, dtype=float)
     mask = t >= skip_s
@@ -72,14 +71,8 @@ def verdict(mission: Mission, metrics: Mapping[str, Any], judged: tuple[float, f
         result = "aborted"
     else:
         result = "fail" if failed else "ok"
-    return {
-        "result": result,
-        "criteria": dict(crit),
-        "criteria_failed": failed,
-        "judged_rmse_m": rmse,
-        "judged_max_error_m": max_err,
-        "notes": notes,
-    }
+    return {"result": result, "criteria": dict(crit), "criteria_failed": failed, "judged_rmse_m": rmse,
+            "judged_max_error_m": max_err, "notes": notes}
 
 
 __all__ = ["judged_errors", "verdict"]

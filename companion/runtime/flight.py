@@ -369,7 +369,11 @@ class Flight:
     def _track(self, now_s: float, state: VehicleState, mode: FlightMode) -> TickInfo:
         status = self.vehicle.status
         # HEARTBEAT comes at 1 Hz: only a heartbeat received after tracking began tells the mode.
-        if mode != FlightMode.OFFBOARD and status is not None and status.time_s > self._track_start_wall_s:
+        if (
+            mode != FlightMode.OFFBOARD
+            and status is not None
+            and status.time_s > self._track_start_wall_s
+        ):
             self._abort(f"vehicle left OFFBOARD (now {mode.value}) during tracking", now_s)
             return TickInfo(self.phase, None, None, None)
         seg = self.mission.segments[self._segment_index]

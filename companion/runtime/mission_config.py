@@ -268,12 +268,5 @@ def load_mission(path: str | Path) -> Mission:
 
 
 __all__ = [
-    "CRITERIA_KEYS",
-    "Mission",
-    "MissionError",
-    "ParamEvent",
-    "Segment",
-    "StepWindow",
-    "load_mission",
-    "parse_mission",
+    "CRITERIA_KEYS", "Mission", "MissionError", "ParamEvent", "Segment", "StepWindow", "load_mission", "parse_mission",
 ]

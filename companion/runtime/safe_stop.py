@@ -77,9 +77,8 @@ class StopSignals:
             self._looping = False
 
 
-def command_safe_mode(
-    vehicle: VehicleLink, action: str = "hold", *, timeout_s: float = 5.0, lockstep: bool = False, rate_hz: float = 50.0
-) -> str:
+def command_safe_mode(vehicle: VehicleLink, action: str = "hold", *, timeout_s: float = 5.0,
+                      lockstep: bool = False, rate_hz: float = 50.0) -> str:
     """Send Hold (AUTO.LOITER) or Land to an armed vehicle and wait for its HEARTBEAT to show it.
 
     Returns a one-line description of what happened (for the message and the log); never raises

@@ -51,16 +51,8 @@ class Drone:
 
     dry_run = False  # True on the stand-in of the dry run (script_check.DryDrone)
 
-    def __init__(
-        self,
-        vehicle: VehicleLink,
-        *,
-        lockstep: bool = False,
-        rate_hz: float = 50.0,
-        progress: bool | None = None,
-        stop: StopSignals | None = None,
-        on_interrupt: str = "hold",
-    ) -> None:
+    def __init__(self, vehicle: VehicleLink, *, lockstep: bool = False, rate_hz: float = 50.0,
+                 progress: bool | None = None, stop: StopSignals | None = None, on_interrupt: str = "hold") -> None:
         self.vehicle = vehicle
         self.lockstep = lockstep
         self.rate_hz = rate_hz
@@ -135,25 +127,14 @@ class Drone:
 
         def up() -> bool:
             s, st = self.vehicle.state, self.vehicle.status
-            return (
-                s is not None
-                and st is not None
-                and st.mode == FlightMode.HOLD
-                and -s.position_ned_m[2] >= target - 0.15
-            )
+            return (s is not None and st is not None and st.mode == FlightMode.HOLD
+                    and -s.position_ned_m[2] >= target - 0.15)
 
         if not self._wait(up, timeout_s):
             raise BridgeError("takeoff did not complete in time")
 
-    def fly(
-        self,
-        controller: str,
-        trajectory: Mapping[str, Any],
-        duration_s: float,
-        *,
-        origin: str = "start",
-        controller_config: Mapping[str, Any] | None = None,
-    ) -> Flight:
+    def fly(self, controller: str, trajectory: Mapping[str, Any], duration_s: float, *,
+            origin: str = "start", controller_config: Mapping[str, Any] | None = None) -> Flight:
         """Prime, OFFBOARD, track ``trajectory`` with ``controller`` for ``duration_s``, then hold."""
         try:  # checked in the dry run already; again here for scripts that call Drone directly
             mission = script_mission(controller, trajectory, duration_s, origin, controller_config, "drone.fly")
@@ -198,16 +179,9 @@ class Drone:
 
 
 def run_script(
-    path: Path,
-    url: str,
-    *,
-    lockstep: bool = False,
-    signing: SigningState | None = None,
-    progress: bool | None = None,
-    flights: list[tuple[Flight, LoopStats]] | None = None,
-    stop: StopSignals | None = None,
-    on_interrupt: str = "hold",
-    rate_hz: float = 50.0,
+    path: Path, url: str, *, lockstep: bool = False, signing: SigningState | None = None,
+    progress: bool | None = None, flights: list[tuple[Flight, LoopStats]] | None = None,
+    stop: StopSignals | None = None, on_interrupt: str = "hold", rate_hz: float = 50.0,
 ) -> int:
     """Dry-run then run ``path``'s ``main(drone)``; 0 on success, 1 on a flight error, 2 when the check fails.
 
@@ -224,9 +198,8 @@ def run_script(
         print(f"companion: {exc} (nothing flown)", file=sys.stderr)
         return 2
     with VehicleLink.connect(url, lockstep=lockstep, signing=signing) as vehicle:
-        drone = Drone(
-            vehicle, lockstep=lockstep, rate_hz=rate_hz, progress=progress, stop=stop, on_interrupt=on_interrupt
-        )
+        drone = Drone(vehicle, lockstep=lockstep, rate_hz=rate_hz, progress=progress, stop=stop,
+                      on_interrupt=on_interrupt)
         try:
             if signing is not None:
                 vehicle.wait_for_vehicle(15.0)

@@ -37,23 +37,14 @@ class ScriptCheckError(ValueError):
 
 
 def script_mission(
-    controller: str,
-    trajectory: Mapping[str, Any],
-    duration_s: float,
-    origin: str,
-    controller_config: Mapping[str, Any] | None,
-    source: str,
+    controller: str, trajectory: Mapping[str, Any], duration_s: float, origin: str,
+    controller_config: Mapping[str, Any] | None, source: str,
 ) -> Mission:
     """The one-segment mission ``drone.fly`` flies, validated like a mission file (MissionError)."""
     if not isinstance(trajectory, Mapping):
         raise MissionError(f"{source}: trajectory must be a table like {{'name': 'circle'}}, got {trajectory!r}")
-    segment: dict[str, Any] = {
-        "controller": controller,
-        "duration_s": duration_s,
-        "trajectory": dict(trajectory),
-        "origin": origin,
-        "controller_config": dict(controller_config or {}),
-    }
+    segment: dict[str, Any] = {"controller": controller, "duration_s": duration_s, "trajectory": dict(trajectory),
+                               "origin": origin, "controller_config": dict(controller_config or {})}
     name = f"script:{trajectory.get('name')}"
     mission = parse_mission(
         {"mission": {"name": name, "takeoff": "none", "land": False, "hold_s": 0.5}, "segment": [segment]}, source
@@ -130,9 +121,8 @@ class DryDrone:
     def set_param(self, name: str, value: float) -> None:
         """Checked: a PX4 parameter name and a finite value (the vehicle checks that it exists)."""
         if not isinstance(name, str) or not 0 < len(name) <= 16:
-            raise ScriptCheckError(
-                self._where(f"drone.set_param: name must be a PX4 parameter name (1-16 characters), got {name!r}")
-            )
+            raise ScriptCheckError(self._where(f"drone.set_param: name must be a PX4 parameter name "
+                                               f"(1-16 characters), got {name!r}"))
         self._number("drone.set_param", name, value)
         self._record(f"set_param {name}={value}")
 
@@ -154,20 +144,12 @@ class DryDrone:
         self.vehicle.altitude_m = 2.5 if altitude_m is None else float(altitude_m)
         self._record("takeoff")
 
-    def fly(
-        self,
-        controller: str,
-        trajectory: Mapping[str, Any],
-        duration_s: float,
-        *,
-        origin: str = "start",
-        controller_config: Mapping[str, Any] | None = None,
-    ) -> DryFlight:
+    def fly(self, controller: str, trajectory: Mapping[str, Any], duration_s: float, *,
+            origin: str = "start", controller_config: Mapping[str, Any] | None = None) -> DryFlight:
         """Checked like a mission segment: controller, trajectory, duration, origin, config."""
         try:
-            mission = script_mission(
-                controller, trajectory, duration_s, origin, controller_config, self._where("drone.fly")
-            )
+            mission = script_mission(controller, trajectory, duration_s, origin, controller_config,
+                                     self._where("drone.fly"))
         except MissionError as exc:
             raise ScriptCheckError(str(exc)) from exc
         flight = DryFlight(mission)

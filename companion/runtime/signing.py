@@ -95,19 +95,10 @@ def add_sign_setup_parser(sub: Any) -> None:
     p.add_argument("--connect", default="udpin://0.0.0.0:14540", help="MAVSDK-style URL")
     source = p.add_mutually_exclusive_group(required=True)
     source.add_argument("--key-file", type=Path, default=None, help="the key to provision (as --signing-key-file)")
-    source.add_argument(
-        "--generate",
-        type=Path,
-        default=None,
-        metavar="FILE",
-        help="generate a random key, write it to FILE (mode 0600) and provision it",
-    )
-    p.add_argument(
-        "--current-key-file",
-        type=Path,
-        default=None,
-        help="the vehicle's present key: a vehicle with a key only takes a signed SETUP_SIGNING",
-    )
+    source.add_argument("--generate", type=Path, default=None, metavar="FILE",
+                        help="generate a random key, write it to FILE (mode 0600) and provision it")
+    p.add_argument("--current-key-file", type=Path, default=None,
+                   help="the vehicle's present key: a vehicle with a key only takes a signed SETUP_SIGNING")
     p.add_argument("--vehicle-timeout", type=float, default=15.0, help="seconds to wait for the vehicle")
 
 

@@ -30,13 +30,8 @@ log = logging.getLogger(__name__)
 
 def state_is_finite(state: VehicleState) -> bool:
     """Every number in the state is finite."""
-    values = (
-        state.time_s,
-        *state.position_ned_m,
-        *state.velocity_ned_m_s,
-        *state.attitude_wxyz,
-        *state.body_rates_frd_rad_s,
-    )
+    values = (state.time_s, *state.position_ned_m, *state.velocity_ned_m_s, *state.attitude_wxyz,
+              *state.body_rates_frd_rad_s)
     return all(math.isfinite(v) for v in values)
 
 
@@ -84,13 +79,8 @@ class TelemetryGuard:
         self.time_jumps += 1
         self._jumped_now = True
         if _worth_logging(self.time_jumps):
-            log.warning(
-                "vehicle time %.3f s rejected (#%d): expected %.3f s from the wall clock (jump %+.3f s)",
-                reported_s,
-                self.time_jumps,
-                expected,
-                reported_s - expected,
-            )
+            log.warning("vehicle time %.3f s rejected (#%d): expected %.3f s from the wall clock (jump %+.3f s)",
+                        reported_s, self.time_jumps, expected, reported_s - expected)
         self.last_time_s, self.last_wall_s = expected, wall_s
         return expected
 
@@ -120,10 +110,8 @@ class TelemetryGuard:
         since = self._untrusted_since_s
         if since is None or now_s - since < self.max_untrusted_s:
             return None
-        return (
-            f"telemetry untrusted for {now_s - since:.2f} s ({self.time_jumps} vehicle-time jumps, "
-            f"{self.bad_states} non-finite states rejected)"
-        )
+        return (f"telemetry untrusted for {now_s - since:.2f} s ({self.time_jumps} vehicle-time jumps, "
+                f"{self.bad_states} non-finite states rejected)")
 
     def counts(self) -> dict[str, int]:
         """For the metrics: rejected samples by kind."""

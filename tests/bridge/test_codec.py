@@ -446,9 +446,8 @@ def test_masks_match_mavlink_bits() -> None:
 )
 def test_absurd_but_finite_position_targets_are_rejected(field: str, value: float, reason: str) -> None:
     # PX4 #27611: vx = -1000 m/s was accepted and flown into saturation.
-    target = PositionTarget(
-        position_ned_m=(0.0, 0.0, 0.0), velocity_ned_m_s=(0.0, 0.0, 0.0), acceleration_ned_m_s2=(0.0, 0.0, 0.0)
-    )
+    target = PositionTarget(position_ned_m=(0.0, 0.0, 0.0), velocity_ned_m_s=(0.0, 0.0, 0.0),
+                            acceleration_ned_m_s2=(0.0, 0.0, 0.0))
     msg = encode_position_target(target, VEHICLE, 0)
     setattr(msg, field, value)
     out = decode_position_target(msg)

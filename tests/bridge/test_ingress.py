@@ -276,9 +276,8 @@ def test_rss_stays_flat_over_200k_distinct_bad_frames() -> None:
 
 
 def test_send_failures_are_counted_by_category() -> None:
-    link = UdpLink(
-        system_id=1, component_id=1, bind=("127.0.0.1", 0), remote=("127.0.0.1", 9), peer_policy=PeerPolicy.FIXED
-    )
+    link = UdpLink(system_id=1, component_id=1, bind=("127.0.0.1", 0), remote=("127.0.0.1", 9),
+                   peer_policy=PeerPolicy.FIXED)
     try:
         link.send(M.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3))
         link.send(M.MAVLink_heartbeat_message(999, 8, 0, 0, 0, 3))  # type out of uint8 range

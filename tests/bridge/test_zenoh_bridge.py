@@ -71,9 +71,8 @@ def test_payload_round_trip(t: float, n: float, e: float, d: float, seq: int) ->
     assert decode_sample(data) == sample
 
 
-@pytest.mark.parametrize(
-    "data", [b"", b"\x00" * 35, b"\x00" * 37, PAYLOAD.pack(math.nan, 0, 0, 0, 1), PAYLOAD.pack(0.0, math.inf, 0, 0, 1)]
-)
+@pytest.mark.parametrize("data", [b"", b"\x00" * 35, b"\x00" * 37, PAYLOAD.pack(math.nan, 0, 0, 0, 1),
+                                  PAYLOAD.pack(0.0, math.inf, 0, 0, 1)])
 def test_bad_payload_is_refused(data: bytes) -> None:
     with pytest.raises(ValueError):
         decode_sample(data)
@@ -90,14 +89,8 @@ def test_key_expressions() -> None:
 def test_endpoints_are_loopback_only_unless_allowed() -> None:
     assert ZenohEndpoints.listen_on(7447).listen == ("tcp/127.0.0.1:7447",)
     assert ZenohEndpoints.connect_to(7447).connect == ("tcp/127.0.0.1:7447",)
-    for bad in (
-        "tcp/0.0.0.0:7447",
-        "tcp/10.0.0.1:7447",
-        "udp/127.0.0.1:7447",
-        "tcp/127.0.0.1",
-        "tcp/[::]:7447",
-        "tcp/127.0.0.1:70000",
-    ):
+    for bad in ("tcp/0.0.0.0:7447", "tcp/10.0.0.1:7447", "udp/127.0.0.1:7447", "tcp/127.0.0.1", "tcp/[::]:7447",
+                "tcp/127.0.0.1:70000"):
         with pytest.raises(ZenohBridgeError):
             ZenohEndpoints(listen=(bad,))
     with pytest.raises(ZenohBridgeError):

@@ -122,9 +122,8 @@ def rt_sitl() -> Iterator[tuple[SitlProcess, Watch]]:
 
 
 def popen(*args: str) -> subprocess.Popen[str]:
-    return subprocess.Popen(
-        [COMPANION, *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, stdin=subprocess.DEVNULL
-    )
+    return subprocess.Popen([COMPANION, *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            stdin=subprocess.DEVNULL)
 
 
 # Help -------------------------------------------------------------------------------------------
@@ -166,9 +165,8 @@ def main(drone):
 """
 
 
-def test_bad_inputs_exit_non_zero_and_the_vehicle_never_arms(
-    rt_sitl: tuple[SitlProcess, Watch], tmp_path: Path
-) -> None:
+def test_bad_inputs_exit_non_zero_and_the_vehicle_never_arms(rt_sitl: tuple[SitlProcess, Watch],
+                                                             tmp_path: Path) -> None:
     sitl, watch = rt_sitl
     good = tmp_path / "good.toml"
     good.write_text(mission_text(3.0))
@@ -199,9 +197,8 @@ def test_bad_inputs_exit_non_zero_and_the_vehicle_never_arms(
 
 
 # Ctrl-C -----------------------------------------------------------------------------------------
-@pytest.mark.parametrize(
-    ("sig", "action", "expected"), [(signal.SIGINT, "hold", FlightMode.HOLD), (signal.SIGTERM, "land", FlightMode.LAND)]
-)
+@pytest.mark.parametrize(("sig", "action", "expected"), [(signal.SIGINT, "hold", FlightMode.HOLD),
+                                                          (signal.SIGTERM, "land", FlightMode.LAND)])
 def test_signal_during_tracking_leaves_the_vehicle_in_hold_and_the_log_complete(
     rt_sitl: tuple[SitlProcess, Watch], tmp_path: Path, sig: signal.Signals, action: str, expected: FlightMode
 ) -> None:
@@ -209,20 +206,8 @@ def test_signal_during_tracking_leaves_the_vehicle_in_hold_and_the_log_complete(
     mission = tmp_path / "long.toml"
     mission.write_text(mission_text(30.0))
     report = tmp_path / "run"
-    proc = popen(
-        "fly",
-        "--mission",
-        str(mission),
-        "--connect",
-        sitl.companion_url,
-        "--report",
-        str(report),
-        "--no-busy-poll",
-        "--on-interrupt",
-        action,
-        "--vehicle-timeout",
-        "20",
-    )
+    proc = popen("fly", "--mission", str(mission), "--connect", sitl.companion_url, "--report", str(report),
+                 "--no-busy-poll", "--on-interrupt", action, "--vehicle-timeout", "20")
     try:
         watch.tracking_for(proc, 2.0)  # a couple of seconds of tracking
         proc.send_signal(sig)
@@ -315,18 +300,8 @@ def test_spoofed_time_jump_is_rejected(rt_sitl: tuple[SitlProcess, Watch], tmp_p
     mission.write_text(mission_text(duration_s))
     report = tmp_path / "run"
     relay = SpoofingRelay(int(sitl.companion_url.rsplit(":", 1)[1]), sitl.api_port)
-    proc = popen(
-        "fly",
-        "--mission",
-        str(mission),
-        "--connect",
-        f"udpin://127.0.0.1:{relay.companion_port}",
-        "--report",
-        str(report),
-        "--no-busy-poll",
-        "--vehicle-timeout",
-        "20",
-    )
+    proc = popen("fly", "--mission", str(mission), "--connect", f"udpin://127.0.0.1:{relay.companion_port}",
+                 "--report", str(report), "--no-busy-poll", "--vehicle-timeout", "20")
     try:
         watch.tracking_for(proc, 2.0)
         relay.spoof_count = -1 if continuous else 1
@@ -369,13 +344,9 @@ def test_run_prints_the_results_table_without_verbose(tmp_path: Path) -> None:
     script.write_text(HOVER_SCRIPT)
     report = tmp_path / "run"
     with start_sitl(lockstep=True, params={"SIM_SEED": 2}) as sitl:
-        r = subprocess.run(
-            [COMPANION, "run", str(script), "--connect", sitl.companion_url, "--lockstep", "--report", str(report)],
-            capture_output=True,
-            text=True,
-            timeout=120,
-            stdin=subprocess.DEVNULL,
-        )
+        r = subprocess.run([COMPANION, "run", str(script), "--connect", sitl.companion_url, "--lockstep",
+                            "--report", str(report)], capture_output=True, text=True, timeout=120,
+                           stdin=subprocess.DEVNULL)
     assert r.returncode == 0, r.stdout + r.stderr
     lines = r.stdout.splitlines()
     assert lines[0].split() == ["metric", "fly", "1"]
@@ -422,18 +393,8 @@ def test_spoofed_nan_position_is_never_flown(rt_sitl: tuple[SitlProcess, Watch],
     mission.write_text(mission_text(6.0))
     report = tmp_path / "run"
     relay = SpoofingRelay(int(sitl.companion_url.rsplit(":", 1)[1]), sitl.api_port)
-    proc = popen(
-        "fly",
-        "--mission",
-        str(mission),
-        "--connect",
-        f"udpin://127.0.0.1:{relay.companion_port}",
-        "--report",
-        str(report),
-        "--no-busy-poll",
-        "--vehicle-timeout",
-        "20",
-    )
+    proc = popen("fly", "--mission", str(mission), "--connect", f"udpin://127.0.0.1:{relay.companion_port}",
+                 "--report", str(report), "--no-busy-poll", "--vehicle-timeout", "20")
     try:
         watch.tracking_for(proc, 1.0)
         relay.spoof_nan, relay.spoof_count, relay.spoof_ahead_s = True, 100, 0.0

@@ -45,7 +45,6 @@ from companion.references import PreviewGrid, PreviewPiece, evaluate_preview
 
 _LOG = logging.getLogger(__name__)
 
-
 @dataclass(frozen=True)
 class QpTrackingConfig:
     """The keys the linear MPC and the tube MPC share (``mpc.toml``, ``tube_mpc.toml``); ``NAME`` prefixes errors."""
@@ -146,6 +145,7 @@ class MpcController(PlannedFromResult, ControllerBase[MpcConfig]):
         self._u_applied: tuple[float, float, float] = (0.0, 0.0, 0.0)  # last tick's achieved input
         self._last_yaw = 0.0
         reset_quietly(self.qp.solver)
+
 
     def _bounds(self, hover: float, w: Sequence[float] | None = None) -> None:
         """U at this hover thrust (and, with ``horizontal_box = "disturbance"``, this disturbance estimate)."""

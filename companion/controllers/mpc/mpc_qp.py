@@ -122,6 +122,7 @@ class MpcQp(MpcQpCore):
         return states
 
 
+
 class PlannedFromResult:
     """``last_plan`` of a controller that keeps its QP's last good result and builds the plan only when asked.
 

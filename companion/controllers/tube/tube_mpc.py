@@ -153,6 +153,7 @@ class TubeMpcController(PlannedFromResult, ControllerBase[TubeMpcConfig]):
         self._last_yaw = 0.0
         reset_quietly(self.qp.solver)
 
+
     @property
     def nominal_state(self) -> np.ndarray | None:
         """x̄ (6,) [p, v] NED, or None before the first step / after a reset."""

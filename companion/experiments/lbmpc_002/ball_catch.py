@@ -80,20 +80,12 @@ class BallCatcher:
         hover_down = -scenario.hover_altitude_m
         self.hover_ned_m: Vec3 = (0.0, 0.0, hover_down)
         model = BallModel.shipped(drag_coefficient=scenario.observer.drag_coefficient)
-        self.observer = BallObserver(
-            ObserverConfig.shipped(
-                model=model,
-                noise_std_m=max(scenario.ball.noise_m, 1e-4),
-                accel_std_m_s2=scenario.observer.accel_std_m_s2,
-                min_measurements=scenario.observer.min_measurements,
-            )
-        )
+        self.observer = BallObserver(ObserverConfig.shipped(model=model, noise_std_m=max(scenario.ball.noise_m, 1e-4),
+                                                    accel_std_m_s2=scenario.observer.accel_std_m_s2,
+                                                    min_measurements=scenario.observer.min_measurements))
         self.interceptor = BallInterceptor(
-            InterceptConfig(
-                plane_down_m=hover_down - CUP_HEIGHT_M,
-                cup_height_m=CUP_HEIGHT_M,
-                smoothing=scenario.intercept.smoothing,
-            ),
+            InterceptConfig(plane_down_m=hover_down - CUP_HEIGHT_M, cup_height_m=CUP_HEIGHT_M,
+                            smoothing=scenario.intercept.smoothing),
             model,
         )
         self.limits = ReferenceLimits(scenario.reference.max_speed_m_s, scenario.reference.max_accel_m_s2)
@@ -139,14 +131,8 @@ class BallCatcher:
         if now_s > track.release_time_s + 1e-9 and due >= first - 1e-9 and in_flight and not self._stale:
             if not self.feed.wait_for_time(FEED_KEY, due - 1e-6, FEED_WAIT_S):
                 track.wait_timeouts += 1
-                log.warning(
-                    "throw %d: no sample stamped %.4f s by t=%.4f s (newest %.4f s) within %.2f s of wall time",
-                    track.index,
-                    due,
-                    now_s,
-                    self.feed.newest_time_s(FEED_KEY),
-                    FEED_WAIT_S,
-                )
+                log.warning("throw %d: no sample stamped %.4f s by t=%.4f s (newest %.4f s) within %.2f s of wall time",
+                            track.index, due, now_s, self.feed.newest_time_s(FEED_KEY), FEED_WAIT_S)
                 self._stale = True  # do not wait again until a sample arrives
         for sample in self.feed.take(FEED_KEY, now_s + 1e-9):
             self._stale = False
@@ -241,16 +227,8 @@ def catch_mission(scenario: BallCatchScenario, controller: str) -> Mission:
     """Take off to the hover altitude, one tracking segment long enough for every throw, land."""
     duration = scenario.first_throw_s + scenario.throws * scenario.throw_period_s
     segment = Segment(controller, duration, {"name": "hover"}, dict(scenario.controller_config), "start")
-    return Mission(
-        name=scenario.name,
-        segments=(segment,),
-        takeoff="px4",
-        takeoff_altitude_m=scenario.hover_altitude_m,
-        prime_s=1.0,
-        hold_s=0.5,
-        land=True,
-        source=scenario.source,
-    )
+    return Mission(name=scenario.name, segments=(segment,), takeoff="px4", takeoff_altitude_m=scenario.hover_altitude_m,
+                   prime_s=1.0, hold_s=0.5, land=True, source=scenario.source)
 
 
 def run_ball_catching(
@@ -284,15 +262,9 @@ def run_ball_catching(
         port = free_tcp_port()
         feed = stack.enter_context(MocapSubscriber(ZenohEndpoints.listen_on(port), [FEED_KEY]))
         mission = catch_mission(scenario, scenario.controller)
-        sitl = stack.enter_context(
-            start_sitl(
-                lockstep=True,
-                airframe=scenario.airframe,
-                params=plant_params(scenario, port),
-                log_path=plant_log,
-                extra_args=["--grant-timeout", str(LOCKSTEP_TIMEOUT_S)],
-            )
-        )
+        sitl = stack.enter_context(start_sitl(lockstep=True, airframe=scenario.airframe,
+                                              params=plant_params(scenario, port), log_path=plant_log,
+                                              extra_args=["--grant-timeout", str(LOCKSTEP_TIMEOUT_S)]))
         vehicle = stack.enter_context(VehicleLink.connect(sitl.companion_url, lockstep=True))
         catcher = BallCatcher(scenario, vehicle, feed)
         # Flight hands ``estimator`` to make_estimator, which takes a name or a table with options.
@@ -329,21 +301,19 @@ def _score(
                 return math.nan
             return math.hypot(t.crossing_ned_m[0] - truth[0], t.crossing_ned_m[1] - truth[1])
 
-        per_throw.append(
-            {
-                "index": track.index,
-                "caught": s.caught,
-                "miss_distance_m": s.miss_distance_m,
-                "crossing_time_s": s.crossing_time_s,
-                "tilt_deg": s.tilt_deg,
-                "measurements": len(track.measurements),
-                "first_prediction_lead_s": (s.crossing_time_s - first.time_s) if first else math.nan,
-                "first_prediction_error_m": error(first),
-                "final_prediction_error_m": error(last),
-                "feed_wait_timeouts": track.wait_timeouts,
-                "feed_late_samples": track.late_samples,
-            }
-        )
+        per_throw.append({
+            "index": track.index,
+            "caught": s.caught,
+            "miss_distance_m": s.miss_distance_m,
+            "crossing_time_s": s.crossing_time_s,
+            "tilt_deg": s.tilt_deg,
+            "measurements": len(track.measurements),
+            "first_prediction_lead_s": (s.crossing_time_s - first.time_s) if first else math.nan,
+            "first_prediction_error_m": error(first),
+            "final_prediction_error_m": error(last),
+            "feed_wait_timeouts": track.wait_timeouts,
+            "feed_late_samples": track.late_samples,
+        })
     n = len(per_throw)
     catches = sum(1 for p in per_throw if p["caught"])
     misses = [p["miss_distance_m"] for p in per_throw]
@@ -365,28 +335,12 @@ def _score(
         "median_miss_m": finite[len(finite) // 2] if finite else math.nan,
         "max_miss_m": max(misses) if misses else math.nan,
         "per_throw": per_throw,
-        "flight": {
-            k: metrics[k]
-            for k in (
-                "result",
-                "error",
-                "sim_time_s",
-                "wall_time_s",
-                "real_time_factor",
-                "fallbacks",
-                "deadline_misses",
-                "rmse_m",
-                "solve_time",
-            )
-        },
-        "feed": {
-            "received": feed.counters.received,
-            "decode_errors": feed.counters.decode_errors,
-            "late": feed.counters.late,
-            "wait_timeouts": sum(t.wait_timeouts for t in catcher.tracks),
-            "late_samples": sum(t.late_samples for t in catcher.tracks),
-            "param_failures": catcher.param_failures,
-        },
+        "flight": {k: metrics[k] for k in ("result", "error", "sim_time_s", "wall_time_s", "real_time_factor",
+                                           "fallbacks", "deadline_misses", "rmse_m", "solve_time")},
+        "feed": {"received": feed.counters.received, "decode_errors": feed.counters.decode_errors,
+                 "late": feed.counters.late, "wait_timeouts": sum(t.wait_timeouts for t in catcher.tracks),
+                 "late_samples": sum(t.late_samples for t in catcher.tracks),
+                 "param_failures": catcher.param_failures},
     }
 
 

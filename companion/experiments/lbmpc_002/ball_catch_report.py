@@ -42,9 +42,8 @@ def _cartoon(centre: np.ndarray, up: np.ndarray, origin: np.ndarray, direction: 
     n /= np.linalg.norm(n) or 1.0
     side = np.array([n[1], -n[0]])
     cup = c + CUP_HEIGHT_M * n
-    return np.array(
-        [c - ARM_LENGTH_M * side, c + ARM_LENGTH_M * side, c, cup, cup - CUP_RADIUS_M * side, cup + CUP_RADIUS_M * side]
-    )
+    return np.array([c - ARM_LENGTH_M * side, c + ARM_LENGTH_M * side, c, cup, cup - CUP_RADIUS_M * side,
+                     cup + CUP_RADIUS_M * side])
 
 
 def _most_travelled(throws: Sequence[ThrowTrack], scores: Sequence[ThrowScore], tracks: PlantTracks) -> int | None:
@@ -53,9 +52,8 @@ def _most_travelled(throws: Sequence[ThrowTrack], scores: Sequence[ThrowScore], 
     for i, (track, score) in enumerate(zip(throws, scores, strict=True)):
         if not math.isfinite(score.crossing_time_s) or tracks.vehicle_time_s.size == 0:
             continue
-        start = [
-            float(np.interp(track.release_time_s, tracks.vehicle_time_s, tracks.vehicle_ned_m[:, k])) for k in range(2)
-        ]
+        start = [float(np.interp(track.release_time_s, tracks.vehicle_time_s, tracks.vehicle_ned_m[:, k]))
+                 for k in range(2)]
         travel = math.dist(start, score.cup_crossing_ned_m[:2])
         if (score.caught, travel) > best_key:
             best, best_key = i, (score.caught, travel)
@@ -81,34 +79,25 @@ def write_report(
         centre, up = cup_pose(tracks, np.array([score.crossing_time_s]))
         side = {
             "ball measurements": (_project(meas, origin, direction), "."),
-            "ball estimates (observer)": (_project(np.array([p for _, p in track.estimates]), origin, direction), "-"),
+            "ball estimates (observer)": (_project(np.array([p for _, p in track.estimates]), origin, direction),
+                                          "-"),
             "ball truth": (_project(tracks.ball_ned_m[mask], origin, direction), ":"),
             "predicted catch point": (
-                _project(np.array([t.crossing_ned_m for t in track.targets]), origin, direction),
-                "x",
-            ),
+                _project(np.array([t.crossing_ned_m for t in track.targets]), origin, direction), "x"),
             "vehicle body path": (_project(tracks.vehicle_ned_m[vmask], origin, direction), "m-"),
-            "vehicle at the crossing": (_cartoon(centre[0] - CUP_HEIGHT_M * up[0], up[0], origin, direction), "k-"),
+            "vehicle at the crossing": (
+                _cartoon(centre[0] - CUP_HEIGHT_M * up[0], up[0], origin, direction), "k-"),
         }
-        title = (
-            f"throw {track.index}: {'caught' if score.caught else 'missed'}, "
-            f"miss {100 * score.miss_distance_m:.1f} cm, tilt {score.tilt_deg:.1f} deg"
-        )
+        title = (f"throw {track.index}: {'caught' if score.caught else 'missed'}, "
+                 f"miss {100 * score.miss_distance_m:.1f} cm, tilt {score.tilt_deg:.1f} deg")
     else:
         title = "no throw crossed the cup plane"
-    rel = [
-        np.subtract(s.ball_crossing_ned_m, s.cup_crossing_ned_m)[:2] for s in scores if math.isfinite(s.miss_distance_m)
-    ]
+    rel = [np.subtract(s.ball_crossing_ned_m, s.cup_crossing_ned_m)[:2] for s in scores
+           if math.isfinite(s.miss_distance_m)]
     caught = [s.caught for s in scores if math.isfinite(s.miss_distance_m)]
     title = f"{result['controller']}: {result['catches']}/{result['throws']} caught. " + title
-    png = plot_ball_catch(
-        side,
-        np.array(rel).reshape(-1, 2),
-        np.array(caught, dtype=bool),
-        CUP_RADIUS_M,
-        folder / "ball_catching.png",
-        title,
-    )
+    png = plot_ball_catch(side, np.array(rel).reshape(-1, 2), np.array(caught, dtype=bool), CUP_RADIUS_M,
+                          folder / "ball_catching.png", title)
     return {"json": str(folder / "ball_catching.json"), "png": str(png)}
 
 

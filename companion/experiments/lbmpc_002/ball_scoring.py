@@ -99,16 +99,8 @@ def tracks_from_records(records: Iterable[tuple[str, float, dict[str, Any]]]) ->
     def arr(x: list[Any], width: int) -> np.ndarray:
         return np.asarray(x, dtype=float).reshape(-1, width)
 
-    return PlantTracks(
-        throws,
-        np.asarray(bt, dtype=float),
-        np.asarray(bi, dtype=int),
-        arr(bp, 3),
-        arr(bm, 3),
-        np.asarray(vt, dtype=float),
-        arr(vp, 3),
-        arr(vq, 4),
-    )
+    return PlantTracks(throws, np.asarray(bt, dtype=float), np.asarray(bi, dtype=int), arr(bp, 3), arr(bm, 3),
+                       np.asarray(vt, dtype=float), arr(vp, 3), arr(vq, 4))
 
 
 def _rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -153,16 +145,8 @@ def score_throw(tracks: PlantTracks, index: int) -> ThrowScore:
     b = ball[k] + frac * (ball[k + 1] - ball[k])
     c = cup[k] + frac * (cup[k + 1] - cup[k])
     tilt = math.degrees(math.acos(max(-1.0, min(1.0, -float(n[2])))))
-    return ThrowScore(
-        index,
-        release,
-        miss <= CUP_RADIUS_M,
-        miss,
-        when,
-        (float(b[0]), float(b[1]), float(b[2])),
-        (float(c[0]), float(c[1]), float(c[2])),
-        tilt,
-    )
+    return ThrowScore(index, release, miss <= CUP_RADIUS_M, miss, when, (float(b[0]), float(b[1]), float(b[2])),
+                      (float(c[0]), float(c[1]), float(c[2])), tilt)
 
 
 def plane_crossing(tracks: PlantTracks, index: int, plane_down_m: float) -> tuple[float, np.ndarray] | None:

@@ -45,7 +45,6 @@ SCENARIOS = {
 BALL_SCENARIO = "lbmpc_ball_catching"
 CHOICES = (*SCENARIOS, "ball_catching", "all")
 
-
 def _flight(source: str, label: str, seed: int, report: Callable[[float], None]) -> LbmpcRun:
     return fly_run(load_lbmpc_scenario(source), label, seed, report)
 

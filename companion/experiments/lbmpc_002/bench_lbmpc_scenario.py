@@ -168,4 +168,8 @@ def parse_lbmpc_scenario(data: Mapping[str, Any], source: str = "<scenario>") ->
     )
 
 
+
+
+
+
 __all__ = ["GOALS", "KINDS", "SETTINGS", "LbmpcScenario", "load_lbmpc_scenario", "parse_lbmpc_scenario"]

@@ -100,12 +100,8 @@ def test_prediction_after_20_samples_is_within_a_few_centimetres() -> None:
         assert est is not None and est.ready
         crossing = predict_crossing(est, th.aim_crossing_ned_m[2], model)
         assert crossing is not None
-        errors.append(
-            math.hypot(
-                crossing.position_ned_m[0] - th.aim_crossing_ned_m[0],
-                crossing.position_ned_m[1] - th.aim_crossing_ned_m[1],
-            )
-        )
+        errors.append(math.hypot(crossing.position_ned_m[0] - th.aim_crossing_ned_m[0],
+                                 crossing.position_ned_m[1] - th.aim_crossing_ned_m[1]))
         assert crossing.time_s == pytest.approx(th.aim_flight_time_s, abs=0.02)
     # the cup radius is 65 mm: the first prediction must already point the vehicle the right way
     assert float(np.mean(errors)) < 0.02 and max(errors) < 0.05

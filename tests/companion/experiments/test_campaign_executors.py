@@ -116,10 +116,9 @@ def test_the_same_seeds_give_the_same_numbers_on_every_executor(tiny_scenario: P
     for label in LABELS:
         rows = reference["results"][label]["per_seed"]
         assert [r["seed"] for r in rows] == [1.0, 2.0] and all(r["ok"] == 1.0 for r in rows)
-    assert (
-        reference["results"]["tube_mpc"]["per_seed"][0]["rmse_m"]
-        != reference["results"]["tube_mpc"]["per_seed"][1]["rmse_m"]
-    )  # two seeds, two disturbances: the comparison below is not between constants
+    assert reference["results"]["tube_mpc"]["per_seed"][0]["rmse_m"] != reference["results"]["tube_mpc"]["per_seed"][
+        1
+    ]["rmse_m"]  # two seeds, two disturbances: the comparison below is not between constants
     for name, summary in runs.items():
         assert summary["results_digest"] == reference["results_digest"], name
         _same(timings_removed(summary["results"]), timings_removed(reference["results"]), name)

@@ -13,9 +13,8 @@ NO_DRAG = BallModel.shipped(drag_coefficient=0.0)
 G = GRAVITY_M_S2
 
 
-def estimate(
-    p: tuple[float, float, float], v: tuple[float, float, float], *, t: float = 10.0, n: int = 20, ready: bool = True
-) -> BallEstimate:
+def estimate(p: tuple[float, float, float], v: tuple[float, float, float], *, t: float = 10.0, n: int = 20,
+             ready: bool = True) -> BallEstimate:
     return BallEstimate(t, p, v, n, ready)
 
 
@@ -25,14 +24,9 @@ def analytic_crossing(p: tuple[float, float, float], v: tuple[float, float, floa
     return (-b + math.sqrt(b * b - 4 * a * c)) / (2 * a)
 
 
-@pytest.mark.parametrize(
-    ("p", "v"),
-    [
-        ((0.0, 0.0, -2.0), (1.0, -0.5, -3.0)),  # rising, above the plane
-        ((1.0, 2.0, -1.0), (-2.0, 0.0, 2.0)),  # falling, above
-        ((0.0, 0.0, -0.2), (1.5, 1.0, -6.0)),
-    ],
-)  # rising from below the plane
+@pytest.mark.parametrize(("p", "v"), [((0.0, 0.0, -2.0), (1.0, -0.5, -3.0)),   # rising, above the plane
+                                      ((1.0, 2.0, -1.0), (-2.0, 0.0, 2.0)),    # falling, above
+                                      ((0.0, 0.0, -0.2), (1.5, 1.0, -6.0))])   # rising from below the plane
 def test_no_drag_crossing_matches_the_parabola(p: tuple[float, float, float], v: tuple[float, float, float]) -> None:
     plane = -0.6
     t = analytic_crossing(p, v, plane)

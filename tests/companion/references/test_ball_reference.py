@@ -38,12 +38,10 @@ def test_long_moves_coast_at_the_speed_limit() -> None:
 
 
 @settings(max_examples=200, deadline=None)
-@given(
-    p0=st.floats(-2, 2), v0=st.floats(-3, 3), target=st.floats(-2, 2), v_max=st.floats(0.2, 3), a_max=st.floats(0.5, 8)
-)
-def test_any_move_ends_at_rest_on_target_within_limits(
-    p0: float, v0: float, target: float, v_max: float, a_max: float
-) -> None:
+@given(p0=st.floats(-2, 2), v0=st.floats(-3, 3), target=st.floats(-2, 2), v_max=st.floats(0.2, 3),
+       a_max=st.floats(0.5, 8))
+def test_any_move_ends_at_rest_on_target_within_limits(p0: float, v0: float, target: float, v_max: float,
+                                                       a_max: float) -> None:
     pieces = plan_axis(1.0, p0, v0, target, v_max, a_max)
     t = np.linspace(1.0, pieces[-1, 0] + 0.5, 2000)
     p, v, a = sample_axis(pieces, t)

@@ -48,16 +48,8 @@ def flown(vehicle: VehicleLink, m: Any) -> Flight:
     for i in range(200):
         t = i * 0.02
         off = 1.0 if t < 1.0 else 0.1
-        f.record.append(
-            t,
-            VehicleState(t, (off, 0.0, -1.0), (0.0, 0.0, 0.0), LEVEL),
-            (0.0, 0.0, -1.0),
-            AttitudeSetpoint(LEVEL, 0.5),
-            solve_time_s=1e-4,
-            step_time_s=2e-4,
-            fallback=False,
-            segment=0,
-        )
+        f.record.append(t, VehicleState(t, (off, 0.0, -1.0), (0.0, 0.0, 0.0), LEVEL), (0.0, 0.0, -1.0),
+                        AttitudeSetpoint(LEVEL, 0.5), solve_time_s=1e-4, step_time_s=2e-4, fallback=False, segment=0)
     return f
 
 

@@ -223,9 +223,8 @@ def test_solver_failure_falls_back(mission: Mission) -> None:
 @pytest.mark.slow
 def test_realtime_flight(mission: Mission) -> None:
     """The real-time loop (speed factor 1, ticks on fresh ATTITUDE_QUATERNION): a 2 s segment, no landing."""
-    short = dataclasses.replace(
-        mission, segments=(dataclasses.replace(mission.segments[0], duration_s=2.0),), land=False, hold_s=0.3
-    )
+    short = dataclasses.replace(mission, segments=(dataclasses.replace(mission.segments[0], duration_s=2.0),),
+                                land=False, hold_s=0.3)
     with start_sitl(lockstep=False, params={"SIM_SEED": SEED}) as sitl:
         flight, stats = fly_mission(sitl.companion_url, short, lockstep=False, progress=False, vehicle_timeout_s=20.0)
         assert flight.error is None, f"{flight.error}\n{sitl.stderr_text()}"
@@ -233,11 +232,9 @@ def test_realtime_flight(mission: Mission) -> None:
     assert flight.phase is Phase.DONE
     assert m["samples"] == pytest.approx(100, abs=10) and m["rmse_m"] < HIL_RMSE_BOUND_M
     assert m["latency"]["count"] > 0
-    print(
-        f"\nreal time: telemetry -> setpoint p50 {m['latency']['p50_us'] / 1e3:.2f} ms, "
-        f"p99 {m['latency']['p99_us'] / 1e3:.2f} ms, {m['deadline_misses']} deadline misses, "
-        f"RMSE {m['rmse_m']:.3f} m"
-    )
+    print(f"\nreal time: telemetry -> setpoint p50 {m['latency']['p50_us'] / 1e3:.2f} ms, "
+          f"p99 {m['latency']['p99_us'] / 1e3:.2f} ms, {m['deadline_misses']} deadline misses, "
+          f"RMSE {m['rmse_m']:.3f} m")
 
 
 # Companion killed ------------------------------------------------------------------------------

@@ -52,7 +52,7 @@ def test_unknown_controller_names_file_segment_and_the_known_ones(tmp_path: Path
 
 
 def test_bad_controller_config_value_fails_before_flight(tmp_path: Path) -> None:
-    path = mission_file(tmp_path, extra="[segment.controller_config]\nno_such_key = 1\n")
+    path = mission_file(tmp_path, extra='[segment.controller_config]\nno_such_key = 1\n')
     with pytest.raises(MissionError, match=r"segment\[0\]"):
         load_checked_mission(path)
 

@@ -132,10 +132,9 @@ def test_a_force_disarm_recorded_on_the_gcs_link_and_replayed_to_the_api_port_is
 
 
 def test_a_signed_frame_70_s_old_is_refused_and_30_s_old_accepted(key_file: Path) -> None:
-    with (
-        start_sitl("--seed", "1", "--no-gcs", "--signing-key-file", str(key_file)) as sitl,
-        signed(sitl.api_link(timesync=False)) as api,
-    ):
+    with start_sitl("--seed", "1", "--no-gcs", "--signing-key-file", str(key_file)) as sitl, signed(
+        sitl.api_link(timesync=False)
+    ) as api:
         api.wait_for_vehicle(10.0)
         # Up for more than 10 s: a local timestamp that only counted frames sent (pymavlink, one link)
         # would now be within a minute of a 70 s old frame, which is how the attack run got one in.
@@ -147,10 +146,9 @@ def test_a_signed_frame_70_s_old_is_refused_and_30_s_old_accepted(key_file: Path
 
 
 def test_after_a_restart_with_the_key_file_frames_from_before_are_refused(key_file: Path) -> None:
-    with (
-        start_sitl("--seed", "1", "--no-gcs", "--signing-key-file", str(key_file)) as sitl,
-        signed(sitl.api_link(timesync=False)) as api,
-    ):
+    with start_sitl("--seed", "1", "--no-gcs", "--signing-key-file", str(key_file)) as sitl, signed(
+        sitl.api_link(timesync=False)
+    ) as api:
         api.wait_for_vehicle(10.0)
         delivered = bytes(ARM.pack(signer(5)))
         inject(sitl.api_port, delivered)
@@ -160,10 +158,9 @@ def test_after_a_restart_with_the_key_file_frames_from_before_are_refused(key_fi
         assert api.wait_until(lambda: not armed(api), 3.0)
     saved = read_key_file(key_file)[1]
     assert saved > timestamp_of(captured) > timestamp_of(delivered)
-    with (
-        start_sitl("--seed", "1", "--no-gcs", "--signing-key-file", str(key_file)) as sitl,
-        signed(sitl.api_link(timesync=False)) as api,
-    ):
+    with start_sitl("--seed", "1", "--no-gcs", "--signing-key-file", str(key_file)) as sitl, signed(
+        sitl.api_link(timesync=False)
+    ) as api:
         api.wait_for_vehicle(10.0)
         inject(sitl.api_port, delivered, captured)
         assert stays(api, lambda: not armed(api), 1.5)

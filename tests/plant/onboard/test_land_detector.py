@@ -30,13 +30,8 @@ def run(det: LandDetector, seconds: float, t0: float = 0.0, **kw: object) -> lis
     log = []
     for k in range(1, round(seconds / DT) + 1):
         t = t0 + k * DT
-        det.update(
-            t,
-            kw.get("vel", REST),
-            kw.get("thrust", LOW),
-            velocity_setpoint_down_m_s=kw.get("vz_sp", 0.7),  # type: ignore[arg-type]
-            **{k2: v for k2, v in kw.items() if k2 not in ("vel", "thrust", "vz_sp")},
-        )  # type: ignore[arg-type]
+        det.update(t, kw.get("vel", REST), kw.get("thrust", LOW), velocity_setpoint_down_m_s=kw.get("vz_sp", 0.7),  # type: ignore[arg-type]
+                   **{k2: v for k2, v in kw.items() if k2 not in ("vel", "thrust", "vz_sp")})  # type: ignore[arg-type]
         log.append((t, det.ground_contact, det.maybe_landed, det.landed))
     return log
 
@@ -122,31 +117,13 @@ any_float = st.floats(allow_nan=True, allow_infinity=True)
 
 
 @settings(max_examples=200, deadline=None)
-@given(
-    any_float,
-    st.tuples(any_float, any_float, any_float),
-    any_float,
-    st.booleans(),
-    st.booleans(),
-    st.booleans(),
-    any_float,
-    any_float,
-)
-def test_arbitrary_inputs_never_raise(
-    t: float, vel: tuple, thrust: float, armed: bool, contact: bool, climb: bool, vz_sp: float, hte: float
-) -> None:
+@given(any_float, st.tuples(any_float, any_float, any_float), any_float, st.booleans(), st.booleans(),
+       st.booleans(), any_float, any_float)
+def test_arbitrary_inputs_never_raise(t: float, vel: tuple, thrust: float, armed: bool, contact: bool,
+                                      climb: bool, vz_sp: float, hte: float) -> None:
     det = LandDetector()
-    state = det.update(
-        t,
-        vel,
-        thrust,
-        armed=armed,
-        ground_contact_sensor=contact,
-        climb_rate_control=climb,
-        velocity_setpoint_down_m_s=vz_sp,
-        body_rates_frd_rad_s=vel,
-        hover_thrust=hte,
-    )
+    state = det.update(t, vel, thrust, armed=armed, ground_contact_sensor=contact, climb_rate_control=climb,
+                       velocity_setpoint_down_m_s=vz_sp, body_rates_frd_rad_s=vel, hover_thrust=hte)
     assert state in (LandedState.ON_GROUND, LandedState.IN_AIR)
 
 

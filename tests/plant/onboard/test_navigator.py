@@ -66,9 +66,8 @@ class Vehicle:
         return veh
 
     def state(self) -> NavState:
-        return NavState(
-            self.t, (self.p[0], self.p[1], self.p[2]), (self.v[0], self.v[1], self.v[2]), self.yaw, self.det.landed
-        )
+        return NavState(self.t, (self.p[0], self.p[1], self.p[2]), (self.v[0], self.v[1], self.v[2]), self.yaw,
+                        self.det.landed)
 
     def fly(self, mode: NavMode, seconds: float, *, start: bool = True, until_done: bool = False) -> None:
         if start:
@@ -77,9 +76,8 @@ class Vehicle:
             nav = self.state()
             sp = mode.update(nav, self.t)
             out = self.pc.update(sp, nav, DT, ground_contact=self.det.ground_contact)
-            self.det.update(
-                self.t, nav.velocity_ned_m_s, out.thrust_normalized, velocity_setpoint_down_m_s=sp.velocity_ned_m_s[2]
-            )
+            self.det.update(self.t, nav.velocity_ned_m_s, out.thrust_normalized,
+                            velocity_setpoint_down_m_s=sp.velocity_ned_m_s[2])
             q = out.attitude_setpoint.attitude_wxyz
             assert q is not None
             bzd = quat_rotate(q, (0.0, 0.0, 1.0))
@@ -95,16 +93,8 @@ class Vehicle:
             if self.p[2] >= 0.0:  # ground: stops, with friction
                 self.p[2], self.v = 0.0, [0.0, 0.0, min(self.v[2], 0.0)]
             self.t += DT
-            self.log.append(
-                Sample(
-                    self.t,
-                    (self.p[0], self.p[1], self.p[2]),
-                    (self.v[0], self.v[1], self.v[2]),
-                    self.yaw,
-                    self.det.landed,
-                    mode.landed_state_hint,
-                )
-            )
+            self.log.append(Sample(self.t, (self.p[0], self.p[1], self.p[2]), (self.v[0], self.v[1], self.v[2]),
+                                   self.yaw, self.det.landed, mode.landed_state_hint))
             if until_done and mode.done:
                 return
         assert self.pc.fault_count == 0 and mode.fault_count == 0
@@ -205,22 +195,16 @@ def test_mission_flies_three_waypoints_and_reports_events_in_order() -> None:
     reached: list[tuple[int, Vec3]] = []
     veh = Vehicle()
     wps: list[Vec3] = [(10.0, 0.0, -5.0), (10.0, 10.0, -8.0), (0.0, 10.0, -5.0)]
-    items = [
-        MissionItem(0, NavCommand.NAV_TAKEOFF, (NAN, NAN, -5.0)),
-        MissionItem(1, NavCommand.NAV_WAYPOINT, wps[0]),
-        MissionItem(2, NavCommand.NAV_WAYPOINT, wps[1], param1=2.0),  # hold 2 s
-        MissionItem(3, NavCommand.NAV_WAYPOINT, wps[2]),
-        MissionItem(4, 178),  # DO_CHANGE_SPEED without a speed: executed at once, reached (PX4)
-        MissionItem(5, NavCommand.NAV_LAND, (0.0, 0.0, NAN)),
-    ]
+    items = [MissionItem(0, NavCommand.NAV_TAKEOFF, (NAN, NAN, -5.0)),
+             MissionItem(1, NavCommand.NAV_WAYPOINT, wps[0]),
+             MissionItem(2, NavCommand.NAV_WAYPOINT, wps[1], param1=2.0),  # hold 2 s
+             MissionItem(3, NavCommand.NAV_WAYPOINT, wps[2]),
+             MissionItem(4, 178),  # DO_CHANGE_SPEED without a speed: executed at once, reached (PX4)
+             MissionItem(5, NavCommand.NAV_LAND, (0.0, 0.0, NAN))]
     current: list[int] = []
-    mission = MissionExecutor(
-        NavigatorParams(),
-        items,
-        HOME,
-        on_item_reached=lambda seq: reached.append((seq, (veh.p[0], veh.p[1], veh.p[2]))),
-        on_current_changed=current.append,
-    )
+    mission = MissionExecutor(NavigatorParams(), items, HOME,
+                              on_item_reached=lambda seq: reached.append((seq, (veh.p[0], veh.p[1], veh.p[2]))),
+                              on_current_changed=current.append)
     veh.fly(mission, 90.0, until_done=True)
     assert mission.done and veh.det.landed
     assert [seq for seq, _ in reached] == [0, 1, 2, 3, 4, 5] and current == [0, 1, 2, 3, 4, 5]
@@ -238,10 +222,8 @@ def test_mission_flies_three_waypoints_and_reports_events_in_order() -> None:
 
 def test_mission_started_on_the_ground_takes_off_first_then_loiters_at_the_end() -> None:
     veh = Vehicle()
-    items = [
-        MissionItem(7, NavCommand.NAV_WAYPOINT, (5.0, 5.0, -6.0)),
-        MissionItem(8, NavCommand.NAV_LOITER_TIME, (5.0, 0.0, -6.0), param1=3.0),
-    ]
+    items = [MissionItem(7, NavCommand.NAV_WAYPOINT, (5.0, 5.0, -6.0)),
+             MissionItem(8, NavCommand.NAV_LOITER_TIME, (5.0, 0.0, -6.0), param1=3.0)]
     mission = MissionExecutor(items=items)
     veh.fly(mission, 40.0, until_done=True)
     assert mission.done and [e.seq for e in mission.pop_events() if e.kind is MissionEventKind.ITEM_REACHED] == [7, 8]
@@ -278,28 +260,20 @@ vec = st.tuples(any_float, any_float, any_float)
 
 @settings(max_examples=150, deadline=None)
 @given(vec, vec, any_float, st.booleans(), any_float, vec)
-def test_nan_and_infinite_inputs_never_raise(
-    pos: Vec3, vel: Vec3, yaw: float, landed: bool, t: float, point: Vec3
-) -> None:
+def test_nan_and_infinite_inputs_never_raise(pos: Vec3, vel: Vec3, yaw: float, landed: bool, t: float,
+                                             point: Vec3) -> None:
     bad = NavState(t, pos, vel, yaw, landed)
     good = NavState(0.0, (0.0, 0.0, -5.0), (0.0, 0.0, 0.0), 0.0)
     items = [MissionItem(0, NavCommand.NAV_WAYPOINT, point), MissionItem(1, NavCommand.NAV_LAND, point)]
-    modes: list[NavMode] = [
-        Takeoff(altitude_m=point[2]),
-        Hold(point_ned_m=point),
-        Land(),
-        ReturnToLaunch(),
-        MissionExecutor(items=items),
-    ]
+    modes: list[NavMode] = [Takeoff(altitude_m=point[2]), Hold(point_ned_m=point), Land(), ReturnToLaunch(),
+                            MissionExecutor(items=items)]
     for mode in modes:
         for first, second in ((bad, bad), (good, bad), (bad, good)):
             mode.start(first, 0.0)
             sp = mode.update(second, t)
             for i in range(3):  # every axis controlled somehow, x/y in pairs
-                assert any(
-                    math.isfinite(vec3[i])
-                    for vec3 in (sp.position_ned_m, sp.velocity_ned_m_s, sp.acceleration_ned_m_s2)
-                )
+                assert any(math.isfinite(vec3[i]) for vec3 in (sp.position_ned_m, sp.velocity_ned_m_s,
+                                                               sp.acceleration_ned_m_s2))
         if isinstance(mode, Hold):
             mode.reposition(bad, t, point, yaw, yaw)
             mode.update(bad, t)
@@ -307,12 +281,10 @@ def test_nan_and_infinite_inputs_never_raise(
 
 def test_mission_do_change_speed_sets_the_speed_of_the_following_legs_and_is_reached() -> None:
     veh = Vehicle.airborne((0.0, 0.0, -5.0))
-    items = [
-        MissionItem(0, 178, param1=1.0, param2=2.0),  # DO_CHANGE_SPEED ground speed 2 m/s (MAVSDK's form)
-        MissionItem(1, NavCommand.NAV_WAYPOINT, (30.0, 0.0, -5.0)),
-        MissionItem(2, 178, param1=1.0, param2=-2.0),  # -2: back to MPC_XY_CRUISE
-        MissionItem(3, NavCommand.NAV_WAYPOINT, (0.0, 0.0, -5.0)),
-    ]
+    items = [MissionItem(0, 178, param1=1.0, param2=2.0),  # DO_CHANGE_SPEED ground speed 2 m/s (MAVSDK's form)
+             MissionItem(1, NavCommand.NAV_WAYPOINT, (30.0, 0.0, -5.0)),
+             MissionItem(2, 178, param1=1.0, param2=-2.0),  # -2: back to MPC_XY_CRUISE
+             MissionItem(3, NavCommand.NAV_WAYPOINT, (0.0, 0.0, -5.0))]
     reached: list[tuple[int, float]] = []
     mission = MissionExecutor(NavigatorParams(), items, HOME, on_item_reached=lambda s: reached.append((s, veh.t)))
     veh.fly(mission, 60.0, until_done=True)

@@ -30,15 +30,8 @@ NAN = math.nan
 class PointMass:
     """Point mass; body z and thrust follow the command with first-order lags; optional SIH linear drag."""
 
-    def __init__(
-        self,
-        pos: tuple[float, float, float] = (0.0, 0.0, -10.0),
-        hover: float = 0.5,
-        tau_att_s: float = 0.1,
-        tau_thrust_s: float = 0.03,
-        drag_1_s: float = 0.0,
-        yaw: float = 0.0,
-    ) -> None:
+    def __init__(self, pos: tuple[float, float, float] = (0.0, 0.0, -10.0), hover: float = 0.5,
+                 tau_att_s: float = 0.1, tau_thrust_s: float = 0.03, drag_1_s: float = 0.0, yaw: float = 0.0) -> None:
         self.p, self.v, self.bz = list(pos), [0.0, 0.0, 0.0], [0.0, 0.0, 1.0]
         self.hover, self.tau_att, self.tau_thr, self.drag = hover, tau_att_s, tau_thrust_s, drag_1_s
         self.thrust, self.yaw, self.t = hover, yaw, 0.0
@@ -145,9 +138,8 @@ def test_acceleration_feed_forward_adds_to_the_pid_and_improves_tracking() -> No
         for k in range(round(10.0 / DT)):
             t = k * DT
             acc = (-amp * w * w * math.sin(w * t), 0.0, 0.0) if with_ff else NAN3
-            sp = TrajectorySetpoint(
-                (amp * math.sin(w * t), 0.0, -10.0), (amp * w * math.cos(w * t), 0.0, 0.0), acc, 0.0
-            )
+            sp = TrajectorySetpoint((amp * math.sin(w * t), 0.0, -10.0), (amp * w * math.cos(w * t), 0.0, 0.0), acc,
+                                    0.0)
             m.step(pc.update(sp, m.state(), DT))
             if t > 3.0:
                 errors.append(m.p[0] - amp * math.sin(w * (t + DT)))
@@ -222,43 +214,15 @@ vec = st.tuples(finite_or_not, finite_or_not, finite_or_not)
 
 
 @settings(max_examples=300, deadline=None)
-@given(
-    vec,
-    vec,
-    vec,
-    finite_or_not,
-    finite_or_not,
-    vec,
-    vec,
-    finite_or_not,
-    finite_or_not,
-    st.booleans(),
-    st.booleans(),
-    st.booleans(),
-)
-def test_arbitrary_inputs_never_raise(
-    p: tuple,
-    v: tuple,
-    a: tuple,
-    yaw: float,
-    yaw_rate: float,
-    pos: tuple,
-    vel: tuple,
-    heading: float,
-    dt: float,
-    armed: bool,
-    landed: bool,
-    contact: bool,
-) -> None:
+@given(vec, vec, vec, finite_or_not, finite_or_not, vec, vec, finite_or_not, finite_or_not, st.booleans(),
+       st.booleans(), st.booleans())
+def test_arbitrary_inputs_never_raise(p: tuple, v: tuple, a: tuple, yaw: float, yaw_rate: float, pos: tuple,
+                                      vel: tuple, heading: float, dt: float, armed: bool, landed: bool,
+                                      contact: bool) -> None:
     pc = PositionController()
     for _ in range(3):
-        out = pc.update(
-            TrajectorySetpoint(p, v, a, yaw, yaw_rate),
-            NavState(0.0, pos, vel, heading, landed),
-            dt,
-            armed=armed,
-            ground_contact=contact,
-        )
+        out = pc.update(TrajectorySetpoint(p, v, a, yaw, yaw_rate), NavState(0.0, pos, vel, heading, landed), dt,
+                        armed=armed, ground_contact=contact)
         q = out.attitude_setpoint.attitude_wxyz
         assert q is not None and all(math.isfinite(c) for c in q)
         assert math.sqrt(sum(c * c for c in q)) == pytest.approx(1.0)
@@ -273,9 +237,8 @@ def test_reset_clears_the_integrators() -> None:
         pc.update(sp, moving, DT)
     assert pc.update(sp, at_rest(), DT).thrust_ned != pytest.approx(fresh.update(sp, at_rest(), DT).thrust_ned)
     pc.reset()
-    assert pc.update(sp, at_rest(), DT).thrust_ned == pytest.approx(
-        PositionController().update(sp, at_rest(), DT).thrust_ned, abs=1e-12
-    )
+    assert pc.update(sp, at_rest(), DT).thrust_ned == pytest.approx(PositionController().update(sp, at_rest(), DT)
+                                                                    .thrust_ned, abs=1e-12)
 
 
 def test_landed_idles_until_a_takeoff_is_wanted_then_ramps_up() -> None:

@@ -29,14 +29,8 @@ G = GRAVITY_M_S2
 H = 1.0 / (120 * SUBSTEPS)
 
 
-def fly(
-    p: tuple[float, float, float],
-    v: tuple[float, float, float],
-    t_s: float,
-    k_d: float,
-    k_l: float = 0.0,
-    spin: tuple[float, float, float] = (0.0, 0.0, 0.0),
-) -> tuple[Any, Any]:
+def fly(p: tuple[float, float, float], v: tuple[float, float, float], t_s: float, k_d: float, k_l: float = 0.0,
+        spin: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> tuple[Any, Any]:
     for _ in range(round(t_s / H)):
         p, v = rk4_step(p, v, H, G, k_d, k_l, spin)
     return p, v
@@ -116,14 +110,8 @@ def test_a_throw_crosses_the_aim_plane_where_and_when_it_was_aimed(c_l: float) -
     b = BallProperties()
     for index in range(5):
         th = make_throw(11, index, dist, b)
-        p, v = fly(
-            th.launch_position_ned_m,
-            th.launch_velocity_ned_m_s,
-            th.aim_flight_time_s,
-            b.drag_per_m,
-            b.lift_per_m(th.lift_coefficient),
-            th.spin_axis_ned,
-        )
+        p, v = fly(th.launch_position_ned_m, th.launch_velocity_ned_m_s, th.aim_flight_time_s, b.drag_per_m,
+                   b.lift_per_m(th.lift_coefficient), th.spin_axis_ned)
         np.testing.assert_allclose(p, th.aim_crossing_ned_m, atol=1e-4)
         assert v[2] > 0.0  # coming down through the plane
         assert 1.1 - H <= th.aim_flight_time_s <= 1.5 + H

@@ -67,10 +67,7 @@ def test_qball_file_loads_as_a_plus_quad_with_first_order_thrust_motors() -> Non
     for name in ("px4_sih_quad", "asctec_pelican"):  # the other airframes keep their model and 1 kHz loop
         other = load_airframe(name)
         assert (other.motor_model, other.control_rate_hz, Quadrotor(other).inner_loop_divider) == (
-            "rotor_speed",
-            None,
-            1,
-        )
+            "rotor_speed", None, 1)
 
 
 def test_a_control_rate_the_physics_step_cannot_make_is_a_named_error() -> None:

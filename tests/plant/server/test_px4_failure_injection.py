@@ -73,11 +73,8 @@ def test_mavsdk_failure_injection_example_gps_off_descends_and_disarms() -> None
             failure.inject(FailureUnit.SENSOR_GPS, FailureType.OFF, 0)  # raises FailureError unless ACCEPTED
             assert time.monotonic() - t0 < 1.5  # answered, no client-side hang
             wait_for(lambda: not pilot.telemetry.health().is_global_position_ok, 3.0, "no global position")
-            gcs.wait(
-                lambda: any(m.fix_type == M.GPS_FIX_TYPE_NO_FIX for m in gcs.of_type("GPS_RAW_INT", t0)),
-                2.0,
-                "GPS_RAW_INT without a fix",
-            )
+            gcs.wait(lambda: any(m.fix_type == M.GPS_FIX_TYPE_NO_FIX for m in gcs.of_type("GPS_RAW_INT", t0)), 2.0,
+                     "GPS_RAW_INT without a fix")
             wait_for(lambda: pilot.mode() == "LAND", sim(EKF2_NOAID_TOUT_S + 2.0), "the position-loss descent")
             lost = time.monotonic() - t0
             assert lost * SPEED > EKF2_NOAID_TOUT_S - 0.5, lost  # after EKF2 dead-reckoned for EKF2_NOAID_TOUT

@@ -25,32 +25,15 @@ M = mavlink2
 def _item(rig: SimRig, seq: int, command: int, north_m: float = 0.0, east_m: float = 0.0, alt_m: float = 0.0) -> Any:
     g = ned_to_geo((north_m, east_m, 0.0), rig.config.home)
     return M.MAVLink_mission_item_int_message(
-        *VEHICLE,
-        seq,
-        M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-        command,
-        0,
-        1,
-        0.0,
-        0.0,
-        0.0,
-        math.nan,
-        round(g.latitude_deg * 1e7),
-        round(g.longitude_deg * 1e7),
-        alt_m,
-        M.MAV_MISSION_TYPE_MISSION,
-    )
+        *VEHICLE, seq, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, command, 0, 1, 0.0, 0.0, 0.0, math.nan,
+        round(g.latitude_deg * 1e7), round(g.longitude_deg * 1e7), alt_m, M.MAV_MISSION_TYPE_MISSION)
 
 
 def test_do_land_start_jumps_to_the_mission_landing_sequence(rig: SimRig) -> None:
     rig.takeoff(3.0, settle=False)
-    items = [
-        waypoint(rig, 0, 30.0, 0.0, 5.0),
-        waypoint(rig, 1, 30.0, 30.0, 5.0),
-        _item(rig, 2, M.MAV_CMD_DO_LAND_START),
-        waypoint(rig, 3, 0.0, 8.0, 4.0),
-        _item(rig, 4, M.MAV_CMD_NAV_LAND, 0.0, 8.0),
-    ]
+    items = [waypoint(rig, 0, 30.0, 0.0, 5.0), waypoint(rig, 1, 30.0, 30.0, 5.0),
+             _item(rig, 2, M.MAV_CMD_DO_LAND_START), waypoint(rig, 3, 0.0, 8.0, 4.0),
+             _item(rig, 4, M.MAV_CMD_NAV_LAND, 0.0, 8.0)]
     assert upload(rig, items) == M.MAV_MISSION_ACCEPTED
     assert rig.command(commands.set_mode(FlightMode.MISSION, armed=True)).accepted
     rig.run(3.0)  # on the way to item 0

@@ -34,15 +34,8 @@ def _fly_up(gcs: RawGcs) -> None:
     gcs.wait(lambda: _mode(gcs) is not None, 5.0, "the vehicle's HEARTBEAT")
     assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1.0) == M.MAV_RESULT_ACCEPTED
     assert gcs.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan, math.nan) == 0
-    gcs.wait(
-        lambda: (
-            _mode(gcs) == HOLD_MODE
-            and bool(gcs.of_type("GLOBAL_POSITION_INT"))
-            and gcs.of_type("GLOBAL_POSITION_INT")[-1].relative_alt > 2000
-        ),
-        15.0 / SPEED + 5.0,
-        "Hold at 2.5 m",
-    )
+    gcs.wait(lambda: _mode(gcs) == HOLD_MODE and bool(gcs.of_type("GLOBAL_POSITION_INT"))
+             and gcs.of_type("GLOBAL_POSITION_INT")[-1].relative_alt > 2000, 15.0 / SPEED + 5.0, "Hold at 2.5 m")
 
 
 def _vehicle_time_after(gcs: RawGcs, wall_s: float) -> float:
@@ -57,20 +50,8 @@ def _text_time(gcs: RawGcs, text: str) -> float | None:
 
 
 def test_gcs_heartbeat_loss_runs_nav_dll_act_return_after_com_dl_loss_t() -> None:
-    args = (
-        "--speed-factor",
-        str(SPEED),
-        "--seed",
-        "18",
-        "--param",
-        "NAV_DLL_ACT=2",
-        "--param",
-        "COM_DL_LOSS_T=5",
-        "--param",
-        "COM_FAIL_ACT_T=1",
-        "--param",
-        "RTL_RETURN_ALT=6",
-    )
+    args = ("--speed-factor", str(SPEED), "--seed", "18", "--param", "NAV_DLL_ACT=2", "--param", "COM_DL_LOSS_T=5",
+            "--param", "COM_FAIL_ACT_T=1", "--param", "RTL_RETURN_ALT=6")
     with start_sitl(*args) as sitl:
         gcs = RawGcs(sitl)
         try:
@@ -79,11 +60,8 @@ def test_gcs_heartbeat_loss_runs_nav_dll_act_return_after_com_dl_loss_t() -> Non
             time.sleep(0.05)  # let a heartbeat already being sent go out, so last_heartbeat_sent is the last one
             last_beat = gcs.last_heartbeat_sent
             assert last_beat is not None
-            gcs.wait(
-                lambda: _text_time(gcs, "Connection to ground station lost") is not None,
-                5.0 / SPEED + 3.0,
-                "'Connection to ground station lost'",
-            )
+            gcs.wait(lambda: _text_time(gcs, "Connection to ground station lost") is not None, 5.0 / SPEED + 3.0,
+                     "'Connection to ground station lost'")
             lost_wall = _text_time(gcs, "Connection to ground station lost") or 0.0
             # In vehicle time (ATTITUDE time_boot_ms), which a loaded machine cannot stretch as it does wall time.
             lost_after_s = _vehicle_time_after(gcs, lost_wall) - _vehicle_time_after(gcs, last_beat)
@@ -103,11 +81,8 @@ def test_with_nav_dll_act_disabled_the_loss_is_only_reported() -> None:
         try:
             _fly_up(gcs)
             gcs.heartbeat = False
-            gcs.wait(
-                lambda: _text_time(gcs, "Connection to ground station lost") is not None,
-                5.0 / SPEED + 3.0,
-                "'Connection to ground station lost'",
-            )
+            gcs.wait(lambda: _text_time(gcs, "Connection to ground station lost") is not None, 5.0 / SPEED + 3.0,
+                     "'Connection to ground station lost'")
             after = time.monotonic()
             gcs.wait(lambda: len(_vehicle_beats(gcs, after)) >= 3, 5.0, "3 more vehicle heartbeats")
             assert _mode(gcs) == HOLD_MODE and not any("Failsafe" in t for t in gcs.texts())

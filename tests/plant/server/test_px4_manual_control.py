@@ -25,7 +25,6 @@ TEMP_REJECTED = M.MAV_RESULT_TEMPORARILY_REJECTED
 def _sticks(x: int = 0, y: int = 0, z: int = 500, r: int = 0):  # type: ignore[no-untyped-def]
     def send(rig: SimRig) -> None:
         rig.api.link.send(M.MAVLink_manual_control_message(1, x, y, z, r, 0))
-
     return send
 
 

@@ -43,9 +43,8 @@ class _Msg:
         return GCS[1]
 
 
-def _request(
-    server: FtpServer, opcode: int, seq: int = 1, *, data: bytes = b"", offset: int = 0, session: int = 0
-) -> list[FtpPayload]:
+def _request(server: FtpServer, opcode: int, seq: int = 1, *, data: bytes = b"", offset: int = 0,
+             session: int = 0) -> list[FtpPayload]:
     msg = _Msg(FtpPayload(seq, session, opcode, 0, offset, data).encode())
     replies = server.handle(msg)
     assert all(r.target_system == GCS[0] and r.target_component == GCS[1] for r in replies)

@@ -33,16 +33,9 @@ def _plan() -> object:
     items = []
     for north, east in corners:
         p = ned_to_geo((north, east, 0.0), HOME)
-        items.append(
-            MissionItem(
-                latitude_deg=p.latitude_deg,
-                longitude_deg=p.longitude_deg,
-                relative_altitude_m=5.0,
-                speed_m_s=3.0,
-                is_fly_through=False,
-                acceptance_radius_m=1.0,
-            )
-        )
+        items.append(MissionItem(latitude_deg=p.latitude_deg, longitude_deg=p.longitude_deg,
+                                 relative_altitude_m=5.0, speed_m_s=3.0, is_fly_through=False,
+                                 acceptance_radius_m=1.0))
     return MissionPlan(items)
 
 
@@ -59,19 +52,13 @@ def test_mavsdk_mission_with_speed_items_finishes_with_every_item_reached() -> N
             upload_started = time.monotonic()
             mission.upload_mission(_plan())
             uploaded = time.monotonic()
-            gcs.wait(
-                lambda: any(m.total == 8 for m in gcs.of_type("MISSION_CURRENT", uploaded)),
-                3.0,
-                "MISSION_CURRENT with total 8 on the GCS link",
-            )
+            gcs.wait(lambda: any(m.total == 8 for m in gcs.of_type("MISSION_CURRENT", uploaded)), 3.0,
+                     "MISSION_CURRENT with total 8 on the GCS link")
             pilot.action.arm()
             mission.start_mission()
             wait_for(lambda: pilot.mode() == "MISSION", 3.0, "Mission mode")
-            gcs.wait(
-                lambda: any(m.mission_state == MISSION_STATE_ACTIVE for m in gcs.of_type("MISSION_CURRENT")),
-                sim(10.0),
-                "MISSION_CURRENT mission_state ACTIVE",
-            )
+            gcs.wait(lambda: any(m.mission_state == MISSION_STATE_ACTIVE for m in gcs.of_type("MISSION_CURRENT")),
+                     sim(10.0), "MISSION_CURRENT mission_state ACTIVE")
             wait_for(lambda: mission.is_mission_finished(), sim(60.0), "is_mission_finished()")
             progress = mission.mission_progress()
             assert (progress.current, progress.total) == (4, 4)
@@ -92,7 +79,9 @@ def test_mavsdk_mission_with_speed_items_finishes_with_every_item_reached() -> N
             # 3 m/s, not MPC_XY_CRUISE 5 m/s (the first leg is, as in PX4: the speed item follows its waypoint).
             changed = gcs.first_time("MISSION_ITEM_REACHED", lambda m: m.seq == 1)
             assert changed is not None
-            speeds = [(m.vx**2 + m.vy**2) ** 0.5 / 100.0 for m in gcs.of_type("GLOBAL_POSITION_INT", changed + 0.5)]
+            speeds = [
+                (m.vx**2 + m.vy**2) ** 0.5 / 100.0 for m in gcs.of_type("GLOBAL_POSITION_INT", changed + 0.5)
+            ]
             assert 2.4 < max(speeds) < 3.5, max(speeds)
             print(f"\nMISSION_CURRENT (seq, state) on the GCS link: {[(m.seq, m.mission_state) for m in currents]}")
         finally:

@@ -21,27 +21,9 @@ MASK = 0xDE3
 
 def _altitude_and_north_velocity(rig: SimRig) -> object:
     def send(r: SimRig) -> None:
-        r.api.link.send(
-            M.MAVLink_set_position_target_local_ned_message(
-                int(r.now * 1000),
-                1,
-                1,
-                M.MAV_FRAME_LOCAL_NED,
-                MASK,
-                math.nan,
-                math.nan,
-                -4.0,
-                1.5,
-                0.0,
-                math.nan,
-                math.nan,
-                math.nan,
-                math.nan,
-                math.nan,
-                math.nan,
-            )
-        )
-
+        r.api.link.send(M.MAVLink_set_position_target_local_ned_message(
+            int(r.now * 1000), 1, 1, M.MAV_FRAME_LOCAL_NED, MASK,
+            math.nan, math.nan, -4.0, 1.5, 0.0, math.nan, math.nan, math.nan, math.nan, math.nan, math.nan))
     return send
 
 

@@ -38,9 +38,8 @@ HOME = GeoPoint(47.397742, 8.545594, 488.0)
         (8.0, 1.0, 80.0, 4.0),  # a steep cone: 8 / tan(80) = 1.4 -> 2 * NAV_ACC_RAD
     ],
 )
-def test_return_altitude_follows_px4_cone(
-    distance_m: float, current_m: float, cone_deg: float, expected_m: float
-) -> None:
+def test_return_altitude_follows_px4_cone(distance_m: float, current_m: float, cone_deg: float,
+                                          expected_m: float) -> None:
     got = rtl_return_altitude_m(distance_m, current_m, 30.0, cone_deg, 10.0, 2.0)
     assert got == pytest.approx(expected_m)
 
@@ -57,9 +56,8 @@ def test_return_close_to_home_climbs_only_to_the_cone() -> None:
 
 def test_mavsdk_return_to_launch_uses_rtl_return_and_descend_altitudes() -> None:
     port = mavsdk_port()
-    with start_sitl(
-        "--speed-factor", str(SPEED), "--seed", "17", "--param", "RTL_LAND_DELAY=3", api_remote_port=port
-    ) as sitl:
+    with start_sitl("--speed-factor", str(SPEED), "--seed", "17", "--param", "RTL_LAND_DELAY=3",
+                    api_remote_port=port) as sitl:
         gcs = RawGcs(sitl)
         pilot = MavsdkPilot(port)
         try:
@@ -70,11 +68,8 @@ def test_mavsdk_return_to_launch_uses_rtl_return_and_descend_altitudes() -> None
             pilot.take_off(3.0)
             target = ned_to_geo((25.0, 0.0, 0.0), HOME)
             pilot.action.goto_location(target.latitude_deg, target.longitude_deg, HOME.altitude_amsl_m + 3.0, 0.0)
-            wait_for(
-                lambda: pilot.ned().position.north_m > 24.0 and abs(pilot.ned().velocity.north_m_s) < 0.3,
-                sim(20.0),
-                "25 m north",
-            )
+            wait_for(lambda: pilot.ned().position.north_m > 24.0 and abs(pilot.ned().velocity.north_m_s) < 0.3,
+                     sim(20.0), "25 m north")
             rtl_from = time.monotonic()
             pilot.action.return_to_launch()
             wait_for(lambda: not pilot.telemetry.armed(), sim(60.0), "landed and disarmed after Return")

@@ -139,10 +139,7 @@ def test_faults_are_logged_with_their_onset_time(make_rig, tmp_path: Path) -> No
     rig.close()
     faults = [(t, r) for topic, t, r in read_log(log_path) if topic == "/vehicle/fault"]
     assert [(r["kind"], r["motor"], r["source"]) for _, r in faults] == [
-        ("PROPELLER_DAMAGE", 3, "start-up"),
-        ("THRUST_LOSS", -1, "SIM_FLT_T"),
-        ("MOTOR_FAILURE", 0, "INJECT_FAILURE"),
-    ]
+        ("PROPELLER_DAMAGE", 3, "start-up"), ("THRUST_LOSS", -1, "SIM_FLT_T"), ("MOTOR_FAILURE", 0, "INJECT_FAILURE")]
     assert faults[0][0] == 0.0 and faults[1][0] == pytest.approx(onset, abs=0.004)  # one 4 ms control period
     assert faults[1][1]["value"] == pytest.approx(0.7) and faults[2][1]["motor_effectiveness"] == [0.0, 1, 1, 1]
 

@@ -89,10 +89,8 @@ def test_qball_hovers_in_lockstep_then_a_pymavlink_motor_failure_brings_it_down(
     before = _altitude_at(calm["z"], 12.0, INJECT_AT_S)
     assert len(before) > 40 and all(abs(a - 2.0) < 0.1 for a in before), before[:5]  # a Qball hover at 2 m
     calm_after, hit_after = _altitude_at(calm["z"], INJECT_AT_S, END_S), _altitude_at(hit["z"], INJECT_AT_S, END_S)
-    print(
-        f"\nlockstep Qball: fault-free min altitude {min(calm_after):.2f} m after 14 s, with motor 0 off "
-        f"{min(hit_after):.2f} m"
-    )
+    print(f"\nlockstep Qball: fault-free min altitude {min(calm_after):.2f} m after 14 s, with motor 0 off "
+          f"{min(hit_after):.2f} m")
     assert min(calm_after) > 1.9
     assert min(hit_after) < 1.0  # a + quad cannot hold on three rotors
     assert hit["acks"] == [M.MAV_RESULT_ACCEPTED]

@@ -78,17 +78,8 @@ def test_real_time_advances_in_whole_chunks_and_waits_once_per_chunk() -> None:
     # one wait per chunk plus catch-up slack (a loaded machine merges late chunks): no spinning loop
     assert timing.loop_iterations <= 3 * 50 + 5
     assert all(0.0 < w <= 0.004 + 1e-9 for w in vehicle.waits)
-    report = timing.report(
-        physics_dt_s=0.001,
-        kernel_s=0.0,
-        encode_s=0.0,
-        decode_s=0.0,
-        kernel_steps=200,
-        sim_time_s=0.2,
-        advance_s=0.0,
-        poll_s=0.0,
-        telemetry_s=0.0,
-    )
+    report = timing.report(physics_dt_s=0.001, kernel_s=0.0, encode_s=0.0, decode_s=0.0, kernel_steps=200,
+                           sim_time_s=0.2, advance_s=0.0, poll_s=0.0, telemetry_s=0.0)
     assert report["realtime"]["steps"] == 200
     assert math.isfinite(report["realtime"]["physics_rate_hz"])
 

@@ -93,11 +93,8 @@ def test_30k_bad_setpoints_over_udp_give_at_most_one_statustext_per_second_per_c
             texts += [(vehicle.time_s, str(m.text)) for m in client.recv_all() if m.get_type() == "STATUSTEXT"]
         c = vehicle.counters
         assert c.setpoints_rejected == 30_000 and c.setpoints_accepted == 0
-        assert set(c.rejection_reasons) == {
-            SetpointFault.THRUST_RANGE,
-            SetpointFault.QUATERNION,
-            SetpointFault.BODY_RATES,
-        }
+        assert set(c.rejection_reasons) == {SetpointFault.THRUST_RANGE, SetpointFault.QUATERNION,
+                                            SetpointFault.BODY_RATES}
         rejected = [(t, s) for t, s in texts if "setpoint rejected" in s]
         seconds = math.ceil(vehicle.time_s)
         print(f"\n{c.setpoints_rejected} bad setpoints in {vehicle.time_s:.2f} s simulated: {len(rejected)} STATUSTEXT")
@@ -132,9 +129,8 @@ def test_signed_commands_and_offboard_get_through_a_fd_ff_00_stream() -> None:
         try:
             api.wait_for_vehicle(timeout_s=15.0)  # the vehicle answers us: we spoke first
             for _ in range(5):  # single attempts: a command lost to the junk is a failure
-                assert api.run_command(
-                    commands.request_message(M.MAVLINK_MSG_ID_AUTOPILOT_VERSION), retries=0, ack_timeout_s=1.0
-                ).accepted
+                assert api.run_command(commands.request_message(M.MAVLINK_MSG_ID_AUTOPILOT_VERSION),
+                                       retries=0, ack_timeout_s=1.0).accepted
             streamer = api.make_streamer()
             hover = PositionTarget(position_ned_m=(0.0, 0.0, -2.0), yaw_rad=0.0)
 

@@ -51,11 +51,9 @@ def test_intercept_and_flight_outcome(three: tuple[dict[str, Any], Path]) -> Non
     assert (folder / "ball_catching.png").stat().st_size > 10_000
     topics = {topic for topic, _, _ in read_log(folder / "plant.mcap")}
     assert {"/ball/throw", "/ball/truth", "/ball/landed", "/vehicle/truth"} <= topics
-    print(
-        f"\nball catching (LBMPC), 3 throws: {result['catches']} caught, misses "
-        f"{[round(100 * m, 1) for m in result['miss_distance_m']]} cm, "
-        f"{result['flight']['sim_time_s']:.0f} s simulated in {result['flight']['wall_time_s']:.1f} s wall"
-    )
+    print(f"\nball catching (LBMPC), 3 throws: {result['catches']} caught, misses "
+          f"{[round(100 * m, 1) for m in result['miss_distance_m']]} cm, "
+          f"{result['flight']['sim_time_s']:.0f} s simulated in {result['flight']['wall_time_s']:.1f} s wall")
 
 
 def test_same_seed_same_catches(three: tuple[dict[str, Any], Path]) -> None:

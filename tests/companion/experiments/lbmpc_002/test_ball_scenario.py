@@ -50,13 +50,8 @@ def test_controllers_fly_with_their_own_settings() -> None:
 
 
 def test_single_controller_form_keeps_its_overrides() -> None:
-    s = parse_scenario(
-        {
-            "scenario": {"controller": "mpc"},
-            "controller_config": {"horizon_steps": 30},
-            "estimator_config": {"disturbance_rate_m_s3": 0.05},
-        }
-    )
+    s = parse_scenario({"scenario": {"controller": "mpc"}, "controller_config": {"horizon_steps": 30},
+                        "estimator_config": {"disturbance_rate_m_s3": 0.05}})
     assert s.flown_by().controller_config == {"horizon_steps": 30}
     assert s.flown_by("mpc").estimator_config == {"disturbance_rate_m_s3": 0.05}
     assert s.flown_by("lbmpc").controller_config == {}  # written for another controller: dropped
@@ -79,10 +74,8 @@ def test_single_controller_form_keeps_its_overrides() -> None:
         ({"controllers": {"x": {"rate_hz": 0.0}}}, "controllers.x.rate_hz is out of range"),
         ({"controllers": {"x": {"reference": {"max_jerk": 1.0}}}}, "unknown key controllers.x.reference.max_jerk"),
         ({"controllers": {"x": {"controller_config": []}}}, "[controllers.x.controller_config] must be a table"),
-        (
-            {"scenario": {"controller": "x"}, "controllers": {"x": {}}, "controller_config": {"a": 1}},
-            "both configure the default controller",
-        ),
+        ({"scenario": {"controller": "x"}, "controllers": {"x": {}}, "controller_config": {"a": 1}},
+         "both configure the default controller"),
     ],
 )
 def test_errors_name_the_key(data: dict[str, object], message: str) -> None:

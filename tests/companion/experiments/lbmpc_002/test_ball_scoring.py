@@ -23,11 +23,8 @@ from mavlink_bridge.frames import euler_to_quat
 LEVEL = (1.0, 0.0, 0.0, 0.0)
 
 
-def records(
-    ball_offset_ne: tuple[float, float],
-    attitude: tuple[float, float, float, float] = LEVEL,
-    vehicle_ned: tuple[float, float, float] = (0.0, 0.0, -0.5),
-) -> list[tuple[str, float, dict[str, Any]]]:
+def records(ball_offset_ne: tuple[float, float], attitude: tuple[float, float, float, float] = LEVEL,
+            vehicle_ned: tuple[float, float, float] = (0.0, 0.0, -0.5)) -> list[tuple[str, float, dict[str, Any]]]:
     """A ball falling straight down at 5 m/s past a hovering vehicle; vehicle truth at 125 Hz."""
     out: list[tuple[str, float, dict[str, Any]]] = [("/ball/throw", 1.0, {"index": 0, "release_time_s": 1.0})]
     for k in range(250):
