@@ -55,7 +55,7 @@ def test_a_readme_without_markers_is_a_named_error(tmp_path: Path, capsys: pytes
     readme = tmp_path / "README.md"
     readme.write_text("# no table here\n")
     assert rr.main(["--check", "--readme", str(readme)]) == 2
-    assert "no generated-table markers" in capsys.readouterr().err
+    assert "no reliability table markers" in capsys.readouterr().err
 
 
 def test_a_flood_below_its_target_rate_is_not_met() -> None:

@@ -65,7 +65,9 @@ def test_hildreth_to_tolerance_reaches_the_daqp_optimum_on_tcmpc_qps(seed: int) 
     exact = _daqp(E, F, M, gamma)
     assume(exact is not None)
     assert exact is not None
-    x = _hildreth(E, F, M, gamma, 20000, 1e-20)
+    # Coordinate ascent on the dual converges linearly, slowly when rows are nearly dependent (seed 2e9: 20k sweeps
+    # leave 1.4e-4, 100k reach 2e-11); the sweep cap is generous, the tolerance stop ends most solves far sooner.
+    x = _hildreth(E, F, M, gamma, 200_000, 1e-20)
     assert np.max(M @ x - gamma) < 1e-5  # feasible
     assert np.linalg.norm(x - exact) <= 1e-4 * (1.0 + np.linalg.norm(exact)), (x, exact)
 
