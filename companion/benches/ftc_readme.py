@@ -13,14 +13,12 @@ times, and writes them between two marker lines of ``README.md`` (the marker rep
 
 from __future__ import annotations
 
-import argparse
-import json
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from companion.benches.reliability_readme import replace_block
+from companion.reports import readme_block
 
 ROOT = Path(__file__).resolve().parents[2]
 RESULTS = ROOT / "configs" / "results" / "bench_ftc_paper" / "results.json"
@@ -82,26 +80,11 @@ def block(results: dict[str, Any]) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Rewrite (or with --check, verify) the README's ftc_paper block."""
-    p = argparse.ArgumentParser(prog="python -m companion.benches.ftc_readme", description=__doc__.split("\n")[0])
-    p.add_argument("--results", type=Path, default=RESULTS)
-    p.add_argument("--readme", type=Path, default=README)
-    p.add_argument("--check", action="store_true", help="exit 1 if the README block differs from the result file")
-    args = p.parse_args(argv)
-    try:
-        text = args.readme.read_text()
-        new = replace_block(text, block(json.loads(args.results.read_text())), BEGIN, END, "ftc-paper")
-    except (OSError, ValueError, KeyError) as exc:
-        print(f"ftc_readme: {exc}", file=sys.stderr)
-        return 2
-    if args.check:
-        if new != text:
-            print(f"{args.readme}: the ftc_paper block differs from {args.results}; run "
-                  "python -m companion.benches.ftc_readme", file=sys.stderr)  # fmt: skip
-            return 1
-        return 0
-    args.readme.write_text(new)
-    return 0
+    """Rewrite (or with --check, verify) the README's ftc_paper block (:mod:`companion.reports.readme_block`)."""
+    return readme_block.readme_main(
+        argv, module="companion.benches.ftc_readme", what="ftc-paper", results=RESULTS, readme=README, render=block,
+        begin=BEGIN, end=END,
+    )
 
 
 if __name__ == "__main__":

@@ -15,15 +15,12 @@ the committed file. Nothing here measures: every number is read from the file.
 
 from __future__ import annotations
 
-import argparse
-import json
-import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from companion.benches.reliability_readme import replace_block
 from companion.experiments.pild_001.report import format_markdown
+from companion.reports import readme_block
 
 ROOT = Path(__file__).resolve().parents[2]
 RESULTS = ROOT / "configs" / "results" / "bench_pild_paper" / "results.json"
@@ -50,27 +47,11 @@ def block(results: Mapping[str, Any]) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Rewrite (or with --check, verify) the README's seed 001 block."""
-    p = argparse.ArgumentParser(prog="python -m companion.benches.pild_readme",
-                                description=__doc__.split("\n")[0])  # fmt: skip
-    p.add_argument("--results", type=Path, default=RESULTS)
-    p.add_argument("--readme", type=Path, default=README)
-    p.add_argument("--check", action="store_true", help="exit 1 if the README block differs from the result file")
-    args = p.parse_args(argv)
-    try:
-        text = args.readme.read_text()
-        new = replace_block(text, block(json.loads(args.results.read_text())), BEGIN, END)
-    except (OSError, ValueError, KeyError) as exc:
-        print(f"pild_readme: {exc}", file=sys.stderr)
-        return 2
-    if args.check:
-        if new != text:
-            print(f"{args.readme}: the seed 001 block differs from {args.results}; run "
-                  "python -m companion.benches.pild_readme", file=sys.stderr)  # fmt: skip
-            return 1
-        return 0
-    args.readme.write_text(new)
-    return 0
+    """Rewrite (or with --check, verify) the README's seed 001 (:mod:`companion.reports.readme_block`)."""
+    return readme_block.readme_main(
+        argv, module="companion.benches.pild_readme", what="seed 001", results=RESULTS, readme=README,
+        render=block, begin=BEGIN, end=END,
+    )
 
 
 if __name__ == "__main__":

@@ -15,14 +15,12 @@ Nothing here measures: every number is read from the file.
 
 from __future__ import annotations
 
-import argparse
-import json
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from companion.experiments.report import replace_marked_block
+from companion.reports import readme_block
 
 ROOT = Path(__file__).resolve().parents[2]
 RESULTS = ROOT / "configs" / "results" / "bench_reliability" / "results.json"
@@ -143,37 +141,17 @@ def table(results: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def replace_block(readme: str, block: str, begin: str = BEGIN, end_marker: str = END, what: str = "reliability") -> str:
-    """The README text with the marked block replaced; a README without the markers is a named error.
-
-    ``begin`` / ``end_marker`` / ``what``: another generated block's markers and name (seed 000's table).
-    """
-    return replace_marked_block(readme, block, begin, end_marker, f"{what} table")
+def replace_block(readme: str, block: str) -> str:
+    """The README text with the reliability block replaced; a README without the markers is a named error."""
+    return readme_block.replace_block(readme, block, BEGIN, END, "reliability table")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Rewrite (or with --check, verify) the README's reliability table."""
-    p = argparse.ArgumentParser(prog="python -m companion.benches.reliability_readme",
-                                description=__doc__.split("\n")[0])  # fmt: skip
-    p.add_argument("--results", type=Path, default=RESULTS)
-    p.add_argument("--readme", type=Path, default=README)
-    p.add_argument("--check", action="store_true", help="exit 1 if the README table differs from the result file")
-    args = p.parse_args(argv)
-    try:
-        block = table(json.loads(args.results.read_text()))
-        text = args.readme.read_text()
-        new = replace_block(text, block)
-    except (OSError, ValueError, KeyError) as exc:
-        print(f"reliability_readme: {exc}", file=sys.stderr)
-        return 2
-    if args.check:
-        if new != text:
-            print(f"{args.readme}: the reliability table differs from {args.results}; run "
-                  "python -m companion.benches.reliability_readme", file=sys.stderr)  # fmt: skip
-            return 1
-        return 0
-    args.readme.write_text(new)
-    return 0
+    """Rewrite (or with --check, verify) the README's reliability (:mod:`companion.reports.readme_block`)."""
+    return readme_block.readme_main(
+        argv, module="companion.benches.reliability_readme", what="reliability", results=RESULTS, readme=README,
+        render=table, begin=BEGIN, end=END,
+    )
 
 
 if __name__ == "__main__":

@@ -28,15 +28,4 @@ def write_results(
     return files
 
 
-def replace_marked_block(text: str, block: str, begin: str, end: str, what: str = "generated table") -> str:
-    """``text`` (a README) with the block between the ``begin`` and ``end`` marker lines replaced by ``block``.
-
-    A text without the markers is a ValueError naming them (``what`` says which table).
-    """
-    start, stop = text.find(begin), text.find(end)
-    if start < 0 or stop < start:
-        raise ValueError(f"README has no {what} markers ({begin!r} ... {end!r})")
-    return text[:start] + block + text[stop + len(end) :]
-
-
-__all__ = ["RESULTS_JSON", "replace_marked_block", "write_results"]
+__all__ = ["RESULTS_JSON", "write_results"]

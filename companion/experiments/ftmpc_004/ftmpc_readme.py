@@ -8,20 +8,18 @@ bench_ftmpc_report.markdown` of it, headings lowered under the README's section:
     python -m companion.experiments.ftmpc_004.ftmpc_readme --check   # exit 1 if the README disagrees
 
 ``tests/companion/experiments/ftmpc_004/test_ftmpc_readme.py`` fails when they differ. Nothing here measures.
-The marker replacement is :func:`companion.experiments.report.replace_marked_block` (the reliability table's too).
+The marker replacement and the command line: :mod:`companion.reports.readme_block`.
 """
 
 from __future__ import annotations
 
-import argparse
-import json
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 from companion.experiments.ftmpc_004.bench_ftmpc_report import markdown
-from companion.experiments.report import replace_marked_block
+from companion.reports import readme_block
 
 ROOT = Path(__file__).resolve().parents[3]
 RESULTS = ROOT / "configs" / "results" / "bench_ftmpc_paper" / "results.json"
@@ -39,27 +37,11 @@ def block(results: dict[str, Any]) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Rewrite (or with --check, verify) the README block."""
-    p = argparse.ArgumentParser(prog="python -m companion.experiments.ftmpc_004.ftmpc_readme",
-                                description=__doc__.split("\n")[0])  # fmt: skip
-    p.add_argument("--results", type=Path, default=RESULTS)
-    p.add_argument("--readme", type=Path, default=README)
-    p.add_argument("--check", action="store_true", help="exit 1 if the README block differs from the result file")
-    args = p.parse_args(argv)
-    try:
-        text = args.readme.read_text()
-        new = replace_marked_block(text, block(json.loads(args.results.read_text())), BEGIN, END, "seed 004 tables")
-    except (OSError, ValueError, KeyError, TypeError) as exc:
-        print(f"ftmpc_readme: {exc}", file=sys.stderr)
-        return 2
-    if args.check:
-        if new != text:
-            print(f"{args.readme}: the seed 004 tables differ from {args.results}; run "
-                  "python -m companion.experiments.ftmpc_004.ftmpc_readme", file=sys.stderr)  # fmt: skip
-            return 1
-        return 0
-    args.readme.write_text(new)
-    return 0
+    """Rewrite (or with --check, verify) the README's seed 004 part 2 (:mod:`companion.reports.readme_block`)."""
+    return readme_block.readme_main(
+        argv, module="companion.experiments.ftmpc_004.ftmpc_readme", what="seed 004 part 2", results=RESULTS,
+        readme=README, render=block, begin=BEGIN, end=END,
+    )
 
 
 if __name__ == "__main__":

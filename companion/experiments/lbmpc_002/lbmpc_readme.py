@@ -11,7 +11,7 @@ The Markdown is rendered from those tables by the bench's own formatters, so the
     python -m companion.experiments.lbmpc_002.lbmpc_readme --check                       # exit 1 if it disagrees
 
 ``tests/companion/experiments/lbmpc_002/test_lbmpc_readme.py`` fails when the README block is not the one made
-from the committed files. The block's markers and writing: :mod:`companion.experiments.readme_block`.
+from the committed files. The block's markers and writing: :mod:`companion.reports.readme_block`.
 """
 
 from __future__ import annotations
@@ -23,8 +23,8 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from companion.experiments import readme_block
 from companion.experiments.lbmpc_002 import ball_campaign, bench_lbmpc_seeds
+from companion.reports import readme_block
 from companion.reports.report import json_safe
 
 ROOT = Path(__file__).resolve().parents[3]

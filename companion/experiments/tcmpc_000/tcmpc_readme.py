@@ -13,15 +13,12 @@ of :mod:`companion.reports.readme_block` (shared with :mod:`companion.benches.re
 
 from __future__ import annotations
 
-import argparse
-import json
 import math
-import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from companion.reports.readme_block import replace_block
+from companion.reports import readme_block
 
 ROOT = Path(__file__).resolve().parents[3]
 RESULTS = ROOT / "configs" / "results" / "bench_tcmpc_paper" / "results.json"
@@ -80,28 +77,11 @@ def table(results: Mapping[str, Any]) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Rewrite (or with --check, verify) the README's seed 000 table."""
-    p = argparse.ArgumentParser(prog="python -m companion.experiments.tcmpc_000.tcmpc_readme",
-                                description=__doc__.split("\n")[0])  # fmt: skip
-    p.add_argument("--results", type=Path, default=RESULTS)
-    p.add_argument("--readme", type=Path, default=README)
-    p.add_argument("--check", action="store_true", help="exit 1 if the README table differs from the result file")
-    args = p.parse_args(argv)
-    try:
-        block = table(json.loads(args.results.read_text()))
-        text = args.readme.read_text()
-        new = replace_block(text, block, BEGIN, END, "seed 000")
-    except (OSError, ValueError, KeyError) as exc:
-        print(f"tcmpc_readme: {exc}", file=sys.stderr)
-        return 2
-    if args.check:
-        if new != text:
-            print(f"{args.readme}: the seed 000 table differs from {args.results}; run "
-                  "python -m companion.experiments.tcmpc_000.tcmpc_readme", file=sys.stderr)  # fmt: skip
-            return 1
-        return 0
-    args.readme.write_text(new)
-    return 0
+    """Rewrite (or with --check, verify) the README's seed 000 (:mod:`companion.reports.readme_block`)."""
+    return readme_block.readme_main(
+        argv, module="companion.experiments.tcmpc_000.tcmpc_readme", what="seed 000", results=RESULTS, readme=README,
+        render=table, begin=BEGIN, end=END,
+    )
 
 
 if __name__ == "__main__":

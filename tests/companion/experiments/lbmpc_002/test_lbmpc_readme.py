@@ -14,14 +14,14 @@ from pathlib import Path
 
 import pytest
 
-from companion.experiments import readme_block
 from companion.experiments.lbmpc_002 import lbmpc_readme as lr
+from companion.reports import readme_block
 
 
 def test_the_readme_block_matches_the_committed_result_files() -> None:
     body = lr.block(*lr.load_tables(lr.RESULTS))
     readme = lr.README.read_text()
-    assert readme_block.replace_block(readme, lr.NAME, lr.COMMAND, body) == readme, (
+    assert readme_block.replace_named_block(readme, lr.NAME, lr.COMMAND, body) == readme, (
         "README's LBMPC tables differ from configs/results/bench_lbmpc/: "
         "run python -m companion.experiments.lbmpc_002.lbmpc_readme"
     )
@@ -67,6 +67,6 @@ def test_a_readme_without_markers_is_a_named_error(tmp_path: Path, capsys: pytes
 def test_replace_block_keeps_the_text_around_it() -> None:
     begin, end = readme_block.markers("x", "make x")
     text = f"before\n{begin}\nold\n{end}\nafter\n"
-    assert readme_block.replace_block(text, "x", "make x", "new") == f"before\n{begin}\n\nnew\n\n{end}\nafter\n"
+    assert readme_block.replace_named_block(text, "x", "make x", "new") == f"before\n{begin}\n\nnew\n\n{end}\nafter\n"
     with pytest.raises(ValueError, match="no y block markers"):
-        readme_block.replace_block(text, "y", "make y", "new")
+        readme_block.replace_named_block(text, "y", "make y", "new")
