@@ -20,7 +20,8 @@ The shared layer:
 
 One subfolder per seed paper: :mod:`~companion.experiments.lbmpc_002` (Bouffard, Aswani, Tomlin, LBMPC on a
 quadrotor: ground effect, step response, mis-learning, ball catching) and :mod:`~companion.experiments.tube_mpc_003`
-(Tube-MPC + CFO-MCC: the simulation table, the wind bound; lab notes in ``tube_mpc_003/NOTES.md``). A new paper is
+(Tube-MPC + CFO-MCC: the simulation table with its step scenario, the wind sweep, the real-flight table, the wind
+bound, the README tables; lab notes in ``tube_mpc_003/NOTES.md``). A new paper is
 one more folder here, one inner-loop module in plant_sitl, one controller module and its configs.
 
 Rules for every paper benchmark (issue 13; a bench that breaks one says so in its table):

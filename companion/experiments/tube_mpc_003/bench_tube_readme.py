@@ -41,6 +41,8 @@ TABLE_COLUMNS = (
     ("step_overshoot_percent", "overshoot_percent", "overshoot [%]", 1),
     ("step_settling_time_s", "settling_time_s", "settling [s]", 2),
 )
+MIN_SEEDS = 20
+"""Rule 3's seed count; a committed run with fewer says so in the README."""
 ACTIVE = ("input_bound_ticks_before_wind", "rate_bound_ticks_before_wind", "tightened_bound_ticks_before_wind")
 
 
@@ -101,7 +103,8 @@ def _run_line(summary: Mapping[str, Any]) -> str:
         f"{summary['wall_time_s']:.0f} s wall, {'?' if cpu is None else f'{cpu:.0f}'} s CPU "
         f"({summary.get('executor', '?')}; 1-min load average {shown}); "
         f"seeds {summary['seeds'][0]}-{summary['seeds'][-1]}; results digest `{summary.get('results_digest', '?')}`."
-    )
+    ) + (f" **{len(summary['seeds'])} seeds, fewer than the 20 of rule 3** (NOTES.md says why)."
+         if len(summary["seeds"]) < MIN_SEEDS else "")
 
 
 def wind_table(summary: Mapping[str, Any]) -> list[str]:
