@@ -74,13 +74,27 @@ def summarise(
         "wind_window_s": _window(scenario.mission.wind_window),
         "turn_window_s": _window(scenario.turn_window),
         "results": results,
-        "comparisons": (found := comparisons(results, scenario.goals.controller, scenario.goals.ordering)),
+        "comparisons": (found := _comparisons(scenario, results)),
         "goals": check_goals(scenario, results, found),
         "goal_controller": scenario.goals.controller,
         "wind_bound": wind_bound(scenario, runs),
         "wall_time_s": wall_time_s,
         "jobs": jobs,
     }
+
+
+def reference_row(scenario: Scenario, results: Mapping[str, Any]) -> str | None:
+    """The row every other is paired against: the goal controller, else the first flown."""
+    return scenario.goals.controller or next(iter(results), None)
+
+
+def _comparisons(scenario: Scenario, results: Mapping[str, Any]) -> list[dict[str, Any]]:
+    return comparisons(results, reference_row(scenario, results), claimed_order(scenario, results))
+
+
+def claimed_order(scenario: Scenario, results: Mapping[str, Any]) -> tuple[str, ...]:
+    """The neighbour pairs also tested: the goals' ordering, else the rows in table order."""
+    return tuple(scenario.goals.ordering) or tuple(results)
 
 
 def wind_bound(scenario: Scenario, runs: Sequence[tuple[RunData, Mapping[str, float]]]) -> dict[str, float] | None:
