@@ -90,6 +90,13 @@ def verdicts(summary: Mapping[str, Any], metrics: Sequence[str]) -> list[str]:
     return lines
 
 
+def _short(seeds: Sequence[int]) -> str:
+    """The README's note on a committed run with fewer seeds than rule 3 asks for."""
+    if len(seeds) >= MIN_SEEDS:
+        return ""
+    return f" **{len(seeds)} seeds, fewer than the 20 of rule 3** (NOTES.md says why)."
+
+
 def _p(p: float | None) -> str:
     return "n/a" if p is None else (f"{p:.3f}" if p >= 1e-3 else f"{p:.0e}")
 
@@ -103,8 +110,7 @@ def _run_line(summary: Mapping[str, Any]) -> str:
         f"{summary['wall_time_s']:.0f} s wall, {'?' if cpu is None else f'{cpu:.0f}'} s CPU "
         f"({summary.get('executor', '?')}; 1-min load average {shown}); "
         f"seeds {summary['seeds'][0]}-{summary['seeds'][-1]}; results digest `{summary.get('results_digest', '?')}`."
-    ) + (f" **{len(summary['seeds'])} seeds, fewer than the 20 of rule 3** (NOTES.md says why)."
-         if len(summary["seeds"]) < MIN_SEEDS else "")
+    ) + _short(summary["seeds"])
 
 
 def wind_table(summary: Mapping[str, Any]) -> list[str]:
@@ -120,8 +126,10 @@ def wind_table(summary: Mapping[str, Any]) -> list[str]:
         parts = [f"{c['a']} vs {c['b']}: **{c['verdict']}**" for c in f["comparisons"]]
         lines.append(f"- {f['force_n']:g} N ({f['wind_m_s']:.2f} m/s): " + "; ".join(parts))
     seeds = summary["seeds"]
-    lines += ["", f"{len(seeds)} seeds per force and controller; {summary.get('flights', '?')} flights in "
-              f"{summary['wall_time_s']:.0f} s; results digest `{summary.get('results_digest', '?')}`."]  # fmt: skip
+    short = _short(seeds)
+    lines += ["", f"Measured with `{summary.get('command', '?')}`: {len(seeds)} seeds per force and controller; "
+              f"{summary.get('flights', '?')} flights in {summary['wall_time_s']:.0f} s; results digest "
+              f"`{summary.get('results_digest', '?')}`.{short}"]  # fmt: skip
     return lines
 
 
