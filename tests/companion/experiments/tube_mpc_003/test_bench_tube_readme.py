@@ -21,7 +21,7 @@ def test_the_readme_tables_match_the_committed_result_files() -> None:
     readme = br.README.read_text()
     assert br.BEGIN in readme and br.END in readme, "README has no generated seed 003 tables"
     assert br.replace_block(readme, br.block(br.load())) == readme, (
-        "README's seed 003 tables differ from configs/results/bench_tube_mpc_*: "
+        "README's seed 003 tables seed 003 block differs from its result files*: "
         "run python -m companion.experiments.tube_mpc_003.bench_tube_readme"
     )
     assert br.main(["--check"]) == 0
@@ -55,7 +55,7 @@ def test_check_fails_when_a_figure_changes(tmp_path: Path, monkeypatch: pytest.M
     changed.write_text(json.dumps(results))
     monkeypatch.setitem(br.FILES, "paper", changed)
     assert br.main(["--check", "--readme", str(readme)]) == 1
-    assert "differ from configs/results/bench_tube_mpc_" in capsys.readouterr().err
+    assert "seed 003 block differs from its result files" in capsys.readouterr().err
     assert br.main(["--readme", str(readme)]) == 0 and br.main(["--check", "--readme", str(readme)]) == 0
     readme.write_text("no markers here\n")
     assert br.main(["--check", "--readme", str(readme)]) == 2
