@@ -67,7 +67,9 @@ def block(run: Mapping[str, Any], tables: Mapping[str, Mapping[str, Any]]) -> st
         if table is None:
             continue
         text = ball_campaign.markdown(table) if name == "ball_catching" else bench_lbmpc_seeds.markdown(table)
-        lines += [text.strip("\n"), ""]
+        # The README nests the tables under its seed 002 heading (###): their headings go one level down.
+        text = "\n".join("#" + line if line.startswith("### ") else line for line in text.strip("\n").splitlines())
+        lines += [text, ""]
     return "\n".join(lines)
 
 
