@@ -228,7 +228,7 @@ def test_default_px4_parameters_have_px4_defaults() -> None:
     for name, (param_type, default) in expected.items():
         assert table.spec(name).type is param_type, name
         assert table.get(name) == default, name
-    assert table.spec("SIM_INNER_LOOP").allowed_values == (0, 1, 2, 3)
+    assert table.spec("SIM_INNER_LOOP").allowed_values == (0, 1, 2, 3, 5, 6, 7)  # 5-7: seed 004 (issue 18)
     with pytest.raises(ParamError, match="not one of"):
         table.set("SIM_INNER_LOOP", 4)
     assert table.spec("NAV_RCL_ACT").label(2) == "Return"
