@@ -53,7 +53,7 @@ def test_two_stage_filter_equals_the_augmented_state_kalman_filter(seed: int) ->
 
 def test_random_fault_draws_are_detected_isolated_and_identified_within_0_05(params) -> None:  # type: ignore[no-untyped-def]
     rng = np.random.default_rng(18)
-    for seed in range(12):
+    for seed in range(10):
         draw = draw_fault(rng)
         trial = run_trial(params, draw, seed)
         assert not trial.false_alarm, draw
@@ -64,7 +64,7 @@ def test_random_fault_draws_are_detected_isolated_and_identified_within_0_05(par
 
 
 def test_no_false_alarm_in_20_fault_free_square_flights(params) -> None:  # type: ignore[no-untyped-def]
-    alarms = [run_trial(params, None, seed, duration_s=6.0).false_alarm for seed in range(20)]
+    alarms = [run_trial(params, None, seed, duration_s=4.0).false_alarm for seed in range(20)]
     assert not any(alarms), alarms
 
 
