@@ -34,14 +34,43 @@ def _ci(v: dict[str, Any], spec: str = ".3f") -> str:
     return f"{v['mean']:{spec}}" + ("" if hw is None else f" ± {hw:{spec}}")
 
 
+_FLOWN = (("rms_before_m", ".3f"), ("rms_after_m", ".3f"), ("peak_after_m", ".3f"), ("altitude_loss_m", ".3f"),
+          ("recovery_time_s", ".2f"), ("saturation_s", ".2f"), ("fdd_detection_s", ".2f"))  # fmt: skip
+
+
+def _cell(v: dict[str, Any] | None, spec: str) -> str:
+    if not v or not v.get("n"):
+        return "n/a"
+    hw = v.get("half_width")
+    text = f"{v['mean']:{spec}}" + ("" if hw is None or hw != hw else f" ± {hw:{spec}}")
+    return text + (f" ({v['dropped']} n/a)" if v.get("dropped") else "")
+
+
+def _flown_table(results: dict[str, Any]) -> list[str]:
+    """The flown scenario table: one row per (scenario, controller, run)."""
+    lines = ["| § | controller | run | RMS before [m] | RMS after [m] | peak after [m] | alt. loss [m] | recovery [s] "
+             "| saturated [s] | FDD detect [s] | crashed |", "|" + "---|" * 11]  # fmt: skip
+    for sc in results["scenarios"].values():
+        for ctl, cols in sc["controllers"].items():
+            for run, col in cols.items():
+                cells = " | ".join(_cell(col.get(k), spec) for k, spec in _FLOWN)
+                lines.append(f"| {sc['section']} | {ctl} | {run} | {cells} | {col.get('crashed', 0)} |")
+    return lines
+
+
 def block(results: dict[str, Any]) -> str:
     """The README block (markers included)."""
     t = results["fdd_trials"]
     n = len(results["seeds"])
-    lines = [BEGIN, "", f"Measured with `{results['command']}` ({results['wall_time_s'] / 60:.0f} min wall, "
-             f"{n} seeds), result files `configs/results/bench_ftc_paper/`.", "",
-             "| FDD figure (random draws: one rotor 10-50 % or all rotors 10-40 %) | measured | required | met |",
-             "|---|---|---|---|"]  # fmt: skip
+    lines = [BEGIN, "", f"Measured with `{results['command']}` ({results['wall_time_s'] / 60:.1f} min wall, "
+             f"{n} seeds), result files `configs/results/bench_ftc_paper/`.", ""]  # fmt: skip
+    if "flown" in results:
+        lines += [f"All {results['flights']} scenario flights flown {results['flown']} "
+                  f"({results['sim_time_s']:.0f} vehicle s in {results['flown_wall_time_s']:.0f} s wall, "
+                  f"{len(results['flight_errors'])} failed); mean ± 95 % CI over the seeds:", "",
+                  *_flown_table(results), ""]  # fmt: skip
+    lines += ["| FDD figure (in-process on the §2 model, random draws: one rotor 10-50 % or all rotors 10-40 %) "
+              "| measured | required | met |", "|---|---|---|---|"]  # fmt: skip
     rows = [
         (f"detected within {t['detection_time_s']} s", f"{t['detected_within_time']} / {t['draws']} (delay "
          f"{_ci(t['detection_delay_s'])} s, max {t['detection_delay_max_s']:.3f} s)", "all",

@@ -11,6 +11,12 @@ their rates) flip. Euler rates come from the FRD body rates by the ZYX kinematic
 1 back, 2 front, 3 left, 4 right are PX4 quad-+ outputs 4, 3, 2, 1 (motor index 3, 2, 1, 0). PWM: the plant's
 thrust setpoint is T_max u for the normalized output u = (pwm − 1000) / 1000, so the chapter's PWM (T = K u_c,
 eq. 7) is u_c = T_max u / K.
+
+Saturation: while any output is at 1000 or 2000 µs, and for :data:`SATURATION_HOLD_S` after, the FDD is not updated
+(the pair restarts). The TSKF's linear first-order thrust model (eq. 7) does not hold at a rotor's limits: the
+plant's rotor speed cannot go below 0 nor above its maximum, and thrust ∝ speed² departs from the first order under
+full swings; flown in lockstep, the backstepping law's take-over transient (outputs swinging 0 ↔ 1 for 0.5 s) raised
+false alarms without this rule.
 """
 
 from __future__ import annotations
@@ -26,6 +32,8 @@ from companion.ftc.qball_model import QballParams
 from mavlink_bridge.frames import quat_to_euler
 from mavlink_bridge.types import VehicleState
 
+SATURATION_HOLD_S = 0.2
+"""FDD updates skipped after the last saturated output (3 motor time constants 1/ω of the Qball-X4)."""
 CHAPTER_FROM_PX4 = (3, 2, 1, 0)
 """Chapter rotor i (0-based) is PX4 motor CHAPTER_FROM_PX4[i]."""
 
@@ -61,6 +69,8 @@ class TelemetryFdd:
         self._prev: tuple[float, np.ndarray, np.ndarray] | None = None  # (time, y, pwm)
         self.updates = 0
         self.skipped = 0
+        self.saturated = 0
+        self._hold_until = -math.inf
 
     @property
     def report(self) -> FddReport:
@@ -76,6 +86,12 @@ class TelemetryFdd:
             self.skipped += 1
             return
         t = int(msg.time_usec) / 1e6
+        if float(np.min(pwm)) <= 0.0 or float(np.max(pwm)) >= self.params.max_thrust_n / self.params.motor_gain_n:
+            self._hold_until = t + SATURATION_HOLD_S
+        if t < self._hold_until:  # at a rotor's limit eq. 7 does not hold (module docstring)
+            self._prev = None
+            self.saturated += 1
+            return
         y = measurement_from_state(state)
         prev = self._prev
         self._prev = (t, y, pwm)
@@ -93,4 +109,4 @@ class TelemetryFdd:
         return gain_set(self.fdd.alpha_reported())
 
 
-__all__ = ["CHAPTER_FROM_PX4", "TelemetryFdd", "measurement_from_state", "pwm_from_servo"]
+__all__ = ["CHAPTER_FROM_PX4", "SATURATION_HOLD_S", "TelemetryFdd", "measurement_from_state", "pwm_from_servo"]

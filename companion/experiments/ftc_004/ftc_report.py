@@ -79,15 +79,28 @@ def _claim_line(c: dict[str, Any]) -> str:
 def markdown(results: dict[str, Any]) -> str:
     """results.md: one table per scenario, its claims, the FDD trials."""
     lines = [f"# ftc_paper: {results['source']}", "", f"Command: `{results['command']}`; seeds {results['seeds']};",
-             f"wall time {results['wall_time_s']:.0f} s. Mean ± 95 % CI over the seeds.", ""]  # fmt: skip
+             f"wall time {results['wall_time_s']:.0f} s. Mean ± 95 % CI over the seeds."]  # fmt: skip
+    if "flown" in results:
+        errors = results["flight_errors"]
+        lines += [
+            f"Every flight {results['flown']}: {results['flights']} flights, {results['sim_time_s']:.0f} vehicle "
+            f"seconds in {results['flown_wall_time_s']:.0f} s wall; {len(errors)} failed"
+            + (f" ({'; '.join(errors[:3])})" if errors else "") + f"; {results['fallbacks']} level-hover fallbacks. "
+            f"Per seed a [chosen] force disturbance of up to {results['disturbance_n']:g} N (SIM_DIST_*) besides "
+            "the plant's sensor noise. The FDD's report reaches the vehicle as a STATUSTEXT from the companion "
+            f"(e.g. `{(results['fdd_statustexts'] or ['none'])[0]}`) and, for GS-PID, PARAM_SET FTC_GS_ALPHA.",
+        ]  # fmt: skip
+    lines += [""]
     for name, sc in results["scenarios"].items():
         lines += [f"## §{sc['section']} {sc['title']} (`{name}`, fault at {sc['fault_time_s']:g} s)", ""]
-        lines += ["| controller | run | " + " | ".join(h for _, h, _ in COLUMNS) + " |"]
-        lines += ["|" + " --- |" * (len(COLUMNS) + 2)]
+        heads = " | ".join(h for _, h, _ in COLUMNS)
+        lines += [f"| controller | run | {heads} | crashed / flipped / FDD false alarms |"]
+        lines += ["|" + " --- |" * (len(COLUMNS) + 3)]
         for ctl, cols in sc["controllers"].items():
             for run, col in cols.items():
                 cells = [_fmt(col.get(k), spec) for k, _, spec in COLUMNS]
-                lines.append(f"| {ctl} | {run} | " + " | ".join(cells) + " |")
+                counts = f"{col.get('crashed', 0)} / {col['diverged']} / {col['fdd_false_alarms']}"
+                lines.append(f"| {ctl} | {run} | " + " | ".join(cells) + f" | {counts} |")
         lines += ["", "Claims:", *[_claim_line(c) for c in sc["claims"]], "", f"![{name}]({sc['plot']})", ""]
     t = results["fdd_trials"]
     lines += [

@@ -1,11 +1,14 @@
 """configs/scenarios/ftc_paper.toml: seed 004's four experiments, their controllers, faults and claims.
 
 Format (every mistake is a :class:`~companion.experiments.validate.ScenarioError` naming the file and key):
-``[bench]`` (seeds, first_seed, source), ``[fdd]`` (:class:`companion.ftc.fdd.FddConfig` keys), ``[fdd_trials]``
-and one ``[[scenario]]`` per experiment: name, section, title, reference (kind hover / square / circle and its
-sizes), duration_s, fault_time_s, controllers (column order), faults (label + α of the four rotors),
+``[bench]`` (seeds, first_seed, source, disturbance_n: the flights' [chosen] per-seed force disturbance),
+``[fdd]`` (:class:`companion.ftc.fdd.FddConfig` keys), ``[fdd_trials]`` and one ``[[scenario]]`` per
+experiment: name, section, title, reference (kind hover / square / circle and its sizes), duration_s,
+fault_time_s, controllers (column order), faults (label + α of the four rotors + plant: how the plant's timed fault
+makes it, thrust = SIM_THR_EFF, loe = SIM_MOT{i}_EFF, propeller = SIM_PROP{i}_DMG),
 ``[scenario.controller.<label>]`` (kind: gs_pid, pid, mit, cmrac, mmrac, lqr, ismc, backstepping; report_delay_s
-for gs_pid; k1, k2 for backstepping) and ``[[scenario.claim]]`` (text, metric, fault index, and either
+for gs_pid; k1, k2 for backstepping; vehicle_params: plant-sitl parameters of its flights, e.g. the onboard attitude
+part SIM_INNER_LOOP) and ``[[scenario.claim]]`` (text, metric, fault index, and either
 better + worse controllers — a paired comparison — or better + below / above — a bound).
 """
 
@@ -16,6 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from companion.experiments.ftc_004.ftc_lockstep import timed_fault_params
 from companion.experiments.validate import ScenarioError, as_int, as_number, as_string, check_keys
 from companion.ftc.fdd import FddConfig, FddError
 from companion.ftc.ftc_flight import FtcController
@@ -42,6 +46,7 @@ class ControllerSpec:
     report_delay_s: float = 0.5
     k1: float = 1.0
     k2: float = 3.0
+    vehicle_params: tuple[tuple[str, float], ...] = ()
 
     def build(self, params: QballParams) -> FtcController:
         """A fresh controller (each flight gets its own state)."""
@@ -62,6 +67,7 @@ class Fault:
 
     label: str
     alpha: tuple[float, float, float, float]
+    plant: str = "thrust"
 
 
 @dataclass(frozen=True, slots=True)
@@ -109,6 +115,7 @@ class FtcBench:
     fdd: FddConfig
     trials: dict[str, float]
     scenarios: tuple[FtcScenario, ...]
+    disturbance_n: float = 0.0
 
 
 _REF_KEYS = {"hover": {"altitude_m"}, "square": {"side_m", "leg_s", "altitude_m", "start_s"},
@@ -117,14 +124,19 @@ _REF_KEYS = {"hover": {"altitude_m"}, "square": {"side_m", "leg_s", "altitude_m"
 
 def _controller(src: str, label: str, t: Any) -> ControllerSpec:
     where = f"scenario.controller.{label}"
-    check_keys(src, where, t, {"kind", "report_delay_s", "k1", "k2"})
+    check_keys(src, where, t, {"kind", "report_delay_s", "k1", "k2", "vehicle_params"})
     kind = as_string(src, f"{where}.kind", t.get("kind"))
     if kind not in KINDS:
         raise ScenarioError(f"{src}: {where}.kind must be one of {', '.join(KINDS)}, got {kind!r}")
-    extra = {k: as_number(src, f"{where}.{k}", t[k], positive=k != "report_delay_s") for k in t if k != "kind"}
+    extra = {k: as_number(src, f"{where}.{k}", t[k], positive=k != "report_delay_s") for k in t
+             if k not in ("kind", "vehicle_params")}  # fmt: skip
     if extra.get("report_delay_s", 0.0) < 0:
         raise ScenarioError(f"{src}: {where}.report_delay_s must be >= 0")
-    return ControllerSpec(label, kind, **extra)
+    vp = t.get("vehicle_params", {})
+    if not isinstance(vp, dict):
+        raise ScenarioError(f"{src}: {where}.vehicle_params must be a table of PARAM = number")
+    params = tuple((str(k), as_number(src, f"{where}.vehicle_params.{k}", v)) for k, v in vp.items())
+    return ControllerSpec(label, kind, **extra, vehicle_params=params)
 
 
 def _claim(src: str, i: int, t: Any, labels: set[str], n_faults: int) -> Claim:
@@ -168,15 +180,20 @@ def _scenario(src: str, t: Any) -> FtcScenario:
         raise ScenarioError(f"{src}: scenario {name}: no [scenario.controller.{missing[0]}] table")
     faults = []
     for j, f in enumerate(t.get("faults") or []):
-        check_keys(src, f"scenario {name}.faults[{j}]", f, {"label", "alpha"})
+        check_keys(src, f"scenario {name}.faults[{j}]", f, {"label", "alpha", "plant"})
         alpha = f.get("alpha")
         if not isinstance(alpha, list) or len(alpha) != 4:
             raise ScenarioError(f"{src}: scenario {name}.faults[{j}].alpha must be 4 numbers in [0, 1]")
         a = [as_number(src, f"scenario {name}.faults[{j}].alpha", v) for v in alpha]
         if any(not 0.0 <= v <= 1.0 for v in a):
             raise ScenarioError(f"{src}: scenario {name}.faults[{j}].alpha must be 4 numbers in [0, 1], got {a}")
+        plant = as_string(src, f"scenario {name}.faults[{j}].plant", f.get("plant", "thrust"))
+        try:
+            timed_fault_params((a[0], a[1], a[2], a[3]), plant, 1.0)
+        except ValueError as exc:
+            raise ScenarioError(f"{src}: scenario {name}.faults[{j}]: {exc}") from exc
         faults.append(
-            Fault(as_string(src, f"scenario {name}.faults[{j}].label", f.get("label")), (a[0], a[1], a[2], a[3]))
+            Fault(as_string(src, f"scenario {name}.faults[{j}].label", f.get("label")), (a[0], a[1], a[2], a[3]), plant)
         )
     if not faults:
         raise ScenarioError(f"{src}: scenario {name}: faults must list at least one fault")
@@ -199,7 +216,7 @@ def load_ftc_bench(path: str | Path | None = None) -> FtcBench:
     src = str(p)
     check_keys(src, "top level", data, {"bench", "fdd", "fdd_trials", "scenario"})
     bench = data.get("bench", {})
-    check_keys(src, "bench", bench, {"seeds", "first_seed", "source"})
+    check_keys(src, "bench", bench, {"seeds", "first_seed", "source", "disturbance_n"})
     try:
         fdd = FddConfig(**{k: float(v) for k, v in data.get("fdd", {}).items()})
     except (TypeError, FddError) as exc:
@@ -214,6 +231,7 @@ def load_ftc_bench(path: str | Path | None = None) -> FtcBench:
         as_int(src, "bench.first_seed", bench.get("first_seed", 1), minimum=0),
         as_string(src, "bench.source", bench.get("source", "seed 004")), fdd,
         {k: as_number(src, f"fdd_trials.{k}", v, positive=True) for k, v in trials.items()}, scenarios,
+        as_number(src, "bench.disturbance_n", bench.get("disturbance_n", 0.0)),
     )  # fmt: skip
 
 
