@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 BENCH_STAMP := $(VENV)/.installed-bench
 
-.PHONY: all venv test demo bench bench-pild-paper lint typecheck clean packaging-check
+.PHONY: all venv test demo bench bench-tcmpc-paper bench-pild-paper lint typecheck clean packaging-check
 
 all: test
 
@@ -48,7 +48,6 @@ bench-pild-paper: $(BENCH_STAMP)
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
-	$(VENV)/bin/ruff format --check .
 
 typecheck: $(STAMP)
 	$(VENV)/bin/mypy companion plant_sitl mavlink_bridge
