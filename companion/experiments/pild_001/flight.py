@@ -10,19 +10,13 @@ The path ``companion fly --lockstep`` takes (:func:`~companion.runtime.sitl_proc
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import cast
 
 import numpy as np
 
 from companion.experiments.pild_001.scenario import PildScenario
-from companion.runtime.flight import Flight, TickInfo
-from companion.runtime.loop import run_lockstep
-from companion.runtime.sitl_process import start_sitl
-from mavlink_bridge.errors import BridgeError
-from mavlink_bridge.vehicle_link import VehicleLink
+from companion.experiments.scenario_flight import fly_scenario
 
 LOCKSTEP_TIMEOUT_S = 10.0  # as the seed 003 bench: a busy 2-core machine can starve a process this long
 _LOGGED = ("u_x_rad", "u_y_rad", "u_z_n")
@@ -59,44 +53,10 @@ def failed(label: str, seed: int, error: str, wall_s: float) -> FlightData:
 
 def fly_run(pild: PildScenario, label: str, seed: int, progress: Callable[[float], None] | None = None) -> FlightData:
     """One flight of controller ``label`` with SIM_SEED ``seed``."""
-    scenario = pild.scenario
-    entry = scenario.controller(label)
-    logs: list[tuple[float, ...]] = []
-
-    def on_tick(flight: Flight, now_s: float, info: TickInfo) -> None:
-        if len(flight.record) > len(logs):
-            log = info.output.log if info.output is not None else {}
-            logs.append(tuple(log.get(k, math.nan) for k in _LOGGED))
-
-    def on_progress(flight: Flight, t: float) -> None:
-        if progress is not None:
-            tracked = flight.tracking_time_s
-            progress(0.0 if math.isnan(tracked) else min(1.0, tracked / scenario.mission.tracking_duration_s))
-
-    wall0 = time.perf_counter()
-    params = scenario.vehicle_params_for(label, seed)
-    estimator = cast(str, dict(scenario.estimator))  # Flight hands the spec to make_estimator (name or table)
-    grant = ["--grant-timeout", str(LOCKSTEP_TIMEOUT_S)]
-    with start_sitl(lockstep=True, airframe=scenario.airframe, params=params, extra_args=grant) as sitl:
-        try:
-            vehicle = VehicleLink.connect(sitl.companion_url, lockstep=True)
-            try:
-                flight = Flight(
-                    vehicle,
-                    scenario.mission,
-                    controller_override=str(entry.config_path),
-                    controller_config_overrides=entry.overrides,
-                    estimator=estimator,
-                    on_tick=on_tick,
-                )
-                vehicle.wait_for_vehicle(30.0)
-                run_lockstep(vehicle, flight, progress=on_progress, link_timeout_s=LOCKSTEP_TIMEOUT_S)
-            finally:
-                vehicle.close()
-        except BridgeError as exc:
-            stderr = sitl.stderr_text().strip()[-500:]
-            error = f"{type(exc).__name__}: {exc}" + (f"; plant-sitl: {stderr}" if stderr else "")
-            return failed(label, seed, error, time.perf_counter() - wall0)
+    run = fly_scenario(pild.scenario, label, seed, _LOGGED, progress)
+    flight, logs = run.flight, run.logs
+    if flight is None:
+        return failed(label, seed, run.error or "no flight", run.wall_time_s)
     a = flight.record.arrays()
     n = len(a["time_s"])
     law = np.array(logs[:n], dtype=float).reshape(-1, len(_LOGGED))
@@ -114,7 +74,7 @@ def fly_run(pild: PildScenario, label: str, seed: int, progress: Callable[[float
         law_output=law,
         result="ok" if flight.error is None else "aborted",
         error=flight.error,
-        wall_time_s=time.perf_counter() - wall0,
+        wall_time_s=run.wall_time_s,
     )
 
 

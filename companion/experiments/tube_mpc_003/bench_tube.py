@@ -28,7 +28,7 @@ import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 
@@ -44,21 +44,13 @@ from companion.experiments.runner import (
     run_flights,
 )
 from companion.experiments.scenario_config import Scenario, estimator_model_mismatches, load_scenario
+from companion.experiments.scenario_flight import fly_scenario
 from companion.experiments.tube_mpc_003.bench_tube_metrics import RunData, controller_box, run_metrics
 from companion.experiments.tube_mpc_003.bench_tube_report import format_table, summarise, write_report
 from companion.reports.report import flight_metrics
-from companion.runtime.flight import Flight, TickInfo
-from companion.runtime.loop import run_lockstep
 from companion.runtime.mission_config import MissionError
-from companion.runtime.sitl_process import start_sitl
-from mavlink_bridge.errors import BridgeError
-from mavlink_bridge.vehicle_link import VehicleLink
 
 DEFAULT_SCENARIO = "tube_mpc_paper"
-# Wall seconds either side of the lockstep waits for the other before giving up (the vehicle free-runs, the
-# companion aborts): the loop's 0.5 s detects a dead vehicle fast, but a bench on a busy 2-core machine can
-# starve a process that long, and a free-running vehicle makes the flight depend on the machine's load.
-LOCKSTEP_TIMEOUT_S = 10.0
 _U0 = ("u0_n", "u0_e", "u0_d")
 _XBAR = ("xbar_n", "xbar_e", "xbar_d", "xbar_vn", "xbar_ve", "xbar_vd")
 _BOX = ("u_box_n", "u_box_e")
@@ -88,46 +80,11 @@ def fly_run(
     ``vehicle_params`` replace the scenario's plant parameters (``--set``: e.g. ``SIM_DIST_SIG=0`` flies the
     paper's disturbance without its noise term).
     """
-    entry = scenario.controller(label)
-    logs: list[tuple[float, ...]] = []
-    missing = (math.nan,) * len(_LOGGED)
-
-    def on_tick(flight: Flight, now_s: float, info: TickInfo) -> None:
-        if len(flight.record) > len(logs):  # this tick added a tracking row: keep its log beside it
-            log = info.output.log if info.output is not None else {}
-            logs.append(tuple(log.get(k, math.nan) for k in _LOGGED) if log else missing)
-
-    def on_progress(flight: Flight, t: float) -> None:
-        if progress is not None:
-            tracked = flight.tracking_time_s
-            progress(0.0 if math.isnan(tracked) else min(1.0, tracked / scenario.mission.tracking_duration_s))
-
-    wall0 = time.perf_counter()
-    params = {**scenario.vehicle_params_for(label, seed), **(vehicle_params or {})}
-    # Flight hands the estimator spec to make_estimator, which takes a name or a table: this controller's own
-    estimator = cast(str, scenario.estimator_for(label))
-    grant_timeout = ["--grant-timeout", str(LOCKSTEP_TIMEOUT_S)]
-    with start_sitl(lockstep=True, airframe=scenario.airframe, params=params, extra_args=grant_timeout) as sitl:
-        try:
-            vehicle = VehicleLink.connect(sitl.companion_url, lockstep=True)
-            try:
-                flight = Flight(
-                    vehicle,
-                    scenario.mission,
-                    controller_override=str(entry.config_path),
-                    controller_config_overrides=entry.overrides,
-                    estimator=estimator,
-                    on_tick=on_tick,
-                )
-                flight.stream_rates_hz.update(scenario.telemetry_rates_hz)  # e.g. a 120 Hz mocap position feed
-                vehicle.wait_for_vehicle(vehicle_timeout_s)
-                stats = run_lockstep(vehicle, flight, progress=on_progress, link_timeout_s=LOCKSTEP_TIMEOUT_S)
-            finally:
-                vehicle.close()
-        except BridgeError as exc:
-            stderr = sitl.stderr_text().strip()[-500:]
-            error = f"{type(exc).__name__}: {exc}" + (f"; plant-sitl: {stderr}" if stderr else "")
-            return _failed(label, seed, error, time.perf_counter() - wall0)
+    run = fly_scenario(scenario, label, seed, _LOGGED, progress, vehicle_timeout_s=vehicle_timeout_s,
+                       vehicle_params=vehicle_params)
+    flight, stats, logs = run.flight, run.stats, run.logs
+    if flight is None or stats is None:
+        return _failed(label, seed, run.error or "no flight", run.wall_time_s)
     a = flight.record.arrays()
     extra = np.array(logs[: len(a["time_s"])], dtype=float).reshape(-1, len(_LOGGED))
     tube = getattr(flight.controllers[0], "tube", None)
@@ -154,7 +111,7 @@ def fly_run(
         flight={k: metrics[k] for k in ("overshoot_percent", "settling_time_s", "fallbacks")},
         result=metrics["result"],
         error=flight.error,
-        wall_time_s=time.perf_counter() - wall0,
+        wall_time_s=run.wall_time_s,
     )
 
 
