@@ -118,3 +118,18 @@ def test_sim_att_rig_through_the_vehicle_parameters() -> None:
     assert 0.15 < quat_to_euler(s.attitude_wxyz)[0] < 0.29
     v.params.set("SIM_ATT_RIG", 0)
     assert not v.plant.attitude_rig
+
+
+def test_a_wind_change_in_free_flight_keeps_the_vehicle_moving() -> None:
+    # Regression: every environment parameter change rebuilt the rig and set_attitude_rig(False) zeroed the
+    # velocity, so a wind event in flight (seed 003's 3.5 m/s at 60 s, seed 001's gust) stopped the vehicle dead.
+    link, _peer = MemoryLink.pair((1, 1), (1, 191))
+    v = SitlVehicle(VehicleConfig(airframe="tcmpc_handmade", params={"SIM_NOISE_EN": 0}), [(link, Profile.ONBOARD)])
+    v.plant.reset((0.0, 0.0, -5.0), velocity_ned_m_s=(3.0, -2.0, 0.5))  # moving, clear of the floor
+    before = v.plant.snapshot().velocity_ned_m_s
+    v.params.set("SIM_WIND_N", 1.0)  # an environment change: the vehicle rebuilds its environment and its rig
+    v.advance_to(v.time_s + 0.004)
+    after = v.plant.snapshot().velocity_ned_m_s
+    assert after[0] == pytest.approx(before[0], abs=0.05) and after[1] == pytest.approx(before[1], abs=0.05)
+    v.plant.set_attitude_rig(True)  # pinning does stop it
+    assert v.plant.snapshot().velocity_ned_m_s == (0.0, 0.0, 0.0)
