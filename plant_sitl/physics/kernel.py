@@ -207,7 +207,8 @@ class Quadrotor:
 
     def set_attitude_rig(self, enabled: bool) -> None:
         """Pin the vehicle from the next step on (rigid_body.c); only pinning a free vehicle stops it, so a rebuild
-        on an environment parameter change (a wind event in flight) leaves the motion alone."""
+        on an environment parameter change (a wind event in flight) leaves the motion alone.
+        """
         if enabled and not self._params.attitude_rig:
             self._state.vel[:] = (0.0, 0.0, 0.0)
         self._params.attitude_rig = 1 if enabled else 0
