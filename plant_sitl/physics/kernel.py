@@ -206,9 +206,7 @@ class Quadrotor:
         return bool(self._params.attitude_rig)
 
     def set_attitude_rig(self, enabled: bool) -> None:
-        """Pin the vehicle from the next step on (rigid_body.c); only pinning a free vehicle stops it, so a rebuild
-        on an environment parameter change (a wind event in flight) leaves the motion alone.
-        """
+        """Pin the vehicle from the next step on (rigid_body.c); only pinning a free vehicle stops it."""
         if enabled and not self._params.attitude_rig:
             self._state.vel[:] = (0.0, 0.0, 0.0)
         self._params.attitude_rig = 1 if enabled else 0
