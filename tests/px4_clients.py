@@ -7,6 +7,8 @@ time from a background thread. Every wait is bounded.
 
 from __future__ import annotations
 
+import selectors
+import subprocess
 import threading
 import time
 from collections.abc import Callable
@@ -101,4 +103,17 @@ class RawGcs:
         self.link.close()
 
 
-__all__ = ["RawGcs"]
+
+def read_line(proc: subprocess.Popen[str], timeout_s: float, who: str = "client") -> str:
+    """The next stdout line of a client subprocess, or a note saying none came within ``timeout_s`` (bounded)."""
+    assert proc.stdout is not None
+    sel = selectors.DefaultSelector()
+    sel.register(proc.stdout, selectors.EVENT_READ)
+    try:
+        if not sel.select(timeout_s):
+            return f"<nothing from the {who} in {timeout_s} s>"
+        return proc.stdout.readline().strip()
+    finally:
+        sel.close()
+
+__all__ = ["RawGcs", "read_line"]

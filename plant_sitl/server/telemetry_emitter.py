@@ -50,9 +50,6 @@ class TelemetryEmitter:
         if self._deferred is None:
             self._deferred = []
 
-    def _defer(self, link: Link) -> bool:
-        return self._deferred is not None and link is not self.links[0]
-
     def _build(self, name: str, snap: VehicleSnapshot) -> Any | None:
         try:
             return build(name, snap)
@@ -64,6 +61,7 @@ class TelemetryEmitter:
         """Send what is due at ``now_s``; ``snapshot`` is called at most once."""
         started = perf_counter()
         snap: VehicleSnapshot | None = None
+        deferred, client = self._deferred, self.links[0] if self.links else None
         built: dict[str, Any] = {}  # a stream due on both links is built once from the one snapshot
         for link, scheduler in zip(self.links, self.schedulers, strict=True):
             for name in scheduler.due(now_s):
@@ -77,14 +75,14 @@ class TelemetryEmitter:
                     if repeat is not None and self.mission_server.count():
                         out.append(repeat)
                     for msg in out:
-                        if self._deferred is not None and self._defer(link):
-                            self._deferred.append((link, "", msg))
+                        if deferred is not None and link is not client:
+                            deferred.append((link, "", msg))
                         else:
                             link.send(msg)
                     continue
                 snap = snap or snapshot()
-                if self._deferred is not None and self._defer(link):
-                    self._deferred.append((link, name, snap))
+                if deferred is not None and link is not client:
+                    deferred.append((link, name, snap))
                     continue
                 if name not in built:
                     built[name] = self._build(name, snap)

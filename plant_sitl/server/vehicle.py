@@ -121,7 +121,6 @@ class SitlVehicle(VehicleParams, VehicleCommands):
         self._chunks = 0
         # In-process seconds: the C plant's advance calls (the compute floor's share), whole advance_to / poll calls.
         self.kernel_s = self.advance_s = self.poll_s = 0.0
-        self.lockstep = False  # set by the runner's owner: no 10 Hz TIMESYNC stream beside step requests
         self.signing = SigningSetup(signing_state(config.signing_key, config.signing_key_file), self.links, self.own,
                                     self.announce, lambda: self.commander.armed, lambda: self.time_s)
         self._log_params()
@@ -141,6 +140,15 @@ class SitlVehicle(VehicleParams, VehicleCommands):
     def steps_per_chunk(self) -> int:
         """Physics steps per control period."""
         return self._steps_per_chunk
+
+    @property
+    def lockstep(self) -> bool:
+        """Set by the runner's owner: no 10 Hz TIMESYNC stream beside the step requests."""
+        return self.telemetry.lockstep
+
+    @lockstep.setter
+    def lockstep(self, value: bool) -> None:
+        self.telemetry.lockstep = value
 
     @property
     def telemetry_s(self) -> float:
@@ -265,7 +273,6 @@ class SitlVehicle(VehicleParams, VehicleCommands):
 
     def _emit_telemetry(self) -> None:
         now = self.time_s
-        self.telemetry.lockstep = self.lockstep
         self.telemetry.emit(now, self.snapshot)
         if self.commander.mode != self._mode_logged:
             self._mode_logged = self.commander.mode

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import math
 import os
-import selectors
 import signal
 import subprocess
 import sys
@@ -31,6 +30,7 @@ from typing import Any
 
 import pytest
 from conftest import REPO, SitlProcess, free_udp_port, script_env, start_sitl, udp_port_is_free
+from px4_clients import read_line
 
 from mavlink_bridge.link import wait_any
 from mavlink_bridge.types import FlightMode
@@ -250,7 +250,7 @@ def test_killed_mavsdk_client_vehicle_leaves_offboard_within_com_of_loss_t() -> 
         try:
             loss_t = float(gcs.read(lambda link: link.run_get_param("COM_OF_LOSS_T", timeout_s=3.0)))
             assert loss_t == pytest.approx(1.0 * SPEED)  # PX4's rcS scaling by the speed factor
-            line = _read_line(client, 40.0)
+            line = read_line(client, 40.0, "MAVSDK client")
             assert line.startswith("OFFBOARD"), f"{line}\n{_drain(client)}"
             time.sleep(sim(1.0))  # MAVSDK is streaming the position setpoint at 20 Hz
             assert gcs.read(lambda link: link.status.mode) == FlightMode.OFFBOARD
@@ -281,17 +281,6 @@ def test_killed_mavsdk_client_vehicle_leaves_offboard_within_com_of_loss_t() -> 
                 client.wait(5.0)
             gcs.close()
 
-
-def _read_line(proc: subprocess.Popen[str], timeout_s: float) -> str:
-    assert proc.stdout is not None
-    sel = selectors.DefaultSelector()
-    sel.register(proc.stdout, selectors.EVENT_READ)
-    try:
-        if not sel.select(timeout_s):
-            return f"<nothing from the MAVSDK client in {timeout_s} s>"
-        return proc.stdout.readline().strip()
-    finally:
-        sel.close()
 
 
 def _drain(proc: subprocess.Popen[str]) -> str:

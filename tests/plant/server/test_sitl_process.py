@@ -29,6 +29,7 @@ from conftest import (
     start_sitl,
     udp_vehicle_link,
 )
+from px4_clients import read_line
 
 from mavlink_bridge import commands
 from mavlink_bridge.link import MemoryLink
@@ -300,7 +301,7 @@ def test_killed_lockstep_client_vehicle_free_runs_and_fails_over() -> None:
         try:
             gcs.poll()
             # The client prints one line when it has flown 4 s in OFFBOARD; then we kill it.
-            line = _read_line(client, timeout_s=40.0)
+            line = read_line(client, 40.0, "client")
             if not line.startswith("OFFBOARD"):
                 client.kill()
                 _, err = client.communicate(timeout=5.0)
@@ -341,19 +342,6 @@ def test_killed_lockstep_client_vehicle_free_runs_and_fails_over() -> None:
                 client.wait(5.0)
             gcs.close()
 
-
-def _read_line(proc: subprocess.Popen[str], timeout_s: float) -> str:
-    import selectors
-
-    assert proc.stdout is not None
-    sel = selectors.DefaultSelector()
-    sel.register(proc.stdout, selectors.EVENT_READ)
-    try:
-        if not sel.select(timeout_s):
-            return f"<nothing from the client in {timeout_s} s>"
-        return proc.stdout.readline().strip()
-    finally:
-        sel.close()
 
 
 def _lockstep_client_main(client_port: int, vehicle_port: int) -> None:
