@@ -340,30 +340,24 @@ class Quadrotor:
         With a plug-in loop (:meth:`set_external_loop`) and an armed attitude setpoint, the steps are advanced
         in pieces between the loop's updates. An :class:`ExternalLoopOutput` (actuator offboard) is flown armed.
         """
+        self._set_env(env)
         if isinstance(command, ExternalLoopOutput):
-            self._set_env(env)
             self._last_command, self._inputs.armed = None, 1
             self._write_external(command)
             self._kernel_advance(n_steps)
             return
         if self._external is not None and command.armed and command.kind == SetpointKind.ATTITUDE:
-            self._set_env(env)
             self._advance_external(n_steps, command, self._external)
             return
         if self._external is not None and self._external_dirty and not command.armed:
             self._external.reset()  # disarmed: the plug-in forgets, as the kernel's loops do
-            self._external_phase = 0
-            self._external_dirty = False
+            self._external_phase, self._external_dirty = 0, False
         if command is not self._last_command:
             i = self._inputs
-            i.kind = int(command.kind)
-            i.armed = 1 if command.armed else 0
-            i.q_sp[:] = command.attitude_wxyz
-            i.rates_sp[:] = command.body_rates_frd_rad_s
-            i.yaw_rate_ff = command.yaw_rate_ff_rad_s
-            i.thrust = command.thrust_normalized
+            i.kind, i.armed = int(command.kind), 1 if command.armed else 0
+            i.q_sp[:], i.rates_sp[:] = command.attitude_wxyz, command.body_rates_frd_rad_s
+            i.yaw_rate_ff, i.thrust = command.yaw_rate_ff_rad_s, command.thrust_normalized
             self._last_command = command
-        self._set_env(env)
         self._kernel_advance(n_steps)
 
     def _kernel_advance(self, n_steps: int) -> None:
