@@ -121,8 +121,8 @@ def test_sim_att_rig_through_the_vehicle_parameters() -> None:
 
 
 def test_a_wind_change_in_free_flight_keeps_the_vehicle_moving() -> None:
-    # Regression: every environment parameter change rebuilt the rig and set_attitude_rig(False) zeroed the
-    # velocity, so a wind event in flight (seed 003's 3.5 m/s at 60 s, seed 001's gust) stopped the vehicle dead.
+    # An environment parameter change rebuilds the rig (set_attitude_rig(False) on a free vehicle): the vehicle
+    # must keep its motion through it, as through a wind event in flight (seed 003's wind at 60 s).
     link, _peer = MemoryLink.pair((1, 1), (1, 191))
     v = SitlVehicle(VehicleConfig(airframe="tcmpc_handmade", params={"SIM_NOISE_EN": 0}), [(link, Profile.ONBOARD)])
     v.plant.reset((0.0, 0.0, -5.0), velocity_ned_m_s=(3.0, -2.0, 0.5))  # moving, clear of the floor
