@@ -3,17 +3,29 @@
 The only place that converts between conventions (see :mod:`mavlink_bridge.types`). SciPy's
 ``Rotation`` is scalar-last by default; here it is always used with ``scalar_first=True``.
 The small helpers are plain-float code on purpose: a 4-tuple in ``math`` is several times
-cheaper than a small numpy array on the flight path.
+cheaper than a small numpy array on the flight path. SciPy is imported on the first call that
+needs ``Rotation``, not with this module: ``scipy.spatial`` costs ~0.17 s of CPU to import, paid
+by every ``plant-sitl`` process (once per campaign flight) that never converts ENU/FLU (issue 15).
 """
 
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from mavlink_bridge.types import Quat, Vec3
+
+if TYPE_CHECKING:
+    from scipy.spatial.transform import Rotation as RotationType
+
+def _rotation() -> type[RotationType]:
+    """``scipy.spatial.transform.Rotation``, imported on first use (see the module docstring)."""
+    from scipy.spatial.transform import Rotation
+
+    return Rotation
+
 
 # ENU <-> NED swaps x/y and negates z; FLU <-> FRD negates y and z. The same matrix serves
 # both directions (it is its own inverse).
@@ -111,9 +123,9 @@ def attitude_enu_flu_to_ned_frd(q_enu_flu: Quat) -> Quat:
     This is the conversion mavros#1586 / RVD#514 got wrong: both the world and the body
     frame change, so the quaternion cannot just be re-ordered.
     """
-    r = Rotation.from_quat(np.asarray(q_enu_flu, dtype=float), scalar_first=True).as_matrix()
+    r = _rotation().from_quat(np.asarray(q_enu_flu, dtype=float), scalar_first=True).as_matrix()
     m = _ENU_NED @ r @ _FLU_FRD
-    out = Rotation.from_matrix(m).as_quat(scalar_first=True)
+    out = _rotation().from_matrix(m).as_quat(scalar_first=True)
     if out[0] < 0.0:
         out = -out
     return (float(out[0]), float(out[1]), float(out[2]), float(out[3]))
@@ -124,7 +136,7 @@ attitude_ned_frd_to_enu_flu = attitude_enu_flu_to_ned_frd
 
 def rotation_matrix(q: Quat) -> np.ndarray:
     """3x3 rotation matrix of (w, x, y, z), FRD -> NED."""
-    return Rotation.from_quat(np.asarray(q, dtype=float), scalar_first=True).as_matrix()
+    return _rotation().from_quat(np.asarray(q, dtype=float), scalar_first=True).as_matrix()
 
 
 __all__ = [

@@ -73,6 +73,9 @@ class FlightControl:
         self.mission_events: list[MissionEvent] = []
         self.manual: ManualControlInput | None = None  # sticks of the manual modes (set by the vehicle)
         self._stick_attitude: StickAttitude | None = None  # STABILIZED / MANUAL / ACRO
+        # The last offboard attitude setpoint and its output: a setpoint held over several chunks is one
+        # command object, which the kernel then does not copy in again (frozen dataclasses: sharing is safe).
+        self._offboard_cache: tuple[AttitudeSetpoint, bool, ControlOutput] | None = None
 
     def reload_params(self) -> None:
         """Re-read gains and limits after a parameter change."""
@@ -144,7 +147,6 @@ class FlightControl:
             self._mode = None
         if mode != self._mode:
             self._enter(mode, state, time_s)
-        nav_state = NavState(state.time_s, state.position_ned_m, state.velocity_ned_m_s, state.yaw_rad, self.landed)
         mode_done = False
         pos_sp: TrajectorySetpoint | None = None
         if mode == FlightMode.OFFBOARD and isinstance(offboard, AttitudeSetpoint):
@@ -153,6 +155,8 @@ class FlightControl:
             stick_sp = self._stick_attitude.update(mode, time_s, state.yaw_rad, landed=self.landed)
             out = self._attitude_offboard(stick_sp, armed)
         else:
+            nav_state = NavState(state.time_s, state.position_ned_m, state.velocity_ned_m_s, state.yaw_rad,
+                                 self.landed)
             if mode == FlightMode.OFFBOARD and isinstance(offboard, PositionTarget):
                 pos_sp = TrajectorySetpoint.from_position_target(offboard)
             else:
@@ -207,6 +211,15 @@ class FlightControl:
         )
 
     def _attitude_offboard(self, sp: AttitudeSetpoint, armed: bool) -> ControlOutput:
+        cache = self._offboard_cache
+        if cache is not None and cache[0] is sp and cache[1] == armed:
+            return cache[2]
+        out = self._attitude_command(sp, armed)
+        self._offboard_cache = (sp, armed, out)
+        return out
+
+    @staticmethod
+    def _attitude_command(sp: AttitudeSetpoint, armed: bool) -> ControlOutput:
         rates = sp.body_rates_frd_rad_s
         if sp.attitude_wxyz is not None:
             q = sp.attitude_wxyz

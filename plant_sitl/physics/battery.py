@@ -37,17 +37,30 @@ class Battery:
         """The airframe's battery, fed by its rotors."""
         return cls(airframe.battery, airframe.rotor.torque_coefficient_n_m_s2)
 
-    def _status(self, current_a: float) -> BatteryStatus:
+    def _soc_ocv(self) -> tuple[float, float]:
         p = self.params
         soc = max(0.0, 1.0 - self._consumed_mah / p.capacity_mah)
-        ocv = p.cells * (p.empty_cell_voltage_v + (p.full_cell_voltage_v - p.empty_cell_voltage_v) * soc)
-        return BatteryStatus(max(0.0, ocv - p.internal_resistance_ohm * current_a), current_a, soc, self._consumed_mah)
+        return soc, p.cells * (p.empty_cell_voltage_v + (p.full_cell_voltage_v - p.empty_cell_voltage_v) * soc)
+
+    def _open_circuit_voltage(self) -> float:
+        """The terminal voltage at no load (what ``_status(0.0).voltage_v`` reports)."""
+        ocv = self._soc_ocv()[1]
+        return max(0.0, ocv - self.params.internal_resistance_ohm * 0.0)
+
+    def _status(self, current_a: float) -> BatteryStatus:
+        soc, ocv = self._soc_ocv()
+        v = max(0.0, ocv - self.params.internal_resistance_ohm * current_a)
+        return BatteryStatus(v, current_a, soc, self._consumed_mah)
 
     def update(self, dt_s: float, rotor_speeds_rad_s: tuple[float, ...]) -> BatteryStatus:
         """Draw current for ``dt_s`` at the given rotor speeds; returns the new status."""
         p = self.params
-        power_w = sum(self._k_m * abs(w) ** 3 for w in rotor_speeds_rad_s) / p.propulsion_efficiency
-        ocv = self._status(0.0).voltage_v
+        k_m = self._k_m
+        power_w = 0.0
+        for w in rotor_speeds_rad_s:  # the order sum() adds in: the same float result, without a generator
+            power_w += k_m * abs(w) ** 3
+        power_w /= p.propulsion_efficiency
+        ocv = self._open_circuit_voltage()
         r = p.internal_resistance_ohm
         disc = ocv * ocv - 4.0 * r * power_w
         i_prop = power_w / ocv if r <= 0.0 else (ocv - math.sqrt(disc)) / (2 * r) if disc > 0 else ocv / (2 * r)

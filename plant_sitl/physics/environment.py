@@ -135,23 +135,36 @@ class SensorNoiseConfig:
 class SensorNoise:
     """Adds Gaussian noise to a :class:`PlantState` for reporting (the truth is untouched)."""
 
+    _BLOCK = 256
+    """Samples drawn per generator call: ``standard_normal(15 * k)`` is the same stream as k calls of 15."""
+
     def __init__(self, config: SensorNoiseConfig, rng: np.random.Generator) -> None:
         self.config = config
         self._rng = rng
         self._silent = all(getattr(config, k) == 0.0 for k in config.__dataclass_fields__)
+        self._buffer: list[float] = []
+        self._next = 0
+
+    def _draws(self) -> int:
+        """Index of this sample's 15 standard normals in the buffer (refilled ``_BLOCK`` samples at a time)."""
+        i = self._next
+        if i + 15 > len(self._buffer):
+            self._buffer = self._rng.standard_normal(15 * self._BLOCK).tolist()  # Python floats
+            i = 0
+        self._next = i + 15
+        return i
 
     def apply(self, state: PlantState) -> PlantState:
         """A noisy copy of ``state``: position, velocity, attitude (small random rotation), gyro, accel."""
         if self._silent:
             return state
         c = self.config
-        n: list[float] = self._rng.standard_normal(15).tolist()  # Python floats: no per-element conversion
-
-        def add(v: tuple[float, ...], sigma: float, i: int) -> Vec3:
-            return (v[0] + sigma * n[i], v[1] + sigma * n[i + 1], v[2] + sigma * n[i + 2])
-
+        i, n = self._draws(), self._buffer
+        p, v = state.position_ned_m, state.velocity_ned_m_s
+        g, f = state.body_rates_frd_rad_s, state.specific_force_frd_m_s2
+        sp, sv, sg, sf = c.position_m, c.velocity_m_s, c.gyro_rad_s, c.accel_m_s2
         half = 0.5 * c.attitude_rad
-        rx, ry, rz = half * n[6], half * n[7], half * n[8]
+        rx, ry, rz = half * n[i + 6], half * n[i + 7], half * n[i + 8]
         w, x, y, z = state.attitude_wxyz
         q = (
             w - x * rx - y * ry - z * rz,
@@ -159,17 +172,17 @@ class SensorNoise:
             y + w * ry - x * rz + z * rx,
             z + w * rz + x * ry - y * rx,
         )
-        norm = math.sqrt(sum(v * v for v in q))
+        norm = math.sqrt(sum(e * e for e in q))
         return PlantState(
-            time_s=state.time_s,
-            position_ned_m=add(state.position_ned_m, c.position_m, 0),
-            velocity_ned_m_s=add(state.velocity_ned_m_s, c.velocity_m_s, 3),
-            attitude_wxyz=(q[0] / norm, q[1] / norm, q[2] / norm, q[3] / norm),
-            body_rates_frd_rad_s=add(state.body_rates_frd_rad_s, c.gyro_rad_s, 9),
-            rotor_speeds_rad_s=state.rotor_speeds_rad_s,
-            motor_commands=state.motor_commands,
-            specific_force_frd_m_s2=add(state.specific_force_frd_m_s2, c.accel_m_s2, 12),
-            on_ground=state.on_ground,
+            state.time_s,
+            (p[0] + sp * n[i], p[1] + sp * n[i + 1], p[2] + sp * n[i + 2]),
+            (v[0] + sv * n[i + 3], v[1] + sv * n[i + 4], v[2] + sv * n[i + 5]),
+            (q[0] / norm, q[1] / norm, q[2] / norm, q[3] / norm),
+            (g[0] + sg * n[i + 9], g[1] + sg * n[i + 10], g[2] + sg * n[i + 11]),
+            state.rotor_speeds_rad_s,
+            state.motor_commands,
+            (f[0] + sf * n[i + 12], f[1] + sf * n[i + 13], f[2] + sf * n[i + 14]),
+            state.on_ground,
         )
 
 

@@ -95,6 +95,7 @@ class Quadrotor:
         self._mixer = _Mixer()
         self._inputs = _Inputs()
         self._state = _State()
+        self._snapshot: PlantState | None = None  # snapshot() of the current state, until it changes
         self._p_state, self._p_params = ctypes.byref(self._state), ctypes.byref(self._params)
         self._p_gains, self._p_cfo = ctypes.byref(self._gains_c), ctypes.byref(self._cfo_c)
         self._p_mixer, self._p_inputs = ctypes.byref(self._mixer), ctypes.byref(self._inputs)
@@ -209,6 +210,7 @@ class Quadrotor:
         """Pin the vehicle from the next step on (rigid_body.c); only pinning a free vehicle stops it."""
         if enabled and not self._params.attitude_rig:
             self._state.vel[:] = (0.0, 0.0, 0.0)
+            self._snapshot = None
         self._params.attitude_rig = 1 if enabled else 0
 
     @property
@@ -313,6 +315,7 @@ class Quadrotor:
         selected inner loop are kept; the inner loop's memory (CFO-MCC observers included) is cleared.
         """
         s = self._state
+        self._snapshot = None
         ctypes.memset(ctypes.addressof(s), 0, ctypes.sizeof(s))
         s.pos[:] = position_ned_m
         s.vel[:] = velocity_ned_m_s
@@ -361,6 +364,7 @@ class Quadrotor:
         self._kernel_advance(n_steps)
 
     def _kernel_advance(self, n_steps: int) -> None:
+        self._snapshot = None
         _LIB.kernel_advance(
             self._p_state, self._p_params, self._p_gains, self._p_cfo, self._p_mixer, self._p_inputs, self._dt_s,
             self._divider, n_steps,
@@ -398,9 +402,11 @@ class Quadrotor:
             i.kind, i.torque_sp[:] = _KIND_TORQUE, out.torque_normalized
 
     def snapshot(self) -> PlantState:
-        """The current ground truth."""
+        """The current ground truth (immutable; the same object until the state next changes)."""
+        if self._snapshot is not None:
+            return self._snapshot
         s = self._state
-        return PlantState(
+        self._snapshot = snap = PlantState(
             time_s=s.step_count * self._dt_s,
             position_ned_m=_vec3(s.pos),
             velocity_ned_m_s=_vec3(s.vel),
@@ -411,6 +417,7 @@ class Quadrotor:
             specific_force_frd_m_s2=_vec3(s.specific_force),
             on_ground=s.contact > 0.5,
         )
+        return snap
 
     def inner_loop_status(self) -> InnerLoopStatus:
         """Setpoints and integrator of the inner loop's last update."""
@@ -439,11 +446,5 @@ class Quadrotor:
         )
 
 
-__all__ = [
-    "PROPELLER_DAMAGE_TORQUE_EXPONENT",
-    "KernelError",
-    "Quadrotor",
-    "inner_loop_divider_for",
-    "mixer_torque_per_unit",
-    *kernel_types.__all__,
-]
+__all__ = ["PROPELLER_DAMAGE_TORQUE_EXPONENT", "KernelError", "Quadrotor", "inner_loop_divider_for",
+           "mixer_torque_per_unit", *kernel_types.__all__]  # fmt: skip

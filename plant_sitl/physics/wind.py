@@ -3,7 +3,8 @@
 Dryden turbulence uses the MIL-F-8785C low-altitude length scales and intensities (:func:`dryden_scales`); its
 shaping filters are discretised exactly at the update period and driven by the caller's seeded generator. The
 turbulence advances on a fixed grid ``k * update_period_s`` and holds its value in between, so a sample depends
-only on ``t_s`` (queried non-decreasing).
+only on ``t_s`` (queried non-decreasing). SciPy is imported when a turbulence filter is built, not with this
+module: a vehicle without turbulence (most runs) never pays its ~0.1 s import (issue 15).
 """
 
 from __future__ import annotations
@@ -13,7 +14,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import scipy.linalg
 
 from mavlink_bridge.types import Vec3
 from plant_sitl.parameters.config_tables import ZERO3, checked_table, number_at, vec3_at
@@ -97,6 +97,8 @@ class _ShapingFilter:
     """Exact discretisation of y = H(s) w for continuous white noise of intensity pi (one-sided PSD 1)."""
 
     def __init__(self, a: np.ndarray, b: np.ndarray, c: np.ndarray, dt: float, rng: np.random.Generator) -> None:
+        import scipy.linalg  # first use only (module docstring)
+
         n = a.shape[0]
         bqb = math.pi * (b @ b.T)
         m = scipy.linalg.expm(np.block([[-a, bqb], [np.zeros((n, n)), a.T]]) * dt)

@@ -59,12 +59,15 @@ class TelemetryEmitter:
 
     def emit(self, now_s: float, snapshot: Callable[[], VehicleSnapshot]) -> None:
         """Send what is due at ``now_s``; ``snapshot`` is called at most once."""
+        dues = [scheduler.due(now_s) for scheduler in self.schedulers]
+        if not any(dues):
+            return  # most 4 ms chunks: nothing due on any link
         started = perf_counter()
         snap: VehicleSnapshot | None = None
         deferred, client = self._deferred, self.links[0] if self.links else None
         built: dict[str, Any] = {}  # a stream due on both links is built once from the one snapshot
-        for link, scheduler in zip(self.links, self.schedulers, strict=True):
-            for name in scheduler.due(now_s):
+        for link, names in zip(self.links, dues, strict=True):
+            for name in names:
                 if name == "TIMESYNC":
                     if not self.lockstep:
                         link.send(lockstep.step_request(now_s))

@@ -10,7 +10,6 @@ moves in :meth:`advance_to`; the runner decides when (:mod:`plant_sitl.server.ru
 
 from __future__ import annotations
 
-import contextlib
 import logging
 import math
 from collections.abc import Sequence
@@ -41,6 +40,7 @@ from plant_sitl.physics.kernel import PlantState, Quadrotor, mixer_torque_per_un
 from plant_sitl.physics.sim_config import environment_config
 from plant_sitl.server.actuator_offboard import ActuatorOffboard
 from plant_sitl.server.command_handler import CommandHandler
+from plant_sitl.server.link_batch import LinkBatch
 from plant_sitl.server.mavlink_ftp import FtpServer, vehicle_files
 from plant_sitl.server.mission_protocol import MissionServer
 from plant_sitl.server.mission_result import MissionResult
@@ -121,6 +121,7 @@ class SitlVehicle(VehicleParams, VehicleCommands):
         self._chunks = 0
         # In-process seconds: the C plant's advance calls (the compute floor's share), whole advance_to / poll calls.
         self.kernel_s = self.advance_s = self.poll_s = 0.0
+        self._batch = LinkBatch(self.links)
         self.signing = SigningSetup(signing_state(config.signing_key, config.signing_key_file), self.links, self.own,
                                     self.announce, lambda: self.commander.armed, lambda: self.time_s)
         self._log_params()
@@ -155,12 +156,9 @@ class SitlVehicle(VehicleParams, VehicleCommands):
         """In-process seconds spent building and packing telemetry."""
         return self.telemetry.seconds
 
-    def batched(self) -> contextlib.ExitStack:
+    def batched(self) -> LinkBatch:
         """Sends inside the block leave as one datagram per link (nested blocks join the outer one)."""
-        stack = contextlib.ExitStack()
-        for link in self.links:
-            stack.enter_context(link.batched())
-        return stack
+        return self._batch
 
     def advance_to(self, time_s: float, *, defer_secondary: bool = False) -> None:
         """Integrate to time_s in control periods, with control, telemetry and logs on the way.
@@ -221,17 +219,8 @@ class SitlVehicle(VehicleParams, VehicleCommands):
         )
         if out.mode_done:
             self.commander.auto_mode_done(self.commander.mode)
-        for event in self.control.mission_events:
-            if event.kind is MissionEventKind.ITEM_REACHED:
-                self.mission_result.reached(event.seq)
-                self._send_all([self.mission_server.item_reached(event.seq)])
-            elif event.kind is MissionEventKind.CURRENT_CHANGED:
-                self.mission_result.current_changed()
-                self._send_all([self.mission_server.set_current(event.seq)])
-            elif event.kind is MissionEventKind.FINISHED:
-                self.mission_result.finish()
-                self._send_all([self.mission_server.mission_current_message()])
-        self.control.mission_events.clear()
+        if self.control.mission_events:
+            self._mission_events()
         self._output = out
         started = perf_counter()
         env = self.environment.inputs(t)
@@ -240,10 +229,11 @@ class SitlVehicle(VehicleParams, VehicleCommands):
         act = self.actuator_offboard.output(self.commander.mode == FlightMode.OFFBOARD, self.commander.armed)
         self.plant.advance(n_steps, out.command if act is None else act, env)
         self.kernel_s += perf_counter() - started
-        self._ball.step(self.time_s)
+        end = self.plant.snapshot()
+        self._ball.step(end.time_s)
         self.environment.battery.update(n_steps * self.config.physics_dt_s, truth.rotor_speeds_rad_s)
         # Telemetry for the end of this chunk reports the state at the end of it.
-        self._estimate = self.environment.sensor_noise.apply(self.plant.snapshot())
+        self._estimate = self.environment.sensor_noise.apply(end)
         self._snapshot_cache = None
         self._chunks += 1
         if self.flight_log is not None and not self._chunks % self._log_every:
@@ -256,10 +246,24 @@ class SitlVehicle(VehicleParams, VehicleCommands):
             dump_link = self.links[min(self._param_dump_link, len(self.links) - 1)]
             for msg in self.param_server.poll(4):
                 dump_link.send(msg)
-        self._send_all(self.mission_server.poll(self.time_s))
+        self._send_all(self.mission_server.poll(end.time_s))
         if self._param_broadcast:  # one chunk (>= PX4's 5 ms) after the change; MAVSDK's param subscriptions see it
             self._send_all([self.param_server.value_message(n) for n in sorted(self._param_broadcast)])
             self._param_broadcast.clear()
+
+    def _mission_events(self) -> None:
+        """The navigator's mission events of this chunk, as PX4's MISSION_ITEM_REACHED / MISSION_CURRENT."""
+        for event in self.control.mission_events:
+            if event.kind is MissionEventKind.ITEM_REACHED:
+                self.mission_result.reached(event.seq)
+                self._send_all([self.mission_server.item_reached(event.seq)])
+            elif event.kind is MissionEventKind.CURRENT_CHANGED:
+                self.mission_result.current_changed()
+                self._send_all([self.mission_server.set_current(event.seq)])
+            elif event.kind is MissionEventKind.FINISHED:
+                self.mission_result.finish()
+                self._send_all([self.mission_server.mission_current_message()])
+        self.control.mission_events.clear()
 
     # Telemetry -------------------------------------------------------------------------------
     def snapshot(self) -> VehicleSnapshot:

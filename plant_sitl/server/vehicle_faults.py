@@ -80,6 +80,7 @@ class VehicleFaults:
         self._source = "parameter"
         self._timed_done = False
         self._schedule_done = False
+        self._idle = False  # neither timer can fire before one of its parameters changes (update's fast path)
         self._push()
         # Faults set at start-up (--param, scenario) are recorded at the first update (the log opens later).
         self._pending = changes(ActuatorFaultState(), self._state)
@@ -112,9 +113,9 @@ class VehicleFaults:
     def param_changed(self, name: str) -> None:
         """A parameter of :data:`HANDLED_PARAMS` changed: push a new fault state, or re-arm a schedule."""
         if name in TIMED_FAULT_PARAMS:
-            self._timed_done = False
+            self._timed_done = self._idle = False
         elif name in SCHEDULE_PARAMS:
-            self._schedule_done = False
+            self._schedule_done = self._idle = False
         elif name in FAULT_PARAMS:
             new = ActuatorFaultState.from_params(self._param)
             found = changes(self._state, new)
@@ -143,6 +144,8 @@ class VehicleFaults:
     # Timed faults -----------------------------------------------------------------------------
     def update(self, now_s: float) -> None:
         """Start of a control period: record start-up faults, fire the timed faults that are due."""
+        if self._idle:
+            return
         if self._pending:
             for change in self._pending:
                 self._record(change, "start-up")
@@ -162,6 +165,10 @@ class VehicleFaults:
         if index >= 0 and at >= 0.0 and now_s >= at and not self._schedule_done:
             self._schedule_done = True
             self._apply("SIM_MOT_FAIL_T", {motor_eff_param(index): self._param("SIM_MOT_FAIL_EFF")})
+        # Idle until a timer parameter changes: each timer is done, or off (a negative time / motor index).
+        timed_off = self._timed_done or self._param("SIM_FLT_T") < 0.0
+        schedule_off = self._schedule_done or index < 0 or at < 0.0
+        self._idle = timed_off and schedule_off and not self._pending
 
     def _apply(self, source: str, settings: dict[str, float]) -> None:
         with self._caused_by(source):

@@ -122,6 +122,20 @@ def test_sensor_noise_changes_reports_only() -> None:
     assert np.sqrt(np.mean(angle**2)) == pytest.approx(0.01 * math.sqrt(3), rel=0.1)
 
 
+def test_sensor_noise_draws_the_generator_stream_in_order_across_its_blocks() -> None:
+    """The buffered draws are the same numbers as one ``standard_normal(15)`` per report (the earlier code)."""
+    truth, cfg = _state(), SensorNoiseConfig(0.1, 0.05, 0.01, 0.02, 0.3)
+    noise, reference = SensorNoise(cfg, np.random.default_rng(3)), np.random.default_rng(3)
+    for _ in range(2 * SensorNoise._BLOCK + 7):  # over two refills
+        r, n = noise.apply(truth), reference.standard_normal(15)
+        assert r.position_ned_m == tuple(p + 0.1 * e for p, e in zip(truth.position_ned_m, n[0:3], strict=True))
+        assert r.velocity_ned_m_s == tuple(v + 0.05 * e for v, e in zip(truth.velocity_ned_m_s, n[3:6], strict=True))
+        assert r.body_rates_frd_rad_s == tuple(
+            g + 0.02 * e for g, e in zip(truth.body_rates_frd_rad_s, n[9:12], strict=True))
+        assert r.specific_force_frd_m_s2 == tuple(
+            f + 0.3 * e for f, e in zip(truth.specific_force_frd_m_s2, n[12:15], strict=True))
+
+
 def test_battery_discharges_under_hover_load() -> None:
     battery = Battery.for_airframe(AIRFRAME)
     p = AIRFRAME.battery

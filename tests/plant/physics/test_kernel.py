@@ -216,3 +216,17 @@ def test_wind_and_disturbance_inputs_push_the_vehicle() -> None:
     quad2, cmd2 = _hovering(a)
     quad2.advance(1000, cmd2, EnvironmentInputs(wind_ned_m_s=(5.0, 0.0, 0.0)))
     assert quad2.snapshot().velocity_ned_m_s[0] > 2.0  # blown north
+
+
+def test_snapshot_is_shared_until_the_state_changes() -> None:
+    a = load_airframe("px4_sih_quad")
+    quad, cmd = _hovering(a)
+    first = quad.snapshot()
+    assert quad.snapshot() is first  # no step in between: the one immutable object
+    quad.advance(4, cmd)
+    moved = quad.snapshot()
+    assert moved is not first and moved.time_s == pytest.approx(first.time_s + 0.004)
+    quad.set_attitude_rig(True)  # pinning stops the vehicle: a new snapshot shows it
+    assert quad.snapshot().velocity_ned_m_s == (0.0, 0.0, 0.0)
+    quad.reset((1.0, 2.0, -3.0))
+    assert quad.snapshot().position_ned_m == (1.0, 2.0, -3.0) and quad.snapshot().time_s == 0.0
