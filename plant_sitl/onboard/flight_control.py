@@ -63,6 +63,7 @@ class FlightControl:
         self.position_control = PositionController(PositionControlGains.from_params(param))
         self.land_detector = LandDetector(LandDetectorParams.from_params(param))
         self._nav_params = NavigatorParams.from_params(param)
+        self._hover_thrust = float(param("MPC_THR_HOVER"))  # the land detector's, read again by reload_params
         self._mode: FlightMode | None = None
         self._armed = False
         self._nav: NavMode | None = None
@@ -82,6 +83,7 @@ class FlightControl:
         self.position_control.set_gains(PositionControlGains.from_params(self._param))
         self.land_detector.set_params(LandDetectorParams.from_params(self._param))
         self._nav_params = NavigatorParams.from_params(self._param)
+        self._hover_thrust = float(self._param("MPC_THR_HOVER"))
 
     @property
     def landed(self) -> bool:
@@ -193,7 +195,7 @@ class FlightControl:
             climb_rate_control=pos_sp is not None,
             velocity_setpoint_down_m_s=pos_sp.velocity_ned_m_s[2] if pos_sp is not None else NAN,
             body_rates_frd_rad_s=body_rates_frd_rad_s,
-            hover_thrust=float(self._param("MPC_THR_HOVER")),
+            hover_thrust=self._hover_thrust,
         )
         if landed_state == LandedState.IN_AIR and self._nav is not None and mode != FlightMode.OFFBOARD:
             hint = self._nav.landed_state_hint

@@ -30,7 +30,8 @@ class Battery:
         self.params = params
         self._k_m = torque_coefficient_n_m_s2
         self._consumed_mah = 0.0
-        self.status = self._status(0.0)
+        self._current_a = 0.0
+        self._status_cache: BatteryStatus | None = None  # built when read (telemetry), not every 4 ms draw
 
     @classmethod
     def for_airframe(cls, airframe: Airframe) -> Battery:
@@ -52,8 +53,20 @@ class Battery:
         v = max(0.0, ocv - self.params.internal_resistance_ohm * current_a)
         return BatteryStatus(v, current_a, soc, self._consumed_mah)
 
+    @property
+    def status(self) -> BatteryStatus:
+        """Voltage, current and charge after the last draw."""
+        if self._status_cache is None:
+            self._status_cache = self._status(self._current_a)
+        return self._status_cache
+
     def update(self, dt_s: float, rotor_speeds_rad_s: tuple[float, ...]) -> BatteryStatus:
         """Draw current for ``dt_s`` at the given rotor speeds; returns the new status."""
+        self.draw(dt_s, rotor_speeds_rad_s)
+        return self.status
+
+    def draw(self, dt_s: float, rotor_speeds_rad_s: tuple[float, ...]) -> None:
+        """Draw current for ``dt_s`` at the given rotor speeds (the vehicle's per-chunk call)."""
         p = self.params
         k_m = self._k_m
         power_w = 0.0
@@ -66,8 +79,7 @@ class Battery:
         i_prop = power_w / ocv if r <= 0.0 else (ocv - math.sqrt(disc)) / (2 * r) if disc > 0 else ocv / (2 * r)
         current = i_prop + p.avionics_current_a
         self._consumed_mah += current * dt_s / 3.6
-        self.status = self._status(current)
-        return self.status
+        self._current_a, self._status_cache = current, None
 
 
 __all__ = ["Battery", "BatteryStatus"]

@@ -231,7 +231,7 @@ class SitlVehicle(VehicleParams, VehicleCommands):
         self.kernel_s += perf_counter() - started
         end = self.plant.snapshot()
         self._ball.step(end.time_s)
-        self.environment.battery.update(n_steps * self.config.physics_dt_s, truth.rotor_speeds_rad_s)
+        self.environment.battery.draw(n_steps * self.config.physics_dt_s, truth.rotor_speeds_rad_s)
         # Telemetry for the end of this chunk reports the state at the end of it.
         self._estimate = self.environment.sensor_noise.apply(end)
         self._snapshot_cache = None
