@@ -208,6 +208,10 @@ def _wait_for_grant(
     requested: bool = False,
 ) -> int | None:
     if not requested:
+        if waiting_for_first:
+            # PX4 announces itself from boot: a client waiting for the HEARTBEAT (MAVSDK, wait_for_vehicle)
+            # must not wait REQUEST_RESEND_S for the first one while the simulation stands still.
+            vehicle.send_heartbeat()
         vehicle.send_step_request()
     deadline = time.monotonic() + config.grant_timeout_s
     resend_at = time.monotonic() + (REQUEST_RESEND_S if waiting_for_first else REQUEST_RESEND_ENGAGED_S)

@@ -31,6 +31,7 @@ class LossyGrantVehicle:
         self.requests: Counter[int] = Counter()
         self.texts: list[str] = []
         self._grant: int | None = None
+        self.sent: list[str] = []  # "heartbeat" / "request", in order
 
     @property
     def time_s(self) -> float:
@@ -53,6 +54,7 @@ class LossyGrantVehicle:
 
     def send_step_request(self) -> int:
         ns = lockstep.time_to_ns(self.t)
+        self.sent.append("request")
         self.requests[ns] += 1
         if self.requests[ns] >= 2:  # the first grant of this step never arrives
             self._grant = ns + 20_000_000
@@ -63,7 +65,7 @@ class LossyGrantVehicle:
         return granted
 
     def send_heartbeat(self) -> None:
-        pass
+        self.sent.append("heartbeat")
 
     def announce(self, severity: int, text: str) -> None:
         self.texts.append(text)
@@ -85,3 +87,11 @@ def test_a_lost_grant_is_re_requested_and_lockstep_stays_engaged() -> None:
     assert vehicle.t >= 0.2 - 1e-9
     assert vehicle.texts == []  # never "Lockstep client silent: free-running"
     assert len(vehicle.requests) == 10 and all(n >= 2 for n in vehicle.requests.values())
+
+
+def test_the_first_step_request_goes_out_with_a_heartbeat() -> None:
+    """A client that waits for the HEARTBEAT before it grants (MAVSDK, wait_for_vehicle) finds the vehicle at
+    once, not after the REQUEST_RESEND_S re-send (it cost every campaign flight 0.25 s of start-up)."""
+    vehicle = LossyGrantVehicle()
+    run(vehicle, RunConfig(lockstep=True, duration_s=0.02, grant_timeout_s=5.0, spin_s=0.0), threading.Event())
+    assert vehicle.sent[:2] == ["heartbeat", "request"]
