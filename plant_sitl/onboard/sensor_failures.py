@@ -151,6 +151,7 @@ class SensorFailures:
     def __init__(self, announce: Callable[[int, str], None]) -> None:
         self._announce = announce
         self._type = {u: _OK for u in Sensor}
+        self._nominal = True  # every _type is OK (kept with _type by inject)
         self._since_s: dict[Sensor, float] = {}
         self._frozen: dict[Sensor, SensorReadings] = {}  # stuck: the values at the injection
         self._last: SensorReadings | None = None  # the last delivered values (off keeps them)
@@ -176,6 +177,7 @@ class SensorFailures:
         if instance not in (0, 1):
             return Decision(DENIED, f"No {sensor.name.lower()} instance {instance}")
         self._type[sensor] = failure_type
+        self._nominal = all(kind == _OK for kind in self._type.values())
         self._frozen.pop(sensor, None)
         self._last = None  # an off sensor keeps the values of the first reading after this
         self._reported.discard(sensor)
@@ -196,7 +198,7 @@ class SensorFailures:
     @property
     def nominal(self) -> bool:
         """No sensor failure is injected (the readings are the true ones)."""
-        return all(kind == _OK for kind in self._type.values())
+        return self._nominal
 
     def unhealthy_bits(self, now_s: float) -> int:
         """The SYS_STATUS sensor bits of the unhealthy sensors."""

@@ -190,63 +190,61 @@ class SitlVehicle(VehicleParams, VehicleCommands):
             n_total -= n
 
     def _chunk(self, n_steps: int) -> None:
-        t = self.time_s
+        plant, commander, control = self.plant, self.commander, self.control  # locals: this runs every 4 ms
+        t = plant.time_s
         if self._env_dirty:
             self.environment = Environment(environment_config(self.params.get), self.airframe)
             self.rig = self._rig_changed()
             self._env_dirty = False
         if self._control_dirty:
-            self.control.reload_params()
+            control.reload_params()
             self._control_dirty = False
         self.faults.update(t)
-        truth = self.plant.snapshot()
+        truth = plant.snapshot()
         est = self._estimate
-        landed = self.control.landed
-        self.commander.update(t, landed)
-        self.data_link.update(t, self.commander)
-        self.manual_input.update(t, self.commander)
-        self.sensor_failures.update(t, self.commander, est.position_ned_m, landed=landed)
+        landed = control.landed
+        commander.update(t, landed)
+        self.data_link.update(t, commander)
+        self.manual_input.update(t, commander)
+        self.sensor_failures.update(t, commander, est.position_ned_m, landed=landed)
         nav = NavState(t, est.position_ned_m, est.velocity_ned_m_s, yaw_of(est.attitude_wxyz), landed)
-        out = self.control.update(
-            mode=self.commander.mode,
-            armed=self.commander.armed,
-            state=nav,
-            body_rates_frd_rad_s=est.body_rates_frd_rad_s,
-            ground_contact=truth.on_ground,
-            offboard=self._offboard,
-            time_s=t,
-            dt_s=n_steps * self.config.physics_dt_s,
-        )
+        dt_s = n_steps * self.config.physics_dt_s
+        mode, armed = commander.mode, commander.armed
+        out = control.update(mode=mode, armed=armed, state=nav, body_rates_frd_rad_s=est.body_rates_frd_rad_s,
+                             ground_contact=truth.on_ground, offboard=self._offboard, time_s=t, dt_s=dt_s)
         if out.mode_done:
-            self.commander.auto_mode_done(self.commander.mode)
-        if self.control.mission_events:
+            commander.auto_mode_done(commander.mode)
+        if control.mission_events:
             self._mission_events()
         self._output = out
         started = perf_counter()
-        env = self.environment.inputs(t)
-        if self.plant.attitude_rig or self.rig.params.free_flight_torque:
+        environment = self.environment
+        env = environment.inputs(t)
+        if plant.attitude_rig or self.rig.params.free_flight_torque:
             env = self.rig.inputs(env, t, truth.attitude_wxyz, truth.velocity_ned_m_s)
-        act = self.actuator_offboard.output(self.commander.mode == FlightMode.OFFBOARD, self.commander.armed)
-        self.plant.advance(n_steps, out.command if act is None else act, env)
+        act = self.actuator_offboard.output(commander.mode == FlightMode.OFFBOARD, commander.armed)
+        plant.advance(n_steps, out.command if act is None else act, env)
         self.kernel_s += perf_counter() - started
-        end = self.plant.snapshot()
+        end = plant.snapshot()
         self._ball.step(end.time_s)
-        self.environment.battery.draw(n_steps * self.config.physics_dt_s, truth.rotor_speeds_rad_s)
+        environment.battery.draw(dt_s, truth.rotor_speeds_rad_s)
         # Telemetry for the end of this chunk reports the state at the end of it.
-        self._estimate = self.environment.sensor_noise.apply(end)
+        self._estimate = environment.sensor_noise.apply(end)
         self._snapshot_cache = None
         self._chunks += 1
         if self.flight_log is not None and not self._chunks % self._log_every:
             a = self.physics_airframe
-            log_chunk(self.flight_log, truth, self._estimate, self._output, self.commander.mode,
-                      self.plant.inner_loop_status(), mixer_torque_per_unit(a), a.max_collective_thrust_n)
+            log_chunk(self.flight_log, truth, self._estimate, out, commander.mode, plant.inner_loop_status(),
+                      mixer_torque_per_unit(a), a.max_collective_thrust_n)
         self._emit_telemetry()
         if self.param_server.dump_active and self.links:
             # PX4 runs one dump per MAVLink instance: the list goes back on the link that asked for it.
             dump_link = self.links[min(self._param_dump_link, len(self.links) - 1)]
             for msg in self.param_server.poll(4):
                 dump_link.send(msg)
-        self._send_all(self.mission_server.poll(end.time_s))
+        mission_msgs = self.mission_server.poll(end.time_s)
+        if mission_msgs:
+            self._send_all(mission_msgs)
         if self._param_broadcast:  # one chunk (>= PX4's 5 ms) after the change; MAVSDK's param subscriptions see it
             self._send_all([self.param_server.value_message(n) for n in sorted(self._param_broadcast)])
             self._param_broadcast.clear()
