@@ -16,6 +16,7 @@ Subcommands::
     companion bench lbmpc [--scenario ground_effect|step_response|mislearning|ball_catching|all] [--seed N] [--seeds N]
     companion bench pild_paper [--seeds N] [--jobs N]  # seed 001's four scenarios (pild: operator, steps, GA time)
     companion tune pild [--out FILE] [--workers N] ...  # seed 001's GA tuning of PI^l-D, PD, PID; see --help
+    companion tune tube_mpc_paper|tube_mpc_flight [--jobs N]  # seed 003's gains on training seeds (configs/tuning/)
     companion sign-setup --connect URL (--key-file F | --generate F)  # MAVLink 2 signing (SETUP_SIGNING)
     companion identify --connect URL [--lockstep] [--airframe-name NAME] [--out FILE]  # or --sitl --airframe NAME
 
@@ -156,7 +157,8 @@ def build_parser() -> argparse.ArgumentParser:
     add_campaign_arguments(bench)  # tube_mpc_paper, lbmpc: --jobs N, --scheduler ADDRESS
 
     tune = parser("tune", "tune a controller's gains offline (its own options: companion tune pild --help)")
-    tune.add_argument("what", choices=("pild",), help="pild: seed 001's GA on ITAE for PI^l-D, PD and PID")
+    tune.add_argument("what", choices=("pild", "tube_mpc_paper", "tube_mpc_flight"),
+                      help="pild: seed 001's GA on ITAE for PI^l-D, PD and PID; tube_mpc_*: seed 003's tables' gains")
 
     from companion.identification.identify import add_identify_parser
 
@@ -178,6 +180,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         from companion.controllers.fractional.tuning import main as tune_pild
 
         return tune_pild(argv[2:])
+    if argv[:2] in (["tune", "tube_mpc_paper"], ["tune", "tube_mpc_flight"]):  # options: ...tube_mpc_003.tune_tube
+        from companion.experiments.tube_mpc_003.tune_tube import main as tune_tube
+
+        return tune_tube(argv[1:])
     args = build_parser().parse_args(argv)
     logging.basicConfig(
         level=logging.INFO if args.verbose else logging.WARNING,

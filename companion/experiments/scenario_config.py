@@ -57,12 +57,21 @@ from __future__ import annotations
 
 import tomllib
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 from companion.controller_configs import configs_dir
 from companion.estimators import ESTIMATORS
+from companion.experiments.tuning_config import (
+    TuningSpec,
+    gain_overrides,
+    gains_note,
+    hand_values,
+    parse_tuning,
+    read_record,
+    tuned_values,
+)
 from companion.experiments.validate import ScenarioError, as_int, as_number, as_string, check_keys
 from companion.runtime.mission_config import Mission, MissionError, StepWindow, parse_mission
 
@@ -78,6 +87,7 @@ GOAL_KEYS = (
 _SCENARIO_KEYS = {
     "name", "description", "airframe", "controllers", "seeds", "first_seed", "rmse_window_s", "turn_window_s",
     "estimator", "vehicle_params", "controller", "paper", "goals", "base", "step_scenario", "telemetry_rates_hz",
+    "tuning",
 }  # fmt: skip
 _MAX_BASE_DEPTH = 4
 _CONTROLLER_KEYS = {"controller", "config", "overrides", "vehicle_params", "estimator"}
@@ -138,6 +148,10 @@ class Scenario:
     """The scenario (name or path) whose step windows give this table's overshoot and settling (None: none)."""
     telemetry_rates_hz: Mapping[str, float] = field(default_factory=dict)
     """MAVLink message -> the rate (Hz) the companion requests, over the flight's defaults (SET_MESSAGE_INTERVAL)."""
+    tuning: TuningSpec | None = None
+    """``[scenario.tuning]`` (rule 2, :mod:`~companion.experiments.tuning_config`; None: no gain is tuned)."""
+    gains: Mapping[str, str] = field(default_factory=dict)
+    """Per controller label, where its gains came from (tuned, hand-set, config)."""
 
     def controller(self, label: str) -> ScenarioController:
         """The controller entry with this label (KeyError if there is none)."""
@@ -182,13 +196,17 @@ def read_scenario_toml(name_or_path: str | Path, *, known_glob: str = "*.toml") 
         raise ScenarioError(f"{path}: not valid TOML: {exc}") from exc
 
 
-def load_scenario(name_or_path: str | Path) -> Scenario:
+def load_scenario(name_or_path: str | Path, *, tuned: bool = True) -> Scenario:
     """Read and validate a scenario by name or path; errors name the file (and the key)."""
-    return parse_scenario(*read_scenario_toml(name_or_path))
+    return parse_scenario(*read_scenario_toml(name_or_path), tuned=tuned)
 
 
-def parse_scenario(data: Mapping[str, Any], source: str = "<scenario>") -> Scenario:
-    """Validate a scenario table (as read from TOML)."""
+def parse_scenario(data: Mapping[str, Any], source: str = "<scenario>", *, tuned: bool = True) -> Scenario:
+    """Validate a scenario table (as read from TOML).
+
+    With ``tuned`` the tuning record's gains (``[scenario.tuning]``, if its record exists) go over the controllers'
+    overrides; ``tuned=False`` gives the hand-set gains (the tuner's candidate 0).
+    """
     if not isinstance(data, Mapping) or not isinstance(data.get("scenario"), Mapping):
         raise ScenarioError(f"{source}: a scenario needs a [scenario] table")
     s = _with_base(source, data["scenario"])
@@ -208,6 +226,8 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<scenario>") -> Scena
     tables = s.get("controller", {})
     check_keys(source, "scenario.controller", tables, set(labels))
     controllers = tuple(_controller(source, label, tables.get(label, {})) for label in labels)
+    tuning = None if "tuning" not in s else parse_tuning(source, s["tuning"], labels)
+    controllers, gains = _tuned(source, tuning, controllers, tuned)
     paper, paper_source = _paper(source, s.get("paper", {}), set(labels))
     estimator = _estimator(source, "scenario.estimator", s.get("estimator", {"estimator": "kalman"}))
     return Scenario(
@@ -228,7 +248,29 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<scenario>") -> Scena
         source=source,
         step_scenario=_optional_string(source, "scenario.step_scenario", s.get("step_scenario")),
         telemetry_rates_hz=_rates(source, s.get("telemetry_rates_hz", {})),
+        tuning=tuning,
+        gains=gains,
     )
+
+
+def _tuned(
+    source: str, tuning: TuningSpec | None, controllers: tuple[ScenarioController, ...], tuned: bool
+) -> tuple[tuple[ScenarioController, ...], dict[str, str]]:
+    """The controllers with the record's tuned gains (if ``tuned`` and a record exists) and each one's gains note."""
+    record = read_record(tuning, source) if tuning is not None and tuned else None
+    out = []
+    for c in controllers:
+        specs = tuning.gains.get(c.label) if tuning is not None else None
+        if specs:
+            hand_values(c.config_path, c.overrides, specs, f"{source}: scenario.tuning.controller.{c.label}")
+            if record is not None:
+                values = tuned_values(record, c.label, specs)
+                c = replace(c, overrides=gain_overrides(c.config_path, c.overrides, specs, values))
+        out.append(c)
+    notes = {c.label: gains_note(tuning, record if tuned else None, c.label) for c in controllers}
+    if not tuned and tuning is not None:
+        notes.update({label: "hand-set (the tuner's candidate 0)" for label in tuning.gains})
+    return tuple(out), notes
 
 
 def _rates(source: str, table: Any) -> dict[str, float]:

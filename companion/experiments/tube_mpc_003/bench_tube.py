@@ -47,6 +47,7 @@ from companion.experiments.scenario_config import Scenario, estimator_model_mism
 from companion.experiments.scenario_flight import fly_scenario
 from companion.experiments.tube_mpc_003.bench_tube_metrics import RunData, controller_box, run_metrics
 from companion.experiments.tube_mpc_003.bench_tube_report import format_table, summarise, write_report
+from companion.experiments.tuning_config import check_held_out, tuning_summary
 from companion.reports.report import flight_metrics
 from companion.runtime.mission_config import MissionError
 
@@ -212,6 +213,8 @@ def run(
             check_controllers(s, labels)
     seed_list = scenario.seed_values(seeds)
     flown = [scenario] + ([stepped] if stepped is not None else [])
+    for s in flown:  # rule 2: the table flies held-out seeds
+        check_held_out(s.source, s.tuning, seed_list)
     tasks = [(s.source, label, seed, params) for s in flown for seed in seed_list for label in labels]
     wall0, load0, cpu0 = time.perf_counter(), os.getloadavg()[0], campaign_cpu_s()
     results = run_flights(
@@ -236,6 +239,7 @@ def run(
     summary["command"] = campaign_command(scenario.name, len(seed_list), jobs, scheduler, step and stepped is not None)
     summary["executor"] = describe_executor(jobs, scheduler)
     summary["results_digest"] = results_digest(results)
+    summary["tuning"] = tuning_summary(scenario.tuning, scenario.source)
     if stepped is not None:
         summary["step"] = summarise(stepped, step_results, wall, n_jobs)
     print(format_table(summary))

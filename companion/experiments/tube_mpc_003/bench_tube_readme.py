@@ -72,14 +72,38 @@ def _total(row: Mapping[str, Any], key: str) -> str:
 
 def controller_table(summary: Mapping[str, Any]) -> list[str]:
     """One row per controller: ours (mean ± 95 % CI) and the paper's, per column, plus the active-constraint ticks."""
-    head = ["controller"] + [f"{h} ours / paper" for _, _, h, _ in TABLE_COLUMNS] + ["active U / rate / tight"]
+    head = ["controller"] + [f"{h} ours / paper" for _, _, h, _ in TABLE_COLUMNS]
+    head += ["active U / rate / tight", "jerk limit", "gains"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for label in summary["controllers"]:
         row = summary["results"][label]
         cells = [f"{_ci(row, k, d)} / {_paper(row, p, d)}" for k, p, _, d in TABLE_COLUMNS]
         active = " / ".join(_total(row, k) for k in ACTIVE)
-        lines.append("| " + " | ".join([label, *cells, active]) + " |")
+        extra = [row.get("jerk_limit", "not recorded"), row.get("gains", "not recorded")]
+        lines.append("| " + " | ".join([label, *cells, active, *extra]) + " |")
     return lines
+
+
+def tuning_lines(summary: Mapping[str, Any]) -> list[str]:
+    """Rule 2: where the tuned rows' gains came from (the tuning record's summary), hand -> tuned."""
+    t = summary.get("tuning")
+    if not t:
+        return []
+    seeds = ", ".join(str(s) for s in t["training_seeds"])
+    if not t.get("tuned"):
+        return [f"Gains: hand-set; no tuning record `{t['record']}` yet (`companion tune`).", ""]
+    lines = [
+        f"Gains (rule 2): tuned by `{t.get('command')}` with the same procedure and budget for every tuned row: "
+        f"{t['budget']} evaluations per controller on the training seeds {seeds} (the table flies held-out seeds); "
+        f"{t.get('procedure')}. Objective: {t.get('objective')}. {t.get('flights')} flights in "
+        f"{t.get('wall_time_s', 0.0):.0f} s wall, {t.get('cpu_time_s', 0.0):.0f} s CPU; record `{t['record']}`, digest "
+        f"`{t.get('results_digest')}`. Hand -> tuned (training objective hand -> tuned):",
+        "",
+    ]
+    for label, row in t.get("controllers", {}).items():
+        pairs = ", ".join(f"{k} {g['hand']:.3g} -> {g['tuned']:.3g}" for k, g in row["gains"].items())
+        lines.append(f"- {label}: {pairs} ({row['hand_objective']:.4f} -> {row['best_objective']:.4f} m)")
+    return [*lines, ""]
 
 
 def verdicts(summary: Mapping[str, Any], metrics: Sequence[str]) -> list[str]:
@@ -128,6 +152,9 @@ def wind_table(summary: Mapping[str, Any]) -> list[str]:
     for f in forces:
         parts = [f"{c['a']} vs {c['b']}: **{c['verdict']}**" for c in f["comparisons"]]
         lines.append(f"- {f['force_n']:g} N ({f['wind_m_s']:.2f} m/s): " + "; ".join(parts))
+    gains = summary.get("gains")
+    if gains:
+        lines += ["", "Gains: " + "; ".join(f"{k} {v}" for k, v in gains.items()) + "."]
     seeds = summary["seeds"]
     short = _short(seeds)
     lines += ["", f"Measured with `{summary.get('command', '?')}`: {len(seeds)} seeds per force and controller; "
@@ -143,7 +170,8 @@ def block(results: Mapping[str, Mapping[str, Any] | None]) -> str:
     if paper is not None:
         lines += ["Simulation table (seed 003 §4.2; overshoot and settling on the step scenario "
                   f"`{paper.get('step_scenario')}`; † = the paper's real-flight value):", ""]  # fmt: skip
-        lines += [*controller_table(paper), "", _run_line(paper), "", "Paired tests (p < 0.05, else tie):"]
+        lines += [*controller_table(paper), "", _run_line(paper), "", *tuning_lines(paper)]
+        lines += ["Paired tests (p < 0.05, else tie):"]
         lines += verdicts(paper, ("rmse_m", "max_wind_error_m", "step_overshoot_percent", "step_settling_time_s"))
         if paper.get("step"):
             lines += ["", "The step scenario itself (active constraints on the step):", ""]

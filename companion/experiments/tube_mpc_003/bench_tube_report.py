@@ -22,7 +22,13 @@ from companion.controller_configs import controller_config
 from companion.controllers.attitude_map import acceleration_bounds
 from companion.experiments.report import write_results
 from companion.experiments.scenario_config import Scenario
-from companion.experiments.tube_mpc_003.bench_tube_metrics import METRIC_KEYS, RunData, aggregate, controller_box
+from companion.experiments.tube_mpc_003.bench_tube_metrics import (
+    METRIC_KEYS,
+    RATE_LIMITED_CONTROLLERS,
+    RunData,
+    aggregate,
+    controller_box,
+)
 from companion.experiments.tube_mpc_003.bench_tube_stats import (
     comparisons,
     confidence,
@@ -60,6 +66,8 @@ def summarise(
             **aggregate([m for _, m in mine]),
             "ci": confidence(per_seed, METRIC_KEYS),
             "estimator": scenario.estimator_for(c.label),
+            "gains": scenario.gains.get(c.label, "not tuned"),
+            "jerk_limit": jerk_limit(scenario, c.label),
             "errors": [run.error for run, _ in mine if run.error],
             "paper": dict(paper.values) if paper else {},
             "paper_experiment": dict(paper.experiment) if paper else {},
@@ -81,6 +89,17 @@ def summarise(
         "wall_time_s": wall_time_s,
         "jobs": jobs,
     }
+
+
+def jerk_limit(scenario: Scenario, label: str) -> str:
+    """Rule 1's input-rate limit of one row, as flown (only the MPCs' QPs hold one: RATE_LIMITED_CONTROLLERS)."""
+    entry = scenario.controller(label)
+    config = controller_config(str(entry.config_path), entry.overrides)
+    if entry.controller in RATE_LIMITED_CONTROLLERS:
+        return f"{float(config.get('limits', {}).get('max_jerk_m_s3', math.inf)):g} m/s^3"
+    if entry.controller == "px4":
+        return "the vehicle's own position controller's"
+    return f"none ({entry.controller} has no input-rate limit)"
 
 
 def reference_row(scenario: Scenario, results: Mapping[str, Any]) -> str | None:
@@ -279,8 +298,19 @@ def _provenance(summary: Mapping[str, Any]) -> list[str]:
         row = summary["results"][label]
         config = Path(str(row.get("config", ""))).name
         estimator = _estimator_text(row.get("estimator"))
-        parts.append(f"{label} = {row.get('controller', label)} ({config}), estimator {estimator}")
-    return ["rows: " + "; ".join(parts)] if parts else []
+        gains, jerk = row.get("gains", "not recorded"), row.get("jerk_limit", "not recorded")
+        parts.append(
+            f"{label} = {row.get('controller', label)} ({config}), estimator {estimator}, jerk limit {jerk}, "
+            f"gains {gains}"
+        )
+    lines = ["rows: " + "; ".join(parts)] if parts else []
+    t = summary.get("tuning")
+    if t and t.get("tuned"):
+        lines.append(
+            f"gains tuned by `{t.get('command')}`: budget {t['budget']} per controller on training seeds "
+            f"{t['training_seeds']} (held out from this table), record {t['record']} (digest {t.get('results_digest')})"
+        )
+    return lines
 
 
 def _step_source(summary: Mapping[str, Any]) -> str:

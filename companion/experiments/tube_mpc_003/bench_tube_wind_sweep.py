@@ -33,6 +33,7 @@ from companion.experiments.scenario_config import Scenario, parse_scenario, read
 from companion.experiments.tube_mpc_003.bench_tube import campaign_cpu_s, check_controllers, fly_run, measure
 from companion.experiments.tube_mpc_003.bench_tube_stats import comparisons, confidence
 from companion.experiments.tube_mpc_003.bench_tube_wind_bound import airframe_wind_limits
+from companion.experiments.tuning_config import check_held_out, tuning_summary
 from companion.experiments.validate import ScenarioError, as_int, as_number, as_string, check_keys
 from companion.runtime.mission_config import MissionError
 
@@ -131,6 +132,7 @@ def summarise(
         "sweep": {"forces_n": list(sweep.forces_n), "onset_s": sweep.onset_s, "ramp_s": sweep.ramp_s,
                   "ramp_steps": sweep.ramp_steps, "off_s": sweep.off_s, "axis": sweep.axis},
         "controllers": labels,
+        "gains": {label: scenario.gains.get(label, "not tuned") for label in labels},
         "seeds": sorted({s for _, s, *_ in flown}),
         "forces": forces,
     }  # fmt: skip
@@ -164,6 +166,8 @@ def format_markdown(summary: Mapping[str, Any]) -> str:
         f"{sw['onset_s']:g} s, off at {sw['off_s']:g} s; every force is [chosen] (the paper's simulation wind has "
         f"no magnitude). Paper: {summary['paper_source']}.",
         "",
+        "gains: " + "; ".join(f"{k} {v}" for k, v in summary.get("gains", {}).items()),
+        "",
     ]
     for f in forces:
         parts = [f"{c['a']} vs {c['b']}: {c['verdict']} (p {c['p_value']:.3g})" for c in f["comparisons"]]
@@ -185,6 +189,7 @@ def run(
     scenario, sweep, _, source = load_sweep(scenario_name)
     labels = list(controllers) if controllers else [c.label for c in scenario.controllers]
     check_controllers(scenario, labels)
+    check_held_out(source, scenario.tuning, scenario.seed_values(seeds))  # rule 2: held-out seeds only
     speeds = {f: at_force(source, f)[1] for f in sweep.forces_n}
     tasks = [(source, f, label, s) for f in sweep.forces_n for s in scenario.seed_values(seeds) for label in labels]
     wall0, cpu0 = time.perf_counter(), campaign_cpu_s()
@@ -197,6 +202,7 @@ def run(
     n = len(scenario.seed_values(seeds))
     summary["command"] = "companion bench tube_mpc_wind" + f" --seeds {n}" + (f" --jobs {jobs}" if jobs else "")
     summary["results_digest"] = results_digest(flown)
+    summary["tuning"] = tuning_summary(scenario.tuning, source)
     md = format_markdown(summary)
     print(md)
     if report is not None:
