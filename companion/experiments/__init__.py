@@ -14,6 +14,11 @@ The shared layer:
   :mod:`~companion.experiments.forked_call`), one progress line, results in task order; the options are checked by
   :mod:`~companion.experiments.campaign_options`, and :mod:`~companion.experiments.digest` hashes a campaign's
   results without the timings, so two executors can be compared.
+* :mod:`~companion.experiments.tuning` — rule 2's gain tuner: one seeded, budgeted search (log10 box coding, the
+  hand gains as candidate 0, a Latin hypercube, local refinement) for every controller of a table, on training seeds;
+  :mod:`~companion.experiments.tuning_config` (the ``[scenario.tuning]`` table: free gains, boxes, budget, training
+  seeds; the tuned record ``configs/tuning/<name>.json`` the benches read; the held-out seed check) and
+  :mod:`~companion.experiments.tuning_run` (flying the rounds through the runner, writing the record).
 * :mod:`~companion.experiments.report` — ``results.json`` (strict JSON) and the table of every bench's run folder.
 * :mod:`~companion.experiments.readme_block` — a README block between two marker lines, written from a bench's
   committed result files or checked against them (rule 6).

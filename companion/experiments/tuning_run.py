@@ -186,7 +186,10 @@ def summary_lines(record: Mapping[str, Any]) -> list[str]:
     """One line per controller: hand vs tuned gains and objectives (for the console and the tables)."""
     lines = []
     for label, row in record["controllers"].items():
-        pairs = ", ".join(f"{k} {g['hand']:.3g} -> {g['tuned']:.3g}" for k, g in row["gains"].items())
+        pairs = ", ".join(
+            f"{k} {g['hand']:.3g} -> {g['tuned']:.3g}" + (" (box edge)" if g["tuned"] in g["box"] else "")
+            for k, g in row["gains"].items()
+        )
         lines.append(
             f"{label}: objective {row['hand_objective']:.4f} (hand) -> {row['best_objective']:.4f} "
             f"(candidate {row['best_candidate']}); {pairs}"

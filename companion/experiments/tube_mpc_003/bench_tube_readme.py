@@ -100,10 +100,27 @@ def tuning_lines(summary: Mapping[str, Any]) -> list[str]:
         f"`{t.get('results_digest')}`. Hand -> tuned (training objective hand -> tuned):",
         "",
     ]
+    boxes = _boxes(ROOT / t["record"])
     for label, row in t.get("controllers", {}).items():
-        pairs = ", ".join(f"{k} {g['hand']:.3g} -> {g['tuned']:.3g}" for k, g in row["gains"].items())
+        pairs = ", ".join(f"{k} {g['hand']:.3g} -> {g['tuned']:.3g}{_edge(g['tuned'], boxes.get((label, k)))}"
+                          for k, g in row["gains"].items())  # fmt: skip
         lines.append(f"- {label}: {pairs} ({row['hand_objective']:.4f} -> {row['best_objective']:.4f} m)")
     return [*lines, ""]
+
+
+def _boxes(record: Path) -> dict[tuple[str, str], list[float]]:
+    """(controller, gain) -> its box, from the committed tuning record (empty if it is absent)."""
+    if not record.is_file():
+        return {}
+    data = json.loads(record.read_text())
+    return {(label, k): g["box"] for label, row in data["controllers"].items() for k, g in row["gains"].items()}
+
+
+def _edge(value: float, box: Sequence[float] | None) -> str:
+    """" (box edge)" when a tuned gain sits on its box's bound: the box, not the search, stopped it."""
+    if not box:
+        return ""
+    return " (box edge)" if any(abs(value - b) <= 1e-9 * b for b in box) else ""
 
 
 def verdicts(summary: Mapping[str, Any], metrics: Sequence[str]) -> list[str]:

@@ -164,8 +164,7 @@ def test_scenario_reads_its_record_and_refuses_a_stale_one(tmp_path: Path) -> No
     assert not set(hand.tuning.training_seeds) & set(hand.seed_values())
     tuned = load_scenario(SCENARIO)
     record = read_record(hand.tuning, hand.source)
-    if record is None:
-        pytest.skip("no committed tuning record")
+    assert record is not None, "configs/tuning/tube_mpc_paper.json is committed (companion tune tube_mpc_paper)"
     for label, specs in hand.tuning.gains.items():
         c = hand.controller(label)
         want = [record["controllers"][label]["gains"][s.name]["tuned"] for s in specs]
