@@ -197,7 +197,8 @@ def block(results: Mapping[str, Mapping[str, Any] | None]) -> str:
     flight = results.get("flight")
     if flight is not None:
         lines += ["Real-flight table (seed 003 §4.3 on the ZY-X150-like airframe; paper values †):", ""]
-        lines += [*controller_table(flight), "", _run_line(flight), "", "Paired tests (p < 0.05, else tie):"]
+        lines += [*controller_table(flight), "", _run_line(flight), "", *tuning_lines(flight)]
+        lines += ["Paired tests (p < 0.05, else tie):"]
         lines += [*verdicts(flight, ("rmse_m", "max_wind_error_m", "step_settling_time_s")), ""]
     wind = results.get("wind")
     if wind is not None:
