@@ -28,7 +28,7 @@ from mavlink_bridge.errors import BridgeError
 
 ENV_VAR = "MPC_COMPANION_CONFIG_DIR"
 DATA_SUBDIR = Path("share") / "mpc-companion" / "configs"
-KINDS = ("airframes", "controllers", "estimators", "missions", "models", "scenarios")
+KINDS = ("airframes", "controllers", "estimators", "missions", "models", "scenarios", "tuning")
 
 _override: Path | None = None
 

@@ -76,7 +76,8 @@ def test_the_wheel_maps_every_config_folder() -> None:
     folders = sorted(p.name for p in (REPO / "configs").iterdir() if p.is_dir() and p.name != "results")
     assert folders == sorted(resources.KINDS)
     for kind in folders:
-        assert f'"share/mpc-companion/configs/{kind}" = ["configs/{kind}/*.toml"]' in text, kind
+        ext = "json" if kind == "tuning" else "toml"  # configs/tuning: the tuner's records (strict JSON)
+        assert f'"share/mpc-companion/configs/{kind}" = ["configs/{kind}/*.{ext}"]' in text, kind
 
 
 def test_read_toml_names_the_file_in_the_callers_error(tmp_path: Path) -> None:
