@@ -14,7 +14,7 @@ import select
 import struct
 import time
 from collections import deque
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import Enum
 from typing import Any, Protocol
@@ -130,6 +130,8 @@ class CodecLink:
         self.stats = LinkStats()
         self._rx: deque[MAVLinkMessage] = deque()
         self._batch: bytearray | None = None
+        self._batch_depth = 0
+        self._batch_block = _BatchBlock(self)
 
     # Transport hooks -------------------------------------------------------------------------
     def _write(self, data: bytes) -> None:
@@ -166,23 +168,15 @@ class CodecLink:
             return
         self.stats.tx_messages += 1
 
-    @contextlib.contextmanager
-    def batched(self) -> Iterator[None]:
+    def batched(self) -> contextlib.AbstractContextManager[None]:
         """Send everything queued inside the block as few datagrams as possible.
 
         PX4 fills one UDP datagram with several MAVLink frames per loop iteration
         (``mavlink_main.cpp``); every MAVLink parser (pymavlink, MAVSDK, QGC) reads a byte
-        stream, so this is transparent to peers and saves a wake-up per message.
+        stream, so this is transparent to peers and saves a wake-up per message. Nested blocks
+        join the outer one; the block is one reusable object (a lockstep step opens several).
         """
-        outer = self._batch is not None
-        if not outer:
-            self._batch = bytearray()
-        try:
-            yield
-        finally:
-            if not outer:
-                self.flush()
-                self._batch = None
+        return self._batch_block
 
     def flush(self) -> None:
         """Send what is queued (one datagram)."""
@@ -372,6 +366,30 @@ def _reset_parser(codec: Any) -> None:
     codec.expected_length = mavlink2.HEADER_LEN_V1 + 2
     codec.have_prefix_error = False
 
+
+
+class _BatchBlock:
+    """``CodecLink.batched``: a depth count, so only the outermost block opens and sends the batch."""
+
+    __slots__ = ("_link",)
+
+    def __init__(self, link: CodecLink) -> None:
+        self._link = link
+
+    def __enter__(self) -> None:
+        link = self._link
+        if link._batch_depth == 0:
+            link._batch = bytearray()
+        link._batch_depth += 1
+
+    def __exit__(self, *exc: object) -> None:
+        link = self._link
+        link._batch_depth -= 1
+        if link._batch_depth == 0:
+            try:
+                link.flush()
+            finally:
+                link._batch = None
 
 __all__ = [
     "FILTERED_READS_PER_READ",

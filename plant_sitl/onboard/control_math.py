@@ -14,8 +14,7 @@ from mavlink_bridge.types import Quat, Vec3
 NAN = math.nan
 
 
-def _fin(x: float) -> bool:
-    return math.isfinite(x)
+_fin = math.isfinite  # an alias, not a wrapper: one call less on the 4 ms control path
 
 
 def _add_if_not_nan(sp: float, add: float) -> float:

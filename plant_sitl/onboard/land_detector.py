@@ -50,8 +50,7 @@ class _Hysteresis:
         return self.state
 
 
-def _fin(x: float) -> bool:
-    return math.isfinite(x)
+_fin = math.isfinite  # an alias, not a wrapper: one call less on the 4 ms control path
 
 
 class LandDetector:

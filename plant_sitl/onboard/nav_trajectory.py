@@ -19,8 +19,7 @@ from plant_sitl.parameters.px4_groups import NavigatorParams
 NAN = math.nan
 
 
-def _fin(x: float) -> bool:
-    return math.isfinite(x)
+_fin = math.isfinite  # an alias, not a wrapper: one call less on the 4 ms control path
 
 
 def _wrap_pi(a: float) -> float:

@@ -115,8 +115,7 @@ class PositionControlOutput:
         return self.attitude_setpoint.thrust_normalized
 
 
-def _fin(x: float) -> bool:
-    return math.isfinite(x)
+_fin = math.isfinite  # an alias, not a wrapper: one call less on the 4 ms control path
 
 
 def _input_valid(sp: TrajectorySetpoint, pos: Vec3, vel: Vec3, vel_dot: Vec3) -> bool:
