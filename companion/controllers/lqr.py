@@ -11,6 +11,11 @@ for the same (A, B, Q, R) as the MPC. Two feed-forward forms (config ``feedforwa
   (offset-free through the disturbance estimate w, but no knowledge of where the reference is
   going). Our reading of the tube-MPC paper's "LQR" baseline (seed 003, §4.2: RMSE 0.410 m
   against MPC 0.141 m, settling 9.57 s): with full feed-forward it would equal its MPC.
+
+The input-rate limit is the MPC's Δu constraint (PX4 MPC_JERK_MAX-like): u may change by at most
+``limits.max_jerk_m_s3 * dt_s`` per axis per tick from the previous tick's applied input, then the box holds
+(companion/controllers/input_rate.py; ``inf`` = none). Issue 13 rule 1: every row of one table flies with the
+same limits (tilt, thrust, input rate).
 """
 
 from __future__ import annotations
@@ -28,6 +33,7 @@ from companion.controllers.base import (
     ControlOutput,
     check_config,
 )
+from companion.controllers.input_rate import InputRateLimit
 from companion.controllers.model import ModelConfig, TrackingWeights, dlqr
 from companion.references import evaluate_stack
 
@@ -68,10 +74,12 @@ class LqrController(ControllerBase[LqrConfig]):
         self.gain, _ = dlqr(self.model.A, self.model.B, w.state_weight(self.model), w.input_weight())
         self._x0 = np.zeros(self.model.nx)
         self._last_yaw = 0.0
+        self._rate = InputRateLimit(cfg.limits.max_jerk_m_s3, cfg.dt_s)
 
     def reset(self) -> None:
-        """Nothing to forget but the last yaw."""
+        """Forget the last yaw and the previous input (the next tick starts from level hover)."""
         self._last_yaw = 0.0
+        self._rate.reset()
 
     def step(self, ctx: ControlContext) -> ControlOutput:
         """One LQR tick; never raises."""
@@ -87,12 +95,15 @@ class LqrController(ControllerBase[LqrConfig]):
             if cfg.feedforward == "none":
                 u_ff = -w
             lo, hi = acceleration_bounds(hover, cfg.attitude, cfg.limits, w.tolist())
-            u = np.clip(u_ff - self.gain @ (x - x_ref), lo, hi)
+            u_lo, u_hi = self._rate.bounds(lo, hi)
+            u = np.clip(u_ff - self.gain @ (x - x_ref), u_lo, u_hi)
             if not np.isfinite(u).all():
                 raise FloatingPointError("non-finite LQR input")
             out = self._emit(u.tolist(), yaw, hover, cfg.attitude, cfg.setpoint, hi)
         except Exception:
+            self._rate.reset()  # level hover is this tick's applied input, as the MPC's hover fallback
             return self._hover("non_finite:hover", ctx.time_s, yaw, hover, cfg.setpoint)
+        self._rate.record(out.acceleration_ned_m_s2)
         self._last_yaw = yaw
         return out
 

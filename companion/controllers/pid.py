@@ -5,6 +5,12 @@ velocity limits (horizontal by norm); a_sp = K_vp e_v + ∫K_vi e_v − K_vd v̇
 term on the (low-passed) measured velocity derivative; a_sp is limited to the realisable box
 and the integrator stops in a saturated direction (anti-windup) and is clamped. Defaults are
 PX4's MPC_XY_P 0.95, MPC_Z_P 1.0, MPC_XY_VEL_P/I/D_ACC 1.8/0.4/0.2, MPC_Z_VEL_P/I/D_ACC 4/2/0.
+
+The input-rate limit is the linear MPC's Δu constraint (PX4 MPC_JERK_MAX-like): a_sp may change by at most
+``limits.max_jerk_m_s3 * nominal_dt_s`` per axis per tick from the previous tick's applied acceleration, then the
+box holds (companion/controllers/input_rate.py; ``inf`` = none, PX4's velocity PID has no such limit). The
+anti-windup treats the rate window as a saturation. Issue 13 rule 1: every row of one table flies with the same
+limits (tilt, thrust, input rate).
 """
 
 from __future__ import annotations
@@ -23,6 +29,7 @@ from companion.controllers.base import (
     ControlOutput,
     check_config,
 )
+from companion.controllers.input_rate import InputRateLimit
 from companion.references import evaluate_stack
 
 _LOG = logging.getLogger(__name__)
@@ -64,15 +71,17 @@ class PidController(ControllerBase[PidConfig]):
         self._kvi = np.array(cfg.velocity_i)
         self._kvd = np.array(cfg.velocity_d)
         self._i_lim = np.array(cfg.integral_limit_m_s2)
+        self._rate = InputRateLimit(cfg.limits.max_jerk_m_s3, cfg.nominal_dt_s)
         self.reset()
 
     def reset(self) -> None:
-        """Zero the integrator and the derivative filter."""
+        """Zero the integrator, the derivative filter and the previous input (level hover)."""
         self._integral = np.zeros(3)
         self._v_prev: np.ndarray | None = None
         self._v_dot = np.zeros(3)
         self._t_prev = math.nan
         self._last_yaw = 0.0
+        self._rate.reset()
 
     @property
     def integral_m_s2(self) -> np.ndarray:
@@ -108,16 +117,19 @@ class PidController(ControllerBase[PidConfig]):
             v_sp = self._limit_velocity(self._kp * (ref[0, :3] - p) + ref[1, :3])
             e_v = v_sp - v
             a_unsat = self._kvp * e_v + self._integral - self._kvd * self._v_dot + ref[2, :3] - w
-            lo, hi = acceleration_bounds(hover, cfg.attitude, cfg.limits, w.tolist())
+            box_lo, box_hi = acceleration_bounds(hover, cfg.attitude, cfg.limits, w.tolist())
+            lo, hi = self._rate.bounds(box_lo, box_hi)
             a_sp = np.clip(a_unsat, lo, hi)
             # anti-windup: no integration further into a saturated direction
             pushing = ((a_unsat > hi) & (e_v > 0.0)) | ((a_unsat < lo) & (e_v < 0.0))
             self._integral = np.clip(
                 self._integral + np.where(pushing, 0.0, self._kvi * e_v * dt), -self._i_lim, self._i_lim
             )
-            out = self._emit(a_sp.tolist(), yaw, hover, cfg.attitude, cfg.setpoint, hi)
+            out = self._emit(a_sp.tolist(), yaw, hover, cfg.attitude, cfg.setpoint, box_hi)
         except Exception:
+            self._rate.reset()  # level hover is this tick's applied input, as the MPC's hover fallback
             return self._hover("non_finite:hover", ctx.time_s, yaw, hover, cfg.setpoint)
+        self._rate.record(out.acceleration_ned_m_s2)
         self._v_prev = v
         self._t_prev = ctx.time_s
         self._last_yaw = yaw

@@ -70,6 +70,7 @@ from companion.experiments.tuning_config import (
     hand_values,
     parse_tuning,
     read_record,
+    row_limits,
     tuned_values,
 )
 from companion.experiments.validate import ScenarioError, as_int, as_number, as_string, check_keys
@@ -257,7 +258,9 @@ def _tuned(
     source: str, tuning: TuningSpec | None, controllers: tuple[ScenarioController, ...], tuned: bool
 ) -> tuple[tuple[ScenarioController, ...], dict[str, str]]:
     """The controllers with the record's tuned gains (if ``tuned`` and a record exists) and each one's gains note."""
-    record = read_record(tuning, source) if tuning is not None and tuned else None
+    limits = {c.label: row_limits(c.config_path, c.overrides) for c in controllers
+              if tuning is not None and c.label in tuning.gains}  # fmt: skip
+    record = read_record(tuning, source, limits) if tuning is not None and tuned else None
     out = []
     for c in controllers:
         specs = tuning.gains.get(c.label) if tuning is not None else None

@@ -27,14 +27,18 @@ gains are factor 1). The box is searched as log10 (:mod:`companion.experiments.t
 
 The record (:func:`read_record`) is JSON: the tuner writes it (every candidate, strict JSON as ``results.json``;
 Python reads TOML but writes none without another dependency), and :func:`tuned_overrides` puts its tuned gains over
-the scenario's per-controller overrides. A record whose gains, boxes or training seeds are not the scenario's is
-stale and refused. :func:`check_held_out` refuses a table whose seeds meet the training seeds.
+the scenario's per-controller overrides. A record whose gains, boxes, budget or training seeds are not the
+scenario's is stale and refused, and so is one whose tuned rows flew other limits (``[limits]`` after the overrides,
+:func:`row_limits`: rule 1's tilt-independent limits, the jerk limit among them): gains tuned under one input-rate or
+acceleration limit are not the tuned gains under another, so a changed limit means `companion tune` again.
+:func:`check_held_out` refuses a table whose seeds meet the training seeds.
 """
 
 from __future__ import annotations
 
 import copy
 import json
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -241,8 +245,20 @@ def spec_json(spec: GainSpec) -> dict[str, Any]:
     return {"key": spec.key, "axes": list(spec.axes), "mode": spec.mode, "box": list(spec.box)}
 
 
-def read_record(tuning: TuningSpec, source: str) -> dict[str, Any] | None:
-    """The tuning record of ``tuning`` (None when there is none yet); a stale or malformed one is a ScenarioError."""
+def row_limits(config_path: str | Path, overrides: Mapping[str, Any]) -> dict[str, float | None]:
+    """A row's ``[limits]`` (its config after ``overrides``) as the record stores them: sorted, inf as None."""
+    limits = controller_config(str(config_path), overrides).get("limits", {})
+    return {k: (float(v) if math.isfinite(float(v)) else None) for k, v in sorted(limits.items())}
+
+
+def read_record(
+    tuning: TuningSpec, source: str, limits: Mapping[str, Mapping[str, float | None]] | None = None
+) -> dict[str, Any] | None:
+    """The tuning record of ``tuning`` (None when there is none yet); a stale or malformed one is a ScenarioError.
+
+    ``limits`` (label -> :func:`row_limits` of the scenario's row) are checked against the limits each tuned row
+    was tuned under (a record without them is stale too).
+    """
     path = tuning.record_path()
     if not path.is_file():
         return None
@@ -268,6 +284,9 @@ def read_record(tuning: TuningSpec, source: str) -> dict[str, Any] | None:
                 raise ScenarioError(stale + f"{label}.{s.name} is declared differently in the scenario")
             if not isinstance(entry.get("tuned"), int | float):
                 raise ScenarioError(stale + f"{label}.{s.name} has no tuned value")
+        if limits is not None and label in limits and row.get("limits") != dict(limits[label]):
+            raise ScenarioError(stale + f"{label} was tuned under the limits {row.get('limits')}, the scenario flies "
+                                f"{dict(limits[label])}")  # fmt: skip
     return dict(record)
 
 
@@ -333,6 +352,7 @@ __all__ = [
     "hand_values",
     "parse_tuning",
     "read_record",
+    "row_limits",
     "spec_json",
     "tuned_values",
     "tuning_summary",

@@ -33,7 +33,7 @@ from companion.experiments.digest import results_digest
 from companion.experiments.runner import describe_executor, run_flights
 from companion.experiments.scenario_config import Scenario, ScenarioError, load_scenario
 from companion.experiments.tuning import Candidate, LogBox, Search, flight_objective, tune_all
-from companion.experiments.tuning_config import TuningSpec, gain_overrides, hand_values, spec_json
+from companion.experiments.tuning_config import TuningSpec, gain_overrides, hand_values, row_limits, spec_json
 from companion.reports.report import json_safe
 
 Work = Callable[..., Mapping[str, float]]
@@ -126,8 +126,10 @@ def tune_scenario(
         specs = t.gains[label]
         gains = {s.name: {**spec_json(s), "hand": h, "tuned": v}
                  for s, h, v in zip(specs, search.hand, best[label].gains, strict=True)}  # fmt: skip
+        c = scenario.controller(label)
         controllers[label] = {
             "gains": gains,
+            "limits": row_limits(c.config_path, c.overrides),  # rule 1: a record tuned under other limits is stale
             "best_candidate": best[label].index,
             "best_objective": best[label].objective,
             "hand_objective": search.candidates[0].objective,

@@ -29,7 +29,7 @@ Per flight (:func:`run_metrics`; times are seconds after tracking starts):
 * ``*_bound_ticks_before_wind``: is a constraint active? Ticks before the wind on which, on some axis, the applied
   input u0 sits on U (``input_bound``: within 1e-6 m/s² of a face of the box :func:`violations` checks, or beyond
   it), the change of u0 from the tick before reaches the jerk limit's jerk · dt (``rate_bound``, within 1e-6; NaN
-  for controllers that do not enforce one, :data:`RATE_LIMITED_CONTROLLERS`), or
+  for controllers that do not enforce one, :data:`RATE_LIMITED_CONTROLLERS`, or whose limit is inf), or
   the tube's nominal ū sits on its tightened box U ⊖ K S + ŵ (``tightened_bound``, logged ``tube_u_lo/hi_*``;
   NaN for other controllers). Zero everywhere means the constrained controllers flew as their unconstrained
   (LQR) laws.
@@ -138,8 +138,9 @@ class Box:
     """Whether the controller enforces ``limits.max_jerk_m_s3`` (only then is a rate bound counted as active)."""
 
 
-RATE_LIMITED_CONTROLLERS = ("mpc", "tube_mpc")
-"""The controllers whose QP holds the jerk limit (the LQR, PID and PX4 rows do not enforce it)."""
+RATE_LIMITED_CONTROLLERS = ("mpc", "tube_mpc", "lqr", "pid")
+"""The controllers that hold ``limits.max_jerk_m_s3`` (the MPCs in their QP's Δu rows, the LQR and PID through
+companion/controllers/input_rate.py; the PX4 row's vehicle has its own)."""
 
 
 def controller_box(config: Mapping[str, Any], where: str) -> Box:
@@ -281,7 +282,7 @@ def active_constraints(run: RunData, box: Box, mask: np.ndarray) -> tuple[float,
         if nom is not None and nom.shape[0] == u.shape[0] and np.isfinite(nom[:, 3:]).any():
             ubar, lo, hi = nom[:, :3], nom[:, 3:6], nom[:, 6:9]
             tight = float(np.count_nonzero(np.any((ubar <= lo + tol) | (ubar >= hi - tol), axis=1) & mask))
-    rate = float(np.count_nonzero(on_rate & mask)) if box.rate_limited else math.nan
+    rate = float(np.count_nonzero(on_rate & mask)) if box.rate_limited and math.isfinite(jerk) else math.nan
     return float(np.count_nonzero(on_box & mask)), rate, tight
 
 

@@ -92,11 +92,12 @@ def summarise(
 
 
 def jerk_limit(scenario: Scenario, label: str) -> str:
-    """Rule 1's input-rate limit of one row, as flown (only the MPCs' QPs hold one: RATE_LIMITED_CONTROLLERS)."""
+    """Rule 1's input-rate limit of one row, as flown (the controllers of RATE_LIMITED_CONTROLLERS hold one)."""
     entry = scenario.controller(label)
     config = controller_config(str(entry.config_path), entry.overrides)
     if entry.controller in RATE_LIMITED_CONTROLLERS:
-        return f"{float(config.get('limits', {}).get('max_jerk_m_s3', math.inf)):g} m/s^3"
+        jerk = float(config.get("limits", {}).get("max_jerk_m_s3", math.inf))
+        return f"{jerk:g} m/s^3" if math.isfinite(jerk) else "none (max_jerk_m_s3 = inf)"
     if entry.controller == "px4":
         return "the vehicle's own position controller's"
     return f"none ({entry.controller} has no input-rate limit)"
