@@ -176,6 +176,20 @@ def test_scenario_reads_its_record_and_refuses_a_stale_one(tmp_path: Path) -> No
         read_record(parse_tuning("f", {**table(), "record": str(tmp_path / "r.json")}, ["mpc"]), "f")
 
 
+def test_a_record_tuned_under_other_limits_is_stale(tmp_path: Path) -> None:
+    """Rule 1 + 2: gains tuned under one jerk limit are not the tuned gains under another (re-run the tuner)."""
+    head, tail = SCENARIO.read_text().split("[scenario.controller.lqr.overrides]", 1)
+    line = "limits = { max_accel_horizontal_m_s2 = 10.5, max_accel_down_m_s2 = 2.5, max_jerk_m_s3 = 10.0 }"
+    assert line in tail
+    path = tmp_path / "other_limits.toml"
+    tail = tail.replace(line, line.replace("10.0 }", "20.0 }"), 1)
+    path.write_text(head + "[scenario.controller.lqr.overrides]" + tail)
+    load_scenario(path, tuned=False)  # the hand gains need no record
+    with pytest.raises(ScenarioError, match=r"stale.*lqr was tuned under the limits .*'max_jerk_m_s3': 10\.0.*20\.0"):
+        load_scenario(path)
+    assert load_scenario(SCENARIO).gains["lqr"].startswith("tuned")
+
+
 def test_bench_refuses_a_table_on_the_training_seeds(tmp_path: Path) -> None:
     from companion.experiments.tube_mpc_003.bench_tube import run as bench_run
 

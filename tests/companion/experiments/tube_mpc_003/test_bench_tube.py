@@ -214,6 +214,8 @@ def test_active_constraints_count_ticks_on_the_box_the_rate_limit_and_the_tighte
     everywhere = np.ones(n, dtype=bool)
     assert active_constraints(data, BOX, everywhere) == (1.0, 4.0, 1.0)
     assert math.isnan(active_constraints(data, dataclasses.replace(BOX, rate_limited=False), everywhere)[1])
+    no_jerk = dataclasses.replace(BOX, limits=motion_limits(max_velocity_horizontal_m_s=3.0, max_jerk_m_s3=math.inf))
+    assert math.isnan(active_constraints(data, no_jerk, everywhere)[1])  # a limit of inf is no limit: not counted
     before = run_data.time_s < 0.5  # the first 25 ticks: the box and the jumps, not the tightened box
     assert active_constraints(data, BOX, before) == (1.0, 4.0, 0.0)
 
