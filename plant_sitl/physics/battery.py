@@ -43,11 +43,6 @@ class Battery:
         soc = max(0.0, 1.0 - self._consumed_mah / p.capacity_mah)
         return soc, p.cells * (p.empty_cell_voltage_v + (p.full_cell_voltage_v - p.empty_cell_voltage_v) * soc)
 
-    def _open_circuit_voltage(self) -> float:
-        """The terminal voltage at no load (what ``_status(0.0).voltage_v`` reports)."""
-        ocv = self._soc_ocv()[1]
-        return max(0.0, ocv - self.params.internal_resistance_ohm * 0.0)
-
     def _status(self, current_a: float) -> BatteryStatus:
         soc, ocv = self._soc_ocv()
         v = max(0.0, ocv - self.params.internal_resistance_ohm * current_a)
@@ -60,20 +55,15 @@ class Battery:
             self._status_cache = self._status(self._current_a)
         return self._status_cache
 
-    def update(self, dt_s: float, rotor_speeds_rad_s: tuple[float, ...]) -> BatteryStatus:
-        """Draw current for ``dt_s`` at the given rotor speeds; returns the new status."""
-        self.draw(dt_s, rotor_speeds_rad_s)
-        return self.status
-
     def draw(self, dt_s: float, rotor_speeds_rad_s: tuple[float, ...]) -> None:
-        """Draw current for ``dt_s`` at the given rotor speeds (the vehicle's per-chunk call)."""
+        """Draw current for ``dt_s`` at the given rotor speeds; :attr:`status` reports the result."""
         p = self.params
         k_m = self._k_m
         power_w = 0.0
         for w in rotor_speeds_rad_s:  # the order sum() adds in: the same float result, without a generator
             power_w += k_m * abs(w) ** 3
         power_w /= p.propulsion_efficiency
-        ocv = self._open_circuit_voltage()
+        ocv = max(0.0, self._soc_ocv()[1])  # the no-load terminal voltage
         r = p.internal_resistance_ohm
         disc = ocv * ocv - 4.0 * r * power_w
         i_prop = power_w / ocv if r <= 0.0 else (ocv - math.sqrt(disc)) / (2 * r) if disc > 0 else ocv / (2 * r)

@@ -1,9 +1,9 @@
 """One reusable ``with`` block that batches every link of the vehicle (PX4 fills a datagram per loop iteration).
 
 The lockstep runner, ``advance_to``, ``flush_deferred`` and ``poll`` all batch, and the runner's block encloses
-``advance_to``'s. An ``ExitStack`` per call cost more than the batching saved at 50 lockstep steps a second
-(issue 15), so here a nested block only counts its depth and the outermost one opens and closes the links'
-batches (:meth:`mavlink_bridge.link_base.BaseLink.batched`: one datagram per link when it closes).
+``advance_to``'s, several times per 20 ms step. A nested block only counts its depth; the outermost one opens
+and closes each link's batch (:meth:`mavlink_bridge.link_base.CodecLink.batched`: one datagram per link when it
+closes), so the per-step cost is one entry per link, whatever a link's ``batched`` returns.
 """
 
 from __future__ import annotations

@@ -150,8 +150,8 @@ class VehicleFaults:
             for change in self._pending:
                 self._record(change, "start-up")
             self._pending = []
-        at = self._param("SIM_FLT_T")
-        if at >= 0.0 and now_s >= at and not self._timed_done:
+        timed_at = self._param("SIM_FLT_T")
+        if timed_at >= 0.0 and now_s >= timed_at and not self._timed_done:
             self._timed_done = True
             try:
                 settings = timed_fault_settings(int(self._param("SIM_FLT_KIND")), int(self._param("SIM_FLT_MOT")),
@@ -166,7 +166,7 @@ class VehicleFaults:
             self._schedule_done = True
             self._apply("SIM_MOT_FAIL_T", {motor_eff_param(index): self._param("SIM_MOT_FAIL_EFF")})
         # Idle until a timer parameter changes: each timer is done, or off (a negative time / motor index).
-        timed_off = self._timed_done or self._param("SIM_FLT_T") < 0.0
+        timed_off = self._timed_done or timed_at < 0.0
         schedule_off = self._schedule_done or index < 0 or at < 0.0
         self._idle = timed_off and schedule_off and not self._pending
 

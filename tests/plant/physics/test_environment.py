@@ -141,11 +141,13 @@ def test_battery_discharges_under_hover_load() -> None:
     p = AIRFRAME.battery
     assert battery.status.voltage_v == pytest.approx(p.cells * p.full_cell_voltage_v)
     hover = (AIRFRAME.hover_rotor_speed_rad_s,) * 4
-    first = battery.update(1.0, hover)
+    battery.draw(1.0, hover)
+    first = battery.status
     assert 3.0 < first.current_a < 40.0  # a 1 kg quad hovers on ~80 W aero power
     assert first.voltage_v < p.cells * p.full_cell_voltage_v  # sag I R
     for _ in range(59):
-        last = battery.update(1.0, hover)
+        battery.draw(1.0, hover)
+        last = battery.status
     assert last.consumed_mah == pytest.approx(60 * first.current_a / 3.6, rel=0.02)
     assert last.remaining_fraction < first.remaining_fraction < 1.0
     assert last.voltage_v < first.voltage_v
